@@ -1,0 +1,89 @@
+"""Physics step throughput on one core: compiled simulator vs a plain NumPy step.
+
+Usage: python bench/physics.py [--quick]
+
+Prints steps/s for one robot and for batches of 1, 64, 1,024 and 4,096 robots at
+the simulation default (rk4, dt = 0.02 s, 2 substeps, implicit friction), beside
+the same step written in plain NumPy (``simulator.step_numpy``), and their ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+common.pin_one_core()
+
+import numpy as np  # noqa: E402
+
+from omni3_gym import (  # noqa: E402
+    Simulator,
+    kernels,  # noqa: E402
+    make_state,
+)
+from omni3_gym.simulator import step_numpy  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer repeats (for tests)")
+    args = parser.parse_args()
+    repeats = 3 if args.quick else 7
+    sim = Simulator()
+    rng = np.random.default_rng(0)
+    print(f"machine: {common.machine()}; one core")
+    print(f"simulator: {sim.integrator}, dt={sim.dt} s, substeps={sim.substeps}, friction={sim.params.friction}")
+
+    # one robot, the compiled step of one state without the batch wrapper
+    state1 = make_state([0.0, 0.0, 0.1], [0.3, -0.2, 1.0])
+    kp, code, integ = sim.params.kernel_array(), sim.params.friction_code, kernels.INTEGRATORS[sim.integrator]
+    h, n, iters = sim.substep, sim.substeps, sim.friction_iterations
+
+    def one_robot() -> None:
+        kernels.step_one(kp, code, integ, h, n, iters, state1, 0.3, -0.1, 0.2)
+
+    t_kernel = common.median_seconds(one_robot, 20000 if not args.quick else 2000, repeats)
+    print(f"one robot, compiled step_one: {t_kernel * 1e6:.3f} µs per step ({1 / t_kernel:,.0f} steps/s)")
+
+    rows = []
+    for batch in (1, 64, 1024, 4096):
+        state = make_state(rng.normal(size=(batch, 3)), rng.normal(scale=0.3, size=(batch, 3)))
+        torque = rng.uniform(-0.5, 0.5, size=(batch, 3))
+        calls = max(5, (20000 if not args.quick else 2000) // batch)
+        t_fast = common.median_seconds(lambda: sim.step_inplace(state, torque), calls, repeats)  # noqa: B023
+        np_state = state.copy()
+        t_numpy = common.median_seconds(lambda: step_numpy(sim, np_state, torque), max(3, calls // 20), repeats)  # noqa: B023
+        rows.append(
+            [
+                f"{batch:,}",
+                f"{t_fast * 1e6:,.1f}",
+                f"{batch / t_fast:,.0f}",
+                f"{t_fast / batch * 1e9:,.0f}",
+                f"{batch / t_numpy:,.0f}",
+                f"{t_numpy / t_fast:,.1f}x",
+            ]
+        )
+    print()
+    print(
+        common.table(
+            [
+                "robots",
+                "µs per step call",
+                "robot-steps/s",
+                "ns per robot-step",
+                "NumPy robot-steps/s",
+                "speed-up vs NumPy",
+            ],
+            rows,
+        )
+    )
+    print()
+    print("targets: one robot's step <= 5 µs; >= 1,000,000 robot-steps/s at 4,096 robots")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,22 @@
+"""Gymnasium environments for a three-wheeled omnidirectional (kiwi drive) robot.
+
+The physics follows chapter 2 of the source thesis: kinematics by velocity
+decomposition (eq. 2.1-2.7) and dynamics by the extended Rosenberg constraint
+embedding (theorem 2.1, eq. 2.8-2.15) with Coulomb friction (eq. 2.13).
+"""
+
+from omni3_gym.params import FRICTION_MODELS, HOBBY_BASE, PRESETS, ROBOTINO, RobotParams
+from omni3_gym.simulator import Simulator, make_state
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "FRICTION_MODELS",
+    "HOBBY_BASE",
+    "PRESETS",
+    "ROBOTINO",
+    "RobotParams",
+    "Simulator",
+    "make_state",
+    "__version__",
+]

@@ -1,0 +1,315 @@
+"""Compiled fast path of the robot's dynamics and its time stepping (numba).
+
+The same closed form as ``dynamics.forward_dynamics`` (eq. 2.15), written per
+robot with scalars so that one robot's step costs a few hundred nanoseconds and
+a batch is a loop over robots. ``tests/test_kernels.py`` holds every function
+here against the NumPy reference.
+
+Packed parameters ``kp`` (float64, from ``RobotParams.kernel_array``):
+``[r, L, X11, X33, c, f1, f2, f3, v_s, tau_max, I1, m, Iz]`` with ``X11 = X22``
+and ``X33`` the constant diagonal of X and ``c = 3 I1 / (2 r²)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+SQRT3_2 = math.sqrt(3.0) / 2.0
+
+# friction codes (params.FRICTION_MODELS)
+NONE, COULOMB, COULOMB_ISO, TANH, TANH_ISO, IMPLICIT, IMPLICIT_ISO = 0, 1, 2, 3, 4, 5, 6
+# integrator codes
+SEMI_IMPLICIT_EULER, RK4 = 0, 1
+INTEGRATORS: dict[str, int] = {"semi_implicit_euler": SEMI_IMPLICIT_EULER, "rk4": RK4}
+
+# step status codes
+OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT = 0, 1, 2, 3, 4
+
+_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+
+
+@_jit
+def jacobian_rows(s: float, c: float):  # pragma: no cover - compiled
+    """The (x, y) columns of J(theta)'s three rows, eq. 2.7, from sin and cos of theta."""
+    # sin(theta ± pi/3) and cos(theta ± pi/3) by angle addition
+    sp = 0.5 * s + SQRT3_2 * c
+    cp = 0.5 * c - SQRT3_2 * s
+    sm = 0.5 * s - SQRT3_2 * c
+    cm = 0.5 * c + SQRT3_2 * s
+    return sp, -cp, -s, c, sm, -cm
+
+
+@_jit
+def _sgn(u: float) -> float:  # pragma: no cover - compiled
+    if u > 0.0:
+        return 1.0
+    if u < 0.0:
+        return -1.0
+    return 0.0
+
+
+@_jit
+def _law(code: int, u: float, vs: float) -> float:  # pragma: no cover - compiled
+    if code == TANH or code == TANH_ISO:
+        return math.tanh(u / vs)
+    return _sgn(u)
+
+
+@_jit
+def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
+    """World accelerations of one robot, eq. 2.15 closed form.
+
+    The implicit friction models contribute nothing here: their forces are
+    impulses applied by ``implicit_friction`` after the smooth part of a substep.
+    """
+    r, L, x11, x33, cpl = kp[0], kp[1], kp[2], kp[3], kp[4]
+    s, c = math.sin(th), math.cos(th)
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+    w1, w2, w3 = t1, t2, t3
+    fx, fy, fth = 0.0, 0.0, 0.0
+    if code != NONE and code != IMPLICIT and code != IMPLICIT_ISO:
+        f1, f2, f3, vs = kp[5], kp[6], kp[7], kp[8]
+        # rim speeds r psi_dot = J q2_dot, eq. 2.7
+        u1 = j11 * xd + j12 * yd - L * thd
+        u2 = j21 * xd + j22 * yd - L * thd
+        u3 = j31 * xd + j32 * yd - L * thd
+        w1 -= f1 * _law(code, u1, vs)  # eq. 2.13, F1
+        w2 -= f1 * _law(code, u2, vs)
+        w3 -= f1 * _law(code, u3, vs)
+        if code == COULOMB_ISO or code == TANH_ISO:
+            speed = math.sqrt(xd * xd + yd * yd)
+            if speed > 0.0:
+                mag = f2 * (math.tanh(speed / vs) if code == TANH_ISO else 1.0) / speed
+                fx = -mag * xd
+                fy = -mag * yd
+        else:
+            fx = -f2 * _law(code, xd, vs)  # eq. 2.13, F2
+            fy = -f2 * _law(code, yd, vs)
+        fth = -f3 * _law(code, L * thd, vs)
+    # X q2dd = F2 + K^T M11 A1^-1 b - K^T (F1 + tau), eq. 2.15
+    ax = (fx - cpl * thd * yd + (j11 * w1 + j21 * w2 + j31 * w3) / r) / x11
+    ay = (fy + cpl * thd * xd + (j12 * w1 + j22 * w2 + j32 * w3) / r) / x11
+    ath = (fth - L * (w1 + w2 + w3) / r) / x33
+    return ax, ay, ath
+
+
+@_jit
+def _clip(value, bound):  # pragma: no cover - compiled
+    return min(max(value, -bound), bound)
+
+
+@_jit
+def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
+    """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly).
+
+    Finds impulses ``lam_k`` in ``[-h f_k, h f_k]`` on the six friction rows
+    (three wheel spins ``D_k = J_k / r``, then x, y, yaw) with
+    ``v+ = v + X^-1 D^T lam`` such that each row either slides against its full
+    bound or sticks (``D_k v+ = 0``). Projected Gauss-Seidel from zero, at most
+    ``iterations`` sweeps, stopping early once a sweep changes nothing. With
+    ``isotropic`` the x and y rows form one disk of radius ``h f2``.
+    """
+    r, L, x11, x33 = kp[0], kp[1], kp[2], kp[3]
+    f1, f2, f3 = kp[5], kp[6], kp[7]
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
+    inv_x, inv_th = 1.0 / x11, 1.0 / x33
+    dz = -L / r
+    # Delassus diagonal D_k X^-1 D_k^T, the same for the three wheels since |J_k[:2]| = 1
+    w_wheel = inv_x / (r * r) + dz * dz * inv_th
+    b1, b2, b3 = h * f1, h * f2, h * f3
+    l1 = l2 = l3 = lx = ly = lt = 0.0
+    v0, v1, v2 = xd, yd, thd
+    for _ in range(iterations):
+        change = 0.0
+        # wheel 1
+        new = _clip(l1 - ((j11 * v0 + j12 * v1) / r + dz * v2) / w_wheel, b1)
+        dl = new - l1
+        l1 = new
+        v0 += inv_x * j11 / r * dl
+        v1 += inv_x * j12 / r * dl
+        v2 += inv_th * dz * dl
+        change = max(change, abs(dl))
+        # wheel 2
+        new = _clip(l2 - ((j21 * v0 + j22 * v1) / r + dz * v2) / w_wheel, b1)
+        dl = new - l2
+        l2 = new
+        v0 += inv_x * j21 / r * dl
+        v1 += inv_x * j22 / r * dl
+        v2 += inv_th * dz * dl
+        change = max(change, abs(dl))
+        # wheel 3
+        new = _clip(l3 - ((j31 * v0 + j32 * v1) / r + dz * v2) / w_wheel, b1)
+        dl = new - l3
+        l3 = new
+        v0 += inv_x * j31 / r * dl
+        v1 += inv_x * j32 / r * dl
+        v2 += inv_th * dz * dl
+        change = max(change, abs(dl))
+        # translation
+        if isotropic:
+            px = lx - v0 * x11
+            py = ly - v1 * x11
+            norm = math.sqrt(px * px + py * py)
+            if norm > b2:
+                px *= b2 / norm
+                py *= b2 / norm
+            v0 += inv_x * (px - lx)
+            v1 += inv_x * (py - ly)
+            change = max(change, abs(px - lx), abs(py - ly))
+            lx, ly = px, py
+        else:
+            new = _clip(lx - v0 * x11, b2)
+            v0 += inv_x * (new - lx)
+            change = max(change, abs(new - lx))
+            lx = new
+            new = _clip(ly - v1 * x11, b2)
+            v1 += inv_x * (new - ly)
+            change = max(change, abs(new - ly))
+            ly = new
+        # yaw
+        new = _clip(lt - v2 * x33, b3)
+        v2 += inv_th * (new - lt)
+        change = max(change, abs(new - lt))
+        lt = new
+        if change == 0.0:
+            break
+    return v0, v1, v2
+
+
+@_jit
+def _wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
+    r, L = kp[0], kp[1]
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
+    return (
+        (j11 * xd + j12 * yd - L * thd) / r,  # eq. 2.7
+        (j21 * xd + j22 * yd - L * thd) / r,
+        (j31 * xd + j32 * yd - L * thd) / r,
+    )
+
+
+@_jit
+def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3):  # pragma: no cover - compiled
+    """Advance one robot's state (9,) = [pose, velocity, wheel angles] in place by ``substeps * h``.
+
+    Zero-order hold on the torques (t1, t2, t3) N·m over the whole interval.
+    """
+    x, y, th, xd, yd, thd = state[0], state[1], state[2], state[3], state[4], state[5]
+    p1, p2, p3 = state[6], state[7], state[8]
+    implicit = code == IMPLICIT or code == IMPLICIT_ISO
+    for _ in range(substeps):
+        if integrator == RK4:
+            # stage 1
+            a1x, a1y, a1t = acceleration(kp, code, th, xd, yd, thd, t1, t2, t3)
+            w1a, w1b, w1c = _wheel_rates(kp, th, xd, yd, thd)
+            # stage 2
+            hh = 0.5 * h
+            th2 = th + hh * thd
+            xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
+            a2x, a2y, a2t = acceleration(kp, code, th2, xd2, yd2, thd2, t1, t2, t3)
+            w2a, w2b, w2c = _wheel_rates(kp, th2, xd2, yd2, thd2)
+            # stage 3
+            th3 = th + hh * thd2
+            xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
+            a3x, a3y, a3t = acceleration(kp, code, th3, xd3, yd3, thd3, t1, t2, t3)
+            w3a, w3b, w3c = _wheel_rates(kp, th3, xd3, yd3, thd3)
+            # stage 4
+            th4 = th + h * thd3
+            xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
+            a4x, a4y, a4t = acceleration(kp, code, th4, xd4, yd4, thd4, t1, t2, t3)
+            w4a, w4b, w4c = _wheel_rates(kp, th4, xd4, yd4, thd4)
+            h6 = h / 6.0
+            x += h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4)
+            y += h6 * (yd + 2.0 * yd2 + 2.0 * yd3 + yd4)
+            th += h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
+            p1 += h6 * (w1a + 2.0 * w2a + 2.0 * w3a + w4a)
+            p2 += h6 * (w1b + 2.0 * w2b + 2.0 * w3b + w4b)
+            p3 += h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c)
+            xd += h6 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
+            yd += h6 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y)
+            thd += h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t)
+            if implicit:
+                nxd, nyd, nthd = implicit_friction(kp, code == IMPLICIT_ISO, th, xd, yd, thd, h, iterations)
+                # the impulse is a constant force over the substep: it moves the pose by h dv / 2
+                hh = 0.5 * h
+                dxd, dyd, dthd = nxd - xd, nyd - yd, nthd - thd
+                x += hh * dxd
+                y += hh * dyd
+                th += hh * dthd
+                e1, e2, e3 = _wheel_rates(kp, th, dxd, dyd, dthd)
+                p1 += hh * e1
+                p2 += hh * e2
+                p3 += hh * e3
+                xd, yd, thd = nxd, nyd, nthd
+        else:
+            ax, ay, at = acceleration(kp, code, th, xd, yd, thd, t1, t2, t3)
+            xd += h * ax
+            yd += h * ay
+            thd += h * at
+            if implicit:
+                xd, yd, thd = implicit_friction(kp, code == IMPLICIT_ISO, th, xd, yd, thd, h, iterations)
+            x += h * xd
+            y += h * yd
+            th += h * thd
+            e1, e2, e3 = _wheel_rates(kp, th, xd, yd, thd)
+            p1 += h * e1
+            p2 += h * e2
+            p3 += h * e3
+    state[0], state[1], state[2], state[3], state[4], state[5] = x, y, th, xd, yd, thd
+    state[6], state[7], state[8] = p1, p2, p3
+
+
+@_jit
+def step_batch(kp, code, integrator, h, substeps, iterations, state, torque):  # pragma: no cover - compiled
+    """Validate and advance a batch: ``state`` (N, 9) in place, ``torque`` (N, 3) N·m.
+
+    Returns ``(status, index)``: ``OK`` or the first offending flat index into
+    ``torque`` (BAD_TORQUE, TORQUE_LIMIT) or ``state`` (BAD_STATE,
+    NONFINITE_RESULT). On any status but ``OK`` the state is left unchanged
+    for the robots not yet stepped; validation runs before any robot is stepped.
+    """
+    n = state.shape[0]
+    limit = kp[9] * (1.0 + 1e-12)
+    for i in range(n):
+        for j in range(3):
+            t = torque[i, j]
+            if not math.isfinite(t):
+                return BAD_TORQUE, i * 3 + j
+            if abs(t) > limit:
+                return TORQUE_LIMIT, i * 3 + j
+        for j in range(9):
+            if not math.isfinite(state[i, j]):
+                return BAD_STATE, i * 9 + j
+    for i in range(n):
+        step_one(kp, code, integrator, h, substeps, iterations, state[i], torque[i, 0], torque[i, 1], torque[i, 2])
+        for j in range(9):
+            if not math.isfinite(state[i, j]):
+                return NONFINITE_RESULT, i * 9 + j
+    return OK, -1
+
+
+@_jit
+def accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: no cover - compiled
+    """Smooth-part accelerations (N, 3) of a batch into ``out``; for tests and controllers."""
+    for i in range(pose.shape[0]):
+        ax, ay, at = acceleration(
+            kp,
+            code,
+            pose[i, 2],
+            velocity[i, 0],
+            velocity[i, 1],
+            velocity[i, 2],
+            torque[i, 0],
+            torque[i, 1],
+            torque[i, 2],
+        )
+        out[i, 0], out[i, 1], out[i, 2] = ax, ay, at
+
+
+@_jit
+def wheel_rates_batch(kp, state, out):  # pragma: no cover - compiled
+    """psi_dot (N, 3) rad/s of a batch of states (N, 9) into ``out``, eq. 2.7."""
+    for i in range(state.shape[0]):
+        a, b, c = _wheel_rates(kp, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        out[i, 0], out[i, 1], out[i, 2] = a, b, c

@@ -1,0 +1,58 @@
+"""The compiled fast path against the NumPy reference."""
+
+import numpy as np
+import pytest
+
+from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, kernels, make_state
+from omni3_gym import dynamics as dyn
+from omni3_gym.simulator import implicit_friction_numpy, step_numpy
+
+
+@pytest.mark.parametrize("law", ["none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic"])
+def test_compiled_accelerations_equal_reference(law):
+    p = RobotParams(friction=law)
+    rng = np.random.default_rng(0)
+    pose, velocity = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
+    torque = rng.uniform(-0.7, 0.7, size=(500, 3))
+    out = np.empty((500, 3))
+    kernels.accelerations_batch(p.kernel_array(), p.friction_code, pose, velocity, torque, out)
+    np.testing.assert_allclose(out, dyn.forward_dynamics(p, pose, velocity, torque), rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("law", list(FRICTION_MODELS))
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+def test_compiled_step_equals_numpy_step(law, integrator):
+    sim = Simulator(robot=HOBBY_BASE.replace(friction=law), integrator=integrator, substeps=3)
+    rng = np.random.default_rng(1)
+    state = make_state(rng.normal(size=(200, 3)), rng.normal(scale=0.2, size=(200, 3)))
+    state[:20, 3:6] = 0.0  # some robots at rest, where the implicit models stick
+    torque = rng.uniform(-0.2, 0.2, size=(200, 3))
+    torque[:10] *= 0.01
+    np.testing.assert_allclose(sim.step(state, torque), step_numpy(sim, state, torque), rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.parametrize("isotropic", [False, True])
+def test_implicit_friction_solves_the_coulomb_conditions(isotropic):
+    """Each friction row either sticks (zero speed) or slides against its full bound."""
+    p = RobotParams(friction="implicit_isotropic" if isotropic else "implicit")
+    rng = np.random.default_rng(2)
+    h = 0.01
+    theta = rng.uniform(-3, 3, 300)
+    v_in = rng.normal(scale=0.02, size=(300, 3))
+    v_out = implicit_friction_numpy(p, theta, v_in, h, 200)
+    compiled = np.array(
+        [
+            kernels.implicit_friction(p.kernel_array(), isotropic, t, *v, h, 200)
+            for t, v in zip(theta, v_in, strict=True)
+        ]
+    )
+    np.testing.assert_allclose(compiled, v_out, atol=1e-14)
+    # impulse implied by the velocity change, mapped back through the rows
+    impulse = (v_out - v_in) * p.reduced_inertia  # = D^T lam
+    assert np.all(np.einsum("ni,ni->n", impulse, v_out) <= 1e-15)  # dissipative
+    ke_in = 0.5 * np.einsum("ni,i,ni->n", v_in, p.reduced_inertia, v_in)
+    ke_out = 0.5 * np.einsum("ni,i,ni->n", v_out, p.reduced_inertia, v_out)
+    assert np.all(ke_out <= ke_in + 1e-18)
+    # slow inputs are stopped completely: the bounds can absorb them
+    slow = implicit_friction_numpy(p, theta, v_in * 1e-4, h, 200)
+    np.testing.assert_allclose(slow, 0.0, atol=1e-12)

@@ -74,6 +74,7 @@ class Simulator:
     friction_iterations: int = DEFAULT_FRICTION_ITERATIONS
     params: RobotParams = field(init=False, repr=False)
     _kp: np.ndarray = field(init=False, repr=False, compare=False)
+    _kernel_args: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", as_robot_params(self.robot))
@@ -94,6 +95,15 @@ class Simulator:
         if self.integrator not in kernels.INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(kernels.INTEGRATORS)}, got {self.integrator!r}")
         object.__setattr__(self, "_kp", self.params.kernel_array())
+        kernel_args = (
+            self._kp,
+            self.params.friction_code,
+            kernels.INTEGRATORS[self.integrator],
+            self.dt / self.substeps,
+            self.substeps,
+            self.friction_iterations,
+        )
+        object.__setattr__(self, "_kernel_args", kernel_args)
 
     @property
     def substep(self) -> float:
@@ -107,16 +117,7 @@ class Simulator:
         a torque beyond ``tau_max``, a non-finite state, or a step whose result
         would not be finite (state then partly advanced: use ``step`` to keep it).
         """
-        status, index = kernels.step_batch(
-            self._kp,
-            self.params.friction_code,
-            kernels.INTEGRATORS[self.integrator],
-            self.substep,
-            self.substeps,
-            self.friction_iterations,
-            state,
-            torque,
-        )
+        status, index = kernels.step_batch(*self._kernel_args, state, torque)  # type: ignore[call-arg]
         if status != kernels.OK:
             self._raise(status, index, state, torque)
 

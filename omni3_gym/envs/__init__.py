@@ -1,0 +1,7 @@
+"""The registered environments."""
+
+from omni3_gym.envs.go_to_pose import GoToPoseEnv
+from omni3_gym.envs.go_to_pose_goal import GoToPoseGoalEnv
+from omni3_gym.envs.path_following import PathFollowingEnv
+
+__all__ = ["GoToPoseEnv", "GoToPoseGoalEnv", "PathFollowingEnv"]

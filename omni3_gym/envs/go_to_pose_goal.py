@@ -1,0 +1,61 @@
+"""``Omni3GoToPoseGoal-v0``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from omni3_gym.envs.base import Omni3Env
+from omni3_gym.tasks.go_to_pose_goal import GoToPoseGoal
+
+
+class GoToPoseGoalEnv(Omni3Env):
+    """Goal-conditioned go-to-pose for hindsight experience replay (``HerReplayBuffer``).
+
+    ## Description
+    The dynamics, action, arena and sampling of ``Omni3GoToPose-v0``, with a dict
+    observation and a reward that depends on the goals alone.
+
+    ## Action Space
+    ``Box(-1, 1, (3,), float32)``, torque ``tau_max * clip(a, -1, 1)`` per wheel.
+
+    ## Observation Space
+    ``Dict``, all float32:
+
+    | key | entries | unit |
+    |---|---|---|
+    | ``observation`` | x, y; cos, sin θ; body velocity (2); yaw rate × 0.2; rim speeds (3) | m, -, m/s, -, m/s |
+    | ``achieved_goal`` | x, y, cos theta, sin theta of the robot | m, - |
+    | ``desired_goal`` | x, y, cos theta, sin theta of the goal | m, - |
+
+    ## Rewards
+    ``compute_reward(achieved_goal, desired_goal, info)``, vectorised over leading axes:
+    sparse (default) -1 away from the goal, 0 within 5 cm and 5°; ``reward_type="dense"``:
+    ``-(distance + 0.2 m/rad × heading error)``. ``info["is_success"]`` is the same test.
+
+    ## Episode End
+    Success does not end the episode (staying at the goal is what earns reward);
+    leaving the arena terminates; the registration's time limit (200 steps = 4 s) truncates.
+
+    ## Arguments
+    As ``Omni3GoToPose-v0`` without ``reward_weights`` and the speed tolerance.
+
+    ## Version History
+    - v0: initial release.
+
+    ## Example
+    >>> import gymnasium as gym, omni3_gym
+    >>> env = gym.make("Omni3GoToPoseGoal-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> sorted(obs)
+    ['achieved_goal', 'desired_goal', 'observation']
+    """
+
+    task_class = GoToPoseGoal
+    task: GoToPoseGoal
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Reward from goals (..., 4); a float for one pair, an array for a batch. ``info`` is unused."""
+        reward, _ = self.task.reward_and_success(achieved_goal, desired_goal)
+        return float(reward) if np.ndim(reward) == 0 else reward.astype(np.float32)

@@ -1,0 +1,1 @@
+"""Tasks: one per file, each batched over environments."""

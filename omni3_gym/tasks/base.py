@@ -1,0 +1,148 @@
+"""What a task is: target sampling, observation, reward terms, success and termination.
+
+A task works on batches: its buffers hold one row per environment, and its
+``evaluate`` is one compiled call over all rows. The single environment is the
+batch of one; the vector environment is the batch of N. Neither computes any of
+this itself.
+
+``evaluate`` fills ``obs`` (N, observation_size) float32 and ``metrics``
+(N, 3 + len(term_names) + len(error_names)) float64 whose columns are
+``[reward, terminated, is_success, *terms, *errors]``. Rows flagged in
+``reset_mask`` are observed only: their reward, flags and terms are zero and the
+task's running quantities (previous potential, progress) start from them.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import Any
+
+import numba as nb
+import numpy as np
+from gymnasium import spaces
+
+from omni3_gym.params import RobotParams
+
+REWARD, TERMINATED, SUCCESS = 0, 1, 2
+FIRST_TERM = 3
+
+# observation scales: body speeds in m/s are order one, a yaw rate of 5 rad/s maps to 1
+YAW_RATE_SCALE = 0.2
+# bound of the observation entries that have no natural one (errors, speeds): far beyond what the
+# robot reaches within the registered time limits (full torque from rest for 60 s gives 144 m/s)
+OBSERVATION_LIMIT = 1.0e3
+
+
+@nb.njit(cache=True, inline="always")
+def wrap_angle(a: float) -> float:  # pragma: no cover - compiled
+    """Angle in [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def check_weights(kind: str, given: Mapping[str, float] | None, defaults: Mapping[str, float]) -> dict[str, float]:
+    """Merge user weights into defaults; an unknown name or a non-finite value raises naming it."""
+    out = dict(defaults)
+    for name, value in (given or {}).items():
+        if name not in defaults:
+            raise ValueError(f"unknown {kind} {name!r}; known: {sorted(defaults)}")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(value)
+        ):
+            raise ValueError(f"{kind} {name!r} must be a finite number, got {value!r}")
+        out[name] = float(value)
+    return out
+
+
+def check_positive(name: str, value: Any) -> float:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not math.isfinite(value)
+        or value <= 0
+    ):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def option_vector(options: Mapping[str, Any], key: str, size: int) -> np.ndarray | None:
+    """A finite float vector from ``reset(options=...)``, or None when absent."""
+    if key not in options or options[key] is None:
+        return None
+    value = np.asarray(options[key], dtype=np.float64)
+    if value.shape != (size,) or not np.all(np.isfinite(value)):
+        raise ValueError(f"options[{key!r}] must be {size} finite numbers, got {options[key]!r}")
+    return value
+
+
+class Task(ABC):
+    """A task on a batch of robots. Subclasses live one per file."""
+
+    name: str
+    term_names: tuple[str, ...]
+    error_names: tuple[str, ...]
+    option_keys: frozenset[str] = frozenset({"pose", "velocity"})
+
+    def __init__(self, params: RobotParams, dt: float) -> None:
+        self.params = params
+        self.dt = dt
+
+    @property
+    def metric_size(self) -> int:
+        return FIRST_TERM + len(self.term_names) + len(self.error_names)
+
+    @property
+    @abstractmethod
+    def observation_size(self) -> int: ...
+
+    unit_entries: tuple[int, ...] = ()
+    """Observation entries that are sines, cosines or tanh, bounded by [-1, 1]."""
+
+    def observation_space(self) -> spaces.Space:
+        high = np.full(self.observation_size, OBSERVATION_LIMIT, dtype=np.float32)
+        high[list(self.unit_entries)] = 1.0
+        return spaces.Box(-high, high, dtype=np.float32)
+
+    def new_observation(self, n: int) -> Any:
+        """Observation buffer for ``n`` environments (an array, or a dict of arrays)."""
+        return np.zeros((n, self.observation_size), dtype=np.float32)
+
+    @abstractmethod
+    def new_buffers(self, n: int) -> dict[str, np.ndarray]:
+        """Per-environment task state for ``n`` environments."""
+
+    @abstractmethod
+    def reset_row(
+        self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
+    ) -> np.ndarray:
+        """Sample row ``i``'s target into ``buffers`` and return its start state (9,)."""
+
+    @abstractmethod
+    def evaluate(
+        self,
+        state: np.ndarray,
+        action: np.ndarray,
+        buffers: dict[str, np.ndarray],
+        reset_mask: np.ndarray,
+        obs: np.ndarray,
+        metrics: np.ndarray,
+    ) -> None:
+        """Observe and score all rows (see the module docstring)."""
+
+    def check_options(self, options: Mapping[str, Any] | None) -> Mapping[str, Any]:
+        options = options or {}
+        unknown = sorted(set(options) - self.option_keys)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown} for {self.name}; accepted: {sorted(self.option_keys)}")
+        return options
+
+    def render_targets(self, buffers: dict[str, np.ndarray], i: int) -> dict[str, np.ndarray]:
+        """What the renderer draws for row ``i``: ``goal`` (3,) and/or ``path`` (P, 2)."""
+        return {}
+
+    def view_bounds(self, buffers: dict[str, np.ndarray], i: int) -> float:
+        """Half-width in m of the square the renderer shows, centred on the origin."""
+        return 2.0

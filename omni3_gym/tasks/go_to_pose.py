@@ -1,0 +1,222 @@
+"""Go to pose: drive from a start pose to a goal pose (position and heading) inside a square arena."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from omni3_gym.kernels import jacobian_rows
+from omni3_gym.params import RobotParams
+from omni3_gym.tasks.base import (
+    FIRST_TERM,
+    REWARD,
+    SUCCESS,
+    TERMINATED,
+    YAW_RATE_SCALE,
+    Task,
+    check_positive,
+    check_weights,
+    option_vector,
+    wrap_angle,
+)
+
+TERM_NAMES = ("progress", "distance", "heading", "effort", "time", "success", "out_of_arena")
+ERROR_NAMES = ("position_error", "heading_error", "speed")
+
+DENSE_WEIGHTS = {
+    "progress": 10.0,  # per metre (and per 5 rad of heading) of potential gained
+    "distance": 0.05,  # per metre of distance, per step
+    "heading": 0.01,  # per radian of heading error, per step
+    "effort": 0.01,  # per unit of mean squared action, per step
+    "time": 0.0,  # per step
+    "success": 10.0,  # once, on success
+    "out_of_arena": 10.0,  # once, on leaving the arena
+}
+SPARSE_WEIGHTS = {name: 0.0 for name in TERM_NAMES} | {"time": 1.0, "success": 1.0}
+DEFAULT_TOLERANCES = {"position": 0.05, "heading": math.radians(5.0), "speed": 0.05}
+HEADING_LENGTH = 0.2  # m per rad: how heading error weighs against distance in the potential
+FINE_SCALE = 0.1  # m: the tanh channels resolve errors at this scale
+OBSERVATION_SIZE = 12
+
+
+@nb.njit(cache=True)
+def go_to_pose_kernel(
+    state, action, goal, potential, reset_mask, kp, weights, tolerances, half_arena, terminate_on_success, obs, metrics
+):  # pragma: no cover - compiled
+    L = kp[1]
+    for i in range(state.shape[0]):
+        x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        c, s = math.cos(th), math.sin(th)
+        dx, dy = goal[i, 0] - x, goal[i, 1] - y
+        ex, ey = c * dx + s * dy, -s * dx + c * dy  # goal in the body frame, eq. 2.5
+        eth = wrap_angle(goal[i, 2] - th)
+        distance = math.sqrt(dx * dx + dy * dy)
+        speed = math.sqrt(xd * xd + yd * yd)
+        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+        obs[i, 0] = ex
+        obs[i, 1] = ey
+        obs[i, 2] = math.sin(eth)
+        obs[i, 3] = math.cos(eth)
+        obs[i, 4] = c * xd + s * yd
+        obs[i, 5] = -s * xd + c * yd
+        obs[i, 6] = YAW_RATE_SCALE * thd
+        obs[i, 7] = j11 * xd + j12 * yd - L * thd  # rim speed r psi_dot, eq. 2.7
+        obs[i, 8] = j21 * xd + j22 * yd - L * thd
+        obs[i, 9] = j31 * xd + j32 * yd - L * thd
+        obs[i, 10] = math.tanh(ex / FINE_SCALE)
+        obs[i, 11] = math.tanh(ey / FINE_SCALE)
+        success = distance < tolerances[0] and abs(eth) < tolerances[1] and speed < tolerances[2]
+        outside = abs(x) > half_arena or abs(y) > half_arena
+        phi = -(distance + HEADING_LENGTH * abs(eth))
+        n_terms = weights.shape[0]
+        e0 = FIRST_TERM + n_terms
+        metrics[i, e0] = distance
+        metrics[i, e0 + 1] = abs(eth)
+        metrics[i, e0 + 2] = speed
+        if reset_mask[i]:
+            potential[i] = phi
+            for k in range(FIRST_TERM + n_terms):
+                metrics[i, k] = 0.0
+            continue
+        effort = (action[i, 0] ** 2 + action[i, 1] ** 2 + action[i, 2] ** 2) / 3.0
+        t = FIRST_TERM
+        metrics[i, t] = weights[0] * (phi - potential[i])
+        metrics[i, t + 1] = -weights[1] * distance
+        metrics[i, t + 2] = -weights[2] * abs(eth)
+        metrics[i, t + 3] = -weights[3] * effort
+        metrics[i, t + 4] = -weights[4]
+        metrics[i, t + 5] = weights[5] if success else 0.0
+        metrics[i, t + 6] = -weights[6] if outside else 0.0
+        total = 0.0
+        for k in range(n_terms):
+            total += metrics[i, t + k]
+        metrics[i, REWARD] = total
+        metrics[i, TERMINATED] = 1.0 if ((success and terminate_on_success) or outside) else 0.0
+        metrics[i, SUCCESS] = 1.0 if success else 0.0
+        potential[i] = phi
+
+
+class GoToPose(Task):
+    """Reach a goal pose and stop there.
+
+    Args:
+        params, dt: the robot and the control period (from the environment).
+        arena_size: side of the square arena in m, centred on the origin; leaving it terminates.
+        reward_type: ``"dense"`` (shaped, the default) or ``"sparse"`` (-1 per step, 0 on success).
+        reward_weights: overrides of the dense weights by term name (``DENSE_WEIGHTS``).
+        tolerances: overrides of ``position`` (m), ``heading`` (rad), ``speed`` (m/s) for success.
+        min_goal_distance: the sampled goal is at least this far from the start, m.
+        start_margin: sampled start and goal keep this distance from the arena walls, m.
+    """
+
+    name = "go_to_pose"
+    term_names: tuple[str, ...] = TERM_NAMES
+    error_names = ERROR_NAMES
+    option_keys = frozenset({"pose", "velocity", "goal"})
+    unit_entries = (2, 3, 10, 11)
+    terminate_on_success = True
+
+    def __init__(
+        self,
+        params: RobotParams,
+        dt: float,
+        arena_size: float = 4.0,
+        reward_type: str = "dense",
+        reward_weights: Mapping[str, float] | None = None,
+        tolerances: Mapping[str, float] | None = None,
+        min_goal_distance: float = 0.3,
+        start_margin: float = 0.5,
+    ) -> None:
+        super().__init__(params, dt)
+        self.arena_size = check_positive("arena_size", arena_size)
+        if reward_type not in ("dense", "sparse"):
+            raise ValueError(f"reward_type must be 'dense' or 'sparse', got {reward_type!r}")
+        self.reward_type = reward_type
+        base = DENSE_WEIGHTS if reward_type == "dense" else SPARSE_WEIGHTS
+        self.reward_weights = check_weights("reward weight", reward_weights, base)
+        self.tolerances = check_weights("tolerance", tolerances, DEFAULT_TOLERANCES)
+        for key, value in self.tolerances.items():
+            check_positive(f"tolerances[{key!r}]", value)
+        self.min_goal_distance = float(min_goal_distance)
+        self.start_margin = float(start_margin)
+        if not 0.0 <= self.start_margin < self.arena_size / 2:
+            raise ValueError(f"start_margin must be in [0, arena_size/2), got {start_margin!r}")
+        if not 0.0 <= self.min_goal_distance < self.arena_size - 2 * self.start_margin:
+            raise ValueError(
+                f"min_goal_distance must be in [0, {self.arena_size - 2 * self.start_margin}), "
+                f"got {min_goal_distance!r}"
+            )
+        self._weights = np.array([self.reward_weights[n] for n in TERM_NAMES])
+        self._tolerances = np.array([self.tolerances["position"], self.tolerances["heading"], self.tolerances["speed"]])
+        self._kp = params.kernel_array()
+
+    @property
+    def observation_size(self) -> int:
+        return OBSERVATION_SIZE
+
+    @property
+    def half_arena(self) -> float:
+        return self.arena_size / 2.0
+
+    def new_buffers(self, n: int) -> dict[str, np.ndarray]:
+        return {"goal": np.zeros((n, 3)), "potential": np.zeros(n)}
+
+    def _sample_pose(self, rng: np.random.Generator) -> np.ndarray:
+        lim = self.half_arena - self.start_margin
+        return np.array([rng.uniform(-lim, lim), rng.uniform(-lim, lim), rng.uniform(-np.pi, np.pi)])
+
+    def _check_inside(self, key: str, pose: np.ndarray) -> None:
+        if abs(pose[0]) > self.half_arena or abs(pose[1]) > self.half_arena:
+            raise ValueError(
+                f"options[{key!r}] = {pose.tolist()} lies outside the arena (|x|, |y| <= {self.half_arena} m)"
+            )
+
+    def reset_row(
+        self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
+    ) -> np.ndarray:
+        pose = option_vector(options, "pose", 3)
+        velocity = option_vector(options, "velocity", 3)
+        goal = option_vector(options, "goal", 3)
+        # draws are made in a fixed order whether or not an option replaces them, so an option
+        # changes only what it names
+        sampled_pose = self._sample_pose(rng)
+        sampled_goal = self._sample_pose(rng)
+        start = sampled_pose if pose is None else pose
+        self._check_inside("pose", start)
+        if goal is None:
+            goal = sampled_goal
+            while np.hypot(*(goal[:2] - start[:2])) < self.min_goal_distance:
+                goal = self._sample_pose(rng)
+        self._check_inside("goal", goal)
+        buffers["goal"][i] = goal
+        state = np.zeros(9)
+        state[:3] = start
+        if velocity is not None:
+            state[3:6] = velocity
+        return state
+
+    def evaluate(self, state, action, buffers, reset_mask, obs, metrics) -> None:
+        go_to_pose_kernel(
+            state,
+            action,
+            buffers["goal"],
+            buffers["potential"],
+            reset_mask,
+            self._kp,
+            self._weights,
+            self._tolerances,
+            self.half_arena,
+            self.terminate_on_success,
+            obs,
+            metrics,
+        )
+
+    def render_targets(self, buffers, i):
+        return {"goal": buffers["goal"][i].copy()}
+
+    def view_bounds(self, buffers, i) -> float:
+        return self.half_arena

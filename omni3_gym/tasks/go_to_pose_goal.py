@@ -1,0 +1,174 @@
+"""Goal-conditioned go to pose, for hindsight experience replay.
+
+Observation is a dict: ``observation`` (the robot alone, no goal), ``achieved_goal``
+and ``desired_goal`` as ``(x, y, cos theta, sin theta)``. The reward is a
+function of the two goals only (``compute_reward``), so a replay buffer can
+relabel it; success is reaching the pose within the position and heading
+tolerances, and the episode goes on after success (staying there is what earns
+reward), ending on leaving the arena or at the time limit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numba as nb
+import numpy as np
+from gymnasium import spaces
+
+from omni3_gym.kernels import jacobian_rows
+from omni3_gym.params import RobotParams
+from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, REWARD, SUCCESS, TERMINATED, YAW_RATE_SCALE
+from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose
+
+OBSERVATION_SIZE = 10
+GOAL_SIZE = 4
+
+
+@nb.njit(cache=True)
+def goal_observation_kernel(state, goal, kp, observation, achieved, desired):  # pragma: no cover - compiled
+    L = kp[1]
+    for i in range(state.shape[0]):
+        th, xd, yd, thd = state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        c, s = math.cos(th), math.sin(th)
+        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+        observation[i, 0] = state[i, 0]
+        observation[i, 1] = state[i, 1]
+        observation[i, 2] = c
+        observation[i, 3] = s
+        observation[i, 4] = c * xd + s * yd
+        observation[i, 5] = -s * xd + c * yd
+        observation[i, 6] = YAW_RATE_SCALE * thd
+        observation[i, 7] = j11 * xd + j12 * yd - L * thd  # eq. 2.7
+        observation[i, 8] = j21 * xd + j22 * yd - L * thd
+        observation[i, 9] = j31 * xd + j32 * yd - L * thd
+        achieved[i, 0], achieved[i, 1], achieved[i, 2], achieved[i, 3] = state[i, 0], state[i, 1], c, s
+        gc, gs = math.cos(goal[i, 2]), math.sin(goal[i, 2])
+        desired[i, 0], desired[i, 1], desired[i, 2], desired[i, 3] = goal[i, 0], goal[i, 1], gc, gs
+
+
+@nb.njit(cache=True)
+def goal_reward_one(a, g, tol_position, tol_heading, sparse):  # pragma: no cover - compiled
+    """Reward and success of one (achieved, desired) pair of float32 goals (4,)."""
+    dx = np.float64(a[0]) - np.float64(g[0])
+    dy = np.float64(a[1]) - np.float64(g[1])
+    ac, as_, gc, gs = np.float64(a[2]), np.float64(a[3]), np.float64(g[2]), np.float64(g[3])
+    distance = math.sqrt(dx * dx + dy * dy)
+    heading_error = abs(math.atan2(as_ * gc - ac * gs, ac * gc + as_ * gs))
+    success = distance < tol_position and heading_error < tol_heading
+    if sparse:
+        return (0.0 if success else -1.0), success
+    return -(distance + HEADING_LENGTH * heading_error), success
+
+
+@nb.njit(cache=True)
+def goal_reward_kernel(achieved, desired, tol_position, tol_heading, sparse, reward, success):  # pragma: no cover
+    for i in range(achieved.shape[0]):
+        reward[i], success[i] = goal_reward_one(achieved[i], desired[i], tol_position, tol_heading, sparse)
+
+
+@nb.njit(cache=True)
+def goal_metrics_kernel(
+    achieved, desired, tol_position, tol_heading, sparse, reset_mask, inner, first_error, metrics
+):  # pragma: no cover - compiled
+    """Metrics rows from the goals; termination (leaving the arena) and errors from the inner task."""
+    for i in range(achieved.shape[0]):
+        reward, success = goal_reward_one(achieved[i], desired[i], tol_position, tol_heading, sparse)
+        if reset_mask[i]:
+            reward, success = 0.0, False
+        metrics[i, REWARD] = reward
+        metrics[i, TERMINATED] = 0.0 if reset_mask[i] else inner[i, TERMINATED]
+        metrics[i, SUCCESS] = 1.0 if success else 0.0
+        metrics[i, FIRST_TERM] = reward
+        for k in range(metrics.shape[1] - FIRST_TERM - 1):
+            metrics[i, FIRST_TERM + 1 + k] = inner[i, first_error + k]
+
+
+class GoToPoseGoal(GoToPose):
+    """Go to pose with a dict observation and a goal-only reward (see the module docstring).
+
+    Args: as ``GoToPose``, with ``reward_type`` ``"sparse"`` (default: -1 per step
+    away from the goal, 0 at it) or ``"dense"`` (minus the distance plus 0.2 m/rad
+    times the heading error). ``reward_weights`` and the speed tolerance do not apply.
+    """
+
+    name = "go_to_pose_goal"
+    term_names: tuple[str, ...] = ("goal",)
+    terminate_on_success = False
+
+    def __init__(
+        self,
+        params: RobotParams,
+        dt: float,
+        arena_size: float = 4.0,
+        reward_type: str = "sparse",
+        tolerances: Mapping[str, float] | None = None,
+        min_goal_distance: float = 0.3,
+        start_margin: float = 0.5,
+    ) -> None:
+        if tolerances and "speed" in tolerances:
+            raise ValueError("tolerances['speed'] does not apply to the goal-conditioned task (success is the pose)")
+        super().__init__(params, dt, arena_size, reward_type, None, tolerances, min_goal_distance, start_margin)
+        self._tolerances[2] = np.inf
+        self._inner_terms = len(super().term_names)
+
+    def observation_space(self) -> spaces.Dict:  # type: ignore[override]
+        high = np.full(OBSERVATION_SIZE, OBSERVATION_LIMIT, dtype=np.float32)
+        high[2:4] = 1.0
+        box = spaces.Box(-high, high, dtype=np.float32)
+        goal_high = np.array([OBSERVATION_LIMIT, OBSERVATION_LIMIT, 1.0, 1.0], dtype=np.float32)
+        goal = spaces.Box(-goal_high, goal_high, dtype=np.float32)
+        return spaces.Dict({"observation": box, "achieved_goal": goal, "desired_goal": goal})
+
+    @property
+    def metric_size(self) -> int:
+        return FIRST_TERM + 1 + len(self.error_names)
+
+    def new_observation(self, n: int) -> dict[str, np.ndarray]:  # type: ignore[override]
+        return {
+            "observation": np.zeros((n, OBSERVATION_SIZE), dtype=np.float32),
+            "achieved_goal": np.zeros((n, GOAL_SIZE), dtype=np.float32),
+            "desired_goal": np.zeros((n, GOAL_SIZE), dtype=np.float32),
+        }
+
+    def new_buffers(self, n: int) -> dict[str, np.ndarray]:
+        buffers = super().new_buffers(n)
+        buffers["scratch_obs"] = np.zeros((n, super().observation_size), dtype=np.float32)
+        buffers["scratch_metrics"] = np.zeros((n, FIRST_TERM + self._inner_terms + len(self.error_names)))
+        return buffers
+
+    def evaluate(self, state, action, buffers, reset_mask, obs, metrics) -> None:
+        scratch = buffers["scratch_metrics"]
+        super().evaluate(state, action, buffers, reset_mask, buffers["scratch_obs"], scratch)
+        goal_observation_kernel(
+            state, buffers["goal"], self._kp, obs["observation"], obs["achieved_goal"], obs["desired_goal"]
+        )
+        goal_metrics_kernel(
+            obs["achieved_goal"],
+            obs["desired_goal"],
+            self._tolerances[0],
+            self._tolerances[1],
+            self.reward_type == "sparse",
+            reset_mask,
+            scratch,
+            FIRST_TERM + self._inner_terms,
+            metrics,
+        )
+
+    def reward_and_success(self, achieved_goal: Any, desired_goal: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Reward and success (shaped like the goals' leading axes) from goals (..., 4)."""
+        a = np.asarray(achieved_goal)
+        g = np.asarray(desired_goal)
+        if a.shape[-1:] != (GOAL_SIZE,) or g.shape[-1:] != (GOAL_SIZE,):
+            raise ValueError(f"goals must have shape (..., {GOAL_SIZE}), got {a.shape} and {g.shape}")
+        shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
+        a2 = np.ascontiguousarray(np.broadcast_to(a, shape + (GOAL_SIZE,)).reshape(-1, GOAL_SIZE), dtype=np.float32)
+        g2 = np.ascontiguousarray(np.broadcast_to(g, shape + (GOAL_SIZE,)).reshape(-1, GOAL_SIZE), dtype=np.float32)
+        reward = np.empty(a2.shape[0])
+        success = np.empty(a2.shape[0], dtype=np.bool_)
+        goal_reward_kernel(
+            a2, g2, self._tolerances[0], self._tolerances[1], self.reward_type == "sparse", reward, success
+        )
+        return reward.reshape(shape), success.reshape(shape)

@@ -1,0 +1,319 @@
+"""Path following: track a closed reference path at a reference speed, facing along it."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from omni3_gym.kernels import jacobian_rows
+from omni3_gym.params import RobotParams
+from omni3_gym.tasks import paths
+from omni3_gym.tasks.base import (
+    FIRST_TERM,
+    REWARD,
+    SUCCESS,
+    TERMINATED,
+    YAW_RATE_SCALE,
+    Task,
+    check_positive,
+    check_weights,
+    option_vector,
+    wrap_angle,
+)
+
+TERM_NAMES = ("progress", "cross_track", "tracking", "heading", "speed", "effort", "completion", "off_path")
+ERROR_NAMES = ("cross_track_error", "heading_error", "progress", "along_track_speed")
+DEFAULT_WEIGHTS = {
+    "progress": 5.0,  # per metre advanced along the path
+    "cross_track": 2.0,  # per metre of cross-track error, per step
+    "tracking": 0.1,  # bonus exp(-(e / 2 cm)^2), per step
+    "heading": 0.05,  # per radian of heading error, per step
+    "speed": 0.5,  # per m/s of along-track speed error, per step
+    "effort": 0.01,  # per unit of mean squared action, per step
+    "completion": 10.0,  # once, on completing the laps
+    "off_path": 10.0,  # once, on straying beyond max_cross_track_error
+}
+TRACKING_SCALE = 0.02  # m
+SEARCH_WINDOW = 8  # path segments searched on either side of the last closest one
+PATH_POINTS = 512
+FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "circle": {"radius": (0.8, 1.5)},
+    "figure_eight": {"size": (1.2, 2.0)},
+    "rounded_square": {"side": (1.6, 2.4)},
+    "random": {"radius": (0.8, 1.4)},
+}
+
+
+@nb.njit(cache=True)
+def path_following_kernel(
+    state,
+    action,
+    path,
+    length,
+    index,
+    s_proj,
+    progress,
+    speed_ref,
+    reset_mask,
+    kp,
+    weights,
+    max_cross_track,
+    laps,
+    lookahead,
+    obs,
+    metrics,
+):  # pragma: no cover - compiled
+    L = kp[1]
+    n_points = path.shape[1]
+    n_terms = weights.shape[0]
+    for i in range(state.shape[0]):
+        x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        total = length[i]
+        spacing = total / n_points
+        # closest point on the polyline: a window around the last one, everywhere after a reset
+        best = np.inf
+        bj, bt = 0, 0.0
+        if reset_mask[i]:
+            start, stop = 0, n_points
+        else:
+            start, stop = index[i] - SEARCH_WINDOW, index[i] + SEARCH_WINDOW + 1
+        for jj in range(start, stop):
+            j = jj % n_points
+            k = (j + 1) % n_points
+            ax, ay = path[i, j, 0], path[i, j, 1]
+            sx, sy = path[i, k, 0] - ax, path[i, k, 1] - ay
+            seg2 = sx * sx + sy * sy
+            t = ((x - ax) * sx + (y - ay) * sy) / seg2
+            t = min(max(t, 0.0), 1.0)
+            px, py = ax + t * sx - x, ay + t * sy - y
+            d2 = px * px + py * py
+            if d2 < best:
+                best, bj, bt = d2, j, t
+        k = (bj + 1) % n_points
+        sx, sy = path[i, k, 0] - path[i, bj, 0], path[i, k, 1] - path[i, bj, 1]
+        seg = math.sqrt(sx * sx + sy * sy)
+        tx, ty = sx / seg, sy / seg
+        px, py = path[i, bj, 0] + bt * sx, path[i, bj, 1] + bt * sy
+        s_now = (bj + bt) * spacing
+        cross_track = tx * (y - py) - ty * (x - px)  # left of the path is positive
+        eth = wrap_angle(math.atan2(ty, tx) - th)
+        v_along = xd * tx + yd * ty
+        v_normal = -xd * ty + yd * tx
+        c, s = math.cos(th), math.sin(th)
+        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+        obs[i, 0] = cross_track
+        obs[i, 1] = math.sin(eth)
+        obs[i, 2] = math.cos(eth)
+        obs[i, 3] = v_along - speed_ref[i]
+        obs[i, 4] = v_normal
+        obs[i, 5] = c * xd + s * yd
+        obs[i, 6] = -s * xd + c * yd
+        obs[i, 7] = YAW_RATE_SCALE * thd
+        obs[i, 8] = j11 * xd + j12 * yd - L * thd  # rim speed r psi_dot, eq. 2.7
+        obs[i, 9] = j21 * xd + j22 * yd - L * thd
+        obs[i, 10] = j31 * xd + j32 * yd - L * thd
+        obs[i, 11] = speed_ref[i]
+        for m in range(lookahead.shape[0]):
+            u = (s_now + lookahead[m]) / spacing
+            fl = math.floor(u)
+            f = u - fl
+            j = int(fl) % n_points
+            k = (j + 1) % n_points
+            qx = path[i, j, 0] + f * (path[i, k, 0] - path[i, j, 0]) - x
+            qy = path[i, j, 1] + f * (path[i, k, 1] - path[i, j, 1]) - y
+            obs[i, 12 + 2 * m] = c * qx + s * qy  # in the robot frame, eq. 2.5
+            obs[i, 13 + 2 * m] = -s * qx + c * qy
+        index[i] = bj
+        e0 = FIRST_TERM + n_terms
+        if reset_mask[i]:
+            s_proj[i] = s_now
+            progress[i] = 0.0
+            for q in range(e0):
+                metrics[i, q] = 0.0
+        else:
+            ds = (s_now - s_proj[i] + 0.5 * total) % total - 0.5 * total
+            s_proj[i] = s_now
+            progress[i] += ds
+            completed = progress[i] >= laps * total
+            off = abs(cross_track) > max_cross_track
+            effort = (action[i, 0] ** 2 + action[i, 1] ** 2 + action[i, 2] ** 2) / 3.0
+            t0 = FIRST_TERM
+            metrics[i, t0] = weights[0] * ds
+            metrics[i, t0 + 1] = -weights[1] * abs(cross_track)
+            metrics[i, t0 + 2] = weights[2] * math.exp(-((cross_track / TRACKING_SCALE) ** 2))
+            metrics[i, t0 + 3] = -weights[3] * abs(eth)
+            metrics[i, t0 + 4] = -weights[4] * abs(v_along - speed_ref[i])
+            metrics[i, t0 + 5] = -weights[5] * effort
+            metrics[i, t0 + 6] = weights[6] if completed else 0.0
+            metrics[i, t0 + 7] = -weights[7] if off else 0.0
+            reward = 0.0
+            for q in range(n_terms):
+                reward += metrics[i, t0 + q]
+            metrics[i, REWARD] = reward
+            metrics[i, TERMINATED] = 1.0 if (completed or off) else 0.0
+            metrics[i, SUCCESS] = 1.0 if completed else 0.0
+        metrics[i, e0] = cross_track
+        metrics[i, e0 + 1] = abs(eth)
+        metrics[i, e0 + 2] = progress[i] / (laps * total)
+        metrics[i, e0 + 3] = v_along
+
+
+class PathFollowing(Task):
+    """Follow a closed path at a reference speed, facing along its tangent.
+
+    Args:
+        params, dt: the robot and the control period (from the environment).
+        path_families: families sampled at reset (``circle``, ``figure_eight``,
+            ``rounded_square``, ``random``), uniformly.
+        speed: reference speed in m/s, or a ``(low, high)`` range sampled at reset.
+        laps: laps of the path that complete an episode.
+        max_cross_track_error: straying farther than this (m) terminates the episode.
+        lookahead: arc-length offsets (m) of the path points observed in the robot frame.
+        start_noise: standard deviations of the start pose about the path start (m, rad).
+        reward_weights: overrides of ``DEFAULT_WEIGHTS`` by term name.
+    """
+
+    name = "path_following"
+    term_names = TERM_NAMES
+    error_names = ERROR_NAMES
+    option_keys = frozenset({"pose", "velocity", "path", "speed"})
+    unit_entries = (1, 2)
+
+    def __init__(
+        self,
+        params: RobotParams,
+        dt: float,
+        path_families: Sequence[str] = ("circle", "figure_eight", "rounded_square", "random"),
+        speed: float | Sequence[float] = (0.2, 0.8),
+        laps: float = 1.0,
+        max_cross_track_error: float = 0.5,
+        lookahead: Sequence[float] = (0.1, 0.2, 0.3, 0.45, 0.6),
+        start_noise: Sequence[float] = (0.02, 0.05),
+        reward_weights: Mapping[str, float] | None = None,
+    ) -> None:
+        super().__init__(params, dt)
+        families = tuple(path_families)
+        if not families:
+            raise ValueError("path_families must name at least one family")
+        for family in families:
+            if family not in paths.FAMILIES:
+                raise ValueError(f"unknown path family {family!r} in path_families; families: {sorted(paths.FAMILIES)}")
+        self.path_families = families
+        if isinstance(speed, (int, float)):
+            self.speed_range = (check_positive("speed", speed),) * 2
+        else:
+            lo, hi = (check_positive("speed", v) for v in speed)
+            if lo > hi:
+                raise ValueError(f"speed range must be (low, high) with low <= high, got {tuple(speed)!r}")
+            self.speed_range = (lo, hi)
+        self.laps = check_positive("laps", laps)
+        self.max_cross_track_error = check_positive("max_cross_track_error", max_cross_track_error)
+        self.lookahead = np.array([check_positive("lookahead entry", v) for v in lookahead], dtype=np.float64)
+        self.start_noise = tuple(float(v) for v in start_noise)
+        if len(self.start_noise) != 2 or min(self.start_noise) < 0:
+            raise ValueError(f"start_noise must be two numbers >= 0 (m, rad), got {start_noise!r}")
+        self.reward_weights = check_weights("reward weight", reward_weights, DEFAULT_WEIGHTS)
+        self._weights = np.array([self.reward_weights[n] for n in TERM_NAMES])
+        self._kp = params.kernel_array()
+
+    @property
+    def observation_size(self) -> int:
+        return 12 + 2 * len(self.lookahead)
+
+    def new_buffers(self, n: int) -> dict[str, np.ndarray]:
+        return {
+            "path": np.zeros((n, PATH_POINTS, 2)),
+            "length": np.ones(n),
+            "index": np.zeros(n, dtype=np.int64),
+            "s_proj": np.zeros(n),
+            "progress": np.zeros(n),
+            "speed_ref": np.full(n, self.speed_range[0]),
+        }
+
+    def _path_from_option(self, rng: np.random.Generator, spec: Any) -> tuple[np.ndarray, float]:
+        if isinstance(spec, str):
+            spec = {"family": spec}
+        if not isinstance(spec, Mapping):
+            raise ValueError(
+                f"options['path'] must be a family name or a mapping with 'family' or 'points', got {spec!r}"
+            )
+        spec = dict(spec)
+        rotation = float(spec.pop("rotation", 0.0))
+        reverse = bool(spec.pop("reverse", False))
+        offset = spec.pop("offset", None)
+        if "points" in spec:
+            points = np.asarray(spec.pop("points"), dtype=np.float64)
+            if spec:
+                raise ValueError(f"unknown key(s) {sorted(spec)} in options['path'] with 'points'")
+            if points.ndim != 2 or points.shape[1] != 2 or len(points) < 3 or not np.all(np.isfinite(points)):
+                raise ValueError("options['path']['points'] must be a finite (P, 2) array with P >= 3")
+            polyline, _, length = paths._resample(points, PATH_POINTS)
+        else:
+            family = spec.pop("family", None)
+            if family is None:
+                raise ValueError("options['path'] needs 'family' or 'points'")
+            polyline, _, length = paths.make_path(family, rng, PATH_POINTS, **spec)
+        return paths.transform(polyline, rotation, offset, reverse), length
+
+    def _sample_path(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        family = self.path_families[int(rng.integers(len(self.path_families)))]
+        parameters = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in FAMILY_RANGES[family].items()}
+        polyline, _, length = paths.make_path(family, rng, PATH_POINTS, **parameters)
+        return paths.transform(polyline, float(rng.uniform(-np.pi, np.pi)), None, bool(rng.random() < 0.5)), length
+
+    def reset_row(
+        self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
+    ) -> np.ndarray:
+        pose = option_vector(options, "pose", 3)
+        velocity = option_vector(options, "velocity", 3)
+        if "path" in options:
+            polyline, length = self._path_from_option(rng, options["path"])
+        else:
+            polyline, length = self._sample_path(rng)
+        speed = float(rng.uniform(*self.speed_range))
+        if "speed" in options:
+            speed = check_positive("options['speed']", options["speed"])
+        noise = rng.normal(size=3) * np.array([self.start_noise[0], self.start_noise[0], self.start_noise[1]])
+        buffers["path"][i] = polyline
+        buffers["length"][i] = length
+        buffers["speed_ref"][i] = speed
+        tangent = polyline[1] - polyline[0]
+        state = np.zeros(9)
+        if pose is None:
+            state[:2] = polyline[0] + noise[:2]
+            state[2] = math.atan2(tangent[1], tangent[0]) + noise[2]
+        else:
+            state[:3] = pose
+        if velocity is not None:
+            state[3:6] = velocity
+        return state
+
+    def evaluate(self, state, action, buffers, reset_mask, obs, metrics) -> None:
+        path_following_kernel(
+            state,
+            action,
+            buffers["path"],
+            buffers["length"],
+            buffers["index"],
+            buffers["s_proj"],
+            buffers["progress"],
+            buffers["speed_ref"],
+            reset_mask,
+            self._kp,
+            self._weights,
+            self.max_cross_track_error,
+            self.laps,
+            self.lookahead,
+            obs,
+            metrics,
+        )
+
+    def render_targets(self, buffers, i):
+        return {"path": buffers["path"][i].copy()}
+
+    def view_bounds(self, buffers, i) -> float:
+        return float(np.abs(buffers["path"][i]).max()) + 0.5

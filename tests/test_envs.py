@@ -1,0 +1,205 @@
+"""Every registered environment against Gymnasium's and SB3's checks, and against the physics core."""
+
+import copy
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import omni3_gym
+from omni3_gym import ENV_IDS, Simulator, make_state
+
+
+def rollout(env, actions, seed):
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, False, False, info)]
+    for a in actions:
+        step = env.step(a)
+        out.append(step)
+        if step[2] or step[3]:
+            out.append((*env.reset(), None, None, None))
+    return out
+
+
+def assert_same(a, b):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert_same(a[k], b[k])
+    elif isinstance(a, (tuple, list)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            assert_same(x, y)
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b)
+        assert a.dtype == b.dtype
+    else:
+        assert a == b
+
+
+def random_actions(n, seed=0):
+    return np.random.default_rng(seed).uniform(-1, 1, size=(n, 3)).astype(np.float32)
+
+
+def test_all_ids_are_registered():
+    assert set(ENV_IDS) == {"Omni3GoToPose-v0", "Omni3PathFollowing-v0", "Omni3GoToPoseGoal-v0"}
+    for env_id in ENV_IDS:
+        assert env_id in gym.registry
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_check_env_passes_without_warnings(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=False)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env_passes_without_warnings(env_id):
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(env_id)
+    if hasattr(env.unwrapped, "compute_reward"):
+        env = env.unwrapped  # SB3's checker calls env.compute_reward, which Gymnasium wrappers do not forward
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, warn=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_actions_same_everything(env_id):
+    actions = random_actions(400)
+    a = rollout(gym.make(env_id), actions, seed=3)
+    b = rollout(gym.make(env_id), actions, seed=3)
+    assert_same(a, b)
+    c = rollout(gym.make(env_id), actions, seed=4)
+    assert not np.array_equal(
+        np.asarray(c[0][0] if not isinstance(c[0][0], dict) else c[0][0]["desired_goal"]),
+        np.asarray(a[0][0] if not isinstance(a[0][0], dict) else a[0][0]["desired_goal"]),
+    )
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_deepcopy_and_pickle_continue_identically(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=5)
+    actions = random_actions(50, seed=1)
+    for a in actions[:20]:
+        env.step(a)
+    env.render()  # a renderer exists and must not travel
+    clones = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    rest = [[env.step(a) for a in actions[20:]]]
+    for clone in clones:
+        rest.append([clone.step(a) for a in actions[20:]])
+    for other in rest[1:]:
+        assert_same(rest[0], other)
+    assert clones[1].render().shape == (512, 512, 3)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_env_adds_nothing_to_the_dynamics(env_id):
+    """Stepping from a fixed pose and velocity reproduces the simulator to the last bit."""
+    env = gym.make(env_id).unwrapped
+    pose, velocity = np.array([0.2, -0.1, 0.4]), np.array([0.1, 0.05, -0.3])
+    env.reset(seed=0, options={"pose": pose, "velocity": velocity})
+    actions = random_actions(200, seed=2) * 1.3  # some beyond [-1, 1]: clipped
+    sim = Simulator()
+    state = make_state(pose, velocity)
+    for a in actions:
+        _, _, terminated, _, info = env.step(a)
+        torque = sim.params.tau_max * np.clip(a.astype(np.float64), -1, 1)
+        state = sim.step(state, torque)
+        np.testing.assert_array_equal(env.state, state)
+        np.testing.assert_array_equal(info["wheel_torque"], torque)
+        np.testing.assert_array_equal(info["pose"], state[:3])
+        np.testing.assert_array_equal(info["velocity"], state[3:6])
+        np.testing.assert_allclose(info["wheel_speed"], sim.wheel_speeds(state), rtol=1e-15, atol=1e-15)
+        if terminated:
+            break
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_info_carries_every_documented_key(env_id):
+    env = gym.make(env_id)
+    _, info = env.reset(seed=0)
+    _, reward, _, _, info = env.step(env.action_space.sample())
+    for key in ("pose", "velocity", "wheel_speed", "wheel_torque", "is_success"):
+        assert key in info
+    task = env.unwrapped.task
+    terms = [info[f"reward_{name}"] for name in task.term_names]
+    assert reward == pytest.approx(sum(terms), abs=1e-12)
+    for name in task.error_names:
+        assert np.isfinite(info[name])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_bad_actions_are_named(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action\[1\] \(wheel 2\) is not finite: nan"):
+        env.step(np.array([0.0, np.nan, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match=r"action must have shape \(3,\)"):
+        env.step(np.zeros(2))
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(TypeError, match=r"unknown argument\(s\) \['arena'\]"):
+        gym.make("Omni3GoToPose-v0", arena=3.0)
+    with pytest.raises(ValueError, match="dt must be"):
+        gym.make("Omni3GoToPose-v0", dt=-0.01)
+    with pytest.raises(ValueError, match="arena_size must be"):
+        gym.make("Omni3GoToPose-v0", arena_size=0)
+    with pytest.raises(ValueError, match="unknown reward weight 'speed'"):
+        gym.make("Omni3GoToPose-v0", reward_weights={"speed": 1.0})
+    with pytest.raises(ValueError, match="RobotParams.m2"):
+        gym.make("Omni3GoToPose-v0", robot={"m2": -1.0})
+    with pytest.raises(ValueError, match="render_mode must be one of"):
+        omni3_gym.envs.GoToPoseEnv(render_mode="ascii")
+    with pytest.raises(ValueError, match="unknown path family 'spiral'"):
+        gym.make("Omni3PathFollowing-v0", path_families=["spiral"])
+    env = gym.make("Omni3GoToPose-v0")
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['target'\]"):
+        env.reset(options={"target": [0, 0, 0]})
+    with pytest.raises(ValueError, match=r"options\['goal'\] must be 3 finite numbers"):
+        env.reset(options={"goal": [0, np.nan, 0]})
+    with pytest.raises(ValueError, match="outside the arena"):
+        env.reset(options={"goal": [5.0, 0, 0]})
+
+
+def test_robot_argument_takes_params_mapping_and_preset():
+    a = gym.make("Omni3GoToPose-v0", robot=omni3_gym.HOBBY_BASE).unwrapped
+    b = gym.make("Omni3GoToPose-v0", robot="hobby").unwrapped
+    c = gym.make("Omni3GoToPose-v0", robot=omni3_gym.HOBBY_BASE.as_dict()).unwrapped
+    assert a.params == b.params == c.params == omni3_gym.HOBBY_BASE
+
+
+def test_render_fps_follows_dt():
+    env = gym.make("Omni3GoToPose-v0", dt=0.05)
+    assert env.unwrapped.metadata["render_fps"] == pytest.approx(20.0)
+    assert gym.make("Omni3GoToPose-v0").unwrapped.metadata["render_fps"] == pytest.approx(50.0)
+
+
+@pytest.mark.slow
+def test_random_policy_million_steps_stay_finite():
+    rng = np.random.default_rng(0)
+    total = 0
+    per_id = 1_000_000 // len(ENV_IDS) + 1
+    for env_id in ENV_IDS:
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        actions = rng.uniform(-1, 1, size=(per_id, 3)).astype(np.float32)
+        for a in actions:
+            obs, reward, terminated, truncated, info = env.step(a)
+            if isinstance(obs, dict):
+                obs = obs["observation"]
+            if not (np.isfinite(reward) and np.isfinite(obs).all()):
+                raise AssertionError(f"{env_id}: non-finite output at step {total}")
+            if terminated or truncated:
+                env.reset()
+            total += 1
+    assert total >= 1_000_000

@@ -1,0 +1,147 @@
+"""Task quantities on analytic cases: errors, success, progress, look-ahead, goal rewards."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from omni3_gym.tasks import paths
+
+
+def test_robot_at_the_goal_at_rest_succeeds_and_terminates():
+    env = gym.make("Omni3GoToPose-v0")
+    env.reset(seed=0, options={"pose": [0.5, 0.5, 1.0], "goal": [0.52, 0.49, 1.05]})
+    _, reward, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))
+    assert terminated and not truncated and info["is_success"]
+    assert info["reward_success"] == 10.0
+    assert info["position_error"] == pytest.approx(np.hypot(0.02, 0.01), rel=1e-9)
+    assert info["heading_error"] == pytest.approx(0.05, rel=1e-9)
+
+
+def test_goal_observation_in_the_robot_frame():
+    env = gym.make("Omni3GoToPose-v0")
+    obs, _ = env.reset(options={"pose": [0.0, 0.0, np.pi / 2], "goal": [0.0, 1.0, 0.0]})
+    np.testing.assert_allclose(obs[:4], [1.0, 0.0, np.sin(-np.pi / 2), np.cos(-np.pi / 2)], atol=1e-6)
+
+
+def test_leaving_the_arena_terminates_with_the_penalty():
+    env = gym.make("Omni3GoToPose-v0", friction_iterations=4)
+    env.reset(seed=0, options={"pose": [1.98, 0.0, 0.0], "velocity": [1.0, 0.0, 0.0], "goal": [0.0, 0.0, 0.0]})
+    for _ in range(10):
+        _, _, terminated, _, info = env.step(np.zeros(3, dtype=np.float32))
+        if terminated:
+            break
+    assert terminated and not info["is_success"]
+    assert info["reward_out_of_arena"] == -10.0
+
+
+def test_sparse_reward():
+    env = gym.make("Omni3GoToPose-v0", reward_type="sparse")
+    env.reset(options={"pose": [0, 0, 0], "goal": [1, 0, 0]})
+    assert env.step(np.zeros(3, dtype=np.float32))[1] == -1.0
+    env.reset(options={"pose": [0, 0, 0], "goal": [0.01, 0, 0]})
+    _, reward, terminated, _, _ = env.step(np.zeros(3, dtype=np.float32))
+    assert reward == 0.0 and terminated
+
+
+def test_progress_reward_telescopes_to_the_potential_change():
+    env = gym.make("Omni3GoToPose-v0")
+    env.reset(seed=2, options={"pose": [0, 0, 0], "goal": [1.0, 0.0, 0.0]})
+    total = 0.0
+    for _ in range(25):
+        _, _, _, _, info = env.step(np.array([1.0, 0.0, -1.0], dtype=np.float32))
+        total += info["reward_progress"]
+    expected = 10.0 * ((1.0 + 0.0) - (info["position_error"] + 0.2 * info["heading_error"]))
+    assert total == pytest.approx(expected, rel=1e-9)
+
+
+def test_circle_path_errors_and_lookahead():
+    env = gym.make("Omni3PathFollowing-v0", start_noise=(0.0, 0.0))
+    obs, info = env.reset(options={"path": {"family": "circle", "radius": 1.0}, "speed": 0.3, "pose": [0.0, 0.0, 0.0]})
+    # the robot at the centre of a unit circle: 1 m to the left of a counter-clockwise path
+    assert info["cross_track_error"] == pytest.approx(1.0, abs=1e-4)
+    obs, info = env.reset(
+        options={"path": {"family": "circle", "radius": 1.0}, "speed": 0.3, "pose": [1.1, 0.0, np.pi / 2]}
+    )
+    assert info["cross_track_error"] == pytest.approx(-0.1, abs=1e-4)  # outside = right of a ccw circle
+    assert info["heading_error"] == pytest.approx(0.0, abs=np.pi / 512 + 1e-9)
+    # look-ahead: the point 0.3 m ahead on the unit circle, in the robot frame (facing +y at (1.1, 0))
+    a = 0.3  # rad = m on a unit circle
+    px, py = np.cos(a) - 1.1, np.sin(a)
+    assert obs[12 + 4] == pytest.approx(py, abs=2e-3)  # robot x axis = world +y
+    assert obs[13 + 4] == pytest.approx(-px, abs=2e-3)
+    assert obs[11] == pytest.approx(0.3)
+
+
+def test_progress_follows_arc_length_and_completion_ends_the_episode():
+    env = gym.make("Omni3PathFollowing-v0", start_noise=(0.0, 0.0), laps=0.05)
+    _, info = env.reset(options={"path": {"family": "circle", "radius": 1.0}, "speed": 0.3})
+    assert info["progress"] == 0.0
+    done = False
+    for _ in range(400):
+        # a rough feed-forward: push along the body x (facing the tangent)
+        _, _, done, _, info = env.step(np.array([0.6, 0.0, -0.6], dtype=np.float32))
+        if done:
+            break
+    assert done and info["is_success"] and info["progress"] >= 1.0
+
+
+def test_straying_ends_the_episode():
+    env = gym.make("Omni3PathFollowing-v0", max_cross_track_error=0.05)
+    env.reset(seed=0, options={"path": "circle", "pose": [0.0, 0.0, 0.0]})
+    _, _, terminated, _, info = env.step(np.zeros(3, dtype=np.float32))
+    assert terminated and info["reward_off_path"] == -10.0 and not info["is_success"]
+
+
+@pytest.mark.parametrize("family", list(paths.FAMILIES))
+def test_paths_are_resampled_at_equal_arc_length(family):
+    points, s, length = paths.make_path(family, np.random.default_rng(0), 512)
+    closed = np.vstack([points, points[:1]])
+    seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
+    np.testing.assert_allclose(seg, length / 512, rtol=0.02)
+    np.testing.assert_allclose(s, np.arange(512) * length / 512, rtol=1e-9)
+
+
+def test_path_lengths_are_analytic():
+    assert paths.make_path("circle", radius=1.5)[2] == pytest.approx(2 * np.pi * 1.5)
+    assert paths.make_path("figure_eight", size=1.0)[2] == pytest.approx(5.2441151, rel=1e-5)  # Bernoulli lemniscate
+    assert paths.make_path("rounded_square", side=2.0, corner_radius=0.3)[2] == pytest.approx(
+        4 * 1.4 + 2 * np.pi * 0.3, rel=1e-5
+    )
+
+
+def test_path_options_are_checked():
+    with pytest.raises(ValueError, match=r"unknown parameter\(s\) \['radius'\] for path family 'figure_eight'"):
+        paths.make_path("figure_eight", radius=1.0)
+    env = gym.make("Omni3PathFollowing-v0")
+    with pytest.raises(ValueError, match="options\\['path'\\] needs 'family' or 'points'"):
+        env.reset(options={"path": {"radius": 1.0}})
+    obs, info = env.reset(options={"path": {"points": [[1, 0], [0, 1], [-1, 0], [0, -1]]}})
+    assert np.isfinite(obs).all()
+
+
+def test_goal_env_reward_is_compute_reward_of_its_goals():
+    env = gym.make("Omni3GoToPoseGoal-v0")
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    achieved, desired, rewards = [], [], []
+    for _ in range(100):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+        assert reward == env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        assert info["is_success"] == (reward == 0.0)
+        achieved.append(obs["achieved_goal"])
+        desired.append(obs["desired_goal"])
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    batch = env.unwrapped.compute_reward(np.array(achieved), np.array(desired), [{}] * len(achieved))
+    assert batch.shape == (len(achieved),)
+    np.testing.assert_array_equal(batch, rewards)
+    # relabelled with the achieved goal, every step is a success
+    np.testing.assert_array_equal(env.unwrapped.compute_reward(np.array(achieved), np.array(achieved), None), 0.0)
+
+
+def test_goal_env_success_does_not_end_the_episode():
+    env = gym.make("Omni3GoToPoseGoal-v0")
+    env.reset(options={"pose": [0, 0, 0], "goal": [0.01, 0, 0]})
+    _, reward, terminated, _, info = env.step(np.zeros(3, dtype=np.float32))
+    assert info["is_success"] and reward == 0.0 and not terminated

@@ -261,8 +261,10 @@ def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3): 
 
 
 @_jit
-def step_batch(kp, code, integrator, h, substeps, iterations, state, torque):  # pragma: no cover - compiled
+def step_batch(kp, code, integrator, h, substeps, iterations, state, torque, active):  # pragma: no cover - compiled
     """Validate and advance a batch: ``state`` (N, 9) in place, ``torque`` (N, 3) N·m.
+
+    Rows where ``active`` (N,) bool is False are neither checked nor stepped.
 
     Returns ``(status, index)``: ``OK`` or the first offending flat index into
     ``torque`` (BAD_TORQUE, TORQUE_LIMIT) or ``state`` (BAD_STATE,
@@ -272,6 +274,8 @@ def step_batch(kp, code, integrator, h, substeps, iterations, state, torque):  #
     n = state.shape[0]
     limit = kp[9] * (1.0 + 1e-12)
     for i in range(n):
+        if not active[i]:
+            continue
         for j in range(3):
             t = torque[i, j]
             if not math.isfinite(t):
@@ -282,6 +286,8 @@ def step_batch(kp, code, integrator, h, substeps, iterations, state, torque):  #
             if not math.isfinite(state[i, j]):
                 return BAD_STATE, i * 9 + j
     for i in range(n):
+        if not active[i]:
+            continue
         step_one(kp, code, integrator, h, substeps, iterations, state[i], torque[i, 0], torque[i, 1], torque[i, 2])
         for j in range(9):
             if not math.isfinite(state[i, j]):

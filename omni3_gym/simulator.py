@@ -75,6 +75,7 @@ class Simulator:
     params: RobotParams = field(init=False, repr=False)
     _kp: np.ndarray = field(init=False, repr=False, compare=False)
     _kernel_args: tuple = field(init=False, repr=False, compare=False)
+    _active_cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", as_robot_params(self.robot))
@@ -105,19 +106,29 @@ class Simulator:
         )
         object.__setattr__(self, "_kernel_args", kernel_args)
 
+    def _all_active(self, n: int) -> np.ndarray:
+        cache = self._active_cache
+        if n not in cache:
+            cache[n] = np.ones(n, dtype=bool)
+        return cache[n]
+
     @property
     def substep(self) -> float:
         """Integration step h = dt / substeps, s."""
         return self.dt / self.substeps
 
-    def step_inplace(self, state: np.ndarray, torque: np.ndarray) -> None:
+    def step_inplace(self, state: np.ndarray, torque: np.ndarray, active: np.ndarray | None = None) -> None:
         """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``torque`` (N, 3) N·m.
+
+        ``active`` (N,) bool, if given, selects the rows to step; the others are left as they are.
 
         Raises ``ValueError`` naming the robot and entry for a non-finite torque,
         a torque beyond ``tau_max``, a non-finite state, or a step whose result
         would not be finite (state then partly advanced: use ``step`` to keep it).
         """
-        status, index = kernels.step_batch(*self._kernel_args, state, torque)  # type: ignore[call-arg]
+        if active is None:
+            active = self._all_active(state.shape[0])
+        status, index = kernels.step_batch(*self._kernel_args, state, torque, active)  # type: ignore[call-arg]
         if status != kernels.OK:
             self._raise(status, index, state, torque)
 

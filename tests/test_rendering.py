@@ -24,7 +24,7 @@ def test_frames_of_a_rollout_follow_the_pose(env_id, tmp_path):
 
     env = gym.make(env_id, render_mode="rgb_array", render_size=400)
     env.reset(seed=0, options={"pose": [0.0, 0.0, 0.0]})
-    half = env.unwrapped.task.view_bounds(env.unwrapped._buffers, 0)
+    half = env.unwrapped.task.view_bounds(env.unwrapped.task_buffers, 0)
     scale = 400 / (2 * half)
     for k in range(30):
         _, _, terminated, truncated, info = env.step(np.array([0.9, 0.0, -0.9], dtype=np.float32))

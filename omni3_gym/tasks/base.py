@@ -7,9 +7,10 @@ this itself.
 
 ``evaluate`` fills ``obs`` (N, observation_size) float32 and ``metrics``
 (N, 3 + len(term_names) + len(error_names)) float64 whose columns are
-``[reward, terminated, is_success, *terms, *errors]``. Rows flagged in
-``reset_mask`` are observed only: their reward, flags and terms are zero and the
-task's running quantities (previous potential, progress) start from them.
+``[reward, terminated, is_success, *terms, *errors]``. ``mode`` (N,) int8 says
+per row: ``STEP`` scores the step just taken; ``RESET`` observes a fresh start
+(reward, flags and terms zero, the task's running quantities such as the previous
+potential or the progress start there); ``SKIP`` leaves the row as it is.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from omni3_gym.params import RobotParams
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
 FIRST_TERM = 3
+# what evaluate does with a row: leave it, score the step just taken, or observe a fresh reset
+SKIP, STEP, RESET = 0, 1, 2
 
 # observation scales: body speeds in m/s are order one, a yaw rate of 5 rad/s maps to 1
 YAW_RATE_SCALE = 0.2

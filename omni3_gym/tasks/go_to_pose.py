@@ -13,7 +13,9 @@ from omni3_gym.kernels import jacobian_rows
 from omni3_gym.params import RobotParams
 from omni3_gym.tasks.base import (
     FIRST_TERM,
+    RESET,
     REWARD,
+    SKIP,
     SUCCESS,
     TERMINATED,
     YAW_RATE_SCALE,
@@ -43,19 +45,25 @@ FINE_SCALE = 0.1  # m: the tanh channels resolve errors at this scale
 OBSERVATION_SIZE = 12
 
 
+@nb.njit(cache=True, inline="always")
+def pose_errors(state, goal):  # pragma: no cover - compiled
+    """World-frame goal offset (dx, dy) m, heading error rad in [-pi, pi), distance m and speed m/s."""
+    dx, dy = goal[0] - state[0], goal[1] - state[1]
+    return dx, dy, wrap_angle(goal[2] - state[2]), math.sqrt(dx * dx + dy * dy), math.hypot(state[3], state[4])
+
+
 @nb.njit(cache=True)
 def go_to_pose_kernel(
-    state, action, goal, potential, reset_mask, kp, weights, tolerances, half_arena, terminate_on_success, obs, metrics
+    state, action, goal, potential, mode, kp, weights, tolerances, half_arena, terminate_on_success, obs, metrics
 ):  # pragma: no cover - compiled
     L = kp[1]
     for i in range(state.shape[0]):
+        if mode[i] == SKIP:
+            continue
         x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
         c, s = math.cos(th), math.sin(th)
-        dx, dy = goal[i, 0] - x, goal[i, 1] - y
+        dx, dy, eth, distance, speed = pose_errors(state[i], goal[i])
         ex, ey = c * dx + s * dy, -s * dx + c * dy  # goal in the body frame, eq. 2.5
-        eth = wrap_angle(goal[i, 2] - th)
-        distance = math.sqrt(dx * dx + dy * dy)
-        speed = math.sqrt(xd * xd + yd * yd)
         j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
         obs[i, 0] = ex
         obs[i, 1] = ey
@@ -77,7 +85,7 @@ def go_to_pose_kernel(
         metrics[i, e0] = distance
         metrics[i, e0 + 1] = abs(eth)
         metrics[i, e0 + 2] = speed
-        if reset_mask[i]:
+        if mode[i] == RESET:
             potential[i] = phi
             for k in range(FIRST_TERM + n_terms):
                 metrics[i, k] = 0.0
@@ -199,13 +207,13 @@ class GoToPose(Task):
             state[3:6] = velocity
         return state
 
-    def evaluate(self, state, action, buffers, reset_mask, obs, metrics) -> None:
+    def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
         go_to_pose_kernel(
             state,
             action,
             buffers["goal"],
             buffers["potential"],
-            reset_mask,
+            mode,
             self._kp,
             self._weights,
             self._tolerances,

@@ -20,33 +20,11 @@ from gymnasium import spaces
 
 from omni3_gym.kernels import jacobian_rows
 from omni3_gym.params import RobotParams
-from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, REWARD, SUCCESS, TERMINATED, YAW_RATE_SCALE
-from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose
+from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, YAW_RATE_SCALE
+from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose, pose_errors
 
 OBSERVATION_SIZE = 10
 GOAL_SIZE = 4
-
-
-@nb.njit(cache=True)
-def goal_observation_kernel(state, goal, kp, observation, achieved, desired):  # pragma: no cover - compiled
-    L = kp[1]
-    for i in range(state.shape[0]):
-        th, xd, yd, thd = state[i, 2], state[i, 3], state[i, 4], state[i, 5]
-        c, s = math.cos(th), math.sin(th)
-        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
-        observation[i, 0] = state[i, 0]
-        observation[i, 1] = state[i, 1]
-        observation[i, 2] = c
-        observation[i, 3] = s
-        observation[i, 4] = c * xd + s * yd
-        observation[i, 5] = -s * xd + c * yd
-        observation[i, 6] = YAW_RATE_SCALE * thd
-        observation[i, 7] = j11 * xd + j12 * yd - L * thd  # eq. 2.7
-        observation[i, 8] = j21 * xd + j22 * yd - L * thd
-        observation[i, 9] = j31 * xd + j32 * yd - L * thd
-        achieved[i, 0], achieved[i, 1], achieved[i, 2], achieved[i, 3] = state[i, 0], state[i, 1], c, s
-        gc, gs = math.cos(goal[i, 2]), math.sin(goal[i, 2])
-        desired[i, 0], desired[i, 1], desired[i, 2], desired[i, 3] = goal[i, 0], goal[i, 1], gc, gs
 
 
 @nb.njit(cache=True)
@@ -70,20 +48,54 @@ def goal_reward_kernel(achieved, desired, tol_position, tol_heading, sparse, rew
 
 
 @nb.njit(cache=True)
-def goal_metrics_kernel(
-    achieved, desired, tol_position, tol_heading, sparse, reset_mask, inner, first_error, metrics
+def goal_kernel(
+    state,
+    goal,
+    kp,
+    tol_position,
+    tol_heading,
+    sparse,
+    half_arena,
+    mode,
+    observation,
+    achieved,
+    desired,
+    metrics,
 ):  # pragma: no cover - compiled
-    """Metrics rows from the goals; termination (leaving the arena) and errors from the inner task."""
-    for i in range(achieved.shape[0]):
+    """Dict observation and metrics rows: reward from the goals, termination on leaving the arena."""
+    L = kp[1]
+    for i in range(state.shape[0]):
+        if mode[i] == SKIP:
+            continue
+        th, xd, yd, thd = state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        c, s = math.cos(th), math.sin(th)
+        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+        observation[i, 0] = state[i, 0]
+        observation[i, 1] = state[i, 1]
+        observation[i, 2] = c
+        observation[i, 3] = s
+        observation[i, 4] = c * xd + s * yd
+        observation[i, 5] = -s * xd + c * yd
+        observation[i, 6] = YAW_RATE_SCALE * thd
+        observation[i, 7] = j11 * xd + j12 * yd - L * thd  # eq. 2.7
+        observation[i, 8] = j21 * xd + j22 * yd - L * thd
+        observation[i, 9] = j31 * xd + j32 * yd - L * thd
+        achieved[i, 0], achieved[i, 1], achieved[i, 2], achieved[i, 3] = state[i, 0], state[i, 1], c, s
+        gc, gs = math.cos(goal[i, 2]), math.sin(goal[i, 2])
+        desired[i, 0], desired[i, 1], desired[i, 2], desired[i, 3] = goal[i, 0], goal[i, 1], gc, gs
+        # the reward of the float32 goals just written, exactly as compute_reward sees them
         reward, success = goal_reward_one(achieved[i], desired[i], tol_position, tol_heading, sparse)
-        if reset_mask[i]:
+        if mode[i] == RESET:
             reward, success = 0.0, False
+        outside = abs(state[i, 0]) > half_arena or abs(state[i, 1]) > half_arena
+        _, _, eth, distance, speed = pose_errors(state[i], goal[i])
         metrics[i, REWARD] = reward
-        metrics[i, TERMINATED] = 0.0 if reset_mask[i] else inner[i, TERMINATED]
+        metrics[i, TERMINATED] = 1.0 if (outside and mode[i] != RESET) else 0.0
         metrics[i, SUCCESS] = 1.0 if success else 0.0
         metrics[i, FIRST_TERM] = reward
-        for k in range(metrics.shape[1] - FIRST_TERM - 1):
-            metrics[i, FIRST_TERM + 1 + k] = inner[i, first_error + k]
+        metrics[i, FIRST_TERM + 1] = distance
+        metrics[i, FIRST_TERM + 2] = abs(eth)
+        metrics[i, FIRST_TERM + 3] = speed
 
 
 class GoToPoseGoal(GoToPose):
@@ -112,7 +124,6 @@ class GoToPoseGoal(GoToPose):
             raise ValueError("tolerances['speed'] does not apply to the goal-conditioned task (success is the pose)")
         super().__init__(params, dt, arena_size, reward_type, None, tolerances, min_goal_distance, start_margin)
         self._tolerances[2] = np.inf
-        self._inner_terms = len(super().term_names)
 
     def observation_space(self) -> spaces.Dict:  # type: ignore[override]
         high = np.full(OBSERVATION_SIZE, OBSERVATION_LIMIT, dtype=np.float32)
@@ -133,27 +144,19 @@ class GoToPoseGoal(GoToPose):
             "desired_goal": np.zeros((n, GOAL_SIZE), dtype=np.float32),
         }
 
-    def new_buffers(self, n: int) -> dict[str, np.ndarray]:
-        buffers = super().new_buffers(n)
-        buffers["scratch_obs"] = np.zeros((n, super().observation_size), dtype=np.float32)
-        buffers["scratch_metrics"] = np.zeros((n, FIRST_TERM + self._inner_terms + len(self.error_names)))
-        return buffers
-
-    def evaluate(self, state, action, buffers, reset_mask, obs, metrics) -> None:
-        scratch = buffers["scratch_metrics"]
-        super().evaluate(state, action, buffers, reset_mask, buffers["scratch_obs"], scratch)
-        goal_observation_kernel(
-            state, buffers["goal"], self._kp, obs["observation"], obs["achieved_goal"], obs["desired_goal"]
-        )
-        goal_metrics_kernel(
-            obs["achieved_goal"],
-            obs["desired_goal"],
+    def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
+        goal_kernel(
+            state,
+            buffers["goal"],
+            self._kp,
             self._tolerances[0],
             self._tolerances[1],
             self.reward_type == "sparse",
-            reset_mask,
-            scratch,
-            FIRST_TERM + self._inner_terms,
+            self.half_arena,
+            mode,
+            obs["observation"],
+            obs["achieved_goal"],
+            obs["desired_goal"],
             metrics,
         )
 

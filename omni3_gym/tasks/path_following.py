@@ -14,7 +14,9 @@ from omni3_gym.params import RobotParams
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
     FIRST_TERM,
+    RESET,
     REWARD,
+    SKIP,
     SUCCESS,
     TERMINATED,
     YAW_RATE_SCALE,
@@ -58,7 +60,7 @@ def path_following_kernel(
     s_proj,
     progress,
     speed_ref,
-    reset_mask,
+    mode,
     kp,
     weights,
     max_cross_track,
@@ -71,13 +73,15 @@ def path_following_kernel(
     n_points = path.shape[1]
     n_terms = weights.shape[0]
     for i in range(state.shape[0]):
+        if mode[i] == SKIP:
+            continue
         x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
         total = length[i]
         spacing = total / n_points
         # closest point on the polyline: a window around the last one, everywhere after a reset
         best = np.inf
         bj, bt = 0, 0.0
-        if reset_mask[i]:
+        if mode[i] == RESET:
             start, stop = 0, n_points
         else:
             start, stop = index[i] - SEARCH_WINDOW, index[i] + SEARCH_WINDOW + 1
@@ -129,7 +133,7 @@ def path_following_kernel(
             obs[i, 13 + 2 * m] = -s * qx + c * qy
         index[i] = bj
         e0 = FIRST_TERM + n_terms
-        if reset_mask[i]:
+        if mode[i] == RESET:
             s_proj[i] = s_now
             progress[i] = 0.0
             for q in range(e0):
@@ -292,7 +296,7 @@ class PathFollowing(Task):
             state[3:6] = velocity
         return state
 
-    def evaluate(self, state, action, buffers, reset_mask, obs, metrics) -> None:
+    def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
         path_following_kernel(
             state,
             action,
@@ -302,7 +306,7 @@ class PathFollowing(Task):
             buffers["s_proj"],
             buffers["progress"],
             buffers["speed_ref"],
-            reset_mask,
+            mode,
             self._kp,
             self._weights,
             self.max_cross_track_error,

@@ -1,0 +1,150 @@
+"""A batch of robots with one task: the arrays and the two operations every environment is built from.
+
+``RobotBatch`` holds the simulator state, the task's buffers, observations and
+metrics of N environments, and offers ``step`` (validate actions, step the
+physics, score the step) and ``reset_rows`` (sample new episodes and observe
+them). The single environment is a batch of one; the Gymnasium vector
+environment and the Stable-Baselines3 VecEnv are batches of N that differ only
+in when they reset.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from omni3_gym import kernels
+from omni3_gym.simulator import Simulator
+from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED, Task
+
+
+@nb.njit(cache=True)
+def action_to_torque(action, tau_max, clipped, torque):  # pragma: no cover - compiled
+    """Clip actions (N, 3) to [-1, 1] into ``clipped`` and scale by tau_max into ``torque``.
+
+    Returns the flat index of the first non-finite entry, or -1.
+    """
+    for i in range(action.shape[0]):
+        for j in range(3):
+            a = action[i, j]
+            if not math.isfinite(a):
+                return i * 3 + j
+            a = min(max(a, -1.0), 1.0)
+            clipped[i, j] = a
+            torque[i, j] = tau_max * a
+    return -1
+
+
+class RobotBatch:
+    """N robots under one task. All arrays have a leading axis of N.
+
+    Attributes:
+        state: (N, 9) simulator state, ``simulator.STATE_SIZE`` layout.
+        obs: (N, obs) float32, or a dict of such arrays for the goal-conditioned task.
+        metrics: (N, 3 + terms + errors) float64, columns ``[reward, terminated, is_success, ...]``.
+        action: (N, 3) the clipped actions of the last step; torque: (N, 3) N·m applied.
+    """
+
+    def __init__(self, simulator: Simulator, task: Task, n: int) -> None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"the number of environments must be an integer >= 1, got {n!r}")
+        self.simulator = simulator
+        self.task = task
+        self.n = int(n)
+        self.tau_max = simulator.params.tau_max
+        self.state = np.zeros((n, 9))
+        self.buffers = task.new_buffers(n)
+        self.obs = task.new_observation(n)
+        self.metrics = np.zeros((n, task.metric_size))
+        self.action = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.wheel_speed = np.zeros((n, 3))
+        self.mode = np.full(n, STEP, dtype=np.int8)
+        self._stepping = np.full(n, STEP, dtype=np.int8)
+        self._kp = simulator.params.kernel_array()
+        names = task.term_names
+        self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
+        self.error_columns = {name: FIRST_TERM + len(names) + k for k, name in enumerate(task.error_names)}
+
+    def as_actions(self, action: Any) -> np.ndarray:
+        """Actions as float64 (N, 3), or a ValueError that says what is wrong."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape == (3,) and self.n == 1:
+            return a.reshape(1, 3)
+        if a.shape != (self.n, 3):
+            expected = "(3,)" if self.n == 1 else f"({self.n}, 3)"
+            raise ValueError(f"action must have shape {expected} (one entry per wheel), got {a.shape}")
+        return a
+
+    def step(self, action: Any, active: np.ndarray | None = None) -> None:
+        """Apply ``tau_max * clip(action, -1, 1)`` over dt to the rows in ``active`` (all by default) and score them."""
+        a = self.as_actions(action)
+        bad = action_to_torque(a, self.tau_max, self.action, self.torque)
+        if bad >= 0:
+            row, wheel = divmod(bad, 3)
+            where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
+            raise ValueError(f"{where} (wheel {wheel + 1}) is not finite: {float(a[row, wheel])!r}")
+        self.simulator.step_inplace(self.state, self.torque, active)
+        if active is None:
+            mode = self._stepping
+        else:
+            mode = self.mode
+            mode[:] = np.where(active, STEP, SKIP)
+        self.task.evaluate(self.state, self.action, self.buffers, mode, self.obs, self.metrics)
+
+    def reset_rows(
+        self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping[str, Any]
+    ) -> None:
+        """Start new episodes in ``rows``, sampling row ``rows[k]`` from ``rngs[k]``, and observe them."""
+        mode = self.mode
+        mode[:] = SKIP
+        for i, rng in zip(rows, rngs, strict=True):
+            start = self.task.reset_row(rng, self.buffers, int(i), options)
+            if not np.all(np.isfinite(start)):
+                raise ValueError(f"reset produced a non-finite start state for environment {int(i)}: {start.tolist()}")
+            self.state[i] = start
+            mode[i] = RESET
+        self.action[rows] = 0.0
+        self.torque[rows] = 0.0
+        self.task.evaluate(self.state, self.action, self.buffers, mode, self.obs, self.metrics)
+
+    # --- read-outs ---------------------------------------------------------------------------
+    @property
+    def rewards(self) -> np.ndarray:
+        return self.metrics[:, 0]
+
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.metrics[:, TERMINATED] > 0.0
+
+    @property
+    def success(self) -> np.ndarray:
+        return self.metrics[:, SUCCESS] > 0.0
+
+    def observation_rows(self, rows: Any = slice(None)) -> Any:
+        """A copy of the observations of ``rows``."""
+        if isinstance(self.obs, dict):
+            return {key: value[rows].copy() for key, value in self.obs.items()}
+        return self.obs[rows].copy()
+
+    def info_arrays(self) -> dict[str, np.ndarray]:
+        """Per-row quantities of the last step as fresh arrays: the keys of every env's ``info``."""
+        kernels.wheel_rates_batch(self._kp, self.state, self.wheel_speed)
+        state = self.state.copy()
+        metrics = self.metrics
+        info: dict[str, np.ndarray] = {
+            "pose": state[:, 0:3],
+            "velocity": state[:, 3:6],
+            "wheel_speed": self.wheel_speed.copy(),
+            "wheel_torque": self.torque.copy(),
+            "is_success": metrics[:, SUCCESS] > 0.0,
+        }
+        for key, column in self.term_columns.items():
+            info[key] = metrics[:, column].copy()
+        for key, column in self.error_columns.items():
+            info[key] = metrics[:, column].copy()
+        return info

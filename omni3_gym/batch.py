@@ -65,6 +65,7 @@ class RobotBatch:
         self.wheel_speed = np.zeros((n, 3))
         self.mode = np.full(n, STEP, dtype=np.int8)
         self._stepping = np.full(n, STEP, dtype=np.int8)
+        self._all_rows = np.ones(n, dtype=bool)
         self._kp = simulator.params.kernel_array()
         names = task.term_names
         self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
@@ -88,10 +89,11 @@ class RobotBatch:
             row, wheel = divmod(bad, 3)
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
             raise ValueError(f"{where} (wheel {wheel + 1}) is not finite: {float(a[row, wheel])!r}")
-        self.simulator.step_inplace(self.state, self.torque, active)
         if active is None:
+            self.simulator.step_inplace(self.state, self.torque, self._all_rows)
             mode = self._stepping
         else:
+            self.simulator.step_inplace(self.state, self.torque, active)
             mode = self.mode
             mode[:] = np.where(active, STEP, SKIP)
         self.task.evaluate(self.state, self.action, self.buffers, mode, self.obs, self.metrics)

@@ -6,8 +6,9 @@ a batch is a loop over robots. ``tests/test_kernels.py`` holds every function
 here against the NumPy reference.
 
 Packed parameters ``kp`` (float64, from ``RobotParams.kernel_array``):
-``[r, L, X11, X33, c, f1, f2, f3, v_s, tau_max, I1, m, Iz]`` with ``X11 = X22``
-and ``X33`` the constant diagonal of X and ``c = 3 I1 / (2 r²)``.
+``[r, L, X11, X33, c, f1, f2, f3, v_s, tau_max, I1, m, Iz, 1/r, 1/X11, 1/X33]``
+with ``X11 = X22`` and ``X33`` the constant diagonal of X and ``c = 3 I1 / (2 r²)``;
+the reciprocals turn the hot path's divisions into multiplications.
 """
 
 from __future__ import annotations
@@ -64,7 +65,8 @@ def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - c
     The implicit friction models contribute nothing here: their forces are
     impulses applied by ``implicit_friction`` after the smooth part of a substep.
     """
-    r, L, x11, x33, cpl = kp[0], kp[1], kp[2], kp[3], kp[4]
+    L, cpl = kp[1], kp[4]
+    inv_r, inv_x11, inv_x33 = kp[13], kp[14], kp[15]
     s, c = math.sin(th), math.cos(th)
     j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
     w1, w2, w3 = t1, t2, t3
@@ -89,9 +91,9 @@ def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - c
             fy = -f2 * _law(code, yd, vs)
         fth = -f3 * _law(code, L * thd, vs)
     # X q2dd = F2 + K^T M11 A1^-1 b - K^T (F1 + tau), eq. 2.15
-    ax = (fx - cpl * thd * yd + (j11 * w1 + j21 * w2 + j31 * w3) / r) / x11
-    ay = (fy + cpl * thd * xd + (j12 * w1 + j22 * w2 + j32 * w3) / r) / x11
-    ath = (fth - L * (w1 + w2 + w3) / r) / x33
+    ax = (fx - cpl * thd * yd + (j11 * w1 + j21 * w2 + j31 * w3) * inv_r) * inv_x11
+    ay = (fy + cpl * thd * xd + (j12 * w1 + j22 * w2 + j32 * w3) * inv_r) * inv_x11
+    ath = (fth - L * (w1 + w2 + w3) * inv_r) * inv_x33
     return ax, ay, ath
 
 
@@ -111,41 +113,45 @@ def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma:
     ``iterations`` sweeps, stopping early once a sweep changes nothing. With
     ``isotropic`` the x and y rows form one disk of radius ``h f2``.
     """
-    r, L, x11, x33 = kp[0], kp[1], kp[2], kp[3]
+    L, x11, x33 = kp[1], kp[2], kp[3]
     f1, f2, f3 = kp[5], kp[6], kp[7]
+    inv_r, inv_x, inv_th = kp[13], kp[14], kp[15]
     j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
-    inv_x, inv_th = 1.0 / x11, 1.0 / x33
-    dz = -L / r
+    # wheel rows D_k = J_k / r, and their images X^-1 D_k^T
+    a11, a12, a21, a22, a31, a32 = j11 * inv_r, j12 * inv_r, j21 * inv_r, j22 * inv_r, j31 * inv_r, j32 * inv_r
+    dz = -L * inv_r
+    b11, b12, b21, b22, b31, b32 = a11 * inv_x, a12 * inv_x, a21 * inv_x, a22 * inv_x, a31 * inv_x, a32 * inv_x
+    bz = dz * inv_th
     # Delassus diagonal D_k X^-1 D_k^T, the same for the three wheels since |J_k[:2]| = 1
-    w_wheel = inv_x / (r * r) + dz * dz * inv_th
+    inv_w = 1.0 / (inv_x * inv_r * inv_r + dz * dz * inv_th)
     b1, b2, b3 = h * f1, h * f2, h * f3
     l1 = l2 = l3 = lx = ly = lt = 0.0
     v0, v1, v2 = xd, yd, thd
     for _ in range(iterations):
         change = 0.0
         # wheel 1
-        new = _clip(l1 - ((j11 * v0 + j12 * v1) / r + dz * v2) / w_wheel, b1)
+        new = _clip(l1 - (a11 * v0 + a12 * v1 + dz * v2) * inv_w, b1)
         dl = new - l1
         l1 = new
-        v0 += inv_x * j11 / r * dl
-        v1 += inv_x * j12 / r * dl
-        v2 += inv_th * dz * dl
+        v0 += b11 * dl
+        v1 += b12 * dl
+        v2 += bz * dl
         change = max(change, abs(dl))
         # wheel 2
-        new = _clip(l2 - ((j21 * v0 + j22 * v1) / r + dz * v2) / w_wheel, b1)
+        new = _clip(l2 - (a21 * v0 + a22 * v1 + dz * v2) * inv_w, b1)
         dl = new - l2
         l2 = new
-        v0 += inv_x * j21 / r * dl
-        v1 += inv_x * j22 / r * dl
-        v2 += inv_th * dz * dl
+        v0 += b21 * dl
+        v1 += b22 * dl
+        v2 += bz * dl
         change = max(change, abs(dl))
         # wheel 3
-        new = _clip(l3 - ((j31 * v0 + j32 * v1) / r + dz * v2) / w_wheel, b1)
+        new = _clip(l3 - (a31 * v0 + a32 * v1 + dz * v2) * inv_w, b1)
         dl = new - l3
         l3 = new
-        v0 += inv_x * j31 / r * dl
-        v1 += inv_x * j32 / r * dl
-        v2 += inv_th * dz * dl
+        v0 += b31 * dl
+        v1 += b32 * dl
+        v2 += bz * dl
         change = max(change, abs(dl))
         # translation
         if isotropic:
@@ -180,12 +186,12 @@ def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma:
 
 @_jit
 def _wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
-    r, L = kp[0], kp[1]
+    L, inv_r = kp[1], kp[13]
     j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
     return (
-        (j11 * xd + j12 * yd - L * thd) / r,  # eq. 2.7
-        (j21 * xd + j22 * yd - L * thd) / r,
-        (j31 * xd + j32 * yd - L * thd) / r,
+        (j11 * xd + j12 * yd - L * thd) * inv_r,  # eq. 2.7
+        (j21 * xd + j22 * yd - L * thd) * inv_r,
+        (j31 * xd + j32 * yd - L * thd) * inv_r,
     )
 
 

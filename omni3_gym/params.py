@@ -148,6 +148,9 @@ class RobotParams:
                 self.I1,
                 self.total_mass,
                 self.yaw_inertia,
+                1.0 / self.r,
+                1.0 / x[0],
+                1.0 / x[2],
             ],
             dtype=np.float64,
         )

@@ -139,18 +139,21 @@ class Omni3Env(gym.Env):
                 "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gym.make"
             )
             return None
+        return self.render_row(self._batch, 0, self._trail)
+
+    def render_row(self, batch: RobotBatch, row: int, trail: Any) -> np.ndarray | None:
+        """Draw environment ``row`` of ``batch`` (this env's own, or a vector env's) in this env's render mode."""
         from omni3_gym.rendering import Renderer
 
         if self._renderer is None:
-            self._renderer = Renderer(self.render_size, self.render_mode, self.metadata["render_fps"])
-        batch = self._batch
+            self._renderer = Renderer(self.render_size, str(self.render_mode), self.metadata["render_fps"])
         frame = self._renderer.draw(
             params=self.params,
-            state=batch.state[0],
-            torque=batch.torque[0],
-            targets=self.task.render_targets(batch.buffers, 0),
-            trail=self._trail,
-            half_width=self.task.view_bounds(batch.buffers, 0),
+            state=batch.state[row],
+            torque=batch.torque[row],
+            targets=self.task.render_targets(batch.buffers, row),
+            trail=trail,
+            half_width=self.task.view_bounds(batch.buffers, row),
         )
         return frame if self.render_mode == "rgb_array" else None
 

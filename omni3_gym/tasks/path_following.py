@@ -24,7 +24,6 @@ from omni3_gym.tasks.base import (
     check_positive,
     check_weights,
     option_vector,
-    wrap_angle,
 )
 
 TERM_NAMES = ("progress", "cross_track", "tracking", "heading", "speed", "effort", "completion", "off_path")
@@ -40,7 +39,7 @@ DEFAULT_WEIGHTS = {
     "off_path": 10.0,  # once, on straying beyond max_cross_track_error
 }
 TRACKING_SCALE = 0.02  # m
-SEARCH_WINDOW = 8  # path segments searched on either side of the last closest one
+SEARCH_WINDOW = 16  # most path segments walked either way from the last closest one per step
 PATH_POINTS = 512
 FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "circle": {"radius": (0.8, 1.5)},
@@ -48,6 +47,16 @@ FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "rounded_square": {"side": (1.6, 2.4)},
     "random": {"radius": (0.8, 1.4)},
 }
+
+
+@nb.njit(cache=True, inline="always")
+def _segment_distance(path, i, j, k, x, y):  # pragma: no cover - compiled
+    """Squared distance from (x, y) to segment j -> k of path i, and the position along it in [0, 1]."""
+    ax, ay = path[i, j, 0], path[i, j, 1]
+    sx, sy = path[i, k, 0] - ax, path[i, k, 1] - ay
+    t = min(max(((x - ax) * sx + (y - ay) * sy) / (sx * sx + sy * sy), 0.0), 1.0)
+    px, py = ax + t * sx - x, ay + t * sy - y
+    return px * px + py * py, t
 
 
 @nb.njit(cache=True)
@@ -78,25 +87,27 @@ def path_following_kernel(
         x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
         total = length[i]
         spacing = total / n_points
-        # closest point on the polyline: a window around the last one, everywhere after a reset
-        best = np.inf
-        bj, bt = 0, 0.0
+        inv_spacing = n_points / total
+        # closest point on the polyline: everywhere after a reset; otherwise walk from the last closest
+        # segment while the distance falls (at most SEARCH_WINDOW segments), which also keeps the
+        # projection on its branch where a figure-eight crosses itself
         if mode[i] == RESET:
-            start, stop = 0, n_points
+            best, bj, bt = np.inf, 0, 0.0
+            for j in range(n_points):
+                d2, t = _segment_distance(path, i, j, (j + 1) % n_points, x, y)
+                if d2 < best:
+                    best, bj, bt = d2, j, t
         else:
-            start, stop = index[i] - SEARCH_WINDOW, index[i] + SEARCH_WINDOW + 1
-        for jj in range(start, stop):
-            j = jj % n_points
-            k = (j + 1) % n_points
-            ax, ay = path[i, j, 0], path[i, j, 1]
-            sx, sy = path[i, k, 0] - ax, path[i, k, 1] - ay
-            seg2 = sx * sx + sy * sy
-            t = ((x - ax) * sx + (y - ay) * sy) / seg2
-            t = min(max(t, 0.0), 1.0)
-            px, py = ax + t * sx - x, ay + t * sy - y
-            d2 = px * px + py * py
-            if d2 < best:
-                best, bj, bt = d2, j, t
+            bj = index[i]
+            best, bt = _segment_distance(path, i, bj, (bj + 1) % n_points, x, y)
+            for direction in (1, -1):
+                j = bj
+                for _ in range(SEARCH_WINDOW):
+                    j = (j + direction) % n_points
+                    d2, t = _segment_distance(path, i, j, (j + 1) % n_points, x, y)
+                    if d2 >= best:
+                        break
+                    best, bj, bt = d2, j, t
         k = (bj + 1) % n_points
         sx, sy = path[i, k, 0] - path[i, bj, 0], path[i, k, 1] - path[i, bj, 1]
         seg = math.sqrt(sx * sx + sy * sy)
@@ -104,14 +115,15 @@ def path_following_kernel(
         px, py = path[i, bj, 0] + bt * sx, path[i, bj, 1] + bt * sy
         s_now = (bj + bt) * spacing
         cross_track = tx * (y - py) - ty * (x - px)  # left of the path is positive
-        eth = wrap_angle(math.atan2(ty, tx) - th)
+        c, s = math.cos(th), math.sin(th)
+        sin_eth, cos_eth = ty * c - tx * s, tx * c + ty * s  # of (path heading - theta)
+        eth = math.atan2(sin_eth, cos_eth)
         v_along = xd * tx + yd * ty
         v_normal = -xd * ty + yd * tx
-        c, s = math.cos(th), math.sin(th)
         j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
         obs[i, 0] = cross_track
-        obs[i, 1] = math.sin(eth)
-        obs[i, 2] = math.cos(eth)
+        obs[i, 1] = sin_eth
+        obs[i, 2] = cos_eth
         obs[i, 3] = v_along - speed_ref[i]
         obs[i, 4] = v_normal
         obs[i, 5] = c * xd + s * yd
@@ -122,11 +134,13 @@ def path_following_kernel(
         obs[i, 10] = j31 * xd + j32 * yd - L * thd
         obs[i, 11] = speed_ref[i]
         for m in range(lookahead.shape[0]):
-            u = (s_now + lookahead[m]) / spacing
+            u = (s_now + lookahead[m]) * inv_spacing
             fl = math.floor(u)
             f = u - fl
-            j = int(fl) % n_points
-            k = (j + 1) % n_points
+            j = int(fl)
+            while j >= n_points:
+                j -= n_points
+            k = j + 1 if j + 1 < n_points else 0
             qx = path[i, j, 0] + f * (path[i, k, 0] - path[i, j, 0]) - x
             qy = path[i, j, 1] + f * (path[i, k, 1] - path[i, j, 1]) - y
             obs[i, 12 + 2 * m] = c * qx + s * qy  # in the robot frame, eq. 2.5
@@ -139,7 +153,11 @@ def path_following_kernel(
             for q in range(e0):
                 metrics[i, q] = 0.0
         else:
-            ds = (s_now - s_proj[i] + 0.5 * total) % total - 0.5 * total
+            ds = s_now - s_proj[i]  # wrapped into [-total/2, total/2): the path is closed
+            if ds >= 0.5 * total:
+                ds -= total
+            elif ds < -0.5 * total:
+                ds += total
             s_proj[i] = s_now
             progress[i] += ds
             completed = progress[i] >= laps * total

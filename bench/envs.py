@@ -1,0 +1,116 @@
+"""Environment stepping throughput on one core.
+
+Usage: python bench/envs.py [--quick] [--ids ID ...]
+
+1. ``gym.make(id)`` single-env ``step`` for each id beside ``Pendulum-v1`` (the same loop:
+   pre-drawn random actions, reset when an episode ends), and the ratio.
+2. The native vector env (``vectorization_mode="vector_entry_point"``) at N = 1, 16, 256,
+   4,096 beside Gymnasium's ``SyncVectorEnv`` of single envs at the same N (observations,
+   rewards and autoreset included), and the ratio.
+3. The SB3 VecEnv (``omni3_gym.sb3.make_sb3_vec_env``) beside SB3's ``DummyVecEnv``.
+
+Every figure is the median of repeated timings in this one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+common.pin_one_core()
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import omni3_gym  # noqa: E402
+
+SIZES = (1, 16, 256, 4096)
+
+
+def single_env_rate(env_id: str, steps: int, repeats: int) -> float:
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, env.action_space.shape[0])).astype(np.float32)
+
+    def run() -> None:
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+
+    return steps / common.median_seconds(run, 1, repeats)
+
+
+def vector_rate(make, n: int, steps: int, repeats: int, sb3: bool) -> float:
+    envs = make(n)
+    if sb3:
+        envs.reset()
+    else:
+        envs.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(8, n, 3)).astype(np.float32)
+
+    def run() -> None:
+        for k in range(steps):
+            envs.step(actions[k % 8])
+
+    return n * steps / common.median_seconds(run, 1, repeats)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="short runs (for tests)")
+    parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
+    args = parser.parse_args()
+    repeats = 3 if args.quick else 5
+    single_steps = 5_000 if args.quick else 40_000
+    print(f"machine: {common.machine()}; one core")
+
+    pendulum = single_env_rate("Pendulum-v1", single_steps, repeats)
+    rows = [["Pendulum-v1", f"{pendulum:,.0f}", f"{1e6 / pendulum:.2f}", "1.00"]]
+    for env_id in args.ids:
+        rate = single_env_rate(env_id, single_steps, repeats)
+        rows.append([env_id, f"{rate:,.0f}", f"{1e6 / rate:.2f}", f"{rate / pendulum:.2f}"])
+    # Pendulum again at the end: the machine's drift over the run shows in the two figures
+    pendulum_end = single_env_rate("Pendulum-v1", single_steps, repeats)
+    rows.append(
+        ["Pendulum-v1 (again)", f"{pendulum_end:,.0f}", f"{1e6 / pendulum_end:.2f}", f"{pendulum_end / pendulum:.2f}"]
+    )
+    print("\n## single env, gym.make(id).step\n")
+    print(common.table(["env", "steps/s", "µs/step", "ratio to Pendulum-v1"], rows))
+
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from omni3_gym.sb3 import make_sb3_vec_env
+
+    for env_id in args.ids:
+        makers = {
+            "native": lambda k, i=env_id: gym.make_vec(i, num_envs=k, vectorization_mode="vector_entry_point"),
+            "sync": lambda k, i=env_id: gym.make_vec(i, num_envs=k, vectorization_mode="sync"),
+            "ours": lambda k, i=env_id: make_sb3_vec_env(i, k, seed=0, monitor=False),
+            "dummy": lambda k, i=env_id: make_vec_env(i, n_envs=k, seed=0),
+        }
+        rows = []
+        for n in SIZES:
+            steps = max(3, (20_000 if not args.quick else 4_000) // n)
+            native = vector_rate(makers["native"], n, steps * 4, repeats, False)
+            sync = vector_rate(makers["sync"], n, steps, repeats, False)
+            ours = vector_rate(makers["ours"], n, steps * 4, repeats, True)
+            dummy = vector_rate(makers["dummy"], n, steps, repeats, True)
+            rows.append([
+                f"{n:,}", f"{native:,.0f}", f"{sync:,.0f}", f"{native / sync:,.1f}x",
+                f"{ours:,.0f}", f"{dummy:,.0f}", f"{ours / dummy:,.1f}x",
+            ])  # fmt: skip
+        print(f"\n## {env_id}, env-steps/s\n")
+        headers = ["N", "native vector", "SyncVectorEnv", "ratio", "SB3 VecEnv (ours)", "DummyVecEnv", "ratio"]
+        print(common.table(headers, rows))
+    print("\ntargets: single-env step ratio >= 1.0; native vector >= 1,000,000 env-steps/s at N = 4,096")
+    print("and >= 30x SyncVectorEnv there")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,188 @@
+"""Native Gymnasium vector environments: N robots stepped as one array computation.
+
+Registered as each id's ``vector_entry_point``::
+
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+
+The physics and the task are the single environment's own (``RobotBatch``); this
+class adds the time limit and Gymnasium 1.x NEXT_STEP autoreset: the step after
+an episode ends ignores that sub-env's action, resets it and returns the reset
+observation with reward 0 and both flags false. ``reset(seed=s)`` seeds sub-env
+``i`` with ``s + i``, so it plays the episodes of a single env seeded ``s + i``.
+"""
+
+from __future__ import annotations
+
+import collections
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from omni3_gym.batch import RobotBatch
+from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, PathFollowingEnv
+from omni3_gym.envs.base import TRAIL_LENGTH, Omni3Env
+
+
+class Omni3VectorEnv(VectorEnv):
+    """N sub-environments of one registered environment class, batched.
+
+    Args:
+        num_envs: number of sub-environments.
+        max_episode_steps: time limit (steps); ``None`` for none. ``gym.make_vec`` passes the registered one.
+        render_index: the sub-environment ``render()`` draws.
+        **env_kwargs: the single environment's arguments (``robot``, ``dt``, task options, ``render_mode``...).
+    """
+
+    env_class: ClassVar[type[Omni3Env]]
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": ["human", "rgb_array"],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self, num_envs: int, *, max_episode_steps: int | None = None, render_index: int = 0, **env_kwargs: Any
+    ) -> None:
+        self.prototype = self.env_class(**env_kwargs)  # validates the arguments and composes simulator and task
+        self.batch = RobotBatch(self.prototype.simulator, self.prototype.task, num_envs)
+        self.num_envs = self.batch.n
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
+        self.max_episode_steps = max_episode_steps
+        if not 0 <= render_index < self.num_envs:
+            raise ValueError(f"render_index must be in [0, {self.num_envs}), got {render_index!r}")
+        self.render_index = render_index
+        self.render_mode = self.prototype.render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.prototype.metadata["render_fps"]}
+        self.single_observation_space = self.prototype.observation_space
+        self.single_action_space = self.prototype.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self.autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._masks: dict[str, np.ndarray] = {}
+        self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
+
+    @property
+    def params(self):
+        return self.prototype.params
+
+    @property
+    def task(self):
+        return self.prototype.task
+
+    def seed_rows(self, seed: int | list[int | None] | None, rows: np.ndarray) -> None:
+        """Give sub-env ``rows[k]`` the generator a single env gets from ``reset(seed=seed + rows[k])``."""
+        if seed is None:
+            return
+        if isinstance(seed, (int, np.integer)):
+            seeds: list[int | None] = [int(seed) + int(i) for i in rows]
+        else:
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seed)} seeds")
+            seeds = [seed[int(i)] for i in rows]
+        for i, s in zip(rows, seeds, strict=True):
+            if s is not None:
+                self.rngs[int(i)] = seeding.np_random(s)[0]
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Reset all sub-envs, or those in ``options["reset_mask"]`` (N bools); other options go to each reset."""
+        super().reset(seed=seed if isinstance(seed, int) else None)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            rows = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"options['reset_mask'] must be {self.num_envs} booleans, got shape {mask.shape}")
+            rows = np.flatnonzero(mask)
+        self.seed_rows(seed, rows)
+        options = self.task.check_options(options)
+        self.batch.reset_rows(rows, [self.rngs[i] for i in rows], options)
+        self.elapsed[rows] = 0
+        self.autoreset[rows] = False
+        if self.render_index in rows:
+            self._trail.clear()
+        self._record_trail()
+        return self.batch.observation_rows(), self._info()
+
+    def step(self, actions: Any):
+        resetting = self.autoreset
+        if resetting.any():
+            active = ~resetting
+            self.batch.step(actions, active)
+            rows = np.flatnonzero(resetting)
+            self.batch.reset_rows(rows, [self.rngs[i] for i in rows], {})
+            self.elapsed[active] += 1
+            self.elapsed[rows] = 0
+            if self.render_index in rows:
+                self._trail.clear()
+        else:
+            active = None
+            self.batch.step(actions)
+            self.elapsed += 1
+        terminated = self.batch.terminated  # zero for the rows just reset
+        if self.max_episode_steps is None:
+            truncated = np.zeros(self.num_envs, dtype=bool)
+        else:
+            truncated = self.elapsed >= self.max_episode_steps
+            if active is not None:
+                truncated &= active
+        self.autoreset = terminated | truncated
+        self._record_trail()
+        return self.batch.observation_rows(), self.batch.rewards.copy(), terminated, truncated, self._info()
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = self.batch.info_arrays()
+        if not self._masks:
+            # every key is present for every sub-env; Gymnasium marks presence with "_key" masks
+            self._masks = {f"_{key}": np.ones(self.num_envs, dtype=bool) for key in info}
+        for key, mask in self._masks.items():
+            info[key] = mask.copy()
+        return info
+
+    def _record_trail(self) -> None:
+        if self.render_mode is not None:
+            state = self.batch.state[self.render_index]
+            self._trail.append((state[0], state[1]))
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """Draw sub-env ``render_index``: one frame in ``rgb_array`` mode (not a tuple of all sub-envs).
+
+        Drawing thousands of sub-envs each step is never what a user of a batched env wants;
+        choose the one to watch with ``render_index``.
+        """
+        if self.render_mode is None:
+            return None
+        return self.prototype.render_row(self.batch, self.render_index, self._trail)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.prototype.close()
+
+
+class GoToPoseVectorEnv(Omni3VectorEnv):
+    """Batched ``Omni3GoToPose-v0``; see ``omni3_gym.envs.GoToPoseEnv``."""
+
+    env_class = GoToPoseEnv
+
+
+class PathFollowingVectorEnv(Omni3VectorEnv):
+    """Batched ``Omni3PathFollowing-v0``; see ``omni3_gym.envs.PathFollowingEnv``."""
+
+    env_class = PathFollowingEnv
+
+
+class GoToPoseGoalVectorEnv(Omni3VectorEnv):
+    """Batched ``Omni3GoToPoseGoal-v0``; see ``omni3_gym.envs.GoToPoseGoalEnv``."""
+
+    env_class = GoToPoseGoalEnv
+    prototype: GoToPoseGoalEnv
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        return self.prototype.compute_reward(achieved_goal, desired_goal, info)

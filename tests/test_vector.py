@@ -1,0 +1,124 @@
+"""The native vector env against SyncVectorEnv over single envs, step for step."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+from omni3_gym import ENV_IDS
+from omni3_gym.vector import Omni3VectorEnv
+
+N = 6
+STEPS = 500
+SHORT_LIMIT = 60  # several episode boundaries within the run
+
+
+def compare(a, b):
+    if isinstance(a, dict):
+        assert set(a) == set(b)
+        for k in a:
+            compare(a[k], b[k])
+    else:
+        np.testing.assert_array_equal(a, b)
+        assert np.asarray(a).dtype == np.asarray(b).dtype
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_native_vector_env_equals_sync_vector_env(env_id):
+    kwargs = {"max_episode_steps": SHORT_LIMIT}
+    native = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec(env_id, num_envs=N, vectorization_mode="sync", **kwargs)
+    assert isinstance(native, Omni3VectorEnv)
+    assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert native.single_observation_space == sync.single_observation_space
+    assert native.observation_space == sync.observation_space
+    assert native.action_space == sync.action_space
+    obs_n, info_n = native.reset(seed=42)
+    obs_s, info_s = sync.reset(seed=42)
+    compare(obs_n, obs_s)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(STEPS):
+        actions = rng.uniform(-1.2, 1.2, size=(N, 3)).astype(np.float32)
+        out_n = native.step(actions)
+        out_s = sync.step(actions)
+        for x, y in zip(out_n[:4], out_s[:4], strict=True):
+            compare(x, y)
+        for key in ("pose", "velocity", "wheel_torque", "is_success"):
+            compare(out_n[4][key], out_s[4][key])
+        ends += int(np.sum(out_n[2] | out_n[3]))
+    assert ends >= 2 * N  # the comparison crossed episode boundaries in every sub-env
+
+
+def test_next_step_autoreset_semantics():
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=3)
+    envs.reset(seed=0)
+    for _ in range(2):
+        _, _, term, trunc, _ = envs.step(np.zeros((2, 3), dtype=np.float32))
+        assert not trunc.any()
+    obs, rew, term, trunc, _ = envs.step(np.zeros((2, 3), dtype=np.float32))
+    assert trunc.all()
+    obs, rew, term, trunc, info = envs.step(np.full((2, 3), np.float32(1.0)))  # ignored: this step resets
+    np.testing.assert_array_equal(rew, 0.0)
+    assert not term.any() and not trunc.any()
+    np.testing.assert_array_equal(info["wheel_torque"], 0.0)
+    np.testing.assert_array_equal(info["velocity"], 0.0)
+
+
+def test_seed_s_plays_the_single_env_episodes_of_seed_s_plus_i():
+    envs = gym.make_vec("Omni3PathFollowing-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=7)
+    for i in range(3):
+        single = gym.make("Omni3PathFollowing-v0")
+        o, _ = single.reset(seed=7 + i)
+        np.testing.assert_array_equal(obs[i], o)
+
+
+def test_partial_reset_with_mask_and_options():
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=0)
+    envs.step(np.full((3, 3), 0.5, dtype=np.float32))
+    before = envs.unwrapped.batch.state.copy()
+    obs2, info = envs.reset(options={"reset_mask": [False, True, False], "goal": [1.0, 1.0, 0.0]})
+    state = envs.unwrapped.batch.state
+    np.testing.assert_array_equal(state[[0, 2]], before[[0, 2]])
+    np.testing.assert_array_equal(envs.unwrapped.batch.buffers["goal"][1], [1.0, 1.0, 0.0])
+    with pytest.raises(ValueError, match="reset_mask"):
+        envs.reset(options={"reset_mask": [True]})
+
+
+def test_vector_errors_name_the_entry():
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    actions = np.zeros((2, 3), dtype=np.float32)
+    actions[1, 0] = np.inf
+    with pytest.raises(ValueError, match=r"action\[1, 0\] \(wheel 1\) is not finite"):
+        envs.step(actions)
+    with pytest.raises(ValueError, match=r"action must have shape \(2, 3\)"):
+        envs.step(np.zeros(3))
+    with pytest.raises(ValueError, match="number of environments"):
+        gym.make_vec("Omni3GoToPose-v0", num_envs=0, vectorization_mode="vector_entry_point")
+
+
+def test_vector_render_draws_the_chosen_sub_env():
+    import os
+
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    envs = gym.make_vec(
+        "Omni3GoToPose-v0", num_envs=3, vectorization_mode="vector_entry_point", render_mode="rgb_array", render_index=2
+    )
+    envs.reset(seed=0)
+    envs.step(np.zeros((3, 3), dtype=np.float32))
+    frame = envs.render()
+    single = gym.make("Omni3GoToPose-v0", render_mode="rgb_array")
+    single.reset(seed=2)
+    single.step(np.zeros(3, dtype=np.float32))
+    np.testing.assert_array_equal(frame, single.render())
+
+
+def test_goal_vector_env_compute_reward_is_batched():
+    envs = gym.make_vec("Omni3GoToPoseGoal-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=0)
+    reward = envs.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], None)
+    assert reward.shape == (4,)
+    np.testing.assert_array_equal(envs.unwrapped.compute_reward(obs["achieved_goal"], obs["achieved_goal"], None), 0)

@@ -22,7 +22,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from omni3_gym.vector import Omni3VectorEnv
+from omni3_gym.vector import Omni3VectorEnv, make_vector_env
 
 
 class Omni3SB3VecEnv(VecEnv):
@@ -141,9 +141,7 @@ def make_sb3_vec_env(
 
     With ``monitor`` (default) it is wrapped in ``VecMonitor`` so episode returns and lengths are logged.
     """
-    native = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
-    if not isinstance(native, Omni3VectorEnv):
-        raise ValueError(f"{env_id!r} is not an omni3_gym environment")
+    native = make_vector_env(env_id, n_envs, **(env_kwargs or {}))
     venv: VecEnv = Omni3SB3VecEnv(native, info_keys=info_keys)
     if seed is not None:
         venv.seed(seed)

@@ -166,6 +166,16 @@ class Omni3VectorEnv(VectorEnv):
         self.prototype.close()
 
 
+def make_vector_env(env_id: str, num_envs: int, **env_kwargs: Any) -> Omni3VectorEnv:
+    """The native vector env of a registered id (``gym.make_vec`` with ``vector_entry_point``), typed."""
+    import gymnasium as gym
+
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    if not isinstance(envs, Omni3VectorEnv):
+        raise ValueError(f"{env_id!r} is not an omni3_gym environment")
+    return envs
+
+
 class GoToPoseVectorEnv(Omni3VectorEnv):
     """Batched ``Omni3GoToPose-v0``; see ``omni3_gym.envs.GoToPoseEnv``."""
 

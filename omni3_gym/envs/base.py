@@ -113,6 +113,11 @@ class Omni3Env(gym.Env):
 
     # --- state access for evaluation and tests ------------------------------------------------
     @property
+    def batch(self) -> RobotBatch:
+        """The batch of one robot behind this env (state, task buffers, metrics); read, do not write."""
+        return self._batch
+
+    @property
     def state(self) -> np.ndarray:
         """A copy of the simulator state (9,): pose, world velocity, wheel angles."""
         return self._batch.state[0].copy()

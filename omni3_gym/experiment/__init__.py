@@ -1,0 +1,1 @@
+"""Training, evaluation and recording of policies (needs the ``train`` extra)."""

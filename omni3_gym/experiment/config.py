@@ -1,0 +1,187 @@
+"""Run configurations: one YAML file says everything about a run, validated on load.
+
+Schema (every key optional unless marked; defaults in ``DEFAULTS``)::
+
+    env:                     # required
+      id: Omni3GoToPose-v0   # required, a registered omni3_gym id
+      kwargs: {}             # the environment's arguments
+    algo: ppo                # required: ppo or sac
+    policy: MlpPolicy
+    algo_kwargs: {}          # keyword arguments of the SB3 algorithm, plain YAML
+      # policy_kwargs.activation_fn is a name (tanh, relu, elu, leaky_relu, gelu, silu), not code
+      # replay_buffer_class is a name (her), with replay_buffer_kwargs beside it
+    n_envs: 16
+    total_timesteps: 1000000
+    normalize: {obs: true, reward: true, clip_obs: 10.0}   # or false
+    eval: {freq: 20000, episodes: 50}                      # freq in environment steps
+    checkpoint: {freq: 100000}                             # environment steps
+    seed: 0
+
+An unknown key, a wrong type or an unknown algorithm raises ``ConfigError`` naming
+the key and the file.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be run; the message names the file and the key."""
+
+
+ALGORITHMS = ("ppo", "sac")
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
+REPLAY_BUFFERS = ("her",)
+
+DEFAULTS: dict[str, Any] = {
+    "env": {"id": None, "kwargs": {}},
+    "algo": None,
+    "policy": "MlpPolicy",
+    "algo_kwargs": {},
+    "n_envs": 16,
+    "total_timesteps": 1_000_000,
+    "normalize": {"obs": True, "reward": True, "clip_obs": 10.0},
+    "eval": {"freq": 20_000, "episodes": 50},
+    "checkpoint": {"freq": 100_000},
+    "seed": 0,
+}
+
+# key -> (type or types, nested schema or None); None types mean "any mapping passed through"
+_SCHEMA: dict[str, Any] = {
+    "env": (dict, {"id": (str, None), "kwargs": (dict, None)}),
+    "algo": (str, None),
+    "policy": (str, None),
+    "algo_kwargs": (dict, None),
+    "n_envs": (int, None),
+    "total_timesteps": (int, None),
+    "normalize": ((dict, bool), {"obs": (bool, None), "reward": (bool, None), "clip_obs": ((int, float), None)}),
+    "eval": (dict, {"freq": (int, None), "episodes": (int, None)}),
+    "checkpoint": (dict, {"freq": (int, None)}),
+    "seed": (int, None),
+}
+
+
+def _type_name(types: Any) -> str:
+    types = types if isinstance(types, tuple) else (types,)
+    names = {dict: "mapping", bool: "boolean", int: "integer", float: "number", str: "string"}
+    return " or ".join(names.get(t, t.__name__) for t in types)
+
+
+def _check(node: Any, schema: dict[str, Any], where: str, source: str) -> None:
+    if not isinstance(node, dict):
+        raise ConfigError(f"{source}: {where or 'the config'} must be a mapping, got {type(node).__name__}")
+    for key, value in node.items():
+        path = f"{where}.{key}" if where else str(key)
+        if key not in schema:
+            raise ConfigError(f"{source}: unknown key '{path}'; known keys here: {sorted(schema)}")
+        types, nested = schema[key]
+        types_t = types if isinstance(types, tuple) else (types,)
+        ok = isinstance(value, types_t) and not (isinstance(value, bool) and bool not in types_t)
+        if not ok:
+            raise ConfigError(f"{source}: '{path}' must be a {_type_name(types)}, got {value!r}")
+        if nested is not None and isinstance(value, dict):
+            _check(value, nested, path, source)
+
+
+def _merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict) and key not in ("algo_kwargs",):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def validate(raw: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
+    """Check ``raw`` against the schema and return it completed with the defaults."""
+    _check(raw, _SCHEMA, "", source)
+    config = _merge(DEFAULTS, raw)
+    if config["normalize"] is True:
+        config["normalize"] = dict(DEFAULTS["normalize"])
+    if not config["env"]["id"]:
+        raise ConfigError(f"{source}: 'env.id' is required")
+    if config["algo"] not in ALGORITHMS:
+        raise ConfigError(f"{source}: 'algo' must be one of {list(ALGORITHMS)}, got {config['algo']!r}")
+    for key in ("n_envs", "total_timesteps", "eval.freq", "eval.episodes", "checkpoint.freq"):
+        node: Any = config
+        for part in key.split("."):
+            node = node[part]
+        if node < 1:
+            raise ConfigError(f"{source}: '{key}' must be >= 1, got {node!r}")
+    import omni3_gym
+
+    if config["env"]["id"] not in omni3_gym.ENV_IDS:
+        raise ConfigError(f"{source}: 'env.id' must be one of {list(omni3_gym.ENV_IDS)}, got {config['env']['id']!r}")
+    kwargs = config["algo_kwargs"]
+    policy_kwargs = kwargs.get("policy_kwargs", {})
+    if not isinstance(policy_kwargs, dict):
+        raise ConfigError(f"{source}: 'algo_kwargs.policy_kwargs' must be a mapping")
+    activation = policy_kwargs.get("activation_fn")
+    if activation is not None and activation not in ACTIVATIONS:
+        raise ConfigError(
+            f"{source}: 'algo_kwargs.policy_kwargs.activation_fn' must be one of {list(ACTIVATIONS)}, "
+            f"got {activation!r}"
+        )
+    buffer = kwargs.get("replay_buffer_class")
+    if buffer is not None and (config["algo"] != "sac" or buffer not in REPLAY_BUFFERS):
+        raise ConfigError(f"{source}: 'algo_kwargs.replay_buffer_class' must be one of {list(REPLAY_BUFFERS)} with sac")
+    return config
+
+
+def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]:
+    """Load, apply ``key.path=value`` overrides (values parsed as YAML) and validate a config file."""
+    path = Path(path)
+    source = str(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError as error:
+        raise ConfigError(f"{source}: no such config file") from error
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{source}: not valid YAML: {error}") from error
+    if raw is None:
+        raw = {}
+    for item in overrides or []:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected key.path=value")
+        key, value = item.split("=", 1)
+        node = raw
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {item!r}: '{part}' is not a mapping")
+        node[parts[-1]] = yaml.safe_load(value)
+    return validate(raw, source)
+
+
+def sb3_kwargs(config: dict[str, Any]) -> dict[str, Any]:
+    """The algorithm's keyword arguments with the names of the schema resolved to objects."""
+    kwargs = copy.deepcopy(config["algo_kwargs"])
+    policy_kwargs = kwargs.get("policy_kwargs")
+    if policy_kwargs and "activation_fn" in policy_kwargs:
+        import torch.nn as nn
+
+        table = {
+            "tanh": nn.Tanh,
+            "relu": nn.ReLU,
+            "elu": nn.ELU,
+            "leaky_relu": nn.LeakyReLU,
+            "gelu": nn.GELU,
+            "silu": nn.SiLU,
+        }
+        policy_kwargs["activation_fn"] = table[policy_kwargs["activation_fn"]]
+    if kwargs.get("replay_buffer_class") == "her":
+        from stable_baselines3 import HerReplayBuffer
+
+        kwargs["replay_buffer_class"] = HerReplayBuffer
+    return kwargs
+
+
+def dump(config: dict[str, Any], path: Path) -> None:
+    path.write_text(yaml.safe_dump(config, sort_keys=False))

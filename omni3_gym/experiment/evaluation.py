@@ -1,0 +1,217 @@
+"""Deterministic evaluation of a policy or the baseline on a fixed, seeded set of scenarios.
+
+Scenario ``k`` is the episode a single env starts with ``reset(seed=EVAL_SEED + k)``
+(and the given reset options), so every policy meets the same scenarios. All
+scenarios run at once in one native vector environment.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omni3_gym.controllers import BaselinePolicy
+from omni3_gym.vector import make_vector_env
+
+EVAL_SEED = 10_000
+Act = Callable[[Any], np.ndarray]
+
+
+def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any]]:
+    """A factory ``make_act(venv) -> act(obs)`` for a trained run, and the run's config.
+
+    ``which``: ``best`` (the best evaluation checkpoint, falling back to ``final``) or ``final``.
+    Observations are normalised with the run's VecNormalize statistics in evaluation mode.
+    """
+    from stable_baselines3 import PPO, SAC
+
+    from omni3_gym.experiment import config as config_module
+
+    run_dir = Path(run_dir)
+    config = config_module.load(run_dir / "config.yaml")
+    if which not in ("best", "final"):
+        raise ValueError(f"which must be 'best' or 'final', got {which!r}")
+    candidates = (
+        [run_dir / "best" / "best_model.zip", run_dir / "model.zip"] if which == "best" else [run_dir / "model.zip"]
+    )
+    path = next((p for p in candidates if p.exists()), None)
+    if path is None:
+        raise FileNotFoundError(f"no trained model in {run_dir} (looked for {', '.join(str(p) for p in candidates)})")
+    algo: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    env = None
+    if config["algo_kwargs"].get("replay_buffer_class") == "her":
+        from omni3_gym.sb3 import make_sb3_vec_env
+
+        env = make_sb3_vec_env(config["env"]["id"], 1, env_kwargs=config["env"]["kwargs"])  # HER needs one to load
+    model = algo.load(path, env=env, device="cpu")
+    normalizer = None
+    stats = run_dir / "vecnormalize.pkl"
+    if config["normalize"] and stats.exists():
+        with open(stats, "rb") as f:
+            normalizer = pickle.load(f)
+        normalizer.training = False
+        normalizer.norm_reward = False
+
+    def make_act(_venv: Any) -> Act:
+        def act(obs: Any) -> np.ndarray:
+            if normalizer is not None:
+                obs = normalizer.normalize_obs(obs)
+            actions, _ = model.predict(obs, deterministic=True)
+            return actions
+
+        return act
+
+    return make_act, config
+
+
+def baseline_act(venv: Any) -> Act:
+    policy = BaselinePolicy(venv)
+    return lambda _obs: policy.actions()
+
+
+def run_scenarios(
+    env_id: str,
+    make_act: Callable[[Any], Act],
+    episodes: int = 100,
+    env_kwargs: dict[str, Any] | None = None,
+    options: dict[str, Any] | None = None,
+    seed: int = EVAL_SEED,
+) -> list[dict[str, Any]]:
+    """Run scenarios ``seed + k`` for k < ``episodes`` to their first end; per-episode metrics."""
+    venv = make_vector_env(env_id, episodes, **(env_kwargs or {}))
+    native = venv
+    params, dt = native.params, native.prototype.simulator.dt
+    act = make_act(native)
+    obs, info = venv.reset(seed=seed, options=options)
+    n = episodes
+    finished = np.zeros(n, dtype=bool)
+    steps = np.zeros(n, dtype=np.int64)
+    effort = np.zeros(n)
+    work = np.zeros(n)
+    abs_work = np.zeros(n)
+    saturated = np.zeros(n)
+    cross_sq = np.zeros(n)
+    cross_max = np.zeros(n)
+    heading_sq = np.zeros(n)
+    results: list[dict[str, Any] | None] = [None] * n
+    path_task = "cross_track_error" in info
+    while not finished.all():
+        obs, _, terminated, truncated, info = venv.step(act(obs))
+        live = ~finished
+        torque, speed = info["wheel_torque"], info["wheel_speed"]
+        steps[live] += 1
+        effort[live] += (np.sum(torque**2, axis=1) * dt)[live]
+        power = np.sum(torque * speed, axis=1)
+        work[live] += (power * dt)[live]
+        abs_work[live] += (np.sum(np.abs(torque * speed), axis=1) * dt)[live]
+        saturated[live] += (np.max(np.abs(torque), axis=1) >= params.tau_max * (1 - 1e-9))[live]
+        if path_task:
+            cross = info["cross_track_error"]
+            cross_sq[live] += (cross**2)[live]
+            cross_max[live] = np.maximum(cross_max[live], np.abs(cross)[live])
+            heading_sq[live] += (info["heading_error"] ** 2)[live]
+        for i in np.flatnonzero(live & (terminated | truncated)):
+            k = int(steps[i])
+            row: dict[str, Any] = {
+                "scenario": int(seed + i),
+                "success": bool(info["is_success"][i]),
+                "terminated": bool(terminated[i]),
+                "steps": k,
+                "time": k * dt,
+                "heading_error": float(info["heading_error"][i]),
+                "control_effort": float(effort[i]),
+                "mechanical_work": float(work[i]),
+                "absolute_work": float(abs_work[i]),
+                "saturation_fraction": float(saturated[i] / k),
+            }
+            if path_task:
+                row |= {
+                    "cross_track_rms": float(np.sqrt(cross_sq[i] / k)),
+                    "cross_track_max": float(cross_max[i]),
+                    "heading_rms": float(np.sqrt(heading_sq[i] / k)),
+                    "progress": float(info["progress"][i]),
+                }
+            else:
+                row["position_error"] = float(info["position_error"][i])
+            results[i] = row
+        finished |= terminated | truncated
+    venv.close()
+    return [r for r in results if r is not None]
+
+
+def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Aggregate metrics over episodes (the keys of ``eval.json``)."""
+
+    def column(key: str, only_success: bool = False) -> np.ndarray:
+        return np.array([e[key] for e in episodes if key in e and (e["success"] or not only_success)], dtype=float)
+
+    def stats(values: np.ndarray) -> dict[str, float | None]:
+        if values.size == 0:
+            return {"mean": None, "median": None, "p95": None, "max": None}
+        return {
+            "mean": float(values.mean()),
+            "median": float(np.median(values)),
+            "p95": float(np.percentile(values, 95)),
+            "max": float(values.max()),
+        }
+
+    out: dict[str, Any] = {
+        "episodes": len(episodes),
+        "success_rate": float(np.mean([e["success"] for e in episodes])),
+        "time_to_goal": stats(column("time", only_success=True)),
+        "final_heading_error": stats(column("heading_error")),
+        "control_effort": stats(column("control_effort")),
+        "mechanical_work": stats(column("mechanical_work")),
+        "absolute_work": stats(column("absolute_work")),
+        "saturation_fraction": stats(column("saturation_fraction")),
+    }
+    if episodes and "position_error" in episodes[0]:
+        out["final_position_error"] = stats(column("position_error"))
+    if episodes and "cross_track_rms" in episodes[0]:
+        out["cross_track_rms"] = stats(column("cross_track_rms"))
+        out["cross_track_max"] = stats(column("cross_track_max"))
+        out["heading_rms"] = stats(column("heading_rms"))
+    return out
+
+
+ROWS = [
+    ("success rate", "success_rate", None, 100.0, "%"),
+    ("time to goal, median", "time_to_goal", "median", 1.0, "s"),
+    ("final position error, mean", "final_position_error", "mean", 100.0, "cm"),
+    ("final position error, p95", "final_position_error", "p95", 100.0, "cm"),
+    ("final heading error, mean", "final_heading_error", "mean", 180.0 / np.pi, "°"),
+    ("final heading error, p95", "final_heading_error", "p95", 180.0 / np.pi, "°"),
+    ("cross-track RMS, mean", "cross_track_rms", "mean", 100.0, "cm"),
+    ("cross-track max, max", "cross_track_max", "max", 100.0, "cm"),
+    ("heading RMS, mean", "heading_rms", "mean", 180.0 / np.pi, "°"),
+    ("control effort ∫Στ²dt, mean", "control_effort", "mean", 1.0, "N²m²s"),
+    ("mechanical work ∫τ·ψ̇dt, mean", "mechanical_work", "mean", 1.0, "J"),
+    ("steps at torque limit", "saturation_fraction", "mean", 100.0, "%"),
+]
+
+
+def table(summaries: dict[str, dict[str, Any]]) -> str:
+    """A Markdown table with one column per summary."""
+    names = list(summaries)
+    lines = ["| metric | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for label, key, stat, scale, unit in ROWS:
+        cells = []
+        for name in names:
+            value = summaries[name].get(key)
+            if isinstance(value, dict):
+                value = value.get(stat)
+            cells.append("-" if value is None else f"{value * scale:.2f}")
+        if all(c == "-" for c in cells):
+            continue
+        lines.append(f"| {label} ({unit}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2))

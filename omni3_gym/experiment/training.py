@@ -1,0 +1,227 @@
+"""Training with Stable-Baselines3 on the batched SB3 VecEnv, with checkpoints and resumption.
+
+A run folder holds::
+
+    config.yaml        the resolved config          command.txt    the command line
+    versions.json      Python, omni3_gym, SB3, torch, gymnasium, numpy
+    tb/                TensorBoard logs             eval/          evaluations.npz (success rate)
+    best/              best_model.zip (by evaluation reward)
+    checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.pkl, model_replay_buffer_<...>.pkl
+    model.zip          final model                  vecnormalize.pkl   final normalisation statistics
+    summary.json       steps, wall-clock seconds, steps per second
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import re
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omni3_gym.experiment import config as config_module
+
+
+def versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import omni3_gym
+
+    return {
+        "python": platform.python_version(),
+        "omni3_gym": omni3_gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def new_run_dir(config_path: Path, root: Path = Path("runs")) -> Path:
+    """``runs/<config name>-<UTC time>``, with a suffix if that exists: no run overwrites another."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    base = root / f"{config_path.stem}-{stamp}"
+    candidate, k = base, 1
+    while candidate.exists():
+        candidate = Path(f"{base}-{k}")
+        k += 1
+    return candidate
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
+    found = []
+    for path in (run_dir / "checkpoints").glob("model_*_steps.zip"):
+        match = re.fullmatch(r"model_(\d+)_steps\.zip", path.name)
+        if match:
+            found.append((int(match.group(1)), path))
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
+
+
+class _StopOnSignal:
+    """Turns SIGINT and SIGTERM into a clean stop at the next environment step."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopOnSignal:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        self.requested = True
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _make_envs(config: dict[str, Any], seed: int, n_envs: int, training: bool):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from omni3_gym.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(config["env"]["id"], n_envs, seed=seed, env_kwargs=config["env"]["kwargs"])
+    norm = config["normalize"]
+    if norm:
+        venv = VecNormalize(
+            venv,
+            training=training,
+            norm_obs=norm["obs"],
+            norm_reward=norm["reward"] and training,
+            clip_obs=norm["clip_obs"],
+            gamma=config["algo_kwargs"].get("gamma", 0.99),
+        )
+    return venv
+
+
+def train(
+    config: dict[str, Any],
+    run_dir: Path,
+    command: list[str] | None = None,
+    resume: bool = False,
+    progress_bar: bool = True,
+    verbose: int = 0,
+) -> dict[str, Any]:
+    """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the summary."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    run_dir = Path(run_dir)
+    algo_class: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    n_envs = config["n_envs"]
+    seed = config["seed"]
+    if resume:
+        found = latest_checkpoint(run_dir)
+        if found is None:
+            raise FileNotFoundError(f"{run_dir}: no checkpoint to resume from (checkpoints/model_*_steps.zip)")
+    else:
+        if run_dir.exists() and any(run_dir.iterdir()):
+            raise FileExistsError(f"{run_dir} exists and is not empty; a run never overwrites another")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        config_module.dump(config, run_dir / "config.yaml")
+        (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
+    with open(run_dir / "command.txt", "a") as f:
+        f.write(" ".join(command or sys.argv) + "\n")
+
+    venv = _make_envs(config, seed, n_envs, training=True)
+    eval_env = _make_envs(config, seed + 1_000_000, min(config["eval"]["episodes"], 16), training=False)
+    if resume:
+        path, steps_done = found  # type: ignore[misc]
+        stats = run_dir / "checkpoints" / f"model_vecnormalize_{steps_done}_steps.pkl"
+        if isinstance(venv, VecNormalize) and stats.exists():
+            venv = VecNormalize.load(str(stats), venv.venv)
+        model = algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        buffer = run_dir / "checkpoints" / f"model_replay_buffer_{steps_done}_steps.pkl"
+        if config["algo"] == "sac" and buffer.exists():
+            model.load_replay_buffer(buffer)
+    else:
+        kwargs = config_module.sb3_kwargs(config)
+        model = algo_class(
+            config["policy"],
+            venv,
+            seed=seed,
+            device="cpu",
+            verbose=verbose,
+            tensorboard_log=str(run_dir / "tb"),
+            **kwargs,
+        )
+        steps_done = 0
+
+    stopper = _StopOnSignal()
+
+    class StopWhenAsked(BaseCallback):
+        def _on_step(self) -> bool:
+            return not stopper.requested
+
+    per_call = max(1, n_envs)
+    callbacks = CallbackList([
+        StopWhenAsked(),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=config["eval"]["episodes"],
+            eval_freq=max(1, config["eval"]["freq"] // per_call),
+            best_model_save_path=str(run_dir / "best"),
+            log_path=str(run_dir / "eval"),
+            deterministic=True,
+            verbose=verbose,
+        ),
+        CheckpointCallback(
+            save_freq=max(1, config["checkpoint"]["freq"] // per_call),
+            save_path=str(run_dir / "checkpoints"),
+            name_prefix="model",
+            save_replay_buffer=config["algo"] == "sac",
+            save_vecnormalize=True,
+        ),
+    ])  # fmt: skip
+    remaining = config["total_timesteps"] - steps_done
+    start = time.perf_counter()
+    with stopper:
+        if remaining > 0:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callbacks,
+                progress_bar=progress_bar,
+                reset_num_timesteps=not resume,
+                tb_log_name=config["algo"],
+            )
+    elapsed = time.perf_counter() - start
+    interrupted = stopper.requested
+    steps = int(model.num_timesteps)
+    if interrupted:
+        checkpoints = run_dir / "checkpoints"
+        checkpoints.mkdir(exist_ok=True)
+        model.save(checkpoints / f"model_{steps}_steps.zip")
+        if isinstance(venv, VecNormalize):
+            venv.save(str(checkpoints / f"model_vecnormalize_{steps}_steps.pkl"))
+        if config["algo"] == "sac":
+            model.save_replay_buffer(checkpoints / f"model_replay_buffer_{steps}_steps.pkl")
+    else:
+        model.save(run_dir / "model.zip")
+        if isinstance(venv, VecNormalize):
+            venv.save(str(run_dir / "vecnormalize.pkl"))
+    previous = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
+    summary = {
+        "algo": config["algo"],
+        "env_id": config["env"]["id"],
+        "timesteps": steps,
+        "finished": not interrupted,
+        "wall_clock_seconds": previous.get("wall_clock_seconds", 0.0) + elapsed,
+        "steps_per_second_this_session": (steps - steps_done) / elapsed if elapsed > 0 else None,
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    venv.close()
+    eval_env.close()
+    return summary

@@ -1,0 +1,69 @@
+"""Evaluate a trained run or the baseline controller on a fixed, seeded set of scenarios.
+
+    python train/evaluate.py --run-dir DIR [--model best|final] [--episodes 100] [--out FILE] [--compare]
+    python train/evaluate.py --policy baseline --env Omni3GoToPose-v0 [--out FILE]
+    options: --path FAMILY --speed V   fix the path family and reference speed (path following)
+
+Prints a table and writes eval.json (into the run folder, or to --out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_scenarios, summarize, table, write_json
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--run-dir", type=Path)
+    parser.add_argument("--model", choices=["best", "final"], default="best")
+    parser.add_argument("--policy", choices=["run", "baseline"], default="run")
+    parser.add_argument("--env", help="environment id (with --policy baseline)")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--compare", action="store_true", help="also run the baseline on the same scenarios")
+    parser.add_argument("--path", help="path family for every scenario (path following)")
+    parser.add_argument("--speed", type=float, help="reference speed in m/s for every scenario (path following)")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be >= 1")
+    options: dict[str, Any] = {}
+    if args.path:
+        options["path"] = args.path
+    if args.speed is not None:
+        options["speed"] = args.speed
+    summaries: dict[str, dict[str, Any]] = {}
+    try:
+        if args.policy == "baseline":
+            if not args.env:
+                parser.error("--policy baseline needs --env ID")
+            env_id, env_kwargs = args.env, {}
+            if args.run_dir:
+                parser.error("--policy baseline takes --env, not --run-dir")
+        else:
+            if not args.run_dir:
+                parser.error("give --run-dir DIR, or --policy baseline --env ID")
+            make_act, config = load_run_policy(args.run_dir, args.model)
+            env_id, env_kwargs = config["env"]["id"], config["env"]["kwargs"]
+            episodes = run_scenarios(env_id, make_act, args.episodes, env_kwargs, options or None)
+            summaries[f"{config['algo']} ({args.model})"] = summarize(episodes)
+        if args.policy == "baseline" or args.compare:
+            episodes_b = run_scenarios(env_id, baseline_act, args.episodes, env_kwargs, options or None)
+            summaries["baseline"] = summarize(episodes_b)
+    except (FileNotFoundError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(f"{env_id}, {args.episodes} scenarios" + (f", options {options}" if options else ""))
+    print(table(summaries))
+    out = args.out or (args.run_dir / "eval.json" if args.run_dir else Path(f"eval-{env_id}.json"))
+    write_json(out, {"env_id": env_id, "env_kwargs": env_kwargs, "options": options, "results": summaries})
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""Record a trained run or the baseline on chosen scenarios: video, trajectory CSV and a figure.
+
+    python train/record.py --run-dir DIR [--model best|final] [--scenarios 0 1] [--out-dir DIR] [--format mp4|gif]
+    python train/record.py --policy baseline --env Omni3PathFollowing-v0 --path circle --speed 0.3
+    add --compare to draw the baseline beside the run in the figure
+
+Scenario k is the evaluation scenario k (seed 10000 + k), as in evaluate.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from omni3_gym.experiment.evaluation import baseline_act, load_run_policy
+from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--run-dir", type=Path)
+    parser.add_argument("--model", choices=["best", "final"], default="best")
+    parser.add_argument("--policy", choices=["run", "baseline"], default="run")
+    parser.add_argument("--env")
+    parser.add_argument("--scenarios", type=int, nargs="+", default=[0])
+    parser.add_argument("--out-dir", type=Path)
+    parser.add_argument("--format", choices=["mp4", "gif"], default="mp4")
+    parser.add_argument("--no-video", action="store_true")
+    parser.add_argument("--compare", action="store_true")
+    parser.add_argument("--path")
+    parser.add_argument("--speed", type=float)
+    args = parser.parse_args(argv)
+    options: dict[str, Any] = {}
+    if args.path:
+        options["path"] = args.path
+    if args.speed is not None:
+        options["speed"] = args.speed
+    try:
+        policies = []
+        if args.policy == "baseline":
+            if not args.env:
+                parser.error("--policy baseline needs --env ID")
+            env_id, env_kwargs = args.env, {}
+        else:
+            if not args.run_dir:
+                parser.error("give --run-dir DIR, or --policy baseline --env ID")
+            make_act, config = load_run_policy(args.run_dir, args.model)
+            env_id, env_kwargs = config["env"]["id"], config["env"]["kwargs"]
+            policies.append((config["algo"], make_act))
+        if args.policy == "baseline" or args.compare:
+            policies.append(("baseline", baseline_act))
+    except (FileNotFoundError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    out_dir = args.out_dir or ((args.run_dir / "recordings") if args.run_dir else Path(f"recordings-{env_id}"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for scenario in args.scenarios:
+        episodes, labels = [], []
+        for label, make_act in policies:
+            episode = rollout(env_id, make_act, scenario, env_kwargs, options or None, frames=not args.no_video)
+            stem = out_dir / f"{label}_scenario{scenario}"
+            write_csv(stem.with_suffix(".csv"), episode["records"])
+            if not args.no_video:
+                write_video(stem.with_suffix(f".{args.format}"), episode["frames"], 1.0 / episode["dt"])
+            episodes.append(episode)
+            labels.append(label)
+            outcome = "success" if episode["success"] else "no success"
+            print(f"{label}, scenario {scenario}: {len(episode['records']) - 1} steps, {outcome} -> {stem}.*")
+        figure = out_dir / f"scenario{scenario}.png"
+        write_figure(figure, episodes, labels, f"{env_id}, scenario {scenario}")
+        print(f"wrote {figure}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""Train PPO or SAC on an omni3_gym environment from a YAML config.
+
+    python train/train.py configs/ppo_go_to_pose.yaml [--run-dir DIR] [--seed S] [--timesteps N]
+                          [--set key.path=value ...] [--no-progress]
+    python train/train.py --resume DIR
+
+Ctrl-C or SIGTERM saves a checkpoint before exiting; ``--resume`` continues from the
+latest checkpoint to the configured total step count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from omni3_gym.experiment import config as config_module
+from omni3_gym.experiment.training import new_run_dir, train
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("config", nargs="?", type=Path, help="YAML run config (see configs/)")
+    parser.add_argument("--run-dir", type=Path, help="run folder (default runs/<config>-<time>); must be new or empty")
+    parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--timesteps", type=int, help="total environment steps (overrides the config)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--verbose", type=int, default=0)
+    args = parser.parse_args(argv)
+    command = [sys.executable, *sys.argv] if argv is None else ["train/train.py", *argv]
+    try:
+        if args.resume:
+            if args.config or args.set or args.seed is not None:
+                parser.error("--resume takes the run's own config; do not pass a config, --set or --seed")
+            overrides = [f"total_timesteps={args.timesteps}"] if args.timesteps else []
+            config = config_module.load(args.resume / "config.yaml", overrides)
+            run_dir = args.resume
+        else:
+            if args.config is None:
+                parser.error("a config file is required (or --resume DIR)")
+            overrides = list(args.set)
+            if args.seed is not None:
+                overrides.append(f"seed={args.seed}")
+            if args.timesteps is not None:
+                overrides.append(f"total_timesteps={args.timesteps}")
+            config = config_module.load(args.config, overrides)
+            run_dir = args.run_dir or new_run_dir(args.config)
+        summary = train(config, run_dir, command, resume=bool(args.resume), progress_bar=not args.no_progress,
+                        verbose=args.verbose)  # fmt: skip
+    except (config_module.ConfigError, FileExistsError, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(json.dumps({"run_dir": str(run_dir), **summary}, indent=2))
+    return 0 if summary["finished"] else 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -320,6 +320,26 @@ def accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: no co
 
 
 @_jit
+def full_accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: no cover - compiled
+    """All six accelerations (N, 6) = [psi_ddot, q2_ddot] into ``out``: eq. 2.15, both lines.
+
+    q1 line: ``psi_ddot = A1^-1 b - K q2_ddot = (J_dot q2_dot + J q2_ddot) / r``.
+    """
+    L, inv_r = kp[1], kp[13]
+    for i in range(pose.shape[0]):
+        th, xd, yd, thd = pose[i, 2], velocity[i, 0], velocity[i, 1], velocity[i, 2]
+        ax, ay, at = acceleration(kp, code, th, xd, yd, thd, torque[i, 0], torque[i, 1], torque[i, 2])
+        s, c = math.sin(th), math.cos(th)
+        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+        # dJ/dtheta of the (x, y) columns, times theta_dot
+        k11, k12, k21, k22, k31, k32 = -j12 * thd, j11 * thd, -j22 * thd, j21 * thd, -j32 * thd, j31 * thd
+        out[i, 0] = (k11 * xd + k12 * yd + j11 * ax + j12 * ay - L * at) * inv_r
+        out[i, 1] = (k21 * xd + k22 * yd + j21 * ax + j22 * ay - L * at) * inv_r
+        out[i, 2] = (k31 * xd + k32 * yd + j31 * ax + j32 * ay - L * at) * inv_r
+        out[i, 3], out[i, 4], out[i, 5] = ax, ay, at
+
+
+@_jit
 def wheel_rates_batch(kp, state, out):  # pragma: no cover - compiled
     """psi_dot (N, 3) rad/s of a batch of states (N, 9) into ``out``, eq. 2.7."""
     for i in range(state.shape[0]):

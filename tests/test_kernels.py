@@ -56,3 +56,14 @@ def test_implicit_friction_solves_the_coulomb_conditions(isotropic):
     # slow inputs are stopped completely: the bounds can absorb them
     slow = implicit_friction_numpy(p, theta, v_in * 1e-4, h, 200)
     np.testing.assert_allclose(slow, 0.0, atol=1e-12)
+
+
+def test_compiled_six_accelerations_equal_the_kkt_solve():
+    p = RobotParams(friction="coulomb")
+    rng = np.random.default_rng(3)
+    pose, velocity = rng.normal(size=(300, 3)), rng.normal(size=(300, 3))
+    torque = rng.uniform(-0.7, 0.7, size=(300, 3))
+    out = np.empty((300, 6))
+    kernels.full_accelerations_batch(p.kernel_array(), p.friction_code, pose, velocity, torque, out)
+    kkt = dyn.forward_dynamics_kkt(p, pose, velocity, torque)
+    assert np.max(np.abs(out - kkt) / np.abs(kkt).max(axis=1, keepdims=True)) <= 1e-12

@@ -69,6 +69,8 @@ def test_every_config_trains_evaluates_and_records(config_path, tmp_path, capsys
     assert json.loads((run / "summary.json").read_text())["timesteps"] >= 512
     assert any((run / "checkpoints").glob("model_*_steps.zip"))
     assert any((run / "tb").iterdir())
+    if (run / "best" / "best_model.zip").exists() and result_normalizes(run):
+        assert (run / "best" / "vecnormalize.pkl").exists()  # the statistics that go with the best model
     assert evaluate_cli.main(["--run-dir", str(run), "--model", "final", "--episodes", "3", "--compare"]) == 0
     result = json.loads((run / "eval.json").read_text())
     assert set(result["results"]) == {f"{result_algo(run)} (final)", "baseline"}
@@ -80,6 +82,10 @@ def test_every_config_trains_evaluates_and_records(config_path, tmp_path, capsys
     assert list(out.glob("*.gif")) and list(out.glob("*.csv"))
     header = (next(out.glob("*.csv"))).read_text().splitlines()[0].split(",")
     assert header[:7] == ["t", "x", "y", "theta", "x_dot", "y_dot", "theta_dot"]
+
+
+def result_normalizes(run: Path) -> bool:
+    return bool(yaml.safe_load((run / "config.yaml").read_text())["normalize"])
 
 
 def result_algo(run: Path) -> str:

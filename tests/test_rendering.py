@@ -1,6 +1,7 @@
 """Rendered frames: size, type, and the drawn robot moving with the pose."""
 
 import os
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -68,3 +69,22 @@ def test_render_without_mode_warns_and_returns_none():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
+
+
+def test_human_mode_draws_to_a_window_headless():
+    env = gym.make("Omni3PathFollowing-v0", render_mode="human", render_size=128)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(3, dtype=np.float32))  # human mode renders on every step
+    assert env.render() is None
+    env.close()
+
+
+def test_missing_pygame_gives_the_install_command(monkeypatch):
+    from gymnasium.error import DependencyNotInstalled
+
+    monkeypatch.setitem(sys.modules, "pygame", None)  # import pygame now raises ImportError
+    env = gym.make("Omni3GoToPose-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    with pytest.raises(DependencyNotInstalled, match=r'pip install "omni3_gym\[render\]"'):
+        env.render()

@@ -50,7 +50,9 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
         env = make_sb3_vec_env(config["env"]["id"], 1, env_kwargs=config["env"]["kwargs"])  # HER needs one to load
     model = algo.load(path, env=env, device="cpu")
     normalizer = None
-    stats = run_dir / "vecnormalize.pkl"
+    stats = path.parent / "vecnormalize.pkl"  # the statistics saved with that model
+    if not stats.exists():
+        stats = run_dir / "vecnormalize.pkl"
     if config["normalize"] and stats.exists():
         with open(stats, "rb") as f:
             normalizer = pickle.load(f)

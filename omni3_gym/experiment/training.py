@@ -5,7 +5,7 @@ A run folder holds::
     config.yaml        the resolved config          command.txt    the command line
     versions.json      Python, omni3_gym, SB3, torch, gymnasium, numpy
     tb/                TensorBoard logs             eval/          evaluations.npz (success rate)
-    best/              best_model.zip (by evaluation reward)
+    best/              best_model.zip (by evaluation reward) and its vecnormalize.pkl
     checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.pkl, model_replay_buffer_<...>.pkl
     model.zip          final model                  vecnormalize.pkl   final normalisation statistics
     summary.json       steps, wall-clock seconds, steps per second
@@ -166,11 +166,20 @@ def train(
         def _on_step(self) -> bool:
             return not stopper.requested
 
+    class SaveNormalizationWithBest(BaseCallback):
+        """Keeps the VecNormalize statistics of the best model beside it, as the evaluation needs both."""
+
+        def _on_step(self) -> bool:
+            if isinstance(venv, VecNormalize):
+                venv.save(str(run_dir / "best" / "vecnormalize.pkl"))
+            return True
+
     per_call = max(1, n_envs)
     callbacks = CallbackList([
         StopWhenAsked(),
         EvalCallback(
             eval_env,
+            callback_on_new_best=SaveNormalizationWithBest(),
             n_eval_episodes=config["eval"]["episodes"],
             eval_freq=max(1, config["eval"]["freq"] // per_call),
             best_model_save_path=str(run_dir / "best"),

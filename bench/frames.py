@@ -35,7 +35,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "figures")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    frame("Omni3GoToPose-v0", {"pose": [-1.2, -1.0, 0.0], "goal": [1.0, 0.8, 2.5]}, 75, args.out / "go_to_pose_frame.png")
+    frame(
+        "Omni3GoToPose-v0", {"pose": [-1.2, -1.0, 0.0], "goal": [1.0, 0.8, 2.5]}, 75, args.out / "go_to_pose_frame.png"
+    )
     frame("Omni3PathFollowing-v0", {"path": {"family": "figure_eight", "size": 1.5}, "speed": 0.5}, 400,
           args.out / "path_following_frame.png")  # fmt: skip
     print(f"wrote {args.out / 'go_to_pose_frame.png'} and {args.out / 'path_following_frame.png'}")

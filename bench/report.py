@@ -17,7 +17,6 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 import formulations  # noqa: E402
-
 import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
@@ -35,7 +34,9 @@ FRICTIONLESS = P.replace(friction="none")
 MODELS = ["coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic", "implicit", "implicit_isotropic"]
 
 
-def reference_rollout(params: RobotParams, start: np.ndarray, torques: np.ndarray, dt: float, coupling: bool = True) -> np.ndarray:
+def reference_rollout(
+    params: RobotParams, start: np.ndarray, torques: np.ndarray, dt: float, coupling: bool = True
+) -> np.ndarray:
     """DOP853 at rtol 1e-12 of eq. 2.15 (optionally without the wheel-inertia coupling term), held torques."""
 
     def rhs(_t: float, q: np.ndarray, torque: np.ndarray) -> np.ndarray:
@@ -280,7 +281,11 @@ def figures(data: dict[str, Any], folder: Path) -> dict[str, str]:
         for k, lab in enumerate(["x_dot (m/s)", "y_dot (m/s)", "theta_dot (rad/s)"]):
             ax.plot(t, s[:, 3 + k], label=f"{lab}")
             ax.plot(t, a[:, 3 + k], "k--", lw=1)
-        ax.set(xlabel="time (s)", ylabel="velocity (m/s, rad/s)", title="velocities (dashed: " + case["label"].split(":")[0] + ")")
+        ax.set(
+            xlabel="time (s)",
+            ylabel="velocity (m/s, rad/s)",
+            title="velocities (dashed: " + case["label"].split(":")[0] + ")",
+        )
         ax = axes[row, 2]
         for k in range(3):
             ax.plot(t, case["wheel_speed"][:, k], label=f"wheel {k + 1}")
@@ -295,7 +300,11 @@ def figures(data: dict[str, Any], folder: Path) -> dict[str, str]:
     fig, ax = plt.subplots(figsize=(6, 5))
     ax.plot(c["with"][:, 0], c["with"][:, 1], label="with wheel-inertia coupling (eq. 2.15)")
     ax.plot(c["without"][:, 0], c["without"][:, 1], "--", label="coupling term left out")
-    ax.set(xlabel="x (m)", ylabel="y (m)", title=f"coasting at 0.5 m/s while spinning at 6 rad/s, {c['seconds']:g} s, no friction")
+    ax.set(
+        xlabel="x (m)",
+        ylabel="y (m)",
+        title=f"coasting at 0.5 m/s while spinning at 6 rad/s, {c['seconds']:g} s, no friction",
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -342,9 +351,17 @@ def figures(data: dict[str, Any], folder: Path) -> dict[str, str]:
     axes[1].loglog([default["ns_per_robot_step"]], [default["error"]], "r*", markersize=16, label="default")
     hs = np.array([0.02, 0.02 / 32])
     axes[0].loglog(hs, default["error"] * (hs / 0.01) ** 4, "k:", lw=1, label="slope 4")
-    axes[0].loglog(hs, g["results"]["semi_implicit_euler"]["rows"][0]["error"] * (hs / 0.02), "k--", lw=1, label="slope 1")
-    axes[0].set(xlabel="substep h (s)", ylabel=f"max position error over {g['seconds']:g} s (m)", title="accuracy vs DOP853 (friction off)")
-    axes[1].set(xlabel="cost (ns per robot-step, batch of 1,024)", ylabel="max position error (m)", title="accuracy vs cost")
+    axes[0].loglog(
+        hs, g["results"]["semi_implicit_euler"]["rows"][0]["error"] * (hs / 0.02), "k--", lw=1, label="slope 1"
+    )
+    axes[0].set(
+        xlabel="substep h (s)",
+        ylabel=f"max position error over {g['seconds']:g} s (m)",
+        title="accuracy vs DOP853 (friction off)",
+    )
+    axes[1].set(
+        xlabel="cost (ns per robot-step, batch of 1,024)", ylabel="max position error (m)", title="accuracy vs cost"
+    )
     for ax in axes:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
@@ -355,7 +372,15 @@ def figures(data: dict[str, Any], folder: Path) -> dict[str, str]:
     labels = ["forward (m/s)", "lateral (m/s)", "yaw rate (rad/s)"]
     for j in range(3):
         line = axes[0].plot(k["t"], k["achieved"][:, j], label=f"dynamic model: {labels[j]}")[0]
-        axes[0].step(k["t"], k["command"][:, j], "--", where="post", color=line.get_color(), lw=1, label=f"command = kinematic model: {labels[j]}")
+        axes[0].step(
+            k["t"],
+            k["command"][:, j],
+            "--",
+            where="post",
+            color=line.get_color(),
+            lw=1,
+            label=f"command = kinematic model: {labels[j]}",
+        )
     axes[0].set(xlabel="time (s)", ylabel="body velocity (m/s, rad/s)", title="commanded vs achieved body velocity")
     axes[1].plot(k["kinematic"][:, 0], k["kinematic"][:, 1], "--", label="kinematic (velocity-command) model")
     axes[1].plot(k["dynamic"][:, 0], k["dynamic"][:, 1], label="dynamic model, torque-limited tracking")
@@ -382,7 +407,9 @@ def headline(data: dict[str, Any]) -> dict[str, float]:
         "fast_vs_kkt_batch": kkt["batch_ns_per_robot"] / fast["batch_ns_per_robot"],
         "generic_vs_kkt_batch": kkt["batch_ns_per_robot"] / generic["batch_ns_per_robot"],
         "coupling_error": data["coupling"]["position_difference"],
-        "coast_error_implicit": abs(data["friction"]["coast"]["implicit"]["distance"] - data["friction"]["analytic"]["distance"]),
+        "coast_error_implicit": abs(
+            data["friction"]["coast"]["implicit"]["distance"] - data["friction"]["analytic"]["distance"]
+        ),
         "default_error": next(r for r in data["integrators"]["results"]["rk4"]["rows"] if r["substeps"] == 2)["error"],
         "kinematic_final_difference": data["kinematic"]["final_position_difference"],
     }
@@ -409,8 +436,8 @@ def markdown(data: dict[str, Any], figs: dict[str, str], seconds: float) -> str:
         "",
         formulations.table(data["formulations"]),
         "",
-        f"All agree to {h['max_difference']:.1e} relative. On remark 1 (\"lower dimension, higher computational",
-        f"efficiency\"): implemented generically, the embedding is not cheaper than the KKT solve it avoids",
+        f'All agree to {h["max_difference"]:.1e} relative. On remark 1 ("lower dimension, higher computational',
+        'efficiency"): implemented generically, the embedding is not cheaper than the KKT solve it avoids',
         f"(KKT / embedding cost per robot in a batch: {h['generic_vs_kkt_batch']:.2f}): it trades one 9×9 solve for",
         "two 3×3 solves and several products. The gain is real once the embedding is carried out by hand for this",
         "robot: X is constant and diagonal (J^T J = diag(3/2, 3/2, 3 L²)), so the accelerations are a closed",
@@ -446,7 +473,7 @@ def markdown(data: dict[str, Any], figs: dict[str, str], seconds: float) -> str:
         "",
         f"![friction](figures/{figs['friction']})",
         "",
-        f"Coast-down from 0.5 m/s along world x at heading 0 (wheels 1 and 3 slide, wheel 2 does not spin): the analytic",
+        "Coast-down from 0.5 m/s along world x at heading 0 (wheels 1 and 3 slide, wheel 2 does not spin): the analytic",
         f"deceleration (f2 + sqrt(3) f1 / r) / X11 gives a stopping distance of {100 * f['analytic']['distance']:.2f} cm after",
         f"{f['analytic']['time']:.3f} s. A torque of 0.05 N·m on wheels 1 and 3 (opposed) pushes with 2.17 N, below the",
         "3.07 N of sliding friction, for 5 s from rest.",
@@ -482,7 +509,7 @@ def markdown(data: dict[str, Any], figs: dict[str, str], seconds: float) -> str:
         "",
         f"Random torques for {e['none']['t'][-1]:.0f} s. With friction off the kinetic energy equals the motor work to",
         f"{e['none']['balance_residual']:.1e} of the largest energy (motor work counted as tau · Δpsi per step under held",
-        f"torques). With the default friction the friction work T - T0 - W_motor never increases (steps where it rose by",
+        "torques). With the default friction the friction work T - T0 - W_motor never increases (steps where it rose by",
         f"more than 1e-9 J: {e['implicit']['friction_work_increases']}). The constraint r psi_dot = J q2_dot holds to",
         f"{max(e['none']['constraint_residual'], e['implicit']['constraint_residual']):.1e} m/s over both runs: wheel speeds",
         "are a function of the pose velocity, not a separately integrated state.",

@@ -37,7 +37,9 @@ def _perp(v: np.ndarray) -> np.ndarray:
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
 
 
-def newton_euler_accelerations(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, torque: ArrayLike) -> np.ndarray:
+def newton_euler_accelerations(
+    params: RobotParams, pose: ArrayLike, velocity: ArrayLike, torque: ArrayLike
+) -> np.ndarray:
     """All six accelerations (..., 6) = [psi_ddot (3), x_ddot, y_ddot, theta_ddot], and nothing else."""
     pose = np.asarray(pose, dtype=np.float64)
     velocity = np.asarray(velocity, dtype=np.float64)
@@ -51,7 +53,9 @@ def newton_euler_accelerations(params: RobotParams, pose: ArrayLike, velocity: A
     d = np.stack([np.sin(WHEEL_ANGLES), -np.cos(WHEEL_ANGLES)], axis=-1)
 
     def rotate(v: np.ndarray) -> np.ndarray:  # (3, 2) body -> (..., 3, 2) world
-        return np.stack([c[..., None] * v[:, 0] - s[..., None] * v[:, 1], s[..., None] * v[:, 0] + c[..., None] * v[:, 1]], axis=-1)
+        return np.stack(
+            [c[..., None] * v[:, 0] - s[..., None] * v[:, 1], s[..., None] * v[:, 0] + c[..., None] * v[:, 1]], axis=-1
+        )
 
     u, w = rotate(d), rotate(p)
     w_perp = _perp(w)

@@ -75,7 +75,8 @@ def newton_euler_accelerations(
     system[..., 1, 3:] = -u[..., 1]
     system[..., 2, 3:] = -lever
     rhs[..., :3] = F2
-    # wheels: u . a + (u . w_perp) theta_ddot + (r² / I1) f = r (tau + F1) / I1 + omega² u . w - omega u_perp . (v + omega w_perp)
+    # wheels: u . a + (u . w_perp) theta_ddot + (r² / I1) f
+    #           = r (tau + F1) / I1 + omega² u . w - omega u_perp . (v + omega w_perp)
     system[..., 3:, 0] = u[..., 0]
     system[..., 3:, 1] = u[..., 1]
     system[..., 3:, 2] = np.sum(u * w_perp, axis=-1)

@@ -5,7 +5,7 @@ env:
 algo: sac
 policy: MultiInputPolicy
 n_envs: 8
-total_timesteps: 600000
+total_timesteps: 400000
 algo_kwargs:
   learning_rate: 1.0e-3
   buffer_size: 1000000

@@ -24,6 +24,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from omni3_gym.kernels import jacobian_rows
 from omni3_gym.params import RobotParams
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
@@ -42,6 +43,21 @@ OBSERVATION_LIMIT = 1.0e3
 def wrap_angle(a: float) -> float:  # pragma: no cover - compiled
     """Angle in [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@nb.njit(cache=True, inline="always")
+def write_motion(obs, i, k, c, s, xd, yd, thd, L):  # pragma: no cover - compiled
+    """Entries k..k+5 of row i: body velocity (2, m/s), yaw rate × 0.2, wheel rim speeds r psi_dot (3, m/s).
+
+    ``c``, ``s`` are cos and sin of the heading; the rim speeds are eq. 2.7 times r.
+    """
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+    obs[i, k] = c * xd + s * yd  # eq. 2.5
+    obs[i, k + 1] = -s * xd + c * yd
+    obs[i, k + 2] = YAW_RATE_SCALE * thd
+    obs[i, k + 3] = j11 * xd + j12 * yd - L * thd  # eq. 2.7
+    obs[i, k + 4] = j21 * xd + j22 * yd - L * thd
+    obs[i, k + 5] = j31 * xd + j32 * yd - L * thd
 
 
 def check_weights(kind: str, given: Mapping[str, float] | None, defaults: Mapping[str, float]) -> dict[str, float]:

@@ -9,7 +9,6 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from omni3_gym.kernels import jacobian_rows
 from omni3_gym.params import RobotParams
 from omni3_gym.tasks.base import (
     FIRST_TERM,
@@ -18,12 +17,12 @@ from omni3_gym.tasks.base import (
     SKIP,
     SUCCESS,
     TERMINATED,
-    YAW_RATE_SCALE,
     Task,
     check_positive,
     check_weights,
     option_vector,
     wrap_angle,
+    write_motion,
 )
 
 TERM_NAMES = ("progress", "distance", "heading", "effort", "time", "success", "out_of_arena")
@@ -64,17 +63,11 @@ def go_to_pose_kernel(
         c, s = math.cos(th), math.sin(th)
         dx, dy, eth, distance, speed = pose_errors(state[i], goal[i])
         ex, ey = c * dx + s * dy, -s * dx + c * dy  # goal in the body frame, eq. 2.5
-        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
         obs[i, 0] = ex
         obs[i, 1] = ey
         obs[i, 2] = math.sin(eth)
         obs[i, 3] = math.cos(eth)
-        obs[i, 4] = c * xd + s * yd
-        obs[i, 5] = -s * xd + c * yd
-        obs[i, 6] = YAW_RATE_SCALE * thd
-        obs[i, 7] = j11 * xd + j12 * yd - L * thd  # rim speed r psi_dot, eq. 2.7
-        obs[i, 8] = j21 * xd + j22 * yd - L * thd
-        obs[i, 9] = j31 * xd + j32 * yd - L * thd
+        write_motion(obs, i, 4, c, s, xd, yd, thd, L)
         obs[i, 10] = math.tanh(ex / FINE_SCALE)
         obs[i, 11] = math.tanh(ey / FINE_SCALE)
         success = distance < tolerances[0] and abs(eth) < tolerances[1] and speed < tolerances[2]

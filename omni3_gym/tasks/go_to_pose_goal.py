@@ -18,9 +18,8 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from omni3_gym.kernels import jacobian_rows
 from omni3_gym.params import RobotParams
-from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, YAW_RATE_SCALE
+from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, write_motion
 from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose, pose_errors
 
 OBSERVATION_SIZE = 10
@@ -69,17 +68,11 @@ def goal_kernel(
             continue
         th, xd, yd, thd = state[i, 2], state[i, 3], state[i, 4], state[i, 5]
         c, s = math.cos(th), math.sin(th)
-        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
         observation[i, 0] = state[i, 0]
         observation[i, 1] = state[i, 1]
         observation[i, 2] = c
         observation[i, 3] = s
-        observation[i, 4] = c * xd + s * yd
-        observation[i, 5] = -s * xd + c * yd
-        observation[i, 6] = YAW_RATE_SCALE * thd
-        observation[i, 7] = j11 * xd + j12 * yd - L * thd  # eq. 2.7
-        observation[i, 8] = j21 * xd + j22 * yd - L * thd
-        observation[i, 9] = j31 * xd + j32 * yd - L * thd
+        write_motion(observation, i, 4, c, s, xd, yd, thd, L)
         achieved[i, 0], achieved[i, 1], achieved[i, 2], achieved[i, 3] = state[i, 0], state[i, 1], c, s
         gc, gs = math.cos(goal[i, 2]), math.sin(goal[i, 2])
         desired[i, 0], desired[i, 1], desired[i, 2], desired[i, 3] = goal[i, 0], goal[i, 1], gc, gs

@@ -9,7 +9,6 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from omni3_gym.kernels import jacobian_rows
 from omni3_gym.params import RobotParams
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
@@ -19,11 +18,11 @@ from omni3_gym.tasks.base import (
     SKIP,
     SUCCESS,
     TERMINATED,
-    YAW_RATE_SCALE,
     Task,
     check_positive,
     check_weights,
     option_vector,
+    write_motion,
 )
 
 TERM_NAMES = ("progress", "cross_track", "tracking", "heading", "speed", "effort", "completion", "off_path")
@@ -120,18 +119,12 @@ def path_following_kernel(
         eth = math.atan2(sin_eth, cos_eth)
         v_along = xd * tx + yd * ty
         v_normal = -xd * ty + yd * tx
-        j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
         obs[i, 0] = cross_track
         obs[i, 1] = sin_eth
         obs[i, 2] = cos_eth
         obs[i, 3] = v_along - speed_ref[i]
         obs[i, 4] = v_normal
-        obs[i, 5] = c * xd + s * yd
-        obs[i, 6] = -s * xd + c * yd
-        obs[i, 7] = YAW_RATE_SCALE * thd
-        obs[i, 8] = j11 * xd + j12 * yd - L * thd  # rim speed r psi_dot, eq. 2.7
-        obs[i, 9] = j21 * xd + j22 * yd - L * thd
-        obs[i, 10] = j31 * xd + j32 * yd - L * thd
+        write_motion(obs, i, 5, c, s, xd, yd, thd, L)
         obs[i, 11] = speed_ref[i]
         for m in range(lookahead.shape[0]):
             u = (s_now + lookahead[m]) * inv_spacing

@@ -1,6 +1,6 @@
 """Evaluate a trained run or the baseline controller on a fixed, seeded set of scenarios.
 
-    python train/evaluate.py --run-dir DIR [--model best|final] [--episodes 100] [--out FILE] [--compare]
+    python train/evaluate.py --run-dir DIR [--model best|final|latest] [--episodes 100] [--out FILE] [--compare]
     python train/evaluate.py --policy baseline --env Omni3GoToPose-v0 [--out FILE]
     options: --path FAMILY --speed V   fix the path family and reference speed (path following)
 
@@ -20,7 +20,7 @@ from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_s
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run-dir", type=Path)
-    parser.add_argument("--model", choices=["best", "final"], default="best")
+    parser.add_argument("--model", choices=["best", "final", "latest"], default="best")
     parser.add_argument("--policy", choices=["run", "baseline"], default="run")
     parser.add_argument("--env", help="environment id (with --policy baseline)")
     parser.add_argument("--episodes", type=int, default=100)

@@ -1,6 +1,7 @@
 """Record a trained run or the baseline on chosen scenarios: video, trajectory CSV and a figure.
 
-    python train/record.py --run-dir DIR [--model best|final] [--scenarios 0 1] [--out-dir DIR] [--format mp4|gif]
+    python train/record.py --run-dir DIR [--model best|final|latest] [--scenarios 0 1] [--out-dir DIR]
+                            [--format mp4|gif]
     python train/record.py --policy baseline --env Omni3PathFollowing-v0 --path circle --speed 0.3
     add --compare to draw the baseline beside the run in the figure
 
@@ -21,7 +22,7 @@ from omni3_gym.experiment.recording import rollout, write_csv, write_figure, wri
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run-dir", type=Path)
-    parser.add_argument("--model", choices=["best", "final"], default="best")
+    parser.add_argument("--model", choices=["best", "final", "latest"], default="best")
     parser.add_argument("--policy", choices=["run", "baseline"], default="run")
     parser.add_argument("--env")
     parser.add_argument("--scenarios", type=int, nargs="+", default=[0])

@@ -25,7 +25,8 @@ Act = Callable[[Any], np.ndarray]
 def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any]]:
     """A factory ``make_act(venv) -> act(obs)`` for a trained run, and the run's config.
 
-    ``which``: ``best`` (the best evaluation checkpoint, falling back to ``final``) or ``final``.
+    ``which``: ``best`` (the best evaluation checkpoint, falling back to ``final``), ``final``, or
+    ``latest`` (the latest periodic checkpoint, e.g. of an interrupted run).
     Observations are normalised with the run's VecNormalize statistics in evaluation mode.
     """
     from stable_baselines3 import PPO, SAC
@@ -34,11 +35,16 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
 
     run_dir = Path(run_dir)
     config = config_module.load(run_dir / "config.yaml")
-    if which not in ("best", "final"):
-        raise ValueError(f"which must be 'best' or 'final', got {which!r}")
-    candidates = (
-        [run_dir / "best" / "best_model.zip", run_dir / "model.zip"] if which == "best" else [run_dir / "model.zip"]
-    )
+    from omni3_gym.experiment.training import latest_checkpoint
+
+    if which not in ("best", "final", "latest"):
+        raise ValueError(f"which must be 'best', 'final' or 'latest', got {which!r}")
+    found = latest_checkpoint(run_dir)
+    candidates = {
+        "best": [run_dir / "best" / "best_model.zip", run_dir / "model.zip"],
+        "final": [run_dir / "model.zip"],
+        "latest": [] if found is None else [found[0]],
+    }[which]
     path = next((p for p in candidates if p.exists()), None)
     if path is None:
         raise FileNotFoundError(f"no trained model in {run_dir} (looked for {', '.join(str(p) for p in candidates)})")
@@ -51,7 +57,10 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
     model = algo.load(path, env=env, device="cpu")
     normalizer = None
     stats = path.parent / "vecnormalize.pkl"  # the statistics saved with that model
-    if not stats.exists():
+    if which == "latest" or not (stats.exists() or (run_dir / "vecnormalize.pkl").exists()):
+        if found is not None:  # a checkpoint's own statistics, or an interrupted run's latest
+            stats = run_dir / "checkpoints" / f"model_vecnormalize_{found[1]}_steps.pkl"
+    elif not stats.exists():
         stats = run_dir / "vecnormalize.pkl"
     if config["normalize"] and stats.exists():
         with open(stats, "rb") as f:

@@ -273,7 +273,7 @@ def figures(data: dict[str, Any], folder: Path) -> dict[str, str]:
         ax.plot(s[:, 0], s[:, 1], label="simulation")
         ax.plot(a[:, 0], a[:, 1], "k--", label=case["label"])
         ax.set(xlabel="x (m)", ylabel="y (m)", title=name)
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")
         span = max(0.05, float(np.abs(s[:, :2]).max()) * 1.1)  # a spin in place has no extent to autoscale to
         ax.set_xlim(-span, span)
         ax.set_ylim(-span, span)
@@ -334,7 +334,8 @@ def figures(data: dict[str, Any], folder: Path) -> dict[str, str]:
         ax.plot(run["t"], run["energy"], label="kinetic energy T (J)")
         ax.plot(run["t"], run["motor_work"], label="motor work ∫ tau·psi_dot dt (J)")
         ax.plot(run["t"], run["friction_work"], label="friction work T - T0 - W_motor (J)")
-        ax.set(xlabel="time (s)", ylabel="energy (J)", title=f"random torques, {title}")
+        note = " (T and the motor work coincide)" if key == "none" else ""
+        ax.set(xlabel="time (s)", ylabel="energy (J)", title=f"random torques, {title}{note}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     names["energy"] = _save(fig, folder / "energy.png")
@@ -556,6 +557,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs")
     args = parser.parse_args()
+    common.pin_one_core()
     start = time.perf_counter()
     data = compute(args.quick)
     figs = figures(data, args.out / "figures")

@@ -5,7 +5,7 @@ env:
 algo: sac
 policy: MlpPolicy
 n_envs: 4
-total_timesteps: 300000
+total_timesteps: 120000
 algo_kwargs:
   learning_rate: 1.0e-3
   buffer_size: 300000

@@ -29,6 +29,8 @@ INTEGRATORS: dict[str, int] = {"semi_implicit_euler": SEMI_IMPLICIT_EULER, "rk4"
 OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT = 0, 1, 2, 3, 4
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True)
+# the stages of a step: inlined by numba itself so that LLVM optimises each substep as one block
+_inline = nb.njit(cache=True, fastmath=False, nogil=True, inline="always")
 
 
 @_jit
@@ -65,9 +67,30 @@ def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - c
     The implicit friction models contribute nothing here: their forces are
     impulses applied by ``implicit_friction`` after the smooth part of a substep.
     """
+    return _acceleration(kp, code, math.sin(th), math.cos(th), xd, yd, thd, t1, t2, t3)
+
+
+@_inline
+def derivative(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
+    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos."""
+    s, c = math.sin(th), math.cos(th)
+    ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
+    L, inv_r = kp[1], kp[13]
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+    return (
+        ax,
+        ay,
+        ath,
+        (j11 * xd + j12 * yd - L * thd) * inv_r,
+        (j21 * xd + j22 * yd - L * thd) * inv_r,
+        (j31 * xd + j32 * yd - L * thd) * inv_r,
+    )
+
+
+@_inline
+def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
     L, cpl = kp[1], kp[4]
     inv_r, inv_x11, inv_x33 = kp[13], kp[14], kp[15]
-    s, c = math.sin(th), math.cos(th)
     j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
     w1, w2, w3 = t1, t2, t3
     fx, fy, fth = 0.0, 0.0, 0.0
@@ -102,7 +125,7 @@ def _clip(value, bound):  # pragma: no cover - compiled
     return min(max(value, -bound), bound)
 
 
-@_jit
+@_inline
 def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
     """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly).
 
@@ -195,7 +218,7 @@ def _wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
     )
 
 
-@_jit
+@_inline
 def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3):  # pragma: no cover - compiled
     """Advance one robot's state (9,) = [pose, velocity, wheel angles] in place by ``substeps * h``.
 
@@ -207,24 +230,20 @@ def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3): 
     for _ in range(substeps):
         if integrator == RK4:
             # stage 1
-            a1x, a1y, a1t = acceleration(kp, code, th, xd, yd, thd, t1, t2, t3)
-            w1a, w1b, w1c = _wheel_rates(kp, th, xd, yd, thd)
+            a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, th, xd, yd, thd, t1, t2, t3)
             # stage 2
             hh = 0.5 * h
             th2 = th + hh * thd
             xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
-            a2x, a2y, a2t = acceleration(kp, code, th2, xd2, yd2, thd2, t1, t2, t3)
-            w2a, w2b, w2c = _wheel_rates(kp, th2, xd2, yd2, thd2)
+            a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, th2, xd2, yd2, thd2, t1, t2, t3)
             # stage 3
             th3 = th + hh * thd2
             xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
-            a3x, a3y, a3t = acceleration(kp, code, th3, xd3, yd3, thd3, t1, t2, t3)
-            w3a, w3b, w3c = _wheel_rates(kp, th3, xd3, yd3, thd3)
+            a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, th3, xd3, yd3, thd3, t1, t2, t3)
             # stage 4
             th4 = th + h * thd3
             xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
-            a4x, a4y, a4t = acceleration(kp, code, th4, xd4, yd4, thd4, t1, t2, t3)
-            w4a, w4b, w4c = _wheel_rates(kp, th4, xd4, yd4, thd4)
+            a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, th4, xd4, yd4, thd4, t1, t2, t3)
             h6 = h / 6.0
             x += h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4)
             y += h6 * (yd + 2.0 * yd2 + 2.0 * yd3 + yd4)

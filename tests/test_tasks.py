@@ -145,3 +145,12 @@ def test_goal_env_success_does_not_end_the_episode():
     env.reset(options={"pose": [0, 0, 0], "goal": [0.01, 0, 0]})
     _, reward, terminated, _, info = env.step(np.zeros(3, dtype=np.float32))
     assert info["is_success"] and reward == 0.0 and not terminated
+
+
+def test_goal_env_leaving_the_arena_does_not_end_the_episode():
+    """Under -1 per step a terminal exit would reward leaving; only the time limit ends an episode."""
+    env = gym.make("Omni3GoToPoseGoal-v0")
+    env.reset(options={"pose": [1.98, 0.0, 0.0], "velocity": [1.0, 0.0, 0.0], "goal": [0.0, 0.0, 0.0]})
+    for _ in range(20):
+        _, reward, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.float32))
+        assert not terminated and not truncated and reward == -1.0

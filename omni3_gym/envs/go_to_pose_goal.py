@@ -35,8 +35,9 @@ class GoToPoseGoalEnv(Omni3Env):
     ``-(distance + 0.2 m/rad × heading error)``. ``info["is_success"]`` is the same test.
 
     ## Episode End
-    Success does not end the episode (staying at the goal is what earns reward);
-    leaving the arena terminates; the registration's time limit (200 steps = 4 s) truncates.
+    Never terminated: success does not end the episode (staying at the goal is what
+    earns reward), and neither does leaving the arena (under -1 per step, an early end
+    would reward leaving). The registration's time limit (200 steps = 4 s) truncates.
 
     ## Arguments
     As ``Omni3GoToPose-v0`` without ``reward_weights`` and the speed tolerance.

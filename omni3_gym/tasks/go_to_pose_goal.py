@@ -5,7 +5,9 @@ and ``desired_goal`` as ``(x, y, cos theta, sin theta)``. The reward is a
 function of the two goals only (``compute_reward``), so a replay buffer can
 relabel it; success is reaching the pose within the position and heading
 tolerances, and the episode goes on after success (staying there is what earns
-reward), ending on leaving the arena or at the time limit.
+reward). No state is terminal, leaving the arena included: under a reward of -1
+per step a terminal state would be a reward for reaching it (an early end saves
+the remaining -1s), so episodes end only at the time limit.
 """
 
 from __future__ import annotations
@@ -54,14 +56,13 @@ def goal_kernel(
     tol_position,
     tol_heading,
     sparse,
-    half_arena,
     mode,
     observation,
     achieved,
     desired,
     metrics,
 ):  # pragma: no cover - compiled
-    """Dict observation and metrics rows: reward from the goals, termination on leaving the arena."""
+    """Dict observation and metrics rows: reward from the goals; never terminal (see the module docstring)."""
     L = kp[1]
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
@@ -80,10 +81,9 @@ def goal_kernel(
         reward, success = goal_reward_one(achieved[i], desired[i], tol_position, tol_heading, sparse)
         if mode[i] == RESET:
             reward, success = 0.0, False
-        outside = abs(state[i, 0]) > half_arena or abs(state[i, 1]) > half_arena
         _, _, eth, distance, speed = pose_errors(state[i], goal[i])
         metrics[i, REWARD] = reward
-        metrics[i, TERMINATED] = 1.0 if (outside and mode[i] != RESET) else 0.0
+        metrics[i, TERMINATED] = 0.0
         metrics[i, SUCCESS] = 1.0 if success else 0.0
         metrics[i, FIRST_TERM] = reward
         metrics[i, FIRST_TERM + 1] = distance
@@ -145,7 +145,6 @@ class GoToPoseGoal(GoToPose):
             self._tolerances[0],
             self._tolerances[1],
             self.reward_type == "sparse",
-            self.half_arena,
             mode,
             obs["observation"],
             obs["achieved_goal"],

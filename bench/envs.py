@@ -95,7 +95,7 @@ def main() -> None:
         }
         rows = []
         for n in SIZES:
-            steps = max(3, (20_000 if not args.quick else 4_000) // n)
+            steps = max(10, (40_000 if not args.quick else 4_000) // n)
             native = vector_rate(makers["native"], n, steps * 4, repeats, False)
             sync = vector_rate(makers["sync"], n, steps, repeats, False)
             ours = vector_rate(makers["ours"], n, steps * 4, repeats, True)

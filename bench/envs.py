@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -31,18 +32,34 @@ import omni3_gym  # noqa: E402
 SIZES = (1, 16, 256, 4096)
 
 
-def single_env_rate(env_id: str, steps: int, repeats: int) -> float:
-    env = gym.make(env_id)
-    env.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps, env.action_space.shape[0])).astype(np.float32)
+def single_env_rates(env_ids: list[str], steps: int, repeats: int) -> dict[str, list[float]]:
+    """Steps/s of each env in ``repeats`` rounds; within a round every env runs one block in turn,
+    so the machine's drift hits all of them alike and per-round ratios compare like with like."""
+    envs, actions = {}, {}
+    for env_id in env_ids:
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        envs[env_id] = env
+        actions[env_id] = (
+            np.random.default_rng(0).uniform(-1, 1, size=(steps, env.action_space.shape[0])).astype(np.float32)
+        )
 
-    def run() -> None:
-        for a in actions:
+    def run(env_id: str) -> float:
+        env = envs[env_id]
+        start = time.perf_counter()
+        for a in actions[env_id]:
             _, _, terminated, truncated, _ = env.step(a)
             if terminated or truncated:
                 env.reset()
+        return steps / (time.perf_counter() - start)
 
-    return steps / common.median_seconds(run, 1, repeats)
+    for env_id in env_ids:  # warm-up: compilation, caches
+        run(env_id)
+    rates: dict[str, list[float]] = {env_id: [] for env_id in env_ids}
+    for _ in range(repeats):
+        for env_id in env_ids:
+            rates[env_id].append(run(env_id))
+    return rates
 
 
 def vector_rate(make, n: int, steps: int, repeats: int, sb3: bool) -> float:
@@ -64,24 +81,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="short runs (for tests)")
     parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
+    parser.add_argument("--single-only", action="store_true", help="only the single-env comparison")
     args = parser.parse_args()
     repeats = 3 if args.quick else 5
     single_steps = 5_000 if args.quick else 40_000
     print(f"machine: {common.machine()}; one core")
 
-    pendulum = single_env_rate("Pendulum-v1", single_steps, repeats)
-    rows = [["Pendulum-v1", f"{pendulum:,.0f}", f"{1e6 / pendulum:.2f}", "1.00"]]
-    for env_id in args.ids:
-        rate = single_env_rate(env_id, single_steps, repeats)
-        rows.append([env_id, f"{rate:,.0f}", f"{1e6 / rate:.2f}", f"{rate / pendulum:.2f}"])
-    # Pendulum again at the end: the machine's drift over the run shows in the two figures
-    pendulum_end = single_env_rate("Pendulum-v1", single_steps, repeats)
-    rows.append(
-        ["Pendulum-v1 (again)", f"{pendulum_end:,.0f}", f"{1e6 / pendulum_end:.2f}", f"{pendulum_end / pendulum:.2f}"]
-    )
+    rates = single_env_rates(["Pendulum-v1", *args.ids], single_steps // 4, repeats * 4)
+    pendulum = np.array(rates["Pendulum-v1"])
+    rows = []
+    for env_id, values in rates.items():
+        v = np.array(values)
+        rows.append([env_id, f"{np.median(v):,.0f}", f"{1e6 / np.median(v):.2f}", f"{np.median(v / pendulum):.2f}",
+                     f"{np.min(v / pendulum):.2f}-{np.max(v / pendulum):.2f}"])  # fmt: skip
     print("\n## single env, gym.make(id).step\n")
-    print(common.table(["env", "steps/s", "µs/step", "ratio to Pendulum-v1"], rows))
+    print(
+        common.table(["env", "steps/s (median)", "µs/step", "ratio to Pendulum-v1 (median of rounds)", "range"], rows)
+    )
 
+    if args.single_only:
+        return
     from stable_baselines3.common.env_util import make_vec_env
 
     from omni3_gym.sb3 import make_sb3_vec_env

@@ -12,20 +12,43 @@ import inspect
 from collections.abc import Callable, Mapping
 from typing import Any
 
+import numba as nb
 import numpy as np
 
 DEFAULT_POINTS = 1024
 _DENSE = 2048  # samples of a curve before resampling at equal arc length
 
 
+@nb.njit(cache=True)
+def _resample_kernel(curve, points, out, arc):  # pragma: no cover - compiled
+    """Points at equal arc length along the closed polyline ``curve`` (M, 2); returns the length."""
+    m = curve.shape[0]
+    cumulative = np.empty(m + 1)
+    cumulative[0] = 0.0
+    for i in range(m):
+        j = i + 1 if i + 1 < m else 0
+        cumulative[i + 1] = cumulative[i] + np.hypot(curve[j, 0] - curve[i, 0], curve[j, 1] - curve[i, 1])
+    length = cumulative[m]
+    seg = 0
+    for p in range(points):
+        target = length * p / points
+        while cumulative[seg + 1] < target:
+            seg += 1
+        j = seg + 1 if seg + 1 < m else 0
+        span = cumulative[seg + 1] - cumulative[seg]
+        f = (target - cumulative[seg]) / span if span > 0 else 0.0
+        out[p, 0] = curve[seg, 0] + f * (curve[j, 0] - curve[seg, 0])
+        out[p, 1] = curve[seg, 1] + f * (curve[j, 1] - curve[seg, 1])
+        arc[p] = target
+    return length
+
+
 def _resample(curve: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray, float]:
-    closed = np.vstack([curve, curve[:1]])
-    seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    length = float(s[-1])
-    target = np.linspace(0.0, length, points, endpoint=False)
-    out = np.stack([np.interp(target, s, closed[:, 0]), np.interp(target, s, closed[:, 1])], axis=1)
-    return out, target, length
+    """Closed polyline ``curve`` (M, 2) resampled at ``points`` equal arc lengths: (points, arc length, length)."""
+    out = np.empty((points, 2))
+    arc = np.empty(points)
+    length = _resample_kernel(np.ascontiguousarray(curve, dtype=np.float64), points, out, arc)
+    return out, arc, float(length)
 
 
 def circle(radius: float = 1.0) -> np.ndarray:
@@ -48,25 +71,54 @@ def figure_eight(size: float = 1.5) -> np.ndarray:
 
 
 def rounded_square(side: float = 2.0, corner_radius: float = 0.3) -> np.ndarray:
-    """Square of side ``side`` m whose corners are quarter circles of ``corner_radius`` m."""
+    """Square of side ``side`` m whose corners are quarter circles of ``corner_radius`` m (dense samples)."""
+    points, _, _ = _rounded_square_exact(side, corner_radius, _DENSE)
+    return points
+
+
+def _rounded_square_exact(side: float, corner_radius: float, points: int) -> tuple[np.ndarray, np.ndarray, float]:
     if not 0.0 < corner_radius <= side / 2:
         raise ValueError(f"corner_radius must be in (0, side/2], got {corner_radius!r} for side {side!r}")
-    half, rc = side / 2.0, corner_radius
-    pieces = []
-    centres = [(half - rc, half - rc), (-half + rc, half - rc), (-half + rc, -half + rc), (half - rc, -half + rc)]
-    for k, (cx, cy) in enumerate(centres):
-        start = k * np.pi / 2
-        a = np.linspace(start, start + np.pi / 2, 128, endpoint=False)
-        arc = np.stack([cx + rc * np.cos(a), cy + rc * np.sin(a)], axis=1)
-        nxt = centres[(k + 1) % 4]
-        end = np.array([cx + rc * np.cos(start + np.pi / 2), cy + rc * np.sin(start + np.pi / 2)])
-        nxt_start = np.array([nxt[0] + rc * np.cos(start + np.pi / 2), nxt[1] + rc * np.sin(start + np.pi / 2)])
-        line = end + np.linspace(0.0, 1.0, 128, endpoint=False)[:, None] * (nxt_start - end)
-        pieces += [arc, line]
-    curve = np.vstack(pieces)
-    # start on the middle of the right side, like the circle
-    start_index = int(np.argmin(np.abs(curve[:, 1]) + (curve[:, 0] < 0)))
-    return np.roll(curve, -start_index, axis=0)
+    out = np.empty((points, 2))
+    arc = np.empty(points)
+    length = _rounded_square_kernel(float(side), float(corner_radius), out, arc)
+    return out, arc, float(length)
+
+
+@nb.njit(cache=True)
+def _rounded_square_kernel(side, rc, out, arc):  # pragma: no cover - compiled
+    """Points at exactly equal arc length, counter-clockwise from the middle of the right side."""
+    half = 0.5 * side
+    straight = side - 2.0 * rc
+    quarter = 0.5 * np.pi * rc
+    length = 4.0 * straight + 4.0 * quarter
+    n = out.shape[0]
+    for p in range(n):
+        s = length * p / n
+        arc[p] = s
+        # unroll to the right side's middle, then eight pieces: corner, side, corner, ...
+        s += 0.5 * straight
+        if s >= length:  # the lower half of the right side closes the loop
+            s -= length
+        piece = 0
+        while True:
+            span = straight if piece % 2 == 0 else quarter
+            if s <= span or piece == 7:
+                break
+            s -= span
+            piece += 1
+        side_index = piece // 2  # 0 right, 1 top, 2 left, 3 bottom
+        direction = side_index * 0.5 * np.pi
+        c, d = np.cos(direction), np.sin(direction)
+        if piece % 2 == 0:
+            # along a side: from its start (rotated right-side start (half, -half + rc)) upwards
+            bx, by = half, -half + rc + s
+        else:
+            angle = s / rc
+            bx, by = half - rc + rc * np.cos(angle), half - rc + rc * np.sin(angle)
+        out[p, 0] = c * bx - d * by
+        out[p, 1] = d * bx + c * by
+    return length
 
 
 def random_curve(
@@ -81,9 +133,30 @@ def random_curve(
     amplitude = rng.uniform(-1.0, 1.0, size=k.size) / k**2
     amplitude *= roughness / max(np.abs(amplitude).sum(), 1e-12)
     phase = rng.uniform(0.0, 2 * np.pi, size=k.size)
-    t = np.linspace(0.0, 2 * np.pi, _DENSE, endpoint=False)
-    rho = radius * (1.0 + np.sum(amplitude[:, None] * np.cos(k[:, None] * t + phase[:, None]), axis=0))
-    return np.stack([rho * np.cos(t), rho * np.sin(t)], axis=1)
+    curve = np.empty((_DENSE, 2))
+    _star_curve(k.astype(np.float64), amplitude, phase, float(radius), curve)
+    return curve
+
+
+@nb.njit(cache=True)
+def _star_curve(k, amplitude, phase, radius, out):  # pragma: no cover - compiled
+    """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at n equal angles; cos(k t) by the angle-addition recurrence."""
+    n = out.shape[0]
+    cos_phase, sin_phase = np.cos(phase), np.sin(phase)
+    top = int(k[-1])
+    for i in range(n):
+        t = 2.0 * np.pi * i / n
+        c1, s1 = np.cos(t), np.sin(t)
+        ck, sk = c1, s1  # cos(m t), sin(m t) for m = 1
+        rho = 1.0
+        h = 0
+        for m in range(2, top + 1):
+            ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+            if m == int(k[h]):
+                rho += amplitude[h] * (ck * cos_phase[h] - sk * sin_phase[h])
+                h += 1
+        out[i, 0] = radius * rho * c1
+        out[i, 1] = radius * rho * s1
 
 
 FAMILIES: dict[str, Callable[..., np.ndarray]] = {
@@ -123,6 +196,10 @@ def make_path(
         t = np.linspace(0.0, 2 * np.pi, points, endpoint=False)
         length = 2 * np.pi * radius
         return np.stack([radius * np.cos(t), radius * np.sin(t)], axis=1), t * radius, length
+    if family == "rounded_square":  # exact: straight pieces and arcs at equal arc length
+        return _rounded_square_exact(
+            float(parameters.get("side", 2.0)), float(parameters.get("corner_radius", 0.3)), points
+        )
     if family == "figure_eight":  # a similarity: scale the cached unit curve
         size = float(parameters.get("size", 1.5))
         unit, s, length = _unit_figure_eight(points)

@@ -10,6 +10,7 @@ import pytest
 
 import omni3_gym
 from omni3_gym import ENV_IDS, Simulator, make_state
+from tests.trees import assert_identical as assert_same
 
 
 def rollout(env, actions, seed):
@@ -21,22 +22,6 @@ def rollout(env, actions, seed):
         if step[2] or step[3]:
             out.append((*env.reset(), None, None, None))
     return out
-
-
-def assert_same(a, b):
-    if isinstance(a, dict):
-        assert a.keys() == b.keys()
-        for k in a:
-            assert_same(a[k], b[k])
-    elif isinstance(a, (tuple, list)):
-        assert len(a) == len(b)
-        for x, y in zip(a, b, strict=True):
-            assert_same(x, y)
-    elif isinstance(a, np.ndarray):
-        np.testing.assert_array_equal(a, b)
-        assert a.dtype == b.dtype
-    else:
-        assert a == b
 
 
 def random_actions(n, seed=0):

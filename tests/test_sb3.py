@@ -9,18 +9,10 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from omni3_gym import ENV_IDS
 from omni3_gym.sb3 import Omni3SB3VecEnv, make_sb3_vec_env
+from tests.trees import assert_identical as same
 
 N = 6
 KWARGS = {"max_episode_steps": 60}
-
-
-def same(a, b):
-    if isinstance(a, dict):
-        assert set(a) == set(b)
-        for k in a:
-            same(a[k], b[k])
-    else:
-        np.testing.assert_array_equal(a, b)
 
 
 def flat(obs):

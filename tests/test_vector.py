@@ -7,20 +7,11 @@ from gymnasium.vector import AutoresetMode
 
 from omni3_gym import ENV_IDS
 from omni3_gym.vector import Omni3VectorEnv
+from tests.trees import assert_identical as compare
 
 N = 6
 STEPS = 500
 SHORT_LIMIT = 60  # several episode boundaries within the run
-
-
-def compare(a, b):
-    if isinstance(a, dict):
-        assert set(a) == set(b)
-        for k in a:
-            compare(a[k], b[k])
-    else:
-        np.testing.assert_array_equal(a, b)
-        assert np.asarray(a).dtype == np.asarray(b).dtype
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

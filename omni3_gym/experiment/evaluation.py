@@ -109,6 +109,7 @@ def run_scenarios(
     cross_sq = np.zeros(n)
     cross_max = np.zeros(n)
     heading_sq = np.zeros(n)
+    first_success = np.full(n, -1, dtype=np.int64)  # the goal-conditioned env goes on after success
     results: list[dict[str, Any] | None] = [None] * n
     path_task = "cross_track_error" in info
     while not finished.all():
@@ -116,6 +117,8 @@ def run_scenarios(
         live = ~finished
         torque, speed = info["wheel_torque"], info["wheel_speed"]
         steps[live] += 1
+        reached = live & info["is_success"] & (first_success < 0)
+        first_success[reached] = steps[reached]
         effort[live] += (np.sum(torque**2, axis=1) * dt)[live]
         power = np.sum(torque * speed, axis=1)
         work[live] += (power * dt)[live]
@@ -134,6 +137,7 @@ def run_scenarios(
                 "terminated": bool(terminated[i]),
                 "steps": k,
                 "time": k * dt,
+                "time_to_goal": float(first_success[i] * dt) if first_success[i] >= 0 else None,
                 "heading_error": float(info["heading_error"][i]),
                 "control_effort": float(effort[i]),
                 "mechanical_work": float(work[i]),
@@ -174,7 +178,7 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "episodes": len(episodes),
         "success_rate": float(np.mean([e["success"] for e in episodes])),
-        "time_to_goal": stats(column("time", only_success=True)),
+        "time_to_goal": stats(np.array([e["time_to_goal"] for e in episodes if e["time_to_goal"] is not None])),
         "final_heading_error": stats(column("heading_error")),
         "control_effort": stats(column("control_effort")),
         "mechanical_work": stats(column("mechanical_work")),
@@ -192,7 +196,7 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
 
 ROWS = [
     ("success rate", "success_rate", None, 100.0, "%"),
-    ("time to goal, median", "time_to_goal", "median", 1.0, "s"),
+    ("time to first success, median", "time_to_goal", "median", 1.0, "s"),
     ("final position error, mean", "final_position_error", "mean", 100.0, "cm"),
     ("final position error, p95", "final_position_error", "p95", 100.0, "cm"),
     ("final heading error, mean", "final_heading_error", "mean", 180.0 / np.pi, "°"),

@@ -133,9 +133,14 @@ class RobotBatch:
             return {key: value[rows].copy() for key, value in self.obs.items()}
         return self.obs[rows].copy()
 
+    def update_wheel_speeds(self) -> np.ndarray:
+        """Fill ``wheel_speed`` (N, 3), psi_dot in rad/s, from the current state (eq. 2.7) and return it."""
+        kernels.wheel_rates_batch(self._kp, self.state, self.wheel_speed)
+        return self.wheel_speed
+
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Per-row quantities of the last step as fresh arrays: the keys of every env's ``info``."""
-        kernels.wheel_rates_batch(self._kp, self.state, self.wheel_speed)
+        self.update_wheel_speeds()
         state = self.state.copy()
         metrics = self.metrics
         info: dict[str, np.ndarray] = {

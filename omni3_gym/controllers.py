@@ -71,7 +71,7 @@ def torques_for(
     # eq. 2.15 at the measured state, without friction, plus friction at the reference
     frictionless = params.replace(friction="none")
     torque = inverse_dynamics(frictionless, pose, velocity, acceleration)
-    if model is not params or params.friction != "none":
+    if params.friction != "none":
         friction_torque = inverse_dynamics(model, pose, reference_velocity, np.zeros_like(acceleration))
         friction_torque -= inverse_dynamics(frictionless, pose, reference_velocity, np.zeros_like(acceleration))
         torque = torque + friction_torque

@@ -71,10 +71,7 @@ class Omni3SB3VecEnv(VecEnv):
         batch.step(self._actions)
         native.elapsed += 1
         terminated = batch.terminated
-        if native.max_episode_steps is None:
-            truncated = np.zeros(self.num_envs, dtype=bool)
-        else:
-            truncated = native.elapsed >= native.max_episode_steps
+        truncated = native.time_limit_reached()
         dones = terminated | truncated
         rewards = batch.rewards.astype(np.float32)
         success = batch.success

@@ -128,15 +128,18 @@ class Omni3VectorEnv(VectorEnv):
             self.batch.step(actions)
             self.elapsed += 1
         terminated = self.batch.terminated  # zero for the rows just reset
-        if self.max_episode_steps is None:
-            truncated = np.zeros(self.num_envs, dtype=bool)
-        else:
-            truncated = self.elapsed >= self.max_episode_steps
-            if active is not None:
-                truncated &= active
+        truncated = self.time_limit_reached()
+        if active is not None:
+            truncated &= active
         self.autoreset = terminated | truncated
         self._record_trail()
         return self.batch.observation_rows(), self.batch.rewards.copy(), terminated, truncated, self._info()
+
+    def time_limit_reached(self) -> np.ndarray:
+        """(N,) bool: the sub-envs whose episode has run ``max_episode_steps`` steps."""
+        if self.max_episode_steps is None:
+            return np.zeros(self.num_envs, dtype=bool)
+        return self.elapsed >= self.max_episode_steps
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = self.batch.info_arrays()

@@ -14,7 +14,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from omni3_gym import kernels
 from omni3_gym.batch import RobotBatch
 from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
 from omni3_gym.tasks.base import SUCCESS, TERMINATED, Task
@@ -65,7 +64,6 @@ class Omni3Env(gym.Env):
         self.observation_space = self.task.observation_space()
         self._batch = RobotBatch(self.simulator, self.task, 1)
         self._row0 = np.zeros(1, dtype=np.int64)
-        self._kp = self.params.kernel_array()
         self._scalar_keys = tuple(self._batch.term_columns.items()) + tuple(self._batch.error_columns.items())
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
@@ -97,13 +95,13 @@ class Omni3Env(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         batch = self._batch
-        kernels.wheel_rates_batch(self._kp, batch.state, batch.wheel_speed)
+        wheel_speed = batch.update_wheel_speeds()
         state = batch.state[0].copy()
         m = batch.metrics[0]
         info: dict[str, Any] = {
             "pose": state[0:3],
             "velocity": state[3:6],
-            "wheel_speed": batch.wheel_speed[0].copy(),
+            "wheel_speed": wheel_speed[0].copy(),
             "wheel_torque": batch.torque[0].copy(),
             "is_success": bool(m[SUCCESS]),
         }

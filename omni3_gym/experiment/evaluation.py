@@ -162,8 +162,8 @@ def run_scenarios(
 def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     """Aggregate metrics over episodes (the keys of ``eval.json``)."""
 
-    def column(key: str, only_success: bool = False) -> np.ndarray:
-        return np.array([e[key] for e in episodes if key in e and (e["success"] or not only_success)], dtype=float)
+    def column(key: str) -> np.ndarray:
+        return np.array([e[key] for e in episodes if key in e], dtype=float)
 
     def stats(values: np.ndarray) -> dict[str, float | None]:
         if values.size == 0:

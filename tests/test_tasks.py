@@ -109,6 +109,20 @@ def test_path_lengths_are_analytic():
     )
 
 
+def test_transform_rotates_shifts_and_reverses_keeping_the_start():
+    points = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    angle = 0.3
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    expected = points @ rotation.T + [0.5, -0.25]
+    np.testing.assert_allclose(paths.transform(points, angle, [0.5, -0.25]), expected, rtol=0, atol=1e-15)
+    out = np.full((4, 2), np.nan)
+    result = paths.transform(points, angle, [0.5, -0.25], reverse=True, out=out)
+    assert result is out
+    np.testing.assert_allclose(out, expected[[0, 3, 2, 1]], rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match=r"path offset must be two finite numbers \(x, y\)"):
+        paths.transform(points, 0.0, [1.0, 2.0, 3.0])
+
+
 def test_path_options_are_checked():
     with pytest.raises(ValueError, match=r"unknown parameter\(s\) \['radius'\] for path family 'figure_eight'"):
         paths.make_path("figure_eight", radius=1.0)

@@ -10,12 +10,14 @@ import numba as nb
 import numpy as np
 
 from omni3_gym.params import RobotParams
+from omni3_gym.prefetch import prefetch_point
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     RESET,
     REWARD,
     SKIP,
+    STEP,
     SUCCESS,
     TERMINATED,
     Task,
@@ -40,6 +42,7 @@ DEFAULT_WEIGHTS = {
 TRACKING_SCALE = 0.02  # m
 SEARCH_WINDOW = 16  # most path segments walked either way from the last closest one per step
 PATH_POINTS = 512
+PREFETCH_DISTANCE = 4  # robots
 FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "circle": {"radius": (0.8, 1.5)},
     "figure_eight": {"size": (1.2, 2.0)},
@@ -80,7 +83,15 @@ def path_following_kernel(
     L = kp[1]
     n_points = path.shape[1]
     n_terms = weights.shape[0]
-    for i in range(state.shape[0]):
+    n_rows = state.shape[0]
+    for i in range(n_rows):
+        ahead = i + PREFETCH_DISTANCE
+        if ahead < n_rows and mode[ahead] == STEP:  # the points this later robot will read, from where it was last step
+            prefetch_point(path, ahead, index[ahead])
+            u_ahead = s_proj[ahead] * n_points / length[ahead]
+            for m in range(lookahead.shape[0]):
+                j = int(u_ahead + lookahead[m] * n_points / length[ahead])
+                prefetch_point(path, ahead, j % n_points)
         if mode[i] == SKIP:
             continue
         x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
@@ -249,7 +260,7 @@ class PathFollowing(Task):
             "speed_ref": np.full(n, self.speed_range[0]),
         }
 
-    def _path_from_option(self, rng: np.random.Generator, spec: Any) -> tuple[np.ndarray, float]:
+    def _path_from_option(self, rng: np.random.Generator, spec: Any, out: np.ndarray) -> float:
         if isinstance(spec, str):
             spec = {"family": spec}
         if not isinstance(spec, Mapping):
@@ -272,28 +283,31 @@ class PathFollowing(Task):
             if family is None:
                 raise ValueError("options['path'] needs 'family' or 'points'")
             polyline, _, length = paths.make_path(family, rng, PATH_POINTS, **spec)
-        return paths.transform(polyline, rotation, offset, reverse), length
+        paths.transform(polyline, rotation, offset, reverse, out=out)
+        return length
 
-    def _sample_path(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    def _sample_path(self, rng: np.random.Generator, out: np.ndarray) -> float:
+        """Draw a path into ``out`` (PATH_POINTS, 2); returns its length in m."""
         family = self.path_families[int(rng.integers(len(self.path_families)))]
         parameters = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in FAMILY_RANGES[family].items()}
         polyline, _, length = paths.make_path(family, rng, PATH_POINTS, **parameters)
-        return paths.transform(polyline, float(rng.uniform(-np.pi, np.pi)), None, bool(rng.random() < 0.5)), length
+        paths.transform(polyline, float(rng.uniform(-np.pi, np.pi)), None, bool(rng.random() < 0.5), out=out)
+        return length
 
     def reset_row(
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
     ) -> np.ndarray:
         pose = option_vector(options, "pose", 3)
         velocity = option_vector(options, "velocity", 3)
+        polyline = buffers["path"][i]
         if "path" in options:
-            polyline, length = self._path_from_option(rng, options["path"])
+            length = self._path_from_option(rng, options["path"], polyline)
         else:
-            polyline, length = self._sample_path(rng)
+            length = self._sample_path(rng, polyline)
         speed = float(rng.uniform(*self.speed_range))
         if "speed" in options:
             speed = check_positive("options['speed']", options["speed"])
         noise = rng.normal(size=3) * np.array([self.start_noise[0], self.start_noise[0], self.start_noise[1]])
-        buffers["path"][i] = polyline
         buffers["length"][i] = length
         buffers["speed_ref"][i] = speed
         tangent = polyline[1] - polyline[0]

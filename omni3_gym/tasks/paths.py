@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import functools
 import inspect
-from collections.abc import Callable, Mapping
+import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numba as nb
@@ -27,7 +28,8 @@ def _resample_kernel(curve, points, out, arc):  # pragma: no cover - compiled
     cumulative[0] = 0.0
     for i in range(m):
         j = i + 1 if i + 1 < m else 0
-        cumulative[i + 1] = cumulative[i] + np.hypot(curve[j, 0] - curve[i, 0], curve[j, 1] - curve[i, 1])
+        dx, dy = curve[j, 0] - curve[i, 0], curve[j, 1] - curve[i, 1]
+        cumulative[i + 1] = cumulative[i] + math.sqrt(dx * dx + dy * dy)
     length = cumulative[m]
     seg = 0
     for p in range(points):
@@ -51,9 +53,17 @@ def _resample(curve: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray, f
     return out, arc, float(length)
 
 
+@functools.lru_cache(maxsize=8)
+def _unit_circle(points: int) -> np.ndarray:
+    """(points, 2) cos and sin of ``points`` equal angles from 0, read-only (shared by every caller)."""
+    t = np.linspace(0.0, 2 * np.pi, points, endpoint=False)
+    table = np.stack([np.cos(t), np.sin(t)], axis=1)
+    table.flags.writeable = False
+    return table
+
+
 def circle(radius: float = 1.0) -> np.ndarray:
-    t = np.linspace(0.0, 2 * np.pi, _DENSE, endpoint=False)
-    return np.stack([radius * np.cos(t), radius * np.sin(t)], axis=1)
+    return radius * _unit_circle(_DENSE)
 
 
 @functools.lru_cache(maxsize=8)
@@ -134,19 +144,19 @@ def random_curve(
     amplitude *= roughness / max(np.abs(amplitude).sum(), 1e-12)
     phase = rng.uniform(0.0, 2 * np.pi, size=k.size)
     curve = np.empty((_DENSE, 2))
-    _star_curve(k.astype(np.float64), amplitude, phase, float(radius), curve)
+    _star_curve(k.astype(np.float64), amplitude, phase, float(radius), _unit_circle(_DENSE), curve)
     return curve
 
 
 @nb.njit(cache=True)
-def _star_curve(k, amplitude, phase, radius, out):  # pragma: no cover - compiled
-    """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at n equal angles; cos(k t) by the angle-addition recurrence."""
+def _star_curve(k, amplitude, phase, radius, unit_circle, out):  # pragma: no cover - compiled
+    """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at the angles of ``unit_circle`` (n, 2: cos t, sin t);
+    cos(k t) by the angle-addition recurrence, so no trigonometric call per point."""
     n = out.shape[0]
     cos_phase, sin_phase = np.cos(phase), np.sin(phase)
     top = int(k[-1])
     for i in range(n):
-        t = 2.0 * np.pi * i / n
-        c1, s1 = np.cos(t), np.sin(t)
+        c1, s1 = unit_circle[i, 0], unit_circle[i, 1]
         ck, sk = c1, s1  # cos(m t), sin(m t) for m = 1
         rho = 1.0
         h = 0
@@ -193,9 +203,8 @@ def make_path(
             raise ValueError(f"path parameter {name!r} must be a finite number > 0, got {value!r}")
     if family == "circle":  # exact: equal angles are equal arc lengths
         radius = float(parameters.get("radius", 1.0))
-        t = np.linspace(0.0, 2 * np.pi, points, endpoint=False)
         length = 2 * np.pi * radius
-        return np.stack([radius * np.cos(t), radius * np.sin(t)], axis=1), t * radius, length
+        return radius * _unit_circle(points), np.arange(points) * (length / points), length
     if family == "rounded_square":  # exact: straight pieces and arcs at equal arc length
         return _rounded_square_exact(
             float(parameters.get("side", 2.0)), float(parameters.get("corner_radius", 0.3)), points
@@ -214,13 +223,29 @@ def make_path(
 
 
 def transform(
-    points: np.ndarray, angle: float, offset: Mapping[str, float] | np.ndarray | None = None, reverse: bool = False
+    points: np.ndarray,
+    angle: float,
+    offset: Sequence[float] | np.ndarray | None = None,
+    reverse: bool = False,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Rotate a polyline by ``angle`` rad about the origin, shift it, and optionally reverse its direction."""
-    c, s = np.cos(angle), np.sin(angle)
-    out = points @ np.array([[c, s], [-s, c]])
-    if offset is not None:
-        out = out + np.asarray(offset, dtype=np.float64)
-    if reverse:
-        out = np.vstack([out[:1], out[:0:-1]])
+    """Rotate a polyline (P, 2) by ``angle`` rad about the origin, shift it, and optionally reverse its
+    direction (the start point stays first). Writes into ``out`` (P, 2) if given, e.g. a row of a batch buffer."""
+    if out is None:
+        out = np.empty_like(points, dtype=np.float64)
+    shift = np.zeros(2) if offset is None else np.asarray(offset, dtype=np.float64)
+    if shift.shape != (2,) or not np.all(np.isfinite(shift)):
+        raise ValueError(f"a path offset must be two finite numbers (x, y) in m, got {offset!r}")
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    _transform_kernel(points, math.cos(angle), math.sin(angle), shift, reverse, out)
     return out
+
+
+@nb.njit(cache=True)
+def _transform_kernel(points, c, s, shift, reverse, out):  # pragma: no cover - compiled
+    n = points.shape[0]
+    for p in range(n):
+        q = n - p if reverse and p > 0 else p
+        x, y = points[q, 0], points[q, 1]
+        out[p, 0] = c * x - s * y + shift[0]
+        out[p, 1] = s * x + c * y + shift[1]

@@ -39,6 +39,31 @@ def action_to_torque(action, tau_max, clipped, torque):  # pragma: no cover - co
     return -1
 
 
+@nb.njit(cache=True)
+def info_kernel(
+    kp, state, torque, metrics, first_column, pose, velocity, wheel_speed, wheel_torque, columns
+):  # pragma: no cover
+    """The per-row info of a batch, in one pass into fresh arrays.
+
+    ``pose``, ``velocity`` (world), ``wheel_speed`` (psi_dot, rad/s, eq. 2.7) and
+    ``wheel_torque`` (N·m) are (N, 3); ``columns`` is a tuple of (N,) arrays that
+    receive the metrics columns from ``first_column`` on.
+    """
+    n = state.shape[0]
+    for i in range(n):
+        for k in range(3):
+            pose[i, k] = state[i, k]
+            velocity[i, k] = state[i, 3 + k]
+            wheel_torque[i, k] = torque[i, k]
+        wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = kernels.wheel_rates(
+            kp, state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        )
+    for k in range(len(columns)):  # one output stream at a time: fresh memory is written in order
+        column = columns[k]
+        for i in range(n):
+            column[i] = metrics[i, first_column + k]
+
+
 class RobotBatch:
     """N robots under one task. All arrays have a leading axis of N.
 
@@ -140,18 +165,18 @@ class RobotBatch:
 
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Per-row quantities of the last step as fresh arrays: the keys of every env's ``info``."""
-        self.update_wheel_speeds()
-        state = self.state.copy()
-        metrics = self.metrics
-        info: dict[str, np.ndarray] = {
-            "pose": state[:, 0:3],
-            "velocity": state[:, 3:6],
-            "wheel_speed": self.wheel_speed.copy(),
-            "wheel_torque": self.torque.copy(),
-            "is_success": metrics[:, SUCCESS] > 0.0,
-        }
+        # one small array per key rather than one block: arrays below the allocator's mmap threshold
+        # come from recycled heap memory, a large block costs a page fault per 4 KiB on every step
+        n = self.n
+        vectors = [np.empty((n, 3)) for _ in range(4)]
+        columns = tuple(np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM))
+        info_kernel(self._kp, self.state, self.torque, self.metrics, FIRST_TERM, *vectors, columns)
+        info: dict[str, np.ndarray] = dict(
+            zip(("pose", "velocity", "wheel_speed", "wheel_torque"), vectors, strict=True)
+        )
+        info["is_success"] = self.metrics[:, SUCCESS] > 0.0
         for key, column in self.term_columns.items():
-            info[key] = metrics[:, column].copy()
+            info[key] = columns[column - FIRST_TERM]
         for key, column in self.error_columns.items():
-            info[key] = metrics[:, column].copy()
+            info[key] = columns[column - FIRST_TERM]
         return info

@@ -208,7 +208,8 @@ def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma:
 
 
 @_jit
-def _wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
+def wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
+    """Wheel speeds psi_dot (rad/s) of one robot, eq. 2.7."""
     L, inv_r = kp[1], kp[13]
     j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
     return (
@@ -262,7 +263,7 @@ def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3): 
                 x += hh * dxd
                 y += hh * dyd
                 th += hh * dthd
-                e1, e2, e3 = _wheel_rates(kp, th, dxd, dyd, dthd)
+                e1, e2, e3 = wheel_rates(kp, th, dxd, dyd, dthd)
                 p1 += hh * e1
                 p2 += hh * e2
                 p3 += hh * e3
@@ -277,7 +278,7 @@ def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3): 
             x += h * xd
             y += h * yd
             th += h * thd
-            e1, e2, e3 = _wheel_rates(kp, th, xd, yd, thd)
+            e1, e2, e3 = wheel_rates(kp, th, xd, yd, thd)
             p1 += h * e1
             p2 += h * e2
             p3 += h * e3
@@ -362,5 +363,5 @@ def full_accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: 
 def wheel_rates_batch(kp, state, out):  # pragma: no cover - compiled
     """psi_dot (N, 3) rad/s of a batch of states (N, 9) into ``out``, eq. 2.7."""
     for i in range(state.shape[0]):
-        a, b, c = _wheel_rates(kp, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        a, b, c = wheel_rates(kp, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         out[i, 0], out[i, 1], out[i, 2] = a, b, c

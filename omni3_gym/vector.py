@@ -65,7 +65,6 @@ class Omni3VectorEnv(VectorEnv):
         self.rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self.autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._masks: dict[str, np.ndarray] = {}
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
 
     @property
@@ -143,11 +142,9 @@ class Omni3VectorEnv(VectorEnv):
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = self.batch.info_arrays()
-        if not self._masks:
-            # every key is present for every sub-env; Gymnasium marks presence with "_key" masks
-            self._masks = {f"_{key}": np.ones(self.num_envs, dtype=bool) for key in info}
-        for key, mask in self._masks.items():
-            info[key] = mask.copy()
+        # every key is present for every sub-env; Gymnasium marks presence with "_key" masks
+        for key in list(info):
+            info[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
         return info
 
     def _record_trail(self) -> None:

@@ -88,9 +88,9 @@ def path_following_kernel(
         ahead = i + PREFETCH_DISTANCE
         if ahead < n_rows and mode[ahead] == STEP:  # the points this later robot will read, from where it was last step
             prefetch_point(path, ahead, index[ahead])
-            u_ahead = s_proj[ahead] * n_points / length[ahead]
+            points_per_metre = n_points / length[ahead]
             for m in range(lookahead.shape[0]):
-                j = int(u_ahead + lookahead[m] * n_points / length[ahead])
+                j = int((s_proj[ahead] + lookahead[m]) * points_per_metre)
                 prefetch_point(path, ahead, j % n_points)
         if mode[i] == SKIP:
             continue
@@ -120,8 +120,8 @@ def path_following_kernel(
                     best, bj, bt = d2, j, t
         k = (bj + 1) % n_points
         sx, sy = path[i, k, 0] - path[i, bj, 0], path[i, k, 1] - path[i, bj, 1]
-        seg = math.sqrt(sx * sx + sy * sy)
-        tx, ty = sx / seg, sy / seg
+        inv_seg = 1.0 / math.sqrt(sx * sx + sy * sy)
+        tx, ty = sx * inv_seg, sy * inv_seg
         px, py = path[i, bj, 0] + bt * sx, path[i, bj, 1] + bt * sy
         s_now = (bj + bt) * spacing
         cross_track = tx * (y - py) - ty * (x - px)  # left of the path is positive

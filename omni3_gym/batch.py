@@ -168,12 +168,21 @@ class RobotBatch:
         # one small array per key rather than one block: arrays below the allocator's mmap threshold
         # come from recycled heap memory, a large block costs a page fault per 4 KiB on every step
         n = self.n
-        vectors = [np.empty((n, 3)) for _ in range(4)]
+        pose, velocity, wheel_speed, wheel_torque = (np.empty((n, 3)) for _ in range(4))
         columns = tuple(np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM))
-        info_kernel(self._kp, self.state, self.torque, self.metrics, FIRST_TERM, *vectors, columns)
-        info: dict[str, np.ndarray] = dict(
-            zip(("pose", "velocity", "wheel_speed", "wheel_torque"), vectors, strict=True)
+        info_kernel(
+            self._kp,
+            self.state,
+            self.torque,
+            self.metrics,
+            FIRST_TERM,
+            pose,
+            velocity,
+            wheel_speed,
+            wheel_torque,
+            columns,
         )
+        info = {"pose": pose, "velocity": velocity, "wheel_speed": wheel_speed, "wheel_torque": wheel_torque}
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0
         for key, column in self.term_columns.items():
             info[key] = columns[column - FIRST_TERM]

@@ -170,19 +170,14 @@ class RobotBatch:
         n = self.n
         pose, velocity, wheel_speed, wheel_torque = (np.empty((n, 3)) for _ in range(4))
         columns = tuple(np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM))
-        info_kernel(
-            self._kp,
-            self.state,
-            self.torque,
-            self.metrics,
-            FIRST_TERM,
-            pose,
-            velocity,
-            wheel_speed,
-            wheel_torque,
-            columns,
-        )
-        info = {"pose": pose, "velocity": velocity, "wheel_speed": wheel_speed, "wheel_torque": wheel_torque}
+        blocks = (pose, velocity, wheel_speed, wheel_torque, columns)
+        info_kernel(self._kp, self.state, self.torque, self.metrics, FIRST_TERM, *blocks)  # type: ignore[call-arg]
+        info: dict[str, np.ndarray] = {
+            "pose": pose,
+            "velocity": velocity,
+            "wheel_speed": wheel_speed,
+            "wheel_torque": wheel_torque,
+        }
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0
         for key, column in self.term_columns.items():
             info[key] = columns[column - FIRST_TERM]

@@ -9,6 +9,13 @@ Packed parameters ``kp`` (float64, from ``RobotParams.kernel_array``):
 ``[r, L, X11, X33, c, f1, f2, f3, v_s, tau_max, I1, m, Iz, 1/r, 1/X11, 1/X33]``
 with ``X11 = X22`` and ``X33`` the constant diagonal of X and ``c = 3 I1 / (2 r²)``;
 the reciprocals turn the hot path's divisions into multiplications.
+
+Speed comes from two things the tests guard bit for bit: with the default friction
+law and integrator, ``step_batch`` compiles its loop with both known, so every
+branch on them folds away; and it steps robots in pairs (``step_two``), so the
+processor overlaps two independent dependency chains (the friction solve is a
+sequential Gauss-Seidel sweep). The cost is compile time on first use, once per
+install (the kernels are cached): about 30 s on the machine of the README.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 
@@ -126,16 +134,8 @@ def _clip(value, bound):  # pragma: no cover - compiled
 
 
 @_inline
-def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
-    """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly).
-
-    Finds impulses ``lam_k`` in ``[-h f_k, h f_k]`` on the six friction rows
-    (three wheel spins ``D_k = J_k / r``, then x, y, yaw) with
-    ``v+ = v + X^-1 D^T lam`` such that each row either slides against its full
-    bound or sticks (``D_k v+ = 0``). Projected Gauss-Seidel from zero, at most
-    ``iterations`` sweeps, stopping early once a sweep changes nothing. With
-    ``isotropic`` the x and y rows form one disk of radius ``h f2``.
-    """
+def _friction_rows(kp, th, h):  # pragma: no cover - compiled
+    """The six friction rows of one substep at heading ``th``, as the tuple ``_friction_sweep`` reads."""
     L, x11, x33 = kp[1], kp[2], kp[3]
     f1, f2, f3 = kp[5], kp[6], kp[7]
     inv_r, inv_x, inv_th = kp[13], kp[14], kp[15]
@@ -147,64 +147,117 @@ def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma:
     bz = dz * inv_th
     # Delassus diagonal D_k X^-1 D_k^T, the same for the three wheels since |J_k[:2]| = 1
     inv_w = 1.0 / (inv_x * inv_r * inv_r + dz * dz * inv_th)
-    b1, b2, b3 = h * f1, h * f2, h * f3
+    a = (a11, a12, a21, a22, a31, a32, dz)
+    b = (b11, b12, b21, b22, b31, b32, bz)
+    return a, b, (inv_w, h * f1, h * f2, h * f3, x11, x33, inv_x, inv_th)
+
+
+@_inline
+def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pragma: no cover - compiled
+    """One projected Gauss-Seidel sweep over the six rows: impulses, velocity and the largest change."""
+    (a11, a12, a21, a22, a31, a32, dz), (b11, b12, b21, b22, b31, b32, bz), constants = rows
+    inv_w, b1, b2, b3, x11, x33, inv_x, inv_th = constants
+    change = 0.0
+    # wheel 1
+    new = _clip(l1 - (a11 * v0 + a12 * v1 + dz * v2) * inv_w, b1)
+    dl = new - l1
+    l1 = new
+    v0 += b11 * dl
+    v1 += b12 * dl
+    v2 += bz * dl
+    change = max(change, abs(dl))
+    # wheel 2
+    new = _clip(l2 - (a21 * v0 + a22 * v1 + dz * v2) * inv_w, b1)
+    dl = new - l2
+    l2 = new
+    v0 += b21 * dl
+    v1 += b22 * dl
+    v2 += bz * dl
+    change = max(change, abs(dl))
+    # wheel 3
+    new = _clip(l3 - (a31 * v0 + a32 * v1 + dz * v2) * inv_w, b1)
+    dl = new - l3
+    l3 = new
+    v0 += b31 * dl
+    v1 += b32 * dl
+    v2 += bz * dl
+    change = max(change, abs(dl))
+    # translation
+    if isotropic:
+        px = lx - v0 * x11
+        py = ly - v1 * x11
+        norm = math.sqrt(px * px + py * py)
+        if norm > b2:
+            px *= b2 / norm
+            py *= b2 / norm
+        v0 += inv_x * (px - lx)
+        v1 += inv_x * (py - ly)
+        change = max(change, abs(px - lx), abs(py - ly))
+        lx, ly = px, py
+    else:
+        new = _clip(lx - v0 * x11, b2)
+        v0 += inv_x * (new - lx)
+        change = max(change, abs(new - lx))
+        lx = new
+        new = _clip(ly - v1 * x11, b2)
+        v1 += inv_x * (new - ly)
+        change = max(change, abs(new - ly))
+        ly = new
+    # yaw
+    new = _clip(lt - v2 * x33, b3)
+    v2 += inv_th * (new - lt)
+    change = max(change, abs(new - lt))
+    lt = new
+    return l1, l2, l3, lx, ly, lt, v0, v1, v2, change
+
+
+@_inline
+def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
+    """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly).
+
+    Finds impulses ``lam_k`` in ``[-h f_k, h f_k]`` on the six friction rows
+    (three wheel spins ``D_k = J_k / r``, then x, y, yaw) with
+    ``v+ = v + X^-1 D^T lam`` such that each row either slides against its full
+    bound or sticks (``D_k v+ = 0``). Projected Gauss-Seidel from zero, at most
+    ``iterations`` sweeps, stopping early once a sweep changes nothing. With
+    ``isotropic`` the x and y rows form one disk of radius ``h f2``.
+    """
+    rows = _friction_rows(kp, th, h)
     l1 = l2 = l3 = lx = ly = lt = 0.0
     v0, v1, v2 = xd, yd, thd
     for _ in range(iterations):
-        change = 0.0
-        # wheel 1
-        new = _clip(l1 - (a11 * v0 + a12 * v1 + dz * v2) * inv_w, b1)
-        dl = new - l1
-        l1 = new
-        v0 += b11 * dl
-        v1 += b12 * dl
-        v2 += bz * dl
-        change = max(change, abs(dl))
-        # wheel 2
-        new = _clip(l2 - (a21 * v0 + a22 * v1 + dz * v2) * inv_w, b1)
-        dl = new - l2
-        l2 = new
-        v0 += b21 * dl
-        v1 += b22 * dl
-        v2 += bz * dl
-        change = max(change, abs(dl))
-        # wheel 3
-        new = _clip(l3 - (a31 * v0 + a32 * v1 + dz * v2) * inv_w, b1)
-        dl = new - l3
-        l3 = new
-        v0 += b31 * dl
-        v1 += b32 * dl
-        v2 += bz * dl
-        change = max(change, abs(dl))
-        # translation
-        if isotropic:
-            px = lx - v0 * x11
-            py = ly - v1 * x11
-            norm = math.sqrt(px * px + py * py)
-            if norm > b2:
-                px *= b2 / norm
-                py *= b2 / norm
-            v0 += inv_x * (px - lx)
-            v1 += inv_x * (py - ly)
-            change = max(change, abs(px - lx), abs(py - ly))
-            lx, ly = px, py
-        else:
-            new = _clip(lx - v0 * x11, b2)
-            v0 += inv_x * (new - lx)
-            change = max(change, abs(new - lx))
-            lx = new
-            new = _clip(ly - v1 * x11, b2)
-            v1 += inv_x * (new - ly)
-            change = max(change, abs(new - ly))
-            ly = new
-        # yaw
-        new = _clip(lt - v2 * x33, b3)
-        v2 += inv_th * (new - lt)
-        change = max(change, abs(new - lt))
-        lt = new
+        l1, l2, l3, lx, ly, lt, v0, v1, v2, change = _friction_sweep(
+            rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2
+        )
         if change == 0.0:
             break
     return v0, v1, v2
+
+
+@_inline
+def implicit_friction_two(kp, isotropic, th_a, va, th_b, vb, h, iterations):  # pragma: no cover - compiled
+    """``implicit_friction`` of two robots (velocities ``va``, ``vb`` as 3-tuples), bit for bit.
+
+    The two solves share one loop so that the processor overlaps their dependency chains.
+    A sweep that changes nothing is a fixed point, so sweeping a converged robot on
+    while the other finishes leaves its result exactly as it was.
+    """
+    rows_a = _friction_rows(kp, th_a, h)
+    rows_b = _friction_rows(kp, th_b, h)
+    a1 = a2 = a3 = ax = ay = at = 0.0
+    b1 = b2 = b3 = bx = by = bt = 0.0
+    u0, u1, u2 = va
+    w0, w1, w2 = vb
+    for _ in range(iterations):
+        a1, a2, a3, ax, ay, at, u0, u1, u2, change_a = _friction_sweep(
+            rows_a, isotropic, a1, a2, a3, ax, ay, at, u0, u1, u2
+        )
+        b1, b2, b3, bx, by, bt, w0, w1, w2, change_b = _friction_sweep(
+            rows_b, isotropic, b1, b2, b3, bx, by, bt, w0, w1, w2
+        )
+        if change_a == 0.0 and change_b == 0.0:
+            break
+    return (u0, u1, u2), (w0, w1, w2)
 
 
 @_jit
@@ -220,82 +273,130 @@ def wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
 
 
 @_inline
+def _smooth_substep(kp, code, integrator, h, q, t1, t2, t3):  # pragma: no cover - compiled
+    """The smooth part of one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3).
+
+    RK4 advances everything; semi-implicit Euler advances the velocity only (the pose
+    follows from the velocity after friction, in ``_finish_substep``).
+    """
+    x, y, th, xd, yd, thd, p1, p2, p3 = q
+    if integrator == RK4:
+        # stage 1
+        a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, th, xd, yd, thd, t1, t2, t3)
+        # stage 2
+        hh = 0.5 * h
+        th2 = th + hh * thd
+        xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
+        a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, th2, xd2, yd2, thd2, t1, t2, t3)
+        # stage 3
+        th3 = th + hh * thd2
+        xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
+        a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, th3, xd3, yd3, thd3, t1, t2, t3)
+        # stage 4
+        th4 = th + h * thd3
+        xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
+        a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, th4, xd4, yd4, thd4, t1, t2, t3)
+        h6 = h / 6.0
+        return (
+            x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
+            y + h6 * (yd + 2.0 * yd2 + 2.0 * yd3 + yd4),
+            th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4),
+            xd + h6 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
+            yd + h6 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y),
+            thd + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
+            p1 + h6 * (w1a + 2.0 * w2a + 2.0 * w3a + w4a),
+            p2 + h6 * (w1b + 2.0 * w2b + 2.0 * w3b + w4b),
+            p3 + h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c),
+        )
+    ax, ay, at = acceleration(kp, code, th, xd, yd, thd, t1, t2, t3)
+    return x, y, th, xd + h * ax, yd + h * ay, thd + h * at, p1, p2, p3
+
+
+@_inline
+def _finish_substep(kp, integrator, implicit, h, q, v):  # pragma: no cover - compiled
+    """The substep's state from the smooth part ``q`` and the velocity ``v`` after friction."""
+    x, y, th, xd, yd, thd, p1, p2, p3 = q
+    nxd, nyd, nthd = v
+    if integrator == RK4:
+        if not implicit:
+            return q
+        # the impulse is a constant force over the substep: it moves the pose by h dv / 2
+        hh = 0.5 * h
+        dxd, dyd, dthd = nxd - xd, nyd - yd, nthd - thd
+        th += hh * dthd
+        e1, e2, e3 = wheel_rates(kp, th, dxd, dyd, dthd)
+        return x + hh * dxd, y + hh * dyd, th, nxd, nyd, nthd, p1 + hh * e1, p2 + hh * e2, p3 + hh * e3
+    th += h * nthd
+    e1, e2, e3 = wheel_rates(kp, th, nxd, nyd, nthd)
+    return x + h * nxd, y + h * nyd, th, nxd, nyd, nthd, p1 + h * e1, p2 + h * e2, p3 + h * e3
+
+
+@_inline
+def _load(state):  # pragma: no cover - compiled
+    return state[0], state[1], state[2], state[3], state[4], state[5], state[6], state[7], state[8]
+
+
+@_inline
+def _store(state, q):  # pragma: no cover - compiled
+    for k in range(9):
+        state[k] = q[k]
+
+
+@_inline
 def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3):  # pragma: no cover - compiled
     """Advance one robot's state (9,) = [pose, velocity, wheel angles] in place by ``substeps * h``.
 
     Zero-order hold on the torques (t1, t2, t3) N·m over the whole interval.
     """
-    x, y, th, xd, yd, thd = state[0], state[1], state[2], state[3], state[4], state[5]
-    p1, p2, p3 = state[6], state[7], state[8]
     implicit = code == IMPLICIT or code == IMPLICIT_ISO
+    q = _load(state)
     for _ in range(substeps):
-        if integrator == RK4:
-            # stage 1
-            a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, th, xd, yd, thd, t1, t2, t3)
-            # stage 2
-            hh = 0.5 * h
-            th2 = th + hh * thd
-            xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
-            a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, th2, xd2, yd2, thd2, t1, t2, t3)
-            # stage 3
-            th3 = th + hh * thd2
-            xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
-            a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, th3, xd3, yd3, thd3, t1, t2, t3)
-            # stage 4
-            th4 = th + h * thd3
-            xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
-            a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, th4, xd4, yd4, thd4, t1, t2, t3)
-            h6 = h / 6.0
-            x += h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4)
-            y += h6 * (yd + 2.0 * yd2 + 2.0 * yd3 + yd4)
-            th += h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
-            p1 += h6 * (w1a + 2.0 * w2a + 2.0 * w3a + w4a)
-            p2 += h6 * (w1b + 2.0 * w2b + 2.0 * w3b + w4b)
-            p3 += h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c)
-            xd += h6 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
-            yd += h6 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y)
-            thd += h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t)
-            if implicit:
-                nxd, nyd, nthd = implicit_friction(kp, code == IMPLICIT_ISO, th, xd, yd, thd, h, iterations)
-                # the impulse is a constant force over the substep: it moves the pose by h dv / 2
-                hh = 0.5 * h
-                dxd, dyd, dthd = nxd - xd, nyd - yd, nthd - thd
-                x += hh * dxd
-                y += hh * dyd
-                th += hh * dthd
-                e1, e2, e3 = wheel_rates(kp, th, dxd, dyd, dthd)
-                p1 += hh * e1
-                p2 += hh * e2
-                p3 += hh * e3
-                xd, yd, thd = nxd, nyd, nthd
-        else:
-            ax, ay, at = acceleration(kp, code, th, xd, yd, thd, t1, t2, t3)
-            xd += h * ax
-            yd += h * ay
-            thd += h * at
-            if implicit:
-                xd, yd, thd = implicit_friction(kp, code == IMPLICIT_ISO, th, xd, yd, thd, h, iterations)
-            x += h * xd
-            y += h * yd
-            th += h * thd
-            e1, e2, e3 = wheel_rates(kp, th, xd, yd, thd)
-            p1 += h * e1
-            p2 += h * e2
-            p3 += h * e3
-    state[0], state[1], state[2], state[3], state[4], state[5] = x, y, th, xd, yd, thd
-    state[6], state[7], state[8] = p1, p2, p3
+        q = _smooth_substep(kp, code, integrator, h, q, t1, t2, t3)
+        v = (q[3], q[4], q[5])
+        if implicit:
+            v = implicit_friction(kp, code == IMPLICIT_ISO, q[2], q[3], q[4], q[5], h, iterations)
+        q = _finish_substep(kp, integrator, implicit, h, q, v)
+    _store(state, q)
+
+
+@_inline
+def step_two(kp, code, integrator, h, substeps, iterations, state_a, torque_a, state_b, torque_b):  # pragma: no cover
+    """``step_one`` of two robots at once, bit for bit: the two interleaved give the processor
+    independent work to overlap (about a fifth faster per robot than one after the other)."""
+    implicit = code == IMPLICIT or code == IMPLICIT_ISO
+    qa, qb = _load(state_a), _load(state_b)
+    for _ in range(substeps):
+        qa = _smooth_substep(kp, code, integrator, h, qa, torque_a[0], torque_a[1], torque_a[2])
+        qb = _smooth_substep(kp, code, integrator, h, qb, torque_b[0], torque_b[1], torque_b[2])
+        va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
+        if implicit:
+            va, vb = implicit_friction_two(kp, code == IMPLICIT_ISO, qa[2], va, qb[2], vb, h, iterations)
+        qa = _finish_substep(kp, integrator, implicit, h, qa, va)
+        qb = _finish_substep(kp, integrator, implicit, h, qb, vb)
+    _store(state_a, qa)
+    _store(state_b, qb)
+
+
+@_jit
+def _first_nonfinite(row):  # pragma: no cover - compiled
+    for j in range(row.shape[0]):
+        if not math.isfinite(row[j]):
+            return j
+    return -1
 
 
 @_jit
 def step_batch(kp, code, integrator, h, substeps, iterations, state, torque, active):  # pragma: no cover - compiled
     """Validate and advance a batch: ``state`` (N, 9) in place, ``torque`` (N, 3) N·m.
 
-    Rows where ``active`` (N,) bool is False are neither checked nor stepped.
+    Rows where ``active`` (N,) bool is False are neither checked nor stepped. With the
+    default friction law and integrator, active rows are stepped two at a time
+    (``step_two``), which gives the same result as one at a time.
 
     Returns ``(status, index)``: ``OK`` or the first offending flat index into
     ``torque`` (BAD_TORQUE, TORQUE_LIMIT) or ``state`` (BAD_STATE,
-    NONFINITE_RESULT). On any status but ``OK`` the state is left unchanged
-    for the robots not yet stepped; validation runs before any robot is stepped.
+    NONFINITE_RESULT). Validation runs before any robot is stepped; on
+    NONFINITE_RESULT the robots after the offending one (or its pair) are left unstepped.
     """
     n = state.shape[0]
     limit = kp[9] * (1.0 + 1e-12)
@@ -308,16 +409,50 @@ def step_batch(kp, code, integrator, h, substeps, iterations, state, torque, act
                 return BAD_TORQUE, i * 3 + j
             if abs(t) > limit:
                 return TORQUE_LIMIT, i * 3 + j
-        for j in range(9):
-            if not math.isfinite(state[i, j]):
-                return BAD_STATE, i * 9 + j
+        j = _first_nonfinite(state[i])
+        if j >= 0:
+            return BAD_STATE, i * 9 + j
+    if code == IMPLICIT and integrator == RK4:
+        # the default: robots two at a time, compiled with the friction law and integrator known
+        return _step_pairs(kp, IMPLICIT, RK4, h, substeps, iterations, state, torque, active)
     for i in range(n):
         if not active[i]:
             continue
         step_one(kp, code, integrator, h, substeps, iterations, state[i], torque[i, 0], torque[i, 1], torque[i, 2])
-        for j in range(9):
-            if not math.isfinite(state[i, j]):
-                return NONFINITE_RESULT, i * 9 + j
+        j = _first_nonfinite(state[i])
+        if j >= 0:
+            return NONFINITE_RESULT, i * 9 + j
+    return OK, -1
+
+
+@_inline
+def _step_pairs(kp, code, integrator, h, substeps, iterations, state, torque, active):  # pragma: no cover - compiled
+    """The stepping loop of ``step_batch``, active rows two at a time (``step_two``)."""
+    spare = np.empty(9)  # partner of an odd last row: a copy of it, stepped alike and dropped
+    waiting = -1  # an active row waiting for a partner
+    for i in range(state.shape[0] + 1):
+        if i < state.shape[0]:
+            if not active[i]:
+                continue
+            if waiting < 0:
+                waiting = i
+                continue
+            partner, partner_torque = state[i], torque[i]
+        elif waiting >= 0:
+            spare[:] = state[waiting]
+            partner, partner_torque = spare, torque[waiting]
+        else:
+            break
+        step_two(
+            kp, code, integrator, h, substeps, iterations, state[waiting], torque[waiting], partner, partner_torque
+        )
+        j = _first_nonfinite(state[waiting])
+        if j >= 0:
+            return NONFINITE_RESULT, waiting * 9 + j
+        j = _first_nonfinite(partner)
+        if j >= 0 and i < state.shape[0]:
+            return NONFINITE_RESULT, i * 9 + j
+        waiting = -1
     return OK, -1
 
 

@@ -1,5 +1,6 @@
 """The compiled fast path against the NumPy reference."""
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -67,3 +68,33 @@ def test_compiled_six_accelerations_equal_the_kkt_solve():
     kernels.full_accelerations_batch(p.kernel_array(), p.friction_code, pose, velocity, torque, out)
     kkt = dyn.forward_dynamics_kkt(p, pose, velocity, torque)
     assert np.max(np.abs(out - kkt) / np.abs(kkt).max(axis=1, keepdims=True)) <= 1e-12
+
+
+@nb.njit
+def _one_at_a_time(kp, h, substeps, iterations, state, torque, active):
+    for i in range(state.shape[0]):
+        if active[i]:
+            t = torque[i]
+            kernels.step_one(kp, kernels.IMPLICIT, kernels.RK4, h, substeps, iterations, state[i], t[0], t[1], t[2])
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 64])
+def test_paired_default_step_is_bit_for_bit_one_robot_at_a_time(n):
+    # the default law and integrator step robots in pairs: the pairing, an odd last robot and
+    # inactive rows in between must not change a single bit of any robot's result
+    sim = Simulator()
+    assert (sim.params.friction, sim.integrator) == ("implicit", "rk4")
+    rng = np.random.default_rng(n)
+    state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
+    state[: n // 3, 3:6] = 0.0  # at rest: the friction solve sticks and runs more sweeps
+    torque = rng.uniform(-0.7, 0.7, size=(n, 3))
+    active = rng.random(n) < 0.8 if n > 2 else np.ones(n, dtype=bool)
+    paired, alone = state.copy(), state.copy()
+    for _ in range(25):
+        sim.step_inplace(paired, torque, active)
+        _one_at_a_time(
+            sim.params.kernel_array(), sim.substep, sim.substeps, sim.friction_iterations, alone, torque, active
+        )
+    assert np.array_equal(paired, alone)
+    assert np.array_equal(paired[~active], state[~active])
+    assert not np.array_equal(paired[active], state[active])

@@ -130,11 +130,12 @@ class RobotBatch:
         mode = self.mode
         mode[:] = SKIP
         for i, rng in zip(rows, rngs, strict=True):
-            start = self.task.reset_row(rng, self.buffers, int(i), options)
-            if not np.all(np.isfinite(start)):
-                raise ValueError(f"reset produced a non-finite start state for environment {int(i)}: {start.tolist()}")
-            self.state[i] = start
+            self.state[i] = self.task.reset_row(rng, self.buffers, int(i), options)
             mode[i] = RESET
+        finite = np.isfinite(self.state[rows]).all(axis=1)
+        if not finite.all():
+            i = int(np.asarray(rows)[np.flatnonzero(~finite)[0]])
+            raise ValueError(f"reset produced a non-finite start state for environment {i}: {self.state[i].tolist()}")
         self.action[rows] = 0.0
         self.torque[rows] = 0.0
         self.task.evaluate(self.state, self.action, self.buffers, mode, self.obs, self.metrics)
@@ -168,8 +169,8 @@ class RobotBatch:
         # one small array per key rather than one block: arrays below the allocator's mmap threshold
         # come from recycled heap memory, a large block costs a page fault per 4 KiB on every step
         n = self.n
-        pose, velocity, wheel_speed, wheel_torque = (np.empty((n, 3)) for _ in range(4))
-        columns = tuple(np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM))
+        pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
+        columns = tuple([np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM)])
         blocks = (pose, velocity, wheel_speed, wheel_torque, columns)
         info_kernel(self._kp, self.state, self.torque, self.metrics, FIRST_TERM, *blocks)  # type: ignore[call-arg]
         info: dict[str, np.ndarray] = {

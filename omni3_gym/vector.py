@@ -143,8 +143,9 @@ class Omni3VectorEnv(VectorEnv):
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = self.batch.info_arrays()
         # every key is present for every sub-env; Gymnasium marks presence with "_key" masks
-        for key in list(info):
-            info[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        masks = np.ones((len(info), self.num_envs), dtype=bool)  # one allocation; each key gets its row
+        for k, key in enumerate(list(info)):
+            info[f"_{key}"] = masks[k]
         return info
 
     def _record_trail(self) -> None:

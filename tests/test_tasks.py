@@ -123,6 +123,21 @@ def test_transform_rotates_shifts_and_reverses_keeping_the_start():
         paths.transform(points, 0.0, [1.0, 2.0, 3.0])
 
 
+@pytest.mark.parametrize("family", list(paths.FAMILIES))
+def test_sampled_path_is_make_path_then_transform(family):
+    parameters = {"circle": {"radius": 1.2}, "figure_eight": {"size": 1.7}, "rounded_square": {"side": 2.1}}
+    parameters["random"] = {"radius": 1.1}
+    for seed in range(4):  # both directions
+        rng = np.random.default_rng(seed)
+        out = np.empty((512, 2))
+        length = paths.sample_into(out, family, parameters[family], rng)
+        rng = np.random.default_rng(seed)
+        points, _, expected_length = paths.make_path(family, rng, 512, **parameters[family])
+        expected = paths.transform(points, float(rng.uniform(-np.pi, np.pi)), None, bool(rng.random() < 0.5))
+        np.testing.assert_array_equal(out, expected)
+        assert length == expected_length
+
+
 def test_path_options_are_checked():
     with pytest.raises(ValueError, match=r"unknown parameter\(s\) \['radius'\] for path family 'figure_eight'"):
         paths.make_path("figure_eight", radius=1.0)

@@ -242,6 +242,7 @@ class PathFollowing(Task):
         self.start_noise = tuple(float(v) for v in start_noise)
         if len(self.start_noise) != 2 or min(self.start_noise) < 0:
             raise ValueError(f"start_noise must be two numbers >= 0 (m, rad), got {start_noise!r}")
+        self._noise_scale = np.array([self.start_noise[0], self.start_noise[0], self.start_noise[1]])
         self.reward_weights = check_weights("reward weight", reward_weights, DEFAULT_WEIGHTS)
         self._weights = np.array([self.reward_weights[n] for n in TERM_NAMES])
         self._kp = params.kernel_array()
@@ -290,9 +291,7 @@ class PathFollowing(Task):
         """Draw a path into ``out`` (PATH_POINTS, 2); returns its length in m."""
         family = self.path_families[int(rng.integers(len(self.path_families)))]
         parameters = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in FAMILY_RANGES[family].items()}
-        polyline, _, length = paths.make_path(family, rng, PATH_POINTS, **parameters)
-        paths.transform(polyline, float(rng.uniform(-np.pi, np.pi)), None, bool(rng.random() < 0.5), out=out)
-        return length
+        return paths.sample_into(out, family, parameters, rng)
 
     def reset_row(
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
@@ -307,14 +306,14 @@ class PathFollowing(Task):
         speed = float(rng.uniform(*self.speed_range))
         if "speed" in options:
             speed = check_positive("options['speed']", options["speed"])
-        noise = rng.normal(size=3) * np.array([self.start_noise[0], self.start_noise[0], self.start_noise[1]])
+        noise = rng.normal(size=3) * self._noise_scale
         buffers["length"][i] = length
         buffers["speed_ref"][i] = speed
-        tangent = polyline[1] - polyline[0]
         state = np.zeros(9)
         if pose is None:
-            state[:2] = polyline[0] + noise[:2]
-            state[2] = math.atan2(tangent[1], tangent[0]) + noise[2]
+            x0, y0, x1, y1 = polyline[0, 0], polyline[0, 1], polyline[1, 0], polyline[1, 1]
+            state[0], state[1] = x0 + noise[0], y0 + noise[1]
+            state[2] = math.atan2(y1 - y0, x1 - x0) + noise[2]
         else:
             state[:3] = pose
         if velocity is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numba as nb
@@ -103,6 +103,8 @@ def _rounded_square_kernel(side, rc, out, arc):  # pragma: no cover - compiled
     quarter = 0.5 * np.pi * rc
     length = 4.0 * straight + 4.0 * quarter
     n = out.shape[0]
+    side_cos = np.cos(np.arange(4) * (0.5 * np.pi))
+    side_sin = np.sin(np.arange(4) * (0.5 * np.pi))
     for p in range(n):
         s = length * p / n
         arc[p] = s
@@ -118,8 +120,7 @@ def _rounded_square_kernel(side, rc, out, arc):  # pragma: no cover - compiled
             s -= span
             piece += 1
         side_index = piece // 2  # 0 right, 1 top, 2 left, 3 bottom
-        direction = side_index * 0.5 * np.pi
-        c, d = np.cos(direction), np.sin(direction)
+        c, d = side_cos[side_index], side_sin[side_index]
         if piece % 2 == 0:
             # along a side: from its start (rotated right-side start (half, -half + rc)) upwards
             bx, by = half, -half + rc + s
@@ -150,23 +151,24 @@ def random_curve(
 
 @nb.njit(cache=True)
 def _star_curve(k, amplitude, phase, radius, unit_circle, out):  # pragma: no cover - compiled
-    """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at the angles of ``unit_circle`` (n, 2: cos t, sin t);
-    cos(k t) by the angle-addition recurrence, so no trigonometric call per point."""
+    """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at the n angles t_i = 2 pi i / n of ``unit_circle``
+    (n, 2: cos t, sin t). cos(k t_i) is the table's entry k i mod n, so no trigonometric call per point."""
     n = out.shape[0]
+    harmonics = k.shape[0]
     cos_phase, sin_phase = np.cos(phase), np.sin(phase)
-    top = int(k[-1])
+    step = np.empty(harmonics, dtype=np.int64)
+    index = np.zeros(harmonics, dtype=np.int64)  # k_h i mod n, advanced by k_h per point
+    for h in range(harmonics):
+        step[h] = int(k[h]) % n
     for i in range(n):
-        c1, s1 = unit_circle[i, 0], unit_circle[i, 1]
-        ck, sk = c1, s1  # cos(m t), sin(m t) for m = 1
         rho = 1.0
-        h = 0
-        for m in range(2, top + 1):
-            ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-            if m == int(k[h]):
-                rho += amplitude[h] * (ck * cos_phase[h] - sk * sin_phase[h])
-                h += 1
-        out[i, 0] = radius * rho * c1
-        out[i, 1] = radius * rho * s1
+        for h in range(harmonics):
+            j = index[h]
+            rho += amplitude[h] * (unit_circle[j, 0] * cos_phase[h] - unit_circle[j, 1] * sin_phase[h])
+            j += step[h]
+            index[h] = j - n if j >= n else j
+        out[i, 0] = radius * rho * unit_circle[i, 0]
+        out[i, 1] = radius * rho * unit_circle[i, 1]
 
 
 FAMILIES: dict[str, Callable[..., np.ndarray]] = {
@@ -237,15 +239,39 @@ def transform(
     if shift.shape != (2,) or not np.all(np.isfinite(shift)):
         raise ValueError(f"a path offset must be two finite numbers (x, y) in m, got {offset!r}")
     points = np.ascontiguousarray(points, dtype=np.float64)
-    _transform_kernel(points, math.cos(angle), math.sin(angle), shift, reverse, out)
+    _place_kernel(points, 1.0, math.cos(angle), math.sin(angle), shift[0], shift[1], reverse, out)
     return out
 
 
 @nb.njit(cache=True)
-def _transform_kernel(points, c, s, shift, reverse, out):  # pragma: no cover - compiled
+def _place_kernel(points, scale, c, s, shift_x, shift_y, reverse, out):  # pragma: no cover - compiled
+    """out[p] = R(c, s) (scale points[q]) + shift, with q = p or, reversed, the points after the start backwards."""
     n = points.shape[0]
     for p in range(n):
         q = n - p if reverse and p > 0 else p
-        x, y = points[q, 0], points[q, 1]
-        out[p, 0] = c * x - s * y + shift[0]
-        out[p, 1] = s * x + c * y + shift[1]
+        x, y = scale * points[q, 0], scale * points[q, 1]
+        out[p, 0] = c * x - s * y + shift_x
+        out[p, 1] = s * x + c * y + shift_y
+
+
+def sample_into(out: np.ndarray, family: str, parameters: Mapping[str, float], rng: np.random.Generator) -> float:
+    """Draw a path of ``family`` with ``parameters`` into ``out`` (P, 2), turned by an angle uniform in
+    [-pi, pi) and reversed with probability 1/2 (drawn from ``rng`` in that order, after the shape's
+    own draws); returns its length in m.
+
+    The same path as ``make_path`` followed by ``transform``, with neither temporaries nor
+    the checks of user input: for the environment's resets, whose parameters it draws itself.
+    """
+    points = out.shape[0]
+    if family == "circle":
+        shape, scale, length = _unit_circle(points), parameters["radius"], 2 * np.pi * parameters["radius"]
+    elif family == "figure_eight":
+        shape, _, unit_length = _unit_figure_eight(points)
+        scale, length = parameters["size"], unit_length * parameters["size"]
+    else:
+        shape, _, length = make_path(family, rng, points, **parameters)
+        scale = 1.0
+    angle = float(rng.uniform(-np.pi, np.pi))
+    reverse = bool(rng.random() < 0.5)
+    _place_kernel(shape, float(scale), math.cos(angle), math.sin(angle), 0.0, 0.0, reverse, out)
+    return float(length)

@@ -152,36 +152,23 @@ def _friction_rows(kp, th, h):  # pragma: no cover - compiled
     return a, b, (inv_w, h * f1, h * f2, h * f3, x11, x33, inv_x, inv_th)
 
 
+@_jit
+def _wheel_row(lam, ax, ay, bx, by, dz, bz, inv_w, bound, v0, v1, v2):  # pragma: no cover - compiled
+    """One wheel's row: its impulse projected on [-bound, bound], the velocity after it, and |change|."""
+    new = _clip(lam - (ax * v0 + ay * v1 + dz * v2) * inv_w, bound)
+    dl = new - lam
+    return new, v0 + bx * dl, v1 + by * dl, v2 + bz * dl, abs(dl)
+
+
 @_inline
 def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pragma: no cover - compiled
     """One projected Gauss-Seidel sweep over the six rows: impulses, velocity and the largest change."""
     (a11, a12, a21, a22, a31, a32, dz), (b11, b12, b21, b22, b31, b32, bz), constants = rows
     inv_w, b1, b2, b3, x11, x33, inv_x, inv_th = constants
-    change = 0.0
-    # wheel 1
-    new = _clip(l1 - (a11 * v0 + a12 * v1 + dz * v2) * inv_w, b1)
-    dl = new - l1
-    l1 = new
-    v0 += b11 * dl
-    v1 += b12 * dl
-    v2 += bz * dl
-    change = max(change, abs(dl))
-    # wheel 2
-    new = _clip(l2 - (a21 * v0 + a22 * v1 + dz * v2) * inv_w, b1)
-    dl = new - l2
-    l2 = new
-    v0 += b21 * dl
-    v1 += b22 * dl
-    v2 += bz * dl
-    change = max(change, abs(dl))
-    # wheel 3
-    new = _clip(l3 - (a31 * v0 + a32 * v1 + dz * v2) * inv_w, b1)
-    dl = new - l3
-    l3 = new
-    v0 += b31 * dl
-    v1 += b32 * dl
-    v2 += bz * dl
-    change = max(change, abs(dl))
+    l1, v0, v1, v2, c1 = _wheel_row(l1, a11, a12, b11, b12, dz, bz, inv_w, b1, v0, v1, v2)
+    l2, v0, v1, v2, c2 = _wheel_row(l2, a21, a22, b21, b22, dz, bz, inv_w, b1, v0, v1, v2)
+    l3, v0, v1, v2, c3 = _wheel_row(l3, a31, a32, b31, b32, dz, bz, inv_w, b1, v0, v1, v2)
+    change = max(0.0, c1, c2, c3)
     # translation
     if isotropic:
         px = lx - v0 * x11

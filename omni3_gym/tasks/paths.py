@@ -62,6 +62,12 @@ def _unit_circle(points: int) -> np.ndarray:
     return table
 
 
+@functools.lru_cache(maxsize=8)
+def _unit_circle_path(points: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The unit circle as a path: ``(points, arc length, length)``; equal angles are equal arc lengths."""
+    return _unit_circle(points), np.arange(points) * (2 * np.pi / points), 2 * np.pi
+
+
 def circle(radius: float = 1.0) -> np.ndarray:
     return radius * _unit_circle(_DENSE)
 
@@ -180,6 +186,23 @@ FAMILIES: dict[str, Callable[..., np.ndarray]] = {
 
 
 _ACCEPTED = {name: frozenset(inspect.signature(fn).parameters) - {"rng"} for name, fn in FAMILIES.items()}
+_DEFAULTS = {
+    name: {k: p.default for k, p in inspect.signature(fn).parameters.items() if p.default is not p.empty}
+    for name, fn in FAMILIES.items()
+}
+# families that are one cached unit path scaled: family -> (the parameter that scales it, the unit path)
+_SCALED_UNITS: dict[str, tuple[str, Callable[[int], tuple[np.ndarray, np.ndarray, float]]]] = {
+    "circle": ("radius", _unit_circle_path),
+    "figure_eight": ("size", _unit_figure_eight),
+}
+
+
+def _scaled_unit(
+    family: str, points: int, parameters: Mapping[str, Any]
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """``(unit points, unit arc length, unit length, scale)`` of a family in ``_SCALED_UNITS``."""
+    name, unit_path = _SCALED_UNITS[family]
+    return (*unit_path(points), float(parameters.get(name, _DEFAULTS[family][name])))
 
 
 def make_path(
@@ -203,18 +226,12 @@ def make_path(
     for name, value in parameters.items():
         if not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value) or value <= 0:
             raise ValueError(f"path parameter {name!r} must be a finite number > 0, got {value!r}")
-    if family == "circle":  # exact: equal angles are equal arc lengths
-        radius = float(parameters.get("radius", 1.0))
-        length = 2 * np.pi * radius
-        return radius * _unit_circle(points), np.arange(points) * (length / points), length
+    if family in _SCALED_UNITS:  # a similarity: scale the cached unit path
+        unit, arc, unit_length, scale = _scaled_unit(family, points, parameters)
+        return unit * scale, arc * scale, unit_length * scale
     if family == "rounded_square":  # exact: straight pieces and arcs at equal arc length
-        return _rounded_square_exact(
-            float(parameters.get("side", 2.0)), float(parameters.get("corner_radius", 0.3)), points
-        )
-    if family == "figure_eight":  # a similarity: scale the cached unit curve
-        size = float(parameters.get("size", 1.5))
-        unit, s, length = _unit_figure_eight(points)
-        return unit * size, s * size, length * size
+        given = _DEFAULTS[family] | parameters
+        return _rounded_square_exact(float(given["side"]), float(given["corner_radius"]), points)
     if family == "random":
         if rng is None:
             raise ValueError("the 'random' path family needs a random generator")
@@ -263,11 +280,9 @@ def sample_into(out: np.ndarray, family: str, parameters: Mapping[str, float], r
     the checks of user input: for the environment's resets, whose parameters it draws itself.
     """
     points = out.shape[0]
-    if family == "circle":
-        shape, scale, length = _unit_circle(points), parameters["radius"], 2 * np.pi * parameters["radius"]
-    elif family == "figure_eight":
-        shape, _, unit_length = _unit_figure_eight(points)
-        scale, length = parameters["size"], unit_length * parameters["size"]
+    if family in _SCALED_UNITS:
+        shape, _, unit_length, scale = _scaled_unit(family, points, parameters)
+        length = unit_length * scale
     else:
         shape, _, length = make_path(family, rng, points, **parameters)
         scale = 1.0

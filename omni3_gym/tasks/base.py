@@ -97,6 +97,15 @@ def option_vector(options: Mapping[str, Any], key: str, size: int) -> np.ndarray
     return value
 
 
+def start_state(pose: Any, velocity: np.ndarray | None) -> np.ndarray:
+    """A simulator state (9,) at ``pose`` (x, y, theta), with world ``velocity`` (3,) or at rest, wheel angles 0."""
+    state = np.zeros(9)
+    state[:3] = pose
+    if velocity is not None:
+        state[3:6] = velocity
+    return state
+
+
 class Task(ABC):
     """A task on a batch of robots. Subclasses live one per file."""
 

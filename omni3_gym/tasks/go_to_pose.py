@@ -21,6 +21,7 @@ from omni3_gym.tasks.base import (
     check_positive,
     check_weights,
     option_vector,
+    start_state,
     wrap_angle,
     write_motion,
 )
@@ -194,11 +195,7 @@ class GoToPose(Task):
                 goal = self._sample_pose(rng)
         self._check_inside("goal", goal)
         buffers["goal"][i] = goal
-        state = np.zeros(9)
-        state[:3] = start
-        if velocity is not None:
-            state[3:6] = velocity
-        return state
+        return start_state(start, velocity)
 
     def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
         go_to_pose_kernel(

@@ -24,6 +24,7 @@ from omni3_gym.tasks.base import (
     check_positive,
     check_weights,
     option_vector,
+    start_state,
     write_motion,
 )
 
@@ -309,16 +310,10 @@ class PathFollowing(Task):
         noise = rng.normal(size=3) * self._noise_scale
         buffers["length"][i] = length
         buffers["speed_ref"][i] = speed
-        state = np.zeros(9)
-        if pose is None:
+        if pose is None:  # at the path's start, facing along it
             x0, y0, x1, y1 = polyline[0, 0], polyline[0, 1], polyline[1, 0], polyline[1, 1]
-            state[0], state[1] = x0 + noise[0], y0 + noise[1]
-            state[2] = math.atan2(y1 - y0, x1 - x0) + noise[2]
-        else:
-            state[:3] = pose
-        if velocity is not None:
-            state[3:6] = velocity
-        return state
+            pose = np.array([x0 + noise[0], y0 + noise[1], math.atan2(y1 - y0, x1 - x0) + noise[2]])
+        return start_state(pose, velocity)
 
     def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
         path_following_kernel(

@@ -414,32 +414,24 @@ def step_batch(kp, code, integrator, h, substeps, iterations, state, torque, act
 
 @_inline
 def _step_pairs(kp, code, integrator, h, substeps, iterations, state, torque, active):  # pragma: no cover - compiled
-    """The stepping loop of ``step_batch``, active rows two at a time (``step_two``)."""
+    """The stepping loop of ``step_batch``, consecutive active rows two at a time (``step_two``)."""
+    rows = np.flatnonzero(active)
     spare = np.empty(9)  # partner of an odd last row: a copy of it, stepped alike and dropped
-    waiting = -1  # an active row waiting for a partner
-    for i in range(state.shape[0] + 1):
-        if i < state.shape[0]:
-            if not active[i]:
-                continue
-            if waiting < 0:
-                waiting = i
-                continue
-            partner, partner_torque = state[i], torque[i]
-        elif waiting >= 0:
-            spare[:] = state[waiting]
-            partner, partner_torque = spare, torque[waiting]
+    for p in range(0, rows.shape[0], 2):
+        a = rows[p]
+        b = rows[p + 1] if p + 1 < rows.shape[0] else -1
+        if b >= 0:
+            partner, partner_torque = state[b], torque[b]
         else:
-            break
-        step_two(
-            kp, code, integrator, h, substeps, iterations, state[waiting], torque[waiting], partner, partner_torque
-        )
-        j = _first_nonfinite(state[waiting])
+            spare[:] = state[a]
+            partner, partner_torque = spare, torque[a]
+        step_two(kp, code, integrator, h, substeps, iterations, state[a], torque[a], partner, partner_torque)
+        j = _first_nonfinite(state[a])
         if j >= 0:
-            return NONFINITE_RESULT, waiting * 9 + j
+            return NONFINITE_RESULT, a * 9 + j
         j = _first_nonfinite(partner)
-        if j >= 0 and i < state.shape[0]:
-            return NONFINITE_RESULT, i * 9 + j
-        waiting = -1
+        if j >= 0 and b >= 0:
+            return NONFINITE_RESULT, b * 9 + j
     return OK, -1
 
 

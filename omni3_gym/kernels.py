@@ -15,7 +15,7 @@ law and integrator, ``step_batch`` compiles its loop with both known, so every
 branch on them folds away; and it steps robots in pairs (``step_two``), so the
 processor overlaps two independent dependency chains (the friction solve is a
 sequential Gauss-Seidel sweep). The cost is compile time on first use, once per
-install (the kernels are cached): about 30 s on the machine of the README.
+install (the kernels are cached): about 33 s on the machine of the README.
 """
 
 from __future__ import annotations
@@ -349,7 +349,7 @@ def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3): 
 @_inline
 def step_two(kp, code, integrator, h, substeps, iterations, state_a, torque_a, state_b, torque_b):  # pragma: no cover
     """``step_one`` of two robots at once, bit for bit: the two interleaved give the processor
-    independent work to overlap (about a fifth faster per robot than one after the other)."""
+    independent work to overlap (about 15 % faster per robot than one after the other)."""
     implicit = code == IMPLICIT or code == IMPLICIT_ISO
     qa, qb = _load(state_a), _load(state_b)
     for _ in range(substeps):

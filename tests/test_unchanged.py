@@ -1,0 +1,41 @@
+"""The registered ids with default arguments, bit for bit as they were before drives, latency and noise.
+
+The fixture was recorded at commit 561ada4 by ``tests/fixtures/record_rollouts.py``; these tests run the
+same recorder on today's code and require every array to be identical.
+"""
+
+import numpy as np
+import pytest
+
+import omni3_gym
+from tests.fixtures import record_rollouts as recorder
+
+FIXTURE = np.load(recorder.OUT)
+
+
+def assert_arrays_identical(prefix: str, arrays: dict) -> None:
+    expected = sorted(k[len(prefix) :] for k in FIXTURE.files if k.startswith(prefix))
+    assert sorted(arrays) == expected
+    for key in expected:
+        np.testing.assert_array_equal(arrays[key], FIXTURE[prefix + key], err_msg=prefix + key, strict=True)
+
+
+@pytest.mark.parametrize("variant", sorted(recorder.VARIANTS))
+@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
+def test_single_env_rollouts_are_bit_identical(env_id, variant):
+    arrays = recorder.single_rollout(env_id, recorder.VARIANTS[variant], seed=3)
+    assert_arrays_identical(f"single/{env_id}/{variant}/", arrays)
+
+
+@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
+def test_vector_env_rollouts_are_bit_identical(env_id):
+    assert_arrays_identical(f"vector/{env_id}/", recorder.vector_rollout(env_id, seed=11))
+
+
+@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
+def test_baseline_controller_is_bit_identical(env_id):
+    assert_arrays_identical(f"baseline/{env_id}/", recorder.baseline_rollout(env_id, seed=5))
+
+
+def test_simulator_rollouts_are_bit_identical_for_every_friction_law_and_integrator():
+    assert_arrays_identical("simulator/", recorder.simulator_rollouts())

@@ -30,6 +30,7 @@ import numpy as np  # noqa: E402
 from omni3_gym import RobotParams, kernels  # noqa: E402
 from omni3_gym import dynamics as dyn  # noqa: E402
 from omni3_gym.newton_euler import newton_euler_accelerations  # noqa: E402
+from omni3_gym.params import ParameterSet  # noqa: E402
 
 BATCH = 4096
 
@@ -44,11 +45,12 @@ def random_states(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def formulations(params: RobotParams) -> dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]]:
     """name -> function of (pose, velocity, torque) giving all six accelerations [psi_ddot, q2_ddot]."""
-    kp, code = params.kernel_array(), params.friction_code
+    code = params.friction_code
+    nominal = ParameterSet(robot=params)
 
     def fast_path(pose: np.ndarray, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:
         out = np.empty((pose.shape[0], 6))
-        kernels.full_accelerations_batch(kp, code, pose, velocity, torque, out)
+        kernels.full_accelerations_batch(nominal.table(pose.shape[0]), code, pose, velocity, torque, out)
         return out
 
     def closed_form(pose: np.ndarray, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ Usage: python bench/physics.py [--quick]
 
 Prints steps/s for one robot and for batches of 1, 64, 1,024 and 4,096 robots at
 the simulation default (rk4, dt = 0.02 s, 2 substeps, implicit friction), beside
-the same step written in plain NumPy (``simulator.step_numpy``), and their ratio.
+the same step written in plain NumPy (``numpy_reference.step_numpy``), and their ratio.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from omni3_gym import (  # noqa: E402
     kernels,  # noqa: E402
     make_state,
 )
-from omni3_gym.simulator import step_numpy  # noqa: E402
+from omni3_gym.numpy_reference import step_numpy  # noqa: E402
 
 
 def main() -> None:
@@ -40,11 +40,12 @@ def main() -> None:
 
     # one robot, the compiled step of one state without the batch wrapper
     state1 = make_state([0.0, 0.0, 0.1], [0.3, -0.2, 1.0])
-    kp, code, integ = sim.params.kernel_array(), sim.params.friction_code, kernels.INTEGRATORS[sim.integrator]
+    row, code, integ = sim.nominal_table(1)[0], sim.params.friction_code, kernels.INTEGRATORS[sim.integrator]
     h, n, iters = sim.substep, sim.substeps, sim.friction_iterations
+    command, drive_state = np.array([0.3, -0.1, 0.2]), np.zeros(kernels.DRIVE_STATE_SIZE)
 
     def one_robot() -> None:
-        kernels.step_one(kp, code, integ, h, n, iters, state1, 0.3, -0.1, 0.2)
+        kernels.step_one(row, code, integ, kernels.IDEAL, h, n, 1, iters, state1, command, drive_state)
 
     t_kernel = common.median_seconds(one_robot, 20000 if not args.quick else 2000, repeats)
     print(f"one robot, compiled step_one: {t_kernel * 1e6:.3f} µs per step ({1 / t_kernel:,.0f} steps/s)")

@@ -1,16 +1,16 @@
 """A batch of robots with one task: the arrays and the two operations every environment is built from.
 
-``RobotBatch`` holds the simulator state, the task's buffers, observations and
-metrics of N environments, and offers ``step`` (validate actions, step the
-physics, score the step) and ``reset_rows`` (sample new episodes and observe
-them). The single environment is a batch of one; the Gymnasium vector
+``RobotBatch`` holds the simulator state, each robot's parameter row, the drive's,
+the sensors' and the delays' state, the task's buffers, observations and metrics of
+N environments, and offers ``step`` (validate actions, delay them, step the drive and
+the physics, measure, score the step) and ``reset_rows`` (sample new episodes and
+robots, and observe them). The single environment is a batch of one; the Gymnasium vector
 environment and the Stable-Baselines3 VecEnv are batches of N that differ only
 in when they reset.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -18,46 +18,42 @@ import numba as nb
 import numpy as np
 
 from omni3_gym import kernels
-from omni3_gym.simulator import Simulator
+from omni3_gym.drives import action_to_command, new_drive_state
+from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, delay_rows, new_ring
+from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
+from omni3_gym.randomization import Randomization
+from omni3_gym.sensing import MEASUREMENT_SIZE, new_sensor_state, sense
+from omni3_gym.simulator import STATE_SIZE, Simulator
 from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED, Task
 
 
 @nb.njit(cache=True)
-def action_to_torque(action, tau_max, clipped, torque):  # pragma: no cover - compiled
-    """Clip actions (N, 3) to [-1, 1] into ``clipped`` and scale by tau_max into ``torque``.
-
-    Returns the flat index of the first non-finite entry, or -1.
-    """
-    for i in range(action.shape[0]):
-        for j in range(3):
-            a = action[i, j]
-            if not math.isfinite(a):
-                return i * 3 + j
-            a = min(max(a, -1.0), 1.0)
-            clipped[i, j] = a
-            torque[i, j] = tau_max * a
-    return -1
-
-
-@nb.njit(cache=True)
 def info_kernel(
-    kp, state, torque, metrics, first_column, pose, velocity, wheel_speed, wheel_torque, columns
+    table, drive, state, command, drive_state, metrics, first_column, pose, velocity, wheel_speed, wheel_torque, columns
 ):  # pragma: no cover
     """The per-row info of a batch, in one pass into fresh arrays.
 
     ``pose``, ``velocity`` (world), ``wheel_speed`` (psi_dot, rad/s, eq. 2.7) and
-    ``wheel_torque`` (N·m) are (N, 3); ``columns`` is a tuple of (N,) arrays that
+    ``wheel_torque`` (N·m: the command of the ideal drive, the motors' torque at the
+    current wheel speeds otherwise) are (N, 3); ``columns`` is a tuple of (N,) arrays that
     receive the metrics columns from ``first_column`` on.
     """
     n = state.shape[0]
     for i in range(n):
+        row = table[i]
         for k in range(3):
             pose[i, k] = state[i, k]
             velocity[i, k] = state[i, 3 + k]
-            wheel_torque[i, k] = torque[i, k]
-        wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = kernels.wheel_rates(
-            kp, state[i, 2], state[i, 3], state[i, 4], state[i, 5]
-        )
+        w0, w1, w2 = kernels.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = w0, w1, w2
+        if drive == kernels.IDEAL:
+            for k in range(3):
+                wheel_torque[i, k] = command[i, k]
+        else:
+            rates = (w0, w1, w2)
+            for k in range(3):
+                voltage = drive_state[i, kernels.VOLTAGE + k]
+                wheel_torque[i, k] = kernels.motor_torque_at(row, drive_state[i], voltage, rates[k], k)
     for k in range(len(columns)):  # one output stream at a time: fresh memory is written in order
         column = columns[k]
         for i in range(n):
@@ -67,34 +63,88 @@ def info_kernel(
 class RobotBatch:
     """N robots under one task. All arrays have a leading axis of N.
 
+    Args:
+        simulator: the physics and the drive (batch-wide settings).
+        task: the task.
+        n: the number of robots.
+        parameters: the nominal parameters of every group (default: the simulator's, no latency, no noise).
+        randomize: ``randomization.Randomization`` (or its ``randomize=`` spec) drawn at each reset.
+        odometry: the task observes the pose integrated from encoders and gyro (``sensing``).
+
     Attributes:
         state: (N, 9) simulator state, ``simulator.STATE_SIZE`` layout.
+        table: (N, N_COLUMNS) each robot's parameters (``params.Col``), redrawn at reset when randomised.
+        drive_state: (N, DRIVE_STATE_SIZE) PI integrators, held voltages, currents.
+        measurement: (N, 9) what the task observes (``sensing``), or ``state`` itself with ideal sensing.
         obs: (N, obs) float32, or a dict of such arrays for the goal-conditioned task.
         metrics: (N, 3 + terms + errors) float64, columns ``[reward, terminated, is_success, ...]``.
-        action: (N, 3) the clipped actions of the last step; torque: (N, 3) N·m applied.
+        action: (N, 3) the clipped actions of the last step; command: (N, 3) the drive's commands applied.
     """
 
-    def __init__(self, simulator: Simulator, task: Task, n: int) -> None:
+    def __init__(
+        self,
+        simulator: Simulator,
+        task: Task,
+        n: int,
+        parameters: ParameterSet | None = None,
+        randomize: Randomization | Any = None,
+        odometry: bool = False,
+    ) -> None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"the number of environments must be an integer >= 1, got {n!r}")
         self.simulator = simulator
         self.task = task
         self.n = int(n)
-        self.tau_max = simulator.params.tau_max
-        self.state = np.zeros((n, 9))
+        self.parameters = parameters if parameters is not None else simulator.nominal
+        self.randomization = randomize if isinstance(randomize, Randomization) else Randomization(randomize)
+        self.randomization.check(self.parameters)
+        self.odometry = bool(odometry)
+        drive = simulator.drive
+        self.drive = drive
+        self.nominal_row = self.parameters.row(drive.motorized)
+        self.table = self.parameters.table(n, drive.motorized)
+        self.state = np.zeros((n, STATE_SIZE))
+        self.drive_state = new_drive_state(n)
         self.buffers = task.new_buffers(n)
         self.obs = task.new_observation(n)
         self.metrics = np.zeros((n, task.metric_size))
         self.action = np.zeros((n, 3))
-        self.torque = np.zeros((n, 3))
+        self.command = np.zeros((n, 3))
+        self.steps = np.zeros(n, dtype=np.int64)
         self.wheel_speed = np.zeros((n, 3))
         self.mode = np.full(n, STEP, dtype=np.int8)
         self._stepping = np.full(n, STEP, dtype=np.int8)
         self._all_rows = np.ones(n, dtype=bool)
-        self._kp = simulator.params.kernel_array()
+        # latency: ring buffers only where some robot can be delayed
+        capacity = {
+            name: int(self.randomization.largest(name, self.parameters)) + 1
+            for name in ("action_delay", "observation_delay")
+        }
+        self.action_ring = new_ring(n, capacity["action_delay"], 3) if capacity["action_delay"] > 1 else None
+        self._delayed_action = np.zeros((n, 3))
+        self._scratch = np.zeros((n, 3))
+        # sensing: off (the task observes the true state) unless something makes it differ
+        noisy = not self.parameters.noise.is_zero or any(
+            COLUMN_GROUP[name] == "noise" for name in self.randomization.names
+        )
+        self.sensing = noisy or self.odometry
+        self.sensor_state = new_sensor_state(n)
+        self.rng_state = np.zeros(n, dtype=np.uint64)
+        self.measured = np.zeros((n, MEASUREMENT_SIZE)) if self.sensing else self.state
+        self.observation_ring = (
+            new_ring(n, capacity["observation_delay"], MEASUREMENT_SIZE) if capacity["observation_delay"] > 1 else None
+        )
+        self.measurement = np.zeros((n, MEASUREMENT_SIZE)) if self.observation_ring is not None else self.measured
         names = task.term_names
         self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
         self.error_columns = {name: FIRST_TERM + len(names) + k for k, name in enumerate(task.error_names)}
+
+    @property
+    def torque(self) -> np.ndarray:
+        """(N, 3) N·m: the wheel torques at the end of the last step (the commands, for the ideal drive)."""
+        if self.drive.kernel_code == kernels.IDEAL:
+            return self.command
+        return self.info_arrays()["wheel_torque"]
 
     def as_actions(self, action: Any) -> np.ndarray:
         """Actions as float64 (N, 3), or a ValueError that says what is wrong."""
@@ -107,26 +157,57 @@ class RobotBatch:
         return a
 
     def step(self, action: Any, active: np.ndarray | None = None) -> None:
-        """Apply ``tau_max * clip(action, -1, 1)`` over dt to the rows in ``active`` (all by default) and score them."""
+        """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score."""
         a = self.as_actions(action)
-        bad = action_to_torque(a, self.tau_max, self.action, self.torque)
+        scaling = self.drive.scaling
+        bad = action_to_command(a, self.table, scaling, self.action, self.command)
         if bad >= 0:
             row, wheel = divmod(bad, 3)
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
             raise ValueError(f"{where} (wheel {wheel + 1}) is not finite: {float(a[row, wheel])!r}")
         if active is None:
-            self.simulator.step_inplace(self.state, self.torque, self._all_rows)
             mode = self._stepping
+            self.steps += 1
         else:
-            self.simulator.step_inplace(self.state, self.torque, active)
             mode = self.mode
             mode[:] = np.where(active, STEP, SKIP)
-        self.task.evaluate(self.state, self.action, self.buffers, mode, self.obs, self.metrics)
+            self.steps[active] += 1
+        if self.action_ring is not None:
+            delay_rows(self.action, self.action_ring, self.steps, self.table, ACTION_DELAY, mode, self._delayed_action)
+            action_to_command(self._delayed_action, self.table, scaling, self._scratch, self.command)
+        self.simulator.step_inplace(
+            self.state, self.command, self._all_rows if active is None else active, self.table, self.drive_state
+        )
+        self._measure(mode)
+        self.task.evaluate(
+            self.state, self.measurement, self.action, self.table, self.buffers, mode, self.obs, self.metrics
+        )
+
+    def _measure(self, mode: np.ndarray) -> None:
+        if self.sensing:
+            sense(
+                self.table,
+                self.state,
+                mode,
+                self.simulator.dt,
+                self.odometry,
+                self.rng_state,
+                self.sensor_state,
+                self.measured,
+            )
+        if self.observation_ring is not None:
+            delay_rows(
+                self.measured, self.observation_ring, self.steps, self.table, OBSERVATION_DELAY, mode, self.measurement
+            )
 
     def reset_rows(
         self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping[str, Any]
     ) -> None:
-        """Start new episodes in ``rows``, sampling row ``rows[k]`` from ``rngs[k]``, and observe them."""
+        """Start new episodes in ``rows``, sampling row ``rows[k]`` from ``rngs[k]``, and observe them.
+
+        Each generator draws the task's episode first, then the row's randomised parameters, then
+        the seed of its sensor noise, so that what an option or a setting adds changes nothing before it.
+        """
         mode = self.mode
         mode[:] = SKIP
         for i, rng in zip(rows, rngs, strict=True):
@@ -136,9 +217,20 @@ class RobotBatch:
         if not finite.all():
             i = int(np.asarray(rows)[np.flatnonzero(~finite)[0]])
             raise ValueError(f"reset produced a non-finite start state for environment {i}: {self.state[i].tolist()}")
+        self.randomization.draw_rows(self.table, rows, rngs, self.nominal_row, self.drive.motorized)
+        if self.sensing:
+            for i, rng in zip(rows, rngs, strict=True):
+                self.rng_state[i] = np.uint64(rng.integers(0, 2**63))
         self.action[rows] = 0.0
-        self.torque[rows] = 0.0
-        self.task.evaluate(self.state, self.action, self.buffers, mode, self.obs, self.metrics)
+        self.command[rows] = 0.0
+        self.drive_state[rows] = 0.0
+        self.steps[rows] = 0
+        if self.action_ring is not None:
+            delay_rows(self.action, self.action_ring, self.steps, self.table, ACTION_DELAY, mode, self._delayed_action)
+        self._measure(mode)
+        self.task.evaluate(
+            self.state, self.measurement, self.action, self.table, self.buffers, mode, self.obs, self.metrics
+        )
 
     # --- read-outs ---------------------------------------------------------------------------
     @property
@@ -161,8 +253,12 @@ class RobotBatch:
 
     def update_wheel_speeds(self) -> np.ndarray:
         """Fill ``wheel_speed`` (N, 3), psi_dot in rad/s, from the current state (eq. 2.7) and return it."""
-        kernels.wheel_rates_batch(self._kp, self.state, self.wheel_speed)
+        kernels.wheel_rates_batch(self.table, self.state, self.wheel_speed)
         return self.wheel_speed
+
+    def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
+        """The randomised parameters of ``rows`` in this episode, by name (copies; empty without ``randomize``)."""
+        return {name: self.table[rows, Col[name]].copy() for name in self.randomization.names}
 
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Per-row quantities of the last step as fresh arrays: the keys of every env's ``info``."""
@@ -172,13 +268,26 @@ class RobotBatch:
         pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
         columns = tuple([np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM)])
         blocks = (pose, velocity, wheel_speed, wheel_torque, columns)
-        info_kernel(self._kp, self.state, self.torque, self.metrics, FIRST_TERM, *blocks)  # type: ignore[call-arg]
+        info_kernel(
+            self.table,
+            self.drive.kernel_code,
+            self.state,
+            self.command,
+            self.drive_state,
+            self.metrics,
+            FIRST_TERM,
+            *blocks,
+        )  # type: ignore[call-arg]
         info: dict[str, np.ndarray] = {
             "pose": pose,
             "velocity": velocity,
             "wheel_speed": wheel_speed,
             "wheel_torque": wheel_torque,
         }
+        if self.drive.kernel_code != kernels.IDEAL:
+            info["motor_voltage"] = self.drive_state[:, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
+        if self.sensing or self.observation_ring is not None:
+            info["measured_pose"] = self.measurement[:, :3].copy()
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0
         for key, column in self.term_columns.items():
             info[key] = columns[column - FIRST_TERM]

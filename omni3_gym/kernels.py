@@ -5,10 +5,16 @@ robot with scalars so that one robot's step costs a few hundred nanoseconds and
 a batch is a loop over robots. ``tests/test_kernels.py`` holds every function
 here against the NumPy reference.
 
-Packed parameters ``kp`` (float64, from ``RobotParams.kernel_array``):
-``[r, L, X11, X33, c, f1, f2, f3, v_s, tau_max, I1, m, Iz, 1/r, 1/X11, 1/X33]``
-with ``X11 = X22`` and ``X33`` the constant diagonal of X and ``c = 3 I1 / (2 r²)``;
-the reciprocals turn the hot path's divisions into multiplications.
+Each robot's parameters are its own row of the parameter table (``params.Col``
+names the columns; ``params.derive_columns`` computes ``x11 = X22``, ``x33``, the
+coupling ``c = 3 I1 / (2 r²)`` and the reciprocals that turn the hot path's
+divisions into multiplications), so the robots of one batch may all differ.
+
+The drive turns each wheel's command into its torque inside the integration:
+``IDEAL`` holds the command as the torque; ``MOTOR`` holds it as the motor voltage
+and evaluates the DC motor's torque at every RK4 stage from that stage's wheel
+speed; ``VELOCITY`` holds it as a wheel-speed setpoint that a discrete PI loop
+turns into the motor voltage every ``update_every`` substeps.
 
 Speed comes from two things the tests guard bit for bit: with the default friction
 law and integrator, ``step_batch`` compiles its loop with both known, so every
@@ -25,16 +31,27 @@ import math
 import numba as nb
 import numpy as np
 
+from omni3_gym.params import FRICTION_MODELS, Col
+
 SQRT3_2 = math.sqrt(3.0) / 2.0
 
-# friction codes (params.FRICTION_MODELS)
-NONE, COULOMB, COULOMB_ISO, TANH, TANH_ISO, IMPLICIT, IMPLICIT_ISO = 0, 1, 2, 3, 4, 5, 6
+# friction codes, by name from params.FRICTION_MODELS
+NONE, COULOMB, COULOMB_ISO, TANH, TANH_ISO, IMPLICIT, IMPLICIT_ISO = (
+    FRICTION_MODELS[name]
+    for name in ("none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic", "implicit", "implicit_isotropic")
+)
 # integrator codes
 SEMI_IMPLICIT_EULER, RK4 = 0, 1
 INTEGRATORS: dict[str, int] = {"semi_implicit_euler": SEMI_IMPLICIT_EULER, "rk4": RK4}
 
+# drive codes: what a wheel's command is (the body-velocity drive maps to VELOCITY before the kernel)
+IDEAL, MOTOR, VELOCITY = 0, 1, 2
+# drive state per robot, (N, DRIVE_STATE_SIZE): PI integrators (V), held motor voltages (V), currents (A)
+INTEGRAL, VOLTAGE, CURRENT = 0, 3, 6
+DRIVE_STATE_SIZE = 9
+
 # step status codes
-OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT = 0, 1, 2, 3, 4
+OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND = 0, 1, 2, 3, 4, 5
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True)
 # the stages of a step: inlined by numba itself so that LLVM optimises each substep as one block
@@ -50,6 +67,17 @@ def jacobian_rows(s: float, c: float):  # pragma: no cover - compiled
     sm = 0.5 * s - SQRT3_2 * c
     cm = 0.5 * c + SQRT3_2 * s
     return sp, -cp, -s, c, sm, -cm
+
+
+@_jit
+def rim_speeds(s, c, L, xd, yd, thd):  # pragma: no cover - compiled
+    """Rim speeds r psi_dot (m/s) of the three wheels, eq. 2.7, from sin and cos of the heading."""
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+    return (
+        j11 * xd + j12 * yd - L * thd,  # eq. 2.7
+        j21 * xd + j22 * yd - L * thd,
+        j31 * xd + j32 * yd - L * thd,
+    )
 
 
 @_jit
@@ -69,8 +97,40 @@ def _law(code: int, u: float, vs: float) -> float:  # pragma: no cover - compile
 
 
 @_jit
+def _clip(value, bound):  # pragma: no cover - compiled
+    return min(max(value, -bound), bound)
+
+
+@_jit
+def motor_current(row, voltage, wheel_rate):  # pragma: no cover - compiled
+    """Armature current (A) with the inductance neglected: ``(V - k_e G psi_dot) / R``, clipped to the limit."""
+    back_emf = row[Col.back_emf_constant] * row[Col.gear_ratio] * wheel_rate
+    return _clip((voltage - back_emf) / row[Col.resistance], row[Col.current_limit])
+
+
+@_jit
+def motor_torque(row, current, wheel_rate):  # pragma: no cover - compiled
+    """Wheel torque (N·m) of a motor at ``current`` (A) and wheel speed (rad/s): ``eta G (k_t i - b G psi_dot)``."""
+    gear = row[Col.gear_ratio]
+    return (
+        row[Col.gear_efficiency]
+        * gear
+        * (row[Col.torque_constant] * current - row[Col.viscous_friction] * gear * wheel_rate)
+    )
+
+
+@_jit
+def motor_torque_at(row, drive_state, voltage, wheel_rate, wheel):  # pragma: no cover - compiled
+    """The drive's torque on one wheel at this wheel speed: from the held current where the inductance
+    is kept (the current is then state), otherwise from the voltage."""
+    if row[Col.inductance] > 0.0:
+        return motor_torque(row, drive_state[CURRENT + wheel], wheel_rate)
+    return motor_torque(row, motor_current(row, voltage, wheel_rate), wheel_rate)
+
+
+@_jit
 def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
-    """World accelerations of one robot, eq. 2.15 closed form.
+    """World accelerations of one robot under wheel torques, eq. 2.15 closed form.
 
     The implicit friction models contribute nothing here: their forces are
     impulses applied by ``implicit_friction`` after the smooth part of a substep.
@@ -79,35 +139,42 @@ def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - c
 
 
 @_inline
-def derivative(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
-    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos."""
-    s, c = math.sin(th), math.cos(th)
-    ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
-    L, inv_r = kp[1], kp[13]
-    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+def _drive_torques(row, drive, drive_state, s, c, xd, yd, thd, c1, c2, c3):  # pragma: no cover - compiled
+    """Wheel torques from the commands: the commands themselves (IDEAL), or the motors' torques at
+    this velocity's wheel speeds under the held voltages."""
+    if drive == IDEAL:
+        return c1, c2, c3
+    inv_r = row[Col.inv_r]
+    u1, u2, u3 = rim_speeds(s, c, row[Col.L], xd, yd, thd)
+    v = drive_state[VOLTAGE : VOLTAGE + 3]
     return (
-        ax,
-        ay,
-        ath,
-        (j11 * xd + j12 * yd - L * thd) * inv_r,
-        (j21 * xd + j22 * yd - L * thd) * inv_r,
-        (j31 * xd + j32 * yd - L * thd) * inv_r,
+        motor_torque_at(row, drive_state, v[0], u1 * inv_r, 0),
+        motor_torque_at(row, drive_state, v[1], u2 * inv_r, 1),
+        motor_torque_at(row, drive_state, v[2], u3 * inv_r, 2),
     )
 
 
 @_inline
+def derivative(kp, code, drive, drive_state, th, xd, yd, thd, c1, c2, c3):  # pragma: no cover - compiled
+    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos."""
+    s, c = math.sin(th), math.cos(th)
+    t1, t2, t3 = _drive_torques(kp, drive, drive_state, s, c, xd, yd, thd, c1, c2, c3)
+    ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
+    inv_r = kp[Col.inv_r]
+    u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
+    return ax, ay, ath, u1 * inv_r, u2 * inv_r, u3 * inv_r
+
+
+@_inline
 def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
-    L, cpl = kp[1], kp[4]
-    inv_r, inv_x11, inv_x33 = kp[13], kp[14], kp[15]
+    L, cpl = kp[Col.L], kp[Col.coupling]
+    inv_r, inv_x11, inv_x33 = kp[Col.inv_r], kp[Col.inv_x11], kp[Col.inv_x33]
     j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
     w1, w2, w3 = t1, t2, t3
     fx, fy, fth = 0.0, 0.0, 0.0
     if code != NONE and code != IMPLICIT and code != IMPLICIT_ISO:
-        f1, f2, f3, vs = kp[5], kp[6], kp[7], kp[8]
-        # rim speeds r psi_dot = J q2_dot, eq. 2.7
-        u1 = j11 * xd + j12 * yd - L * thd
-        u2 = j21 * xd + j22 * yd - L * thd
-        u3 = j31 * xd + j32 * yd - L * thd
+        f1, f2, f3, vs = kp[Col.wheel_friction], kp[Col.f2], kp[Col.f3], kp[Col.friction_velocity]
+        u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
         w1 -= f1 * _law(code, u1, vs)  # eq. 2.13, F1
         w2 -= f1 * _law(code, u2, vs)
         w3 -= f1 * _law(code, u3, vs)
@@ -128,17 +195,12 @@ def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover 
     return ax, ay, ath
 
 
-@_jit
-def _clip(value, bound):  # pragma: no cover - compiled
-    return min(max(value, -bound), bound)
-
-
 @_inline
 def _friction_rows(kp, th, h):  # pragma: no cover - compiled
     """The six friction rows of one substep at heading ``th``, as the tuple ``_friction_sweep`` reads."""
-    L, x11, x33 = kp[1], kp[2], kp[3]
-    f1, f2, f3 = kp[5], kp[6], kp[7]
-    inv_r, inv_x, inv_th = kp[13], kp[14], kp[15]
+    L, x11, x33 = kp[Col.L], kp[Col.x11], kp[Col.x33]
+    f1, f2, f3 = kp[Col.wheel_friction], kp[Col.f2], kp[Col.f3]
+    inv_r, inv_x, inv_th = kp[Col.inv_r], kp[Col.inv_x11], kp[Col.inv_x33]
     j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
     # wheel rows D_k = J_k / r, and their images X^-1 D_k^T
     a11, a12, a21, a22, a31, a32 = j11 * inv_r, j12 * inv_r, j21 * inv_r, j22 * inv_r, j31 * inv_r, j32 * inv_r
@@ -222,15 +284,15 @@ def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma:
 
 
 @_inline
-def implicit_friction_two(kp, isotropic, th_a, va, th_b, vb, h, iterations):  # pragma: no cover - compiled
+def implicit_friction_two(kp_a, kp_b, isotropic, th_a, va, th_b, vb, h, iterations):  # pragma: no cover - compiled
     """``implicit_friction`` of two robots (velocities ``va``, ``vb`` as 3-tuples), bit for bit.
 
     The two solves share one loop so that the processor overlaps their dependency chains.
     A sweep that changes nothing is a fixed point, so sweeping a converged robot on
     while the other finishes leaves its result exactly as it was.
     """
-    rows_a = _friction_rows(kp, th_a, h)
-    rows_b = _friction_rows(kp, th_b, h)
+    rows_a = _friction_rows(kp_a, th_a, h)
+    rows_b = _friction_rows(kp_b, th_b, h)
     a1 = a2 = a3 = ax = ay = at = 0.0
     b1 = b2 = b3 = bx = by = bt = 0.0
     u0, u1, u2 = va
@@ -250,39 +312,36 @@ def implicit_friction_two(kp, isotropic, th_a, va, th_b, vb, h, iterations):  # 
 @_jit
 def wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
     """Wheel speeds psi_dot (rad/s) of one robot, eq. 2.7."""
-    L, inv_r = kp[1], kp[13]
-    j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
-    return (
-        (j11 * xd + j12 * yd - L * thd) * inv_r,  # eq. 2.7
-        (j21 * xd + j22 * yd - L * thd) * inv_r,
-        (j31 * xd + j32 * yd - L * thd) * inv_r,
-    )
+    inv_r = kp[Col.inv_r]
+    u1, u2, u3 = rim_speeds(math.sin(th), math.cos(th), kp[Col.L], xd, yd, thd)
+    return u1 * inv_r, u2 * inv_r, u3 * inv_r
 
 
 @_inline
-def _smooth_substep(kp, code, integrator, h, q, t1, t2, t3):  # pragma: no cover - compiled
+def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):  # pragma: no cover - compiled
     """The smooth part of one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3).
 
     RK4 advances everything; semi-implicit Euler advances the velocity only (the pose
-    follows from the velocity after friction, in ``_finish_substep``).
+    follows from the velocity after friction, in ``_finish_substep``). (t1, t2, t3) are the
+    wheels' commands, turned into torques at every stage by the drive.
     """
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     if integrator == RK4:
         # stage 1
-        a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, th, xd, yd, thd, t1, t2, t3)
+        a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, drive_state, th, xd, yd, thd, t1, t2, t3)
         # stage 2
         hh = 0.5 * h
         th2 = th + hh * thd
         xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
-        a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, th2, xd2, yd2, thd2, t1, t2, t3)
+        a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, drive_state, th2, xd2, yd2, thd2, t1, t2, t3)
         # stage 3
         th3 = th + hh * thd2
         xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
-        a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, th3, xd3, yd3, thd3, t1, t2, t3)
+        a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, drive_state, th3, xd3, yd3, thd3, t1, t2, t3)
         # stage 4
         th4 = th + h * thd3
         xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
-        a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, th4, xd4, yd4, thd4, t1, t2, t3)
+        a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, drive_state, th4, xd4, yd4, thd4, t1, t2, t3)
         h6 = h / 6.0
         return (
             x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
@@ -295,7 +354,9 @@ def _smooth_substep(kp, code, integrator, h, q, t1, t2, t3):  # pragma: no cover
             p2 + h6 * (w1b + 2.0 * w2b + 2.0 * w3b + w4b),
             p3 + h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c),
         )
-    ax, ay, at = acceleration(kp, code, th, xd, yd, thd, t1, t2, t3)
+    s, c = math.sin(th), math.cos(th)
+    t1, t2, t3 = _drive_torques(kp, drive, drive_state, s, c, xd, yd, thd, t1, t2, t3)
+    ax, ay, at = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return x, y, th, xd + h * ax, yd + h * ay, thd + h * at, p1, p2, p3
 
 
@@ -319,6 +380,32 @@ def _finish_substep(kp, integrator, implicit, h, q, v):  # pragma: no cover - co
 
 
 @_inline
+def _drive_update(row, drive, h, period, substep, q, command, drive_state):  # pragma: no cover - compiled
+    """The drive's work at the start of a substep: the PI loop on its ticks, the current where the
+    inductance is kept (exactly, for the wheel speed held over the substep)."""
+    if drive == IDEAL:
+        return
+    x, y, th, xd, yd, thd, p1, p2, p3 = q
+    rates = wheel_rates(row, th, xd, yd, thd)
+    supply = row[Col.supply_voltage]
+    if drive == VELOCITY and substep == 0:
+        gear = row[Col.gear_ratio]
+        kp, ki = row[Col.proportional_gain], row[Col.integral_gain]
+        for k in range(3):
+            error = gear * (command[k] - rates[k])  # motor side, rad/s
+            integral = _clip(drive_state[INTEGRAL + k] + ki * period * error, supply)
+            drive_state[INTEGRAL + k] = integral
+            drive_state[VOLTAGE + k] = _clip(kp * error + integral, supply)
+    if row[Col.inductance] > 0.0:
+        # L di/dt = V - R i - k_e G psi_dot: first order with the wheel speed held, integrated exactly
+        decay = math.exp(-h * row[Col.resistance] / row[Col.inductance])
+        for k in range(3):
+            steady = motor_current(row, drive_state[VOLTAGE + k], rates[k])
+            current = steady + (drive_state[CURRENT + k] - steady) * decay
+            drive_state[CURRENT + k] = _clip(current, row[Col.current_limit])
+
+
+@_inline
 def _load(state):  # pragma: no cover - compiled
     return state[0], state[1], state[2], state[3], state[4], state[5], state[6], state[7], state[8]
 
@@ -330,15 +417,24 @@ def _store(state, q):  # pragma: no cover - compiled
 
 
 @_inline
-def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3):  # pragma: no cover - compiled
+def step_one(
+    kp, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state
+):  # pragma: no cover
     """Advance one robot's state (9,) = [pose, velocity, wheel angles] in place by ``substeps * h``.
 
-    Zero-order hold on the torques (t1, t2, t3) N·m over the whole interval.
+    Zero-order hold on the commands (3,) over the whole interval: torques in N·m (IDEAL),
+    voltages in V (MOTOR) or wheel-speed setpoints in rad/s (VELOCITY, the PI loop running every
+    ``update_every`` substeps); ``drive_state`` (DRIVE_STATE_SIZE,) is advanced alongside.
     """
     implicit = code == IMPLICIT or code == IMPLICIT_ISO
+    if drive == MOTOR:
+        for k in range(3):
+            drive_state[VOLTAGE + k] = command[k]
     q = _load(state)
-    for _ in range(substeps):
-        q = _smooth_substep(kp, code, integrator, h, q, t1, t2, t3)
+    period = h * update_every
+    for k in range(substeps):
+        _drive_update(kp, drive, h, period, k % update_every, q, command, drive_state)
+        q = _smooth_substep(kp, code, integrator, drive, drive_state, h, q, command[0], command[1], command[2])
         v = (q[3], q[4], q[5])
         if implicit:
             v = implicit_friction(kp, code == IMPLICIT_ISO, q[2], q[3], q[4], q[5], h, iterations)
@@ -347,19 +443,43 @@ def step_one(kp, code, integrator, h, substeps, iterations, state, t1, t2, t3): 
 
 
 @_inline
-def step_two(kp, code, integrator, h, substeps, iterations, state_a, torque_a, state_b, torque_b):  # pragma: no cover
+def step_two(
+    kp_a,
+    kp_b,
+    code,
+    integrator,
+    drive,
+    h,
+    substeps,
+    update_every,
+    iterations,
+    state_a,
+    command_a,
+    drive_a,
+    state_b,
+    command_b,
+    drive_b,
+):  # pragma: no cover
     """``step_one`` of two robots at once, bit for bit: the two interleaved give the processor
     independent work to overlap (about 15 % faster per robot than one after the other)."""
     implicit = code == IMPLICIT or code == IMPLICIT_ISO
+    if drive == MOTOR:
+        for k in range(3):
+            drive_a[VOLTAGE + k] = command_a[k]
+            drive_b[VOLTAGE + k] = command_b[k]
     qa, qb = _load(state_a), _load(state_b)
-    for _ in range(substeps):
-        qa = _smooth_substep(kp, code, integrator, h, qa, torque_a[0], torque_a[1], torque_a[2])
-        qb = _smooth_substep(kp, code, integrator, h, qb, torque_b[0], torque_b[1], torque_b[2])
+    period = h * update_every
+    for k in range(substeps):
+        tick = k % update_every
+        _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
+        _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
+        qa = _smooth_substep(kp_a, code, integrator, drive, drive_a, h, qa, command_a[0], command_a[1], command_a[2])
+        qb = _smooth_substep(kp_b, code, integrator, drive, drive_b, h, qb, command_b[0], command_b[1], command_b[2])
         va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
         if implicit:
-            va, vb = implicit_friction_two(kp, code == IMPLICIT_ISO, qa[2], va, qb[2], vb, h, iterations)
-        qa = _finish_substep(kp, integrator, implicit, h, qa, va)
-        qb = _finish_substep(kp, integrator, implicit, h, qb, vb)
+            va, vb = implicit_friction_two(kp_a, kp_b, code == IMPLICIT_ISO, qa[2], va, qb[2], vb, h, iterations)
+        qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
+        qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
     _store(state_a, qa)
     _store(state_b, qb)
 
@@ -373,74 +493,169 @@ def _first_nonfinite(row):  # pragma: no cover - compiled
 
 
 @_jit
-def step_batch(kp, code, integrator, h, substeps, iterations, state, torque, active):  # pragma: no cover - compiled
-    """Validate and advance a batch: ``state`` (N, 9) in place, ``torque`` (N, 3) N·m.
-
-    Rows where ``active`` (N,) bool is False are neither checked nor stepped. With the
-    default friction law and integrator, active rows are stepped two at a time
-    (``step_two``), which gives the same result as one at a time.
-
-    Returns ``(status, index)``: ``OK`` or the first offending flat index into
-    ``torque`` (BAD_TORQUE, TORQUE_LIMIT) or ``state`` (BAD_STATE,
-    NONFINITE_RESULT). Validation runs before any robot is stepped; on
-    NONFINITE_RESULT the robots after the offending one (or its pair) are left unstepped.
-    """
-    n = state.shape[0]
-    limit = kp[9] * (1.0 + 1e-12)
-    for i in range(n):
+def validate_batch(table, drive, state, command, active):  # pragma: no cover - compiled
+    """``(status, flat index)`` of the first bad command or state of the active rows, or ``(OK, -1)``."""
+    for i in range(state.shape[0]):
         if not active[i]:
             continue
+        if drive == IDEAL:
+            limit = table[i, Col.tau_max] * (1.0 + 1e-12)
+        elif drive == MOTOR:
+            limit = table[i, Col.supply_voltage] * (1.0 + 1e-12)
+        else:
+            limit = np.inf
         for j in range(3):
-            t = torque[i, j]
+            t = command[i, j]
             if not math.isfinite(t):
-                return BAD_TORQUE, i * 3 + j
+                return BAD_TORQUE if drive == IDEAL else BAD_COMMAND, i * 3 + j
             if abs(t) > limit:
-                return TORQUE_LIMIT, i * 3 + j
+                return TORQUE_LIMIT if drive == IDEAL else BAD_COMMAND, i * 3 + j
         j = _first_nonfinite(state[i])
         if j >= 0:
             return BAD_STATE, i * 9 + j
-    if code == IMPLICIT and integrator == RK4:
-        # the default: robots two at a time, compiled with the friction law and integrator known
-        return _step_pairs(kp, IMPLICIT, RK4, h, substeps, iterations, state, torque, active)
-    for i in range(n):
-        if not active[i]:
-            continue
-        step_one(kp, code, integrator, h, substeps, iterations, state[i], torque[i, 0], torque[i, 1], torque[i, 2])
-        j = _first_nonfinite(state[i])
-        if j >= 0:
-            return NONFINITE_RESULT, i * 9 + j
     return OK, -1
 
 
-@_inline
-def _step_pairs(kp, code, integrator, h, substeps, iterations, state, torque, active):  # pragma: no cover - compiled
-    """The stepping loop of ``step_batch``, consecutive active rows two at a time (``step_two``)."""
-    rows = np.flatnonzero(active)
-    spare = np.empty(9)  # partner of an odd last row: a copy of it, stepped alike and dropped
-    for p in range(0, rows.shape[0], 2):
-        a = rows[p]
-        b = rows[p + 1] if p + 1 < rows.shape[0] else -1
-        if b >= 0:
-            partner, partner_torque = state[b], torque[b]
-        else:
-            spare[:] = state[a]
-            partner, partner_torque = spare, torque[a]
-        step_two(kp, code, integrator, h, substeps, iterations, state[a], torque[a], partner, partner_torque)
-        j = _first_nonfinite(state[a])
+def _step_rows(
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows
+):  # pragma: no cover - compiled
+    """Step ``rows`` (indices) of the batch, consecutive ones two at a time (``step_two``) with the
+    default friction law and integrator compiled in; each pair is independent of the others, so the
+    loop runs on all threads where it is compiled parallel."""
+    n_rows = rows.shape[0]
+    n_pairs = (n_rows + 1) // 2
+    if code == IMPLICIT and integrator == RK4:
+        for p in nb.prange(n_pairs):
+            a = rows[2 * p]
+            if 2 * p + 1 < n_rows:
+                b = rows[2 * p + 1]
+                step_two(
+                    table[a],
+                    table[b],
+                    IMPLICIT,
+                    RK4,
+                    drive,
+                    h,
+                    substeps,
+                    update_every,
+                    iterations,
+                    state[a],
+                    command[a],
+                    drive_state[a],
+                    state[b],
+                    command[b],
+                    drive_state[b],
+                )
+            else:  # an odd last row: paired with a copy of itself, stepped alike and dropped
+                spare = state[a].copy()
+                spare_drive = drive_state[a].copy()
+                step_two(
+                    table[a],
+                    table[a],
+                    IMPLICIT,
+                    RK4,
+                    drive,
+                    h,
+                    substeps,
+                    update_every,
+                    iterations,
+                    state[a],
+                    command[a],
+                    drive_state[a],
+                    spare,
+                    command[a],
+                    spare_drive,
+                )
+    else:
+        for p in nb.prange(n_rows):
+            i = rows[p]
+            step_one(
+                table[i],
+                code,
+                integrator,
+                drive,
+                h,
+                substeps,
+                update_every,
+                iterations,
+                state[i],
+                command[i],
+                drive_state[i],
+            )
+
+
+_step_rows_serial = nb.njit(cache=True, nogil=True)(_step_rows)
+_step_rows_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_step_rows)
+
+
+@_jit
+def first_nonfinite_row(state, rows):  # pragma: no cover - compiled
+    """Flat index into ``state`` of the first non-finite entry among ``rows``, or -1."""
+    for p in range(rows.shape[0]):
+        j = _first_nonfinite(state[rows[p]])
         if j >= 0:
-            return NONFINITE_RESULT, a * 9 + j
-        j = _first_nonfinite(partner)
-        if j >= 0 and b >= 0:
-            return NONFINITE_RESULT, b * 9 + j
+            return rows[p] * 9 + j
+    return -1
+
+
+PARALLEL_MIN_ROWS = 64
+"""Below this many active rows one thread steps them: starting the others costs more than it saves."""
+
+
+@_jit
+def step_batch(
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
+):  # pragma: no cover - compiled
+    """Validate and advance a batch on one thread: ``state`` (N, 9) and ``drive_state`` (N, DRIVE_STATE_SIZE) in place.
+
+    ``table`` (N, N_COLUMNS) holds each robot's parameters; ``command`` (N, 3) the drive's commands.
+    Rows where ``active`` (N,) bool is False are neither checked nor stepped.
+
+    Returns ``(status, index)``: ``OK`` or the first offending flat index into ``command``
+    (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) or ``state`` (BAD_STATE, NONFINITE_RESULT).
+    Validation runs before any robot is stepped.
+    """
+    status, index = validate_batch(table, drive, state, command, active)
+    if status != OK:
+        return status, index
+    rows = np.flatnonzero(active)
+    _step_rows_serial(
+        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows
+    )
+    index = first_nonfinite_row(state, rows)
+    if index >= 0:
+        return NONFINITE_RESULT, index
+    return OK, -1
+
+
+def step_batch_threaded(
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads
+):
+    """``step_batch`` with the rows stepped on ``threads`` of numba's threads: the same result, bit for bit."""
+    rows = np.flatnonzero(active)
+    if threads <= 1 or rows.shape[0] < PARALLEL_MIN_ROWS:
+        return step_batch(
+            table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
+        )
+    status, index = validate_batch(table, drive, state, command, active)
+    if status != OK:
+        return status, index
+    nb.set_num_threads(threads)
+    _step_rows_parallel(
+        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows
+    )
+    index = first_nonfinite_row(state, rows)
+    if index >= 0:
+        return NONFINITE_RESULT, index
     return OK, -1
 
 
 @_jit
-def accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: no cover - compiled
-    """Smooth-part accelerations (N, 3) of a batch into ``out``; for tests and controllers."""
+def accelerations_batch(table, code, pose, velocity, torque, out):  # pragma: no cover - compiled
+    """Smooth-part accelerations (N, 3) of a batch under wheel torques into ``out``; for tests and controllers."""
     for i in range(pose.shape[0]):
         ax, ay, at = acceleration(
-            kp,
+            table[i],
             code,
             pose[i, 2],
             velocity[i, 0],
@@ -454,13 +669,14 @@ def accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: no co
 
 
 @_jit
-def full_accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: no cover - compiled
+def full_accelerations_batch(table, code, pose, velocity, torque, out):  # pragma: no cover - compiled
     """All six accelerations (N, 6) = [psi_ddot, q2_ddot] into ``out``: eq. 2.15, both lines.
 
     q1 line: ``psi_ddot = A1^-1 b - K q2_ddot = (J_dot q2_dot + J q2_ddot) / r``.
     """
-    L, inv_r = kp[1], kp[13]
     for i in range(pose.shape[0]):
+        kp = table[i]
+        L, inv_r = kp[Col.L], kp[Col.inv_r]
         th, xd, yd, thd = pose[i, 2], velocity[i, 0], velocity[i, 1], velocity[i, 2]
         ax, ay, at = acceleration(kp, code, th, xd, yd, thd, torque[i, 0], torque[i, 1], torque[i, 2])
         s, c = math.sin(th), math.cos(th)
@@ -474,8 +690,8 @@ def full_accelerations_batch(kp, code, pose, velocity, torque, out):  # pragma: 
 
 
 @_jit
-def wheel_rates_batch(kp, state, out):  # pragma: no cover - compiled
+def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
     """psi_dot (N, 3) rad/s of a batch of states (N, 9) into ``out``, eq. 2.7."""
     for i in range(state.shape[0]):
-        a, b, c = wheel_rates(kp, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        a, b, c = wheel_rates(table[i], state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         out[i, 0], out[i, 1], out[i, 2] = a, b, c

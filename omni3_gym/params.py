@@ -1,11 +1,18 @@
-"""Physical parameters of the three-wheeled omnidirectional robot (table 2.1)."""
+"""Parameters of the robot (table 2.1), its drive, latency and sensing, and the per-robot table of them.
+
+Every numeric parameter is a column of one table with a row per robot (``Col``,
+named once from the fields of the dataclasses here); the compiled kernels read a
+robot's own row by column name (``row[Col.L]``), so a batch may hold robots that
+all differ, as domain randomisation needs.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -130,31 +137,6 @@ class RobotParams:
             raise TypeError(f"unknown RobotParams field(s) {unknown}; known fields: {sorted(known)}")
         return cls(**dict(values))
 
-    def kernel_array(self) -> np.ndarray:
-        """Packed float64 array for the compiled kernels (see ``kernels.py``)."""
-        x = self.reduced_inertia
-        return np.array(
-            [
-                self.r,
-                self.L,
-                x[0],
-                x[2],
-                self.coupling_inertia,
-                self.f1,
-                self.f2,
-                self.f3,
-                self.friction_velocity,
-                self.tau_max,
-                self.I1,
-                self.total_mass,
-                self.yaw_inertia,
-                1.0 / self.r,
-                1.0 / x[0],
-                1.0 / x[2],
-            ],
-            dtype=np.float64,
-        )
-
 
 ROBOTINO = RobotParams()
 """The default Robotino-class base."""
@@ -180,3 +162,267 @@ def as_robot_params(robot: RobotParams | Mapping[str, Any] | str | None) -> Robo
     raise TypeError(
         f"robot must be a RobotParams, a mapping of its fields or a preset name, got {type(robot).__name__}"
     )
+
+
+def _validate_numbers(spec: Any, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:
+    """Check and convert numeric fields in place; an error names the class and the field."""
+    kind = type(spec).__name__
+    for name in positive + nonnegative:
+        value = getattr(spec, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise TypeError(f"{kind}.{name} must be a real number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{kind}.{name} must be finite, got {value!r}")
+        if name in positive and value <= 0.0:
+            raise ValueError(f"{kind}.{name} must be > 0, got {value!r}")
+        if value < 0.0:
+            raise ValueError(f"{kind}.{name} must be >= 0, got {value!r}")
+        object.__setattr__(spec, name, value)
+
+
+def as_parameters(cls: Any, values: Mapping[str, Any] | Any | None, argument: str) -> Any:
+    """``cls`` from an instance, a mapping of its fields or None (defaults); errors name the argument."""
+    if values is None:
+        return cls()
+    if isinstance(values, cls):
+        return values
+    if not isinstance(values, Mapping):
+        raise TypeError(f"{argument} must be a {cls.__name__} or a mapping of its fields, got {type(values).__name__}")
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise TypeError(f"unknown {argument} field(s) {unknown}; known fields: {sorted(known)}")
+    return cls(**dict(values))
+
+
+@dataclass(frozen=True)
+class DCMotorParams:
+    """A DC motor and gearbox per wheel; defaults are the Robotino's Dunkermotoren GR 42x25 and 16:1 gear.
+
+    ``V = R i + L_a di/dt + k_e G psi_dot``; wheel torque ``eta G (k_t i - b G psi_dot)``. The motor's
+    Coulomb friction acts on the wheel spin through the gear (it adds ``G f_c`` to ``RobotParams.f1``
+    in the implicit friction solve) and the rotor inertia adds ``G² J_rotor`` to the wheel spin inertia.
+    Energy is conserved (electrical power = mechanical + copper + gear + viscous losses) when
+    ``k_t == k_e``, as it is in SI units.
+    """
+
+    supply_voltage: float = 24.0  # V; assumption: the Robotino's 24 V battery pack (not stated in the data)
+    resistance: float = 5.95  # Ω, armature resistance (data sheet; a fit gave 5.336)
+    inductance: float = 0.0  # H; 0 neglects it (data sheet 8.9e-3: an electrical time constant of 1.5 ms)
+    torque_constant: float = 0.0514  # N·m/A, motor side
+    back_emf_constant: float = 0.0514  # V·s/rad, motor side
+    gear_ratio: float = 16.0  # motor : wheel
+    gear_efficiency: float = 0.8  # -, in (0, 1]; assumption for a planetary gearbox of this size
+    current_limit: float = 4.0  # A, the drive electronics' limit (stall current at 24 V is 4.03 A)
+    rotor_inertia: float = 1.045e-5  # kg·m², rotor and gear, motor side (the predecessor repository's fit)
+    viscous_friction: float = 0.0  # N·m·s/rad, motor side
+    coulomb_friction: float = 0.0  # N·m, motor side
+
+    def __post_init__(self) -> None:
+        _validate_numbers(
+            self,
+            (
+                "supply_voltage",
+                "resistance",
+                "torque_constant",
+                "back_emf_constant",
+                "gear_ratio",
+                "gear_efficiency",
+                "current_limit",
+            ),
+            ("inductance", "rotor_inertia", "viscous_friction", "coulomb_friction"),
+        )
+        if self.gear_efficiency > 1.0:
+            raise ValueError(f"DCMotorParams.gear_efficiency must be in (0, 1], got {self.gear_efficiency!r}")
+
+    @property
+    def no_load_speed(self) -> float:
+        """Wheel speed at full voltage with no load and no friction, V / (k_e G), rad/s."""
+        return self.supply_voltage / (self.back_emf_constant * self.gear_ratio)
+
+    @property
+    def stall_torque(self) -> float:
+        """Wheel torque at rest and full voltage, eta G k_t min(V / R, i_max), N·m."""
+        current = min(self.supply_voltage / self.resistance, self.current_limit)
+        return self.gear_efficiency * self.gear_ratio * self.torque_constant * current
+
+
+@dataclass(frozen=True)
+class SpeedControllerParams:
+    """The discrete PI wheel-speed controller of the velocity drives, and their action scales.
+
+    Per wheel, every ``period`` s: ``e = G (psi_dot_set - psi_dot)`` (motor side, rad/s),
+    ``I += k_i period e``, ``V = clip(k_p e + I, ±V_supply)``, held until the next update; the
+    integrator is clamped to ``±V_supply`` (anti-windup).
+    """
+
+    proportional_gain: float = 0.15  # V·s/rad, motor side
+    integral_gain: float = 1.5  # V/rad, motor side (zero at 10 rad/s, near the motor's mechanical pole)
+    period: float = field(default=0.005, metadata={"column": False})  # s; must divide the substep evenly
+    max_wheel_speed: float = 25.0  # rad/s, wheel side: the wheel_velocity action scale (0.86 of no-load speed)
+    max_body_speed: float = 0.8  # m/s: the body_velocity action scale of vx and vy
+    max_yaw_rate: float = 3.0  # rad/s: the body_velocity action scale of the yaw rate
+
+    def __post_init__(self) -> None:
+        _validate_numbers(
+            self,
+            ("period", "max_wheel_speed", "max_body_speed", "max_yaw_rate"),
+            ("proportional_gain", "integral_gain"),
+        )
+
+
+@dataclass(frozen=True)
+class LatencyParams:
+    """Exact delays in control periods: the action applied is the one sent ``action_delay`` steps earlier
+    (zero before the episode has that many), the observation returned is the one measured
+    ``observation_delay`` steps earlier (the reset observation before that)."""
+
+    action_delay: float = 0.0  # steps (an integer)
+    observation_delay: float = 0.0  # steps (an integer)
+
+    def __post_init__(self) -> None:
+        _validate_numbers(self, (), ("action_delay", "observation_delay"))
+        for name in ("action_delay", "observation_delay"):
+            if getattr(self, name) != int(getattr(self, name)):
+                raise ValueError(f"LatencyParams.{name} must be a whole number of steps, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Sensor noise: white Gaussian per step (``*_std``) plus a bias per episode (``*_bias``, its std).
+
+    Groups: the pose (x, y, heading), the body velocity (vx, vy), the yaw rate and the wheel
+    speeds. ``encoder_ticks`` > 0 quantises the wheel angles and measures wheel speeds from tick
+    counts over the control period. The gyro terms apply to odometry (``SensorSpec.odometry``).
+    """
+
+    position_std: float = 0.0  # m, per axis
+    heading_std: float = 0.0  # rad
+    velocity_std: float = 0.0  # m/s, per body axis
+    yaw_rate_std: float = 0.0  # rad/s
+    wheel_speed_std: float = 0.0  # rad/s, per wheel
+    position_bias: float = 0.0  # m
+    heading_bias: float = 0.0  # rad
+    velocity_bias: float = 0.0  # m/s
+    yaw_rate_bias: float = 0.0  # rad/s
+    wheel_speed_bias: float = 0.0  # rad/s
+    gyro_std: float = 0.0  # rad/s, white noise of the gyro's mean rate over a control period
+    gyro_bias: float = 0.0  # rad/s
+    encoder_ticks: float = 0.0  # ticks per wheel revolution; 0 = no quantisation
+
+    def __post_init__(self) -> None:
+        _validate_numbers(self, (), tuple(f.name for f in dataclasses.fields(self)))
+
+    @property
+    def is_zero(self) -> bool:
+        return all(getattr(self, f.name) == 0.0 for f in dataclasses.fields(self))
+
+
+def _columns(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get("column", True) and f.type != "str")
+
+
+DERIVED_COLUMNS: tuple[str, ...] = (
+    # read on every substep, so first: they share a cache line or two
+    "L",
+    "inv_r",
+    "x11",
+    "x33",
+    "coupling",
+    "wheel_friction",
+    "f2",
+    "f3",
+    "inv_x11",
+    "inv_x33",
+    "friction_velocity",
+    "spin_inertia",
+    "mass",
+    "yaw_inertia",
+)
+"""Columns computed from the others by ``derive_columns``, never drawn or set (``L``, ``f2``,
+``f3`` and ``friction_velocity`` are base parameters kept here only for their place in memory)."""
+
+PARAMETER_GROUPS: dict[str, type] = {
+    "robot": RobotParams,
+    "motor": DCMotorParams,
+    "controller": SpeedControllerParams,
+    "latency": LatencyParams,
+    "noise": NoiseParams,
+}
+"""Each dataclass whose numeric fields are table columns, by the env argument that sets it."""
+
+COLUMN_GROUP: dict[str, str] = {name: group for group, cls in PARAMETER_GROUPS.items() for name in _columns(cls)}
+"""The group of every base parameter column: the names ``randomize=`` accepts."""
+
+
+def _column_enum(names: tuple[str, ...]) -> Any:
+    return enum.IntEnum("Col", list(dict.fromkeys(names)), start=0)
+
+
+Col = _column_enum(DERIVED_COLUMNS + tuple(COLUMN_GROUP))
+"""Column index of every per-robot parameter, by name: ``table[i, Col.L]``."""
+
+N_COLUMNS = len(Col)
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """The nominal parameters of one robot in every group; ``row()`` is its table row."""
+
+    robot: RobotParams = ROBOTINO
+    motor: DCMotorParams = DCMotorParams()
+    controller: SpeedControllerParams = SpeedControllerParams()
+    latency: LatencyParams = LatencyParams()
+    noise: NoiseParams = NoiseParams()
+
+    def value(self, name: str) -> float:
+        return float(getattr(getattr(self, COLUMN_GROUP[name]), name))
+
+    def row(self, motorized: bool = False) -> np.ndarray:
+        """The table row (N_COLUMNS,) float64; ``motorized`` adds the motor's inertia and friction."""
+        table = np.zeros((1, N_COLUMNS))
+        for name in COLUMN_GROUP:
+            table[0, Col[name]] = self.value(name)
+        derive_columns(table, motorized)
+        return table[0]
+
+    def table(self, n: int, motorized: bool = False) -> np.ndarray:
+        """A table (n, N_COLUMNS) of n copies of ``row()``, C-contiguous."""
+        return np.ascontiguousarray(np.broadcast_to(self.row(motorized), (n, N_COLUMNS)))
+
+
+def derive_columns(table: np.ndarray, motorized: bool) -> None:
+    """Recompute the derived columns of ``table`` (N, N_COLUMNS) in place from its base columns.
+
+    ``X = diag(m + c, m + c, Iz + 3 I1 L² / r²)`` (eq. 2.15) with ``m = 3 m1 + m2``,
+    ``Iz = 3 m1 L² + I2`` and ``c = 3 I1 / (2 r²)``; with a motor, ``I1`` is the wheel's spin
+    inertia plus the rotor's through the gear, and the wheel's friction adds the motor's.
+    """
+    m1, r, L = table[:, Col.m1], table[:, Col.r], table[:, Col.L]
+    spin = table[:, Col.I1]
+    friction = table[:, Col.f1]
+    if motorized:
+        gear = table[:, Col.gear_ratio]
+        spin = spin + gear**2 * table[:, Col.rotor_inertia]
+        friction = friction + gear * table[:, Col.coulomb_friction]
+    mass = 3.0 * m1 + table[:, Col.m2]
+    yaw = 3.0 * m1 * L**2 + table[:, Col.I2]
+    coupling = 1.5 * spin / r**2
+    x11 = mass + coupling
+    x33 = yaw + 3.0 * spin * L**2 / r**2
+    table[:, Col.spin_inertia] = spin
+    table[:, Col.wheel_friction] = friction
+    table[:, Col.mass] = mass
+    table[:, Col.yaw_inertia] = yaw
+    table[:, Col.coupling] = coupling
+    table[:, Col.x11] = x11
+    table[:, Col.x33] = x33
+    table[:, Col.inv_r] = 1.0 / r
+    table[:, Col.inv_x11] = 1.0 / x11
+    table[:, Col.inv_x33] = 1.0 / x33
+
+
+def kernel_row(params: RobotParams) -> np.ndarray:
+    """The table row (N_COLUMNS,) of a robot with the ideal drive and nominal everything else."""
+    return ParameterSet(robot=params).row()

@@ -10,12 +10,13 @@ the constraint ``r psi_dot = J q2_dot`` holds exactly at every step; the wheel
 angles are integrated alongside by the same integrator.
 
 One call of ``Simulator.step`` advances by the control period ``dt``, split into
-``substeps`` equal substeps, with the torques held (zero-order hold).
+``substeps`` equal substeps, with the drive's commands held (zero-order hold).
+The plain NumPy twin of the step, the reference the kernels are tested against,
+is ``omni3_gym.numpy_reference``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,9 +24,19 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omni3_gym import kernels
-from omni3_gym.dynamics import forward_dynamics
-from omni3_gym.kinematics import world_jacobian
-from omni3_gym.params import RobotParams, as_robot_params
+from omni3_gym.drives import Drive, as_drive, new_drive_state
+from omni3_gym.kernels import DRIVE_STATE_SIZE
+from omni3_gym.kinematics import wheel_speeds
+from omni3_gym.params import (
+    FRICTION_MODELS,
+    Col,
+    DCMotorParams,
+    ParameterSet,
+    RobotParams,
+    SpeedControllerParams,
+    as_parameters,
+    as_robot_params,
+)
 
 STATE_SIZE = 9
 POSE = slice(0, 3)
@@ -61,10 +72,18 @@ class Simulator:
 
     Args:
         robot: ``RobotParams``, a mapping of its fields, or a preset name.
-        dt: control period in s (torque held over it).
+        dt: control period in s (commands held over it).
         substeps: integration substeps per control period.
         integrator: ``"rk4"`` (4th order) or ``"semi_implicit_euler"`` (1st order, symplectic).
         friction_iterations: projected Gauss-Seidel sweeps of the implicit friction models.
+        actuator: the drive's name (``drives.DRIVES``): what a wheel command is.
+        motor: ``DCMotorParams`` or a mapping of its fields (the motor drives).
+        controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
+            ``period`` must be a whole number of substeps.
+        num_threads: threads that step a large batch (numba's); the result does not depend on it.
+
+    Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
+    every robot has the nominal parameters given here.
     """
 
     robot: Any = None
@@ -72,14 +91,23 @@ class Simulator:
     substeps: int = DEFAULT_SUBSTEPS
     integrator: str = DEFAULT_INTEGRATOR
     friction_iterations: int = DEFAULT_FRICTION_ITERATIONS
+    actuator: Any = None
+    motor: Any = None
+    controller: Any = None
+    num_threads: int = 1
     params: RobotParams = field(init=False, repr=False)
-    _kp: np.ndarray = field(init=False, repr=False, compare=False)
+    drive: Drive = field(init=False, repr=False)
+    update_every: int = field(init=False, repr=False)
     _kernel_args: tuple = field(init=False, repr=False, compare=False)
-    _active_cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+    _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", as_robot_params(self.robot))
         object.__setattr__(self, "robot", self.params)
+        object.__setattr__(self, "motor", as_parameters(DCMotorParams, self.motor, "motor"))
+        object.__setattr__(self, "controller", as_parameters(SpeedControllerParams, self.controller, "controller"))
+        object.__setattr__(self, "drive", as_drive(self.actuator))
+        object.__setattr__(self, "actuator", self.drive.name)
         if (
             isinstance(self.dt, bool)
             or not isinstance(self.dt, (int, float))
@@ -88,89 +116,158 @@ class Simulator:
         ):
             raise ValueError(f"dt must be a finite number > 0 (seconds), got {self.dt!r}")
         object.__setattr__(self, "dt", float(self.dt))
-        for name in ("substeps", "friction_iterations"):
+        for name in ("substeps", "friction_iterations", "num_threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
             object.__setattr__(self, name, int(value))
         if self.integrator not in kernels.INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(kernels.INTEGRATORS)}, got {self.integrator!r}")
-        object.__setattr__(self, "_kp", self.params.kernel_array())
+        update_every = 1
+        if self.drive.kernel_code == kernels.VELOCITY:
+            ratio = self.controller.period / self.substep
+            update_every = round(ratio)
+            if update_every < 1 or abs(ratio - update_every) > 1e-9 * ratio or self.substeps % update_every:
+                raise ValueError(
+                    f"controller.period = {self.controller.period} s must be a whole number of substeps "
+                    f"(dt / substeps = {self.substep} s) that divides the {self.substeps} substeps of a control "
+                    f"period; change substeps or the period"
+                )
+        object.__setattr__(self, "update_every", update_every)
         kernel_args = (
-            self._kp,
-            self.params.friction_code,
+            FRICTION_MODELS[self.params.friction],
             kernels.INTEGRATORS[self.integrator],
+            self.drive.kernel_code,
             self.dt / self.substeps,
             self.substeps,
+            update_every,
             self.friction_iterations,
         )
         object.__setattr__(self, "_kernel_args", kernel_args)
 
+    @property
+    def nominal(self) -> ParameterSet:
+        """The nominal parameters of every group the simulator reads."""
+        return ParameterSet(robot=self.params, motor=self.motor, controller=self.controller)
+
+    def nominal_table(self, n: int) -> np.ndarray:
+        """(n, N_COLUMNS) rows of the nominal parameters (cached; read, do not write)."""
+        key = ("table", n)
+        if key not in self._cache:
+            self._cache[key] = self.nominal.table(n, self.drive.motorized)
+        return self._cache[key]
+
     def _all_active(self, n: int) -> np.ndarray:
-        cache = self._active_cache
-        if n not in cache:
-            cache[n] = np.ones(n, dtype=bool)
-        return cache[n]
+        key = ("active", n)
+        if key not in self._cache:
+            self._cache[key] = np.ones(n, dtype=bool)
+        return self._cache[key]
 
     @property
     def substep(self) -> float:
         """Integration step h = dt / substeps, s."""
         return self.dt / self.substeps
 
-    def step_inplace(self, state: np.ndarray, torque: np.ndarray, active: np.ndarray | None = None) -> None:
-        """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``torque`` (N, 3) N·m.
+    def step_inplace(
+        self,
+        state: np.ndarray,
+        command: np.ndarray,
+        active: np.ndarray | None = None,
+        table: np.ndarray | None = None,
+        drive_state: np.ndarray | None = None,
+    ) -> None:
+        """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``command`` (N, 3).
 
-        ``active`` (N,) bool, if given, selects the rows to step; the others are left as they are.
+        The command is the drive's: wheel torques in N·m for ``ideal``, motor voltages in V for
+        ``dc_motor``, wheel-speed setpoints in rad/s for the velocity drives. ``active`` (N,) bool,
+        if given, selects the rows to step; the others are left as they are. ``table``
+        (N, N_COLUMNS) gives each robot's parameters (nominal by default); ``drive_state``
+        (N, DRIVE_STATE_SIZE) is the drive's state, advanced in place (required but for ``ideal``).
 
-        Raises ``ValueError`` naming the robot and entry for a non-finite torque,
-        a torque beyond ``tau_max``, a non-finite state, or a step whose result
-        would not be finite (state then partly advanced: use ``step`` to keep it).
+        Raises ``ValueError`` naming the robot and entry for a non-finite command, a torque beyond
+        ``tau_max`` or a voltage beyond the supply, a non-finite state, or a step whose result
+        would not be finite (the state is then advanced: use ``step`` to keep it).
         """
+        n = state.shape[0]
         if active is None:
-            active = self._all_active(state.shape[0])
-        status, index = kernels.step_batch(*self._kernel_args, state, torque, active)  # type: ignore[call-arg]
+            active = self._all_active(n)
+        if table is None:
+            table = self.nominal_table(n)
+        if drive_state is None:
+            if self.drive.kernel_code != kernels.IDEAL:
+                raise ValueError(f"the {self.drive.name} drive has state: pass drive_state (N, {DRIVE_STATE_SIZE})")
+            key = ("drive_state", n)
+            if key not in self._cache:
+                self._cache[key] = new_drive_state(n)
+            drive_state = self._cache[key]
+        if self.num_threads > 1:
+            status, index = kernels.step_batch_threaded(
+                table, *self._kernel_args, state, command, drive_state, active, self.num_threads
+            )  # type: ignore[call-arg]
+        else:
+            status, index = kernels.step_batch(table, *self._kernel_args, state, command, drive_state, active)  # type: ignore[call-arg]
         if status != kernels.OK:
-            self._raise(status, index, state, torque)
+            self._raise(status, index, state, command, table)
 
-    def step(self, state: ArrayLike, torque: ArrayLike) -> np.ndarray:
-        """Pure step: new state (..., 9) after dt from ``state`` (..., 9) under ``torque`` (..., 3) N·m."""
+    def step(
+        self,
+        state: ArrayLike,
+        command: ArrayLike,
+        table: np.ndarray | None = None,
+        drive_state: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Pure step: new state (..., 9) after dt from ``state`` (..., 9) under ``command`` (..., 3).
+
+        ``table`` and ``drive_state`` as in ``step_inplace``, for the flattened batch; ``drive_state``
+        is advanced in place.
+        """
         state = np.asarray(state, dtype=np.float64)
-        torque = np.asarray(torque, dtype=np.float64)
+        command = np.asarray(command, dtype=np.float64)
         if state.shape[-1:] != (STATE_SIZE,):
             raise ValueError(f"state must have shape (..., {STATE_SIZE}), got {state.shape}")
-        if torque.shape[-1:] != (3,):
-            raise ValueError(f"torque must have shape (..., 3), got {torque.shape}")
-        shape = np.broadcast_shapes(state.shape[:-1], torque.shape[:-1])
+        if command.shape[-1:] != (3,):
+            raise ValueError(f"command must have shape (..., 3), got {command.shape}")
+        shape = np.broadcast_shapes(state.shape[:-1], command.shape[:-1])
         new = np.ascontiguousarray(np.broadcast_to(state, shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)).copy()
-        flat_torque = np.ascontiguousarray(np.broadcast_to(torque, shape + (3,)).reshape(-1, 3))
-        self.step_inplace(new, flat_torque)
+        flat_command = np.ascontiguousarray(np.broadcast_to(command, shape + (3,)).reshape(-1, 3))
+        if drive_state is None and self.drive.kernel_code != kernels.IDEAL:
+            drive_state = new_drive_state(new.shape[0])
+        self.step_inplace(new, flat_command, None, table, drive_state)
         return new.reshape(shape + (STATE_SIZE,))
 
-    def rollout(self, state: ArrayLike, torques: ArrayLike) -> np.ndarray:
-        """States (T + 1, ..., 9) from ``state`` (..., 9) under ``torques`` (T, ..., 3), one per dt."""
-        torques = np.asarray(torques, dtype=np.float64)
+    def rollout(self, state: ArrayLike, commands: ArrayLike, table: np.ndarray | None = None) -> np.ndarray:
+        """States (T + 1, ..., 9) from ``state`` (..., 9) under ``commands`` (T, ..., 3), one per dt."""
+        commands = np.asarray(commands, dtype=np.float64)
         out = [np.asarray(state, dtype=np.float64)]
-        for torque in torques:
-            out.append(self.step(out[-1], torque))
+        drive_state = None
+        if self.drive.kernel_code != kernels.IDEAL:
+            drive_state = new_drive_state(int(np.prod(np.broadcast_shapes(out[0].shape[:-1], commands.shape[1:-1]))))
+        for command in commands:
+            out.append(self.step(out[-1], command, table, drive_state))
         return np.stack(out)
 
     def wheel_speeds(self, state: ArrayLike) -> np.ndarray:
         """psi_dot (..., 3) rad/s of states (..., 9), eq. 2.7."""
         state = np.asarray(state, dtype=np.float64)
-        jac = world_jacobian(state[..., 2], self.params.L)
-        return (jac @ state[..., VELOCITY, None])[..., 0] / self.params.r
+        return wheel_speeds(self.params, state[..., 2], state[..., VELOCITY])
 
-    def _raise(self, status: int, index: int, state: np.ndarray, torque: np.ndarray) -> None:
-        if status in (kernels.BAD_TORQUE, kernels.TORQUE_LIMIT):
+    def _raise(self, status: int, index: int, state: np.ndarray, command: np.ndarray, table: np.ndarray) -> None:
+        if status in (kernels.BAD_TORQUE, kernels.TORQUE_LIMIT, kernels.BAD_COMMAND):
             robot, wheel = divmod(index, 3)
-            value = float(torque[robot, wheel])
+            value = float(command[robot, wheel])
+            where = f"wheel {wheel + 1} of robot {robot}"
             if status == kernels.BAD_TORQUE:
+                raise ValueError(f"torque[{robot}, {wheel}] ({where}) is not finite: {value!r}")
+            if status == kernels.TORQUE_LIMIT:
                 raise ValueError(
-                    f"torque[{robot}, {wheel}] (wheel {wheel + 1} of robot {robot}) is not finite: {value!r}"
+                    f"torque[{robot}, {wheel}] = {value!r} N·m exceeds tau_max = {table[robot, Col.tau_max]} N·m "
+                    f"({where}); clip it before stepping"
                 )
+            if not np.isfinite(value):
+                raise ValueError(f"command[{robot}, {wheel}] ({where}) is not finite: {value!r}")
             raise ValueError(
-                f"torque[{robot}, {wheel}] = {value!r} N·m exceeds tau_max = {self.params.tau_max} N·m "
-                f"(wheel {wheel + 1} of robot {robot}); clip it before stepping"
+                f"voltage command[{robot}, {wheel}] = {value!r} V exceeds supply_voltage = "
+                f"{table[robot, Col.supply_voltage]} V ({where})"
             )
         robot, entry = divmod(index, STATE_SIZE)
         if status == kernels.BAD_STATE:
@@ -180,80 +277,5 @@ class Simulator:
             )
         raise ValueError(
             f"the step of robot {robot} produced a non-finite {_STATE_NAMES[entry]}; "
-            f"the state or torque is outside what the integrator can follow at dt={self.dt}, substeps={self.substeps}"
+            f"the state or command is outside what the integrator can follow at dt={self.dt}, substeps={self.substeps}"
         )
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> Simulator:
-        return cls(**dict(values))
-
-
-# --- plain NumPy implementation of the same step (reference and benchmark baseline) ---
-
-
-def implicit_friction_numpy(
-    params: RobotParams, theta: np.ndarray, velocity: np.ndarray, h: float, iterations: int
-) -> np.ndarray:
-    """NumPy twin of ``kernels.implicit_friction``: velocity (N, 3) after one substep's friction impulses."""
-    jac = world_jacobian(theta, params.L) / params.r  # (N, 3, 3) wheel rows
-    x = params.reduced_inertia
-    inv_x = 1.0 / x
-    n = velocity.shape[0]
-    rows = np.concatenate([jac, np.broadcast_to(np.eye(3), (n, 3, 3))], axis=1)  # (N, 6, 3)
-    bounds = h * np.array([params.f1] * 3 + [params.f2] * 2 + [params.f3])
-    diag = np.einsum("nkj,j,nkj->nk", rows, inv_x, rows)
-    isotropic = params.friction == "implicit_isotropic"
-    lam = np.zeros((n, 6))
-    v = velocity.copy()
-    for _ in range(iterations):
-        for k in range(6):
-            if isotropic and k == 4:
-                continue
-            if isotropic and k == 3:
-                p = lam[:, 3:5] - v[:, :2] * x[0]
-                norm = np.linalg.norm(p, axis=1, keepdims=True)
-                p = np.where(norm > bounds[3], p * bounds[3] / np.where(norm > 0, norm, 1.0), p)
-                v[:, :2] += inv_x[0] * (p - lam[:, 3:5])
-                lam[:, 3:5] = p
-                continue
-            vk = np.einsum("nj,nj->n", rows[:, k], v)
-            new = np.clip(lam[:, k] - vk / diag[:, k], -bounds[k], bounds[k])
-            v += inv_x * rows[:, k] * (new - lam[:, k])[:, None]
-            lam[:, k] = new
-    return v
-
-
-def step_numpy(sim: Simulator, state: np.ndarray, torque: np.ndarray) -> np.ndarray:
-    """The step of ``Simulator.step`` in plain NumPy over a batch (N, 9); no validation."""
-    params = sim.params
-    smooth = params if params.friction not in ("implicit", "implicit_isotropic") else params.replace(friction="none")
-    h = sim.substep
-    s = state.copy()
-
-    def derivative(q: np.ndarray) -> np.ndarray:
-        out = np.empty_like(q)
-        out[:, POSE] = q[:, VELOCITY]
-        out[:, VELOCITY] = forward_dynamics(smooth, q[:, POSE], q[:, VELOCITY], torque)
-        out[:, WHEEL_ANGLE] = sim.wheel_speeds(q)
-        return out
-
-    for _ in range(sim.substeps):
-        if sim.integrator == "rk4":
-            k1 = derivative(s)
-            k2 = derivative(s + 0.5 * h * k1)
-            k3 = derivative(s + 0.5 * h * k2)
-            k4 = derivative(s + h * k3)
-            s = s + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            if smooth is not params:
-                v_new = implicit_friction_numpy(params, s[:, 2], s[:, VELOCITY], h, sim.friction_iterations)
-                dv = v_new - s[:, VELOCITY]
-                s[:, POSE] += 0.5 * h * dv
-                s[:, WHEEL_ANGLE] += 0.5 * h * (world_jacobian(s[:, 2], params.L) @ dv[:, :, None])[:, :, 0] / params.r
-                s[:, VELOCITY] = v_new
-        else:
-            s[:, VELOCITY] += h * forward_dynamics(smooth, s[:, POSE], s[:, VELOCITY], torque)
-            if smooth is not params:
-                s[:, VELOCITY] = implicit_friction_numpy(params, s[:, 2], s[:, VELOCITY], h, sim.friction_iterations)
-            s[:, POSE] += h * s[:, VELOCITY]
-            s[:, WHEEL_ANGLE] += h * sim.wheel_speeds(s)
-    return s

@@ -46,7 +46,10 @@ class Omni3VectorEnv(VectorEnv):
         self, num_envs: int, *, max_episode_steps: int | None = None, render_index: int = 0, **env_kwargs: Any
     ) -> None:
         self.prototype = self.env_class(**env_kwargs)  # validates the arguments and composes simulator and task
-        self.batch = RobotBatch(self.prototype.simulator, self.prototype.task, num_envs)
+        proto = self.prototype
+        self.batch = RobotBatch(
+            proto.simulator, proto.task, num_envs, proto.parameters, proto.randomization, proto.odometry
+        )
         self.num_envs = self.batch.n
         if max_episode_steps is not None and (
             isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
@@ -74,6 +77,16 @@ class Omni3VectorEnv(VectorEnv):
     @property
     def task(self):
         return self.prototype.task
+
+    @property
+    def dt(self) -> float:
+        """The control period, s."""
+        return self.prototype.dt
+
+    @property
+    def drawn_parameters(self) -> dict[str, np.ndarray]:
+        """Each sub-env's randomised parameters in its current episode, by name: (N,) arrays."""
+        return self.batch.drawn_parameters()
 
     def seed_rows(self, seed: int | list[int | None] | None, rows: np.ndarray) -> None:
         """Give sub-env ``rows[k]`` the generator a single env gets from ``reset(seed=seed + rows[k])``."""

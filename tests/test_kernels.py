@@ -6,7 +6,8 @@ import pytest
 
 from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, kernels, make_state
 from omni3_gym import dynamics as dyn
-from omni3_gym.simulator import implicit_friction_numpy, step_numpy
+from omni3_gym.numpy_reference import implicit_friction_numpy, step_numpy
+from omni3_gym.params import ParameterSet, kernel_row
 
 
 @pytest.mark.parametrize("law", ["none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic"])
@@ -16,7 +17,7 @@ def test_compiled_accelerations_equal_reference(law):
     pose, velocity = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
     torque = rng.uniform(-0.7, 0.7, size=(500, 3))
     out = np.empty((500, 3))
-    kernels.accelerations_batch(p.kernel_array(), p.friction_code, pose, velocity, torque, out)
+    kernels.accelerations_batch(ParameterSet(robot=p).table(500), p.friction_code, pose, velocity, torque, out)
     np.testing.assert_allclose(out, dyn.forward_dynamics(p, pose, velocity, torque), rtol=1e-13, atol=1e-13)
 
 
@@ -42,10 +43,7 @@ def test_implicit_friction_solves_the_coulomb_conditions(isotropic):
     v_in = rng.normal(scale=0.02, size=(300, 3))
     v_out = implicit_friction_numpy(p, theta, v_in, h, 200)
     compiled = np.array(
-        [
-            kernels.implicit_friction(p.kernel_array(), isotropic, t, *v, h, 200)
-            for t, v in zip(theta, v_in, strict=True)
-        ]
+        [kernels.implicit_friction(kernel_row(p), isotropic, t, *v, h, 200) for t, v in zip(theta, v_in, strict=True)]
     )
     np.testing.assert_allclose(compiled, v_out, atol=1e-14)
     # impulse implied by the velocity change, mapped back through the rows
@@ -65,17 +63,29 @@ def test_compiled_six_accelerations_equal_the_kkt_solve():
     pose, velocity = rng.normal(size=(300, 3)), rng.normal(size=(300, 3))
     torque = rng.uniform(-0.7, 0.7, size=(300, 3))
     out = np.empty((300, 6))
-    kernels.full_accelerations_batch(p.kernel_array(), p.friction_code, pose, velocity, torque, out)
+    kernels.full_accelerations_batch(ParameterSet(robot=p).table(300), p.friction_code, pose, velocity, torque, out)
     kkt = dyn.forward_dynamics_kkt(p, pose, velocity, torque)
     assert np.max(np.abs(out - kkt) / np.abs(kkt).max(axis=1, keepdims=True)) <= 1e-12
 
 
 @nb.njit
-def _one_at_a_time(kp, h, substeps, iterations, state, torque, active):
+def _one_at_a_time(table, h, substeps, iterations, state, torque, active):
+    drive_state = np.zeros(kernels.DRIVE_STATE_SIZE)
     for i in range(state.shape[0]):
         if active[i]:
-            t = torque[i]
-            kernels.step_one(kp, kernels.IMPLICIT, kernels.RK4, h, substeps, iterations, state[i], t[0], t[1], t[2])
+            kernels.step_one(
+                table[i],
+                kernels.IMPLICIT,
+                kernels.RK4,
+                kernels.IDEAL,
+                h,
+                substeps,
+                1,
+                iterations,
+                state[i],
+                torque[i],
+                drive_state,
+            )
 
 
 @pytest.mark.parametrize("n", [1, 2, 7, 64])
@@ -92,9 +102,7 @@ def test_paired_default_step_is_bit_for_bit_one_robot_at_a_time(n):
     paired, alone = state.copy(), state.copy()
     for _ in range(25):
         sim.step_inplace(paired, torque, active)
-        _one_at_a_time(
-            sim.params.kernel_array(), sim.substep, sim.substeps, sim.friction_iterations, alone, torque, active
-        )
+        _one_at_a_time(sim.nominal_table(n), sim.substep, sim.substeps, sim.friction_iterations, alone, torque, active)
     assert np.array_equal(paired, alone)
     assert np.array_equal(paired[~active], state[~active])
     assert not np.array_equal(paired[active], state[active])

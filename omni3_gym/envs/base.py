@@ -14,7 +14,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from omni3_gym import kernels
 from omni3_gym.batch import RobotBatch
+from omni3_gym.params import LatencyParams, NoiseParams, ParameterSet, as_parameters
+from omni3_gym.randomization import Randomization
 from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
 from omni3_gym.tasks.base import SUCCESS, TERMINATED, Task
 
@@ -44,12 +47,30 @@ class Omni3Env(gym.Env):
         substeps: int = DEFAULT_SUBSTEPS,
         integrator: str = DEFAULT_INTEGRATOR,
         friction_iterations: int = DEFAULT_FRICTION_ITERATIONS,
+        actuator: str = "ideal",
+        motor: Any = None,
+        controller: Any = None,
+        action_delay: int = 0,
+        observation_delay: int = 0,
+        noise: Any = None,
+        odometry: bool = False,
+        randomize: Any = None,
+        num_threads: int = 1,
         render_mode: str | None = None,
         render_size: int = 512,
         **task_kwargs: Any,
     ) -> None:
-        self.simulator = Simulator(robot, dt, substeps, integrator, friction_iterations)
+        self.simulator = Simulator(
+            robot, dt, substeps, integrator, friction_iterations, actuator, motor, controller, num_threads
+        )
         self.params = self.simulator.params
+        latency = LatencyParams(action_delay=action_delay, observation_delay=observation_delay)
+        noise = as_parameters(NoiseParams, noise, "noise")
+        if not isinstance(odometry, bool):
+            raise TypeError(f"odometry must be True or False, got {odometry!r}")
+        self.parameters = ParameterSet(self.params, self.simulator.motor, self.simulator.controller, latency, noise)
+        self.randomization = Randomization(randomize)
+        self.odometry = odometry
         self.task = self.task_class(
             self.params, self.simulator.dt, **split_task_kwargs(self.task_class, task_kwargs, type(self).__name__)
         )
@@ -62,7 +83,7 @@ class Omni3Env(gym.Env):
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.simulator.dt}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self.observation_space = self.task.observation_space()
-        self._batch = RobotBatch(self.simulator, self.task, 1)
+        self._batch = RobotBatch(self.simulator, self.task, 1, self.parameters, self.randomization, odometry)
         self._row0 = np.zeros(1, dtype=np.int64)
         self._scalar_keys = tuple(self._batch.term_columns.items()) + tuple(self._batch.error_columns.items())
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
@@ -76,7 +97,10 @@ class Omni3Env(gym.Env):
         self._trail.append((self._batch.state[0, 0], self._batch.state[0, 1]))
         if self.render_mode == "human":
             self.render()
-        return self._observation(), self._info()
+        info = self._info()
+        if self.randomization:
+            info["parameters"] = self.drawn_parameters
+        return self._observation(), info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self._batch.step(action)
@@ -105,6 +129,10 @@ class Omni3Env(gym.Env):
             "wheel_torque": batch.torque[0].copy(),
             "is_success": bool(m[SUCCESS]),
         }
+        if batch.drive.kernel_code != kernels.IDEAL:
+            info["motor_voltage"] = batch.drive_state[0, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
+        if batch.measurement is not batch.state:
+            info["measured_pose"] = batch.measurement[0, :3].copy()
         for key, column in self._scalar_keys:
             info[key] = float(m[column])
         return info
@@ -121,9 +149,19 @@ class Omni3Env(gym.Env):
         return self._batch.state[0].copy()
 
     @property
-    def targets(self) -> dict[str, np.ndarray]:
-        """The task's target of the current episode (``goal`` (3,) or ``path`` (P, 2))."""
-        return self.task.render_targets(self._batch.buffers, 0)
+    def dt(self) -> float:
+        """The control period, s."""
+        return self.simulator.dt
+
+    @property
+    def drawn_parameters(self) -> dict[str, float]:
+        """This episode's randomised parameters by name (``randomize=``); empty without randomisation."""
+        return {name: float(value[0]) for name, value in self._batch.drawn_parameters().items()}
+
+    @property
+    def robot_row(self) -> np.ndarray:
+        """A copy of this episode's parameter row (N_COLUMNS,), ``params.Col`` names its entries."""
+        return self._batch.table[0].copy()
 
     @property
     def task_buffers(self) -> dict[str, np.ndarray]:

@@ -5,7 +5,8 @@ A task works on batches: its buffers hold one row per environment, and its
 batch of one; the vector environment is the batch of N. Neither computes any of
 this itself.
 
-``evaluate`` fills ``obs`` (N, observation_size) float32 and ``metrics``
+``evaluate`` observes the measurement (``sensing``) and scores the true state; it
+fills ``obs`` (N, observation_size) float32 and ``metrics``
 (N, 3 + len(term_names) + len(error_names)) float64 whose columns are
 ``[reward, terminated, is_success, *terms, *errors]``. ``mode`` (N,) int8 says
 per row: ``STEP`` scores the step just taken; ``RESET`` observes a fresh start
@@ -24,7 +25,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from omni3_gym.kernels import jacobian_rows
+from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
@@ -46,18 +47,23 @@ def wrap_angle(a: float) -> float:  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, inline="always")
-def write_motion(obs, i, k, c, s, xd, yd, thd, L):  # pragma: no cover - compiled
+def write_motion(obs, i, k, c, s, measured, exact, L):  # pragma: no cover - compiled
     """Entries k..k+5 of row i: body velocity (2, m/s), yaw rate × 0.2, wheel rim speeds r psi_dot (3, m/s).
 
-    ``c``, ``s`` are cos and sin of the heading; the rim speeds are eq. 2.7 times r.
+    ``c``, ``s`` are cos and sin of the measured heading; ``measured`` is the row's measurement
+    (``sensing`` layout), or its true state when ``exact``, whose rim speeds are eq. 2.7 times r.
     """
-    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
+    xd, yd, thd = measured[3], measured[4], measured[5]
     obs[i, k] = c * xd + s * yd  # eq. 2.5
     obs[i, k + 1] = -s * xd + c * yd
     obs[i, k + 2] = YAW_RATE_SCALE * thd
-    obs[i, k + 3] = j11 * xd + j12 * yd - L * thd  # eq. 2.7
-    obs[i, k + 4] = j21 * xd + j22 * yd - L * thd
-    obs[i, k + 5] = j31 * xd + j32 * yd - L * thd
+    if exact:
+        u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)  # eq. 2.7
+    else:
+        u1, u2, u3 = measured[6], measured[7], measured[8]
+    obs[i, k + 3] = u1
+    obs[i, k + 4] = u2
+    obs[i, k + 5] = u3
 
 
 def check_weights(kind: str, given: Mapping[str, float] | None, defaults: Mapping[str, float]) -> dict[str, float]:
@@ -152,13 +158,16 @@ class Task(ABC):
     def evaluate(
         self,
         state: np.ndarray,
+        measured: np.ndarray,
         action: np.ndarray,
+        table: np.ndarray,
         buffers: dict[str, np.ndarray],
-        reset_mask: np.ndarray,
+        mode: np.ndarray,
         obs: np.ndarray,
         metrics: np.ndarray,
     ) -> None:
-        """Observe and score all rows (see the module docstring)."""
+        """Observe ``measured`` (N, 9) and score the true ``state`` (N, 9) of every row (see the module
+        docstring); ``measured is state`` when the sensing is ideal. ``table`` holds each robot's parameters."""
 
     def check_options(self, options: Mapping[str, Any] | None) -> Mapping[str, Any]:
         options = options or {}

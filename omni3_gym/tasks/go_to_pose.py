@@ -9,7 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from omni3_gym.params import RobotParams
+from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     RESET,
@@ -54,21 +54,40 @@ def pose_errors(state, goal):  # pragma: no cover - compiled
 
 @nb.njit(cache=True)
 def go_to_pose_kernel(
-    state, action, goal, potential, mode, kp, weights, tolerances, half_arena, terminate_on_success, obs, metrics
+    state,
+    measured,
+    exact,
+    action,
+    goal,
+    potential,
+    mode,
+    table,
+    weights,
+    tolerances,
+    half_arena,
+    terminate_on_success,
+    obs,
+    metrics,
 ):  # pragma: no cover - compiled
-    L = kp[1]
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
-        x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
-        c, s = math.cos(th), math.sin(th)
+        L = table[i, Col.L]
+        x, y = state[i, 0], state[i, 1]
         dx, dy, eth, distance, speed = pose_errors(state[i], goal[i])
-        ex, ey = c * dx + s * dy, -s * dx + c * dy  # goal in the body frame, eq. 2.5
+        # what the policy sees: the measurement (the true state when ``exact``)
+        if exact:
+            mdx, mdy, meth, th = dx, dy, eth, state[i, 2]
+        else:
+            mdx, mdy, meth, _, _ = pose_errors(measured[i], goal[i])
+            th = measured[i, 2]
+        c, s = math.cos(th), math.sin(th)
+        ex, ey = c * mdx + s * mdy, -s * mdx + c * mdy  # goal in the body frame, eq. 2.5
         obs[i, 0] = ex
         obs[i, 1] = ey
-        obs[i, 2] = math.sin(eth)
-        obs[i, 3] = math.cos(eth)
-        write_motion(obs, i, 4, c, s, xd, yd, thd, L)
+        obs[i, 2] = math.sin(meth)
+        obs[i, 3] = math.cos(meth)
+        write_motion(obs, i, 4, c, s, measured[i], exact, L)
         obs[i, 10] = math.tanh(ex / FINE_SCALE)
         obs[i, 11] = math.tanh(ey / FINE_SCALE)
         success = distance < tolerances[0] and abs(eth) < tolerances[1] and speed < tolerances[2]
@@ -154,7 +173,6 @@ class GoToPose(Task):
             )
         self._weights = np.array([self.reward_weights[n] for n in TERM_NAMES])
         self._tolerances = np.array([self.tolerances["position"], self.tolerances["heading"], self.tolerances["speed"]])
-        self._kp = params.kernel_array()
 
     @property
     def observation_size(self) -> int:
@@ -197,14 +215,16 @@ class GoToPose(Task):
         buffers["goal"][i] = goal
         return start_state(start, velocity)
 
-    def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
+    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
         go_to_pose_kernel(
             state,
+            measured,
+            measured is state,
             action,
             buffers["goal"],
             buffers["potential"],
             mode,
-            self._kp,
+            table,
             self._weights,
             self._tolerances,
             self.half_arena,

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from omni3_gym.params import RobotParams
+from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, write_motion
 from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose, pose_errors
 
@@ -51,8 +51,10 @@ def goal_reward_kernel(achieved, desired, tol_position, tol_heading, sparse, rew
 @nb.njit(cache=True)
 def goal_kernel(
     state,
+    measured,
+    exact,
     goal,
-    kp,
+    table,
     tol_position,
     tol_heading,
     sparse,
@@ -62,18 +64,26 @@ def goal_kernel(
     desired,
     metrics,
 ):  # pragma: no cover - compiled
-    """Dict observation and metrics rows: reward from the goals; never terminal (see the module docstring)."""
-    L = kp[1]
+    """Dict observation and metrics rows: reward from the goals; never terminal (see the module docstring).
+
+    ``observation`` is the measurement; the achieved goal is the true pose, since the reward is a
+    function of the goals alone and reward and success score the true state.
+    """
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
-        th, xd, yd, thd = state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        L = table[i, Col.L]
+        th = state[i, 2]
         c, s = math.cos(th), math.sin(th)
-        observation[i, 0] = state[i, 0]
-        observation[i, 1] = state[i, 1]
-        observation[i, 2] = c
-        observation[i, 3] = s
-        write_motion(observation, i, 4, c, s, xd, yd, thd, L)
+        if exact:
+            mc, ms = c, s
+        else:
+            mc, ms = math.cos(measured[i, 2]), math.sin(measured[i, 2])
+        observation[i, 0] = measured[i, 0]
+        observation[i, 1] = measured[i, 1]
+        observation[i, 2] = mc
+        observation[i, 3] = ms
+        write_motion(observation, i, 4, mc, ms, measured[i], exact, L)
         achieved[i, 0], achieved[i, 1], achieved[i, 2], achieved[i, 3] = state[i, 0], state[i, 1], c, s
         gc, gs = math.cos(goal[i, 2]), math.sin(goal[i, 2])
         desired[i, 0], desired[i, 1], desired[i, 2], desired[i, 3] = goal[i, 0], goal[i, 1], gc, gs
@@ -137,11 +147,13 @@ class GoToPoseGoal(GoToPose):
             "desired_goal": np.zeros((n, GOAL_SIZE), dtype=np.float32),
         }
 
-    def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
+    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
         goal_kernel(
             state,
+            measured,
+            measured is state,
             buffers["goal"],
-            self._kp,
+            table,
             self._tolerances[0],
             self._tolerances[1],
             self.reward_type == "sparse",

@@ -9,7 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from omni3_gym.params import RobotParams
+from omni3_gym.params import Col, RobotParams
 from omni3_gym.prefetch import prefetch_point
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
@@ -62,18 +62,65 @@ def _segment_distance(path, i, j, k, x, y):  # pragma: no cover - compiled
     return px * px + py * py, t
 
 
+@nb.njit(cache=True, inline="always")
+def _closest(path, i, x, y, start, everywhere):  # pragma: no cover - compiled
+    """Closest segment of path ``i`` to (x, y) and the position along it: everywhere (after a reset);
+    otherwise walking from segment ``start`` while the distance falls (at most SEARCH_WINDOW segments),
+    which also keeps the projection on its branch where a figure-eight crosses itself."""
+    n_points = path.shape[1]
+    if everywhere:
+        best, bj, bt = np.inf, 0, 0.0
+        for j in range(n_points):
+            d2, t = _segment_distance(path, i, j, (j + 1) % n_points, x, y)
+            if d2 < best:
+                best, bj, bt = d2, j, t
+    else:
+        bj = start
+        best, bt = _segment_distance(path, i, bj, (bj + 1) % n_points, x, y)
+        for direction in (1, -1):
+            j = bj
+            for _ in range(SEARCH_WINDOW):
+                j = (j + direction) % n_points
+                d2, t = _segment_distance(path, i, j, (j + 1) % n_points, x, y)
+                if d2 >= best:
+                    break
+                best, bj, bt = d2, j, t
+    return bj, bt
+
+
+@nb.njit(cache=True, inline="always")
+def _path_frame(path, i, bj, bt, spacing, x, y, th, xd, yd):  # pragma: no cover - compiled
+    """Tangent, arc length, cross-track error, heading error (sin, cos) and velocity along and across."""
+    n_points = path.shape[1]
+    k = (bj + 1) % n_points
+    sx, sy = path[i, k, 0] - path[i, bj, 0], path[i, k, 1] - path[i, bj, 1]
+    inv_seg = 1.0 / math.sqrt(sx * sx + sy * sy)
+    tx, ty = sx * inv_seg, sy * inv_seg
+    px, py = path[i, bj, 0] + bt * sx, path[i, bj, 1] + bt * sy
+    s_now = (bj + bt) * spacing
+    cross_track = tx * (y - py) - ty * (x - px)  # left of the path is positive
+    c, s = math.cos(th), math.sin(th)
+    sin_eth, cos_eth = ty * c - tx * s, tx * c + ty * s  # of (path heading - theta)
+    v_along = xd * tx + yd * ty
+    v_normal = -xd * ty + yd * tx
+    return s_now, cross_track, c, s, sin_eth, cos_eth, v_along, v_normal
+
+
 @nb.njit(cache=True)
 def path_following_kernel(
     state,
+    measured,
+    exact,
     action,
     path,
     length,
     index,
+    measured_index,
     s_proj,
     progress,
     speed_ref,
     mode,
-    kp,
+    table,
     weights,
     max_cross_track,
     laps,
@@ -81,7 +128,6 @@ def path_following_kernel(
     obs,
     metrics,
 ):  # pragma: no cover - compiled
-    L = kp[1]
     n_points = path.shape[1]
     n_terms = weights.shape[0]
     n_rows = state.shape[0]
@@ -95,48 +141,32 @@ def path_following_kernel(
                 prefetch_point(path, ahead, j % n_points)
         if mode[i] == SKIP:
             continue
-        x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        L = table[i, Col.L]
+        x, y, th, xd, yd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4]
         total = length[i]
         spacing = total / n_points
         inv_spacing = n_points / total
-        # closest point on the polyline: everywhere after a reset; otherwise walk from the last closest
-        # segment while the distance falls (at most SEARCH_WINDOW segments), which also keeps the
-        # projection on its branch where a figure-eight crosses itself
-        if mode[i] == RESET:
-            best, bj, bt = np.inf, 0, 0.0
-            for j in range(n_points):
-                d2, t = _segment_distance(path, i, j, (j + 1) % n_points, x, y)
-                if d2 < best:
-                    best, bj, bt = d2, j, t
-        else:
-            bj = index[i]
-            best, bt = _segment_distance(path, i, bj, (bj + 1) % n_points, x, y)
-            for direction in (1, -1):
-                j = bj
-                for _ in range(SEARCH_WINDOW):
-                    j = (j + direction) % n_points
-                    d2, t = _segment_distance(path, i, j, (j + 1) % n_points, x, y)
-                    if d2 >= best:
-                        break
-                    best, bj, bt = d2, j, t
-        k = (bj + 1) % n_points
-        sx, sy = path[i, k, 0] - path[i, bj, 0], path[i, k, 1] - path[i, bj, 1]
-        inv_seg = 1.0 / math.sqrt(sx * sx + sy * sy)
-        tx, ty = sx * inv_seg, sy * inv_seg
-        px, py = path[i, bj, 0] + bt * sx, path[i, bj, 1] + bt * sy
-        s_now = (bj + bt) * spacing
-        cross_track = tx * (y - py) - ty * (x - px)  # left of the path is positive
-        c, s = math.cos(th), math.sin(th)
-        sin_eth, cos_eth = ty * c - tx * s, tx * c + ty * s  # of (path heading - theta)
+        bj, bt = _closest(path, i, x, y, index[i], mode[i] == RESET)
+        s_true, cross_track, c, s, sin_eth, cos_eth, v_along, v_normal = _path_frame(
+            path, i, bj, bt, spacing, x, y, th, xd, yd
+        )
         eth = math.atan2(sin_eth, cos_eth)
-        v_along = xd * tx + yd * ty
-        v_normal = -xd * ty + yd * tx
+        s_now = s_true
+        true_along = v_along
+        true_cross_track = cross_track
+        if not exact:  # what the policy sees: the measured pose projected on the path
+            x, y, th, xd, yd = measured[i, 0], measured[i, 1], measured[i, 2], measured[i, 3], measured[i, 4]
+            mj, mt = _closest(path, i, x, y, measured_index[i], mode[i] == RESET)
+            measured_index[i] = mj
+            s_now, cross_track, c, s, sin_eth, cos_eth, v_along, v_normal = _path_frame(
+                path, i, mj, mt, spacing, x, y, th, xd, yd
+            )
         obs[i, 0] = cross_track
         obs[i, 1] = sin_eth
         obs[i, 2] = cos_eth
         obs[i, 3] = v_along - speed_ref[i]
         obs[i, 4] = v_normal
-        write_motion(obs, i, 5, c, s, xd, yd, thd, L)
+        write_motion(obs, i, 5, c, s, measured[i], exact, L)
         obs[i, 11] = speed_ref[i]
         for m in range(lookahead.shape[0]):
             u = (s_now + lookahead[m]) * inv_spacing
@@ -151,6 +181,7 @@ def path_following_kernel(
             obs[i, 12 + 2 * m] = c * qx + s * qy  # in the robot frame, eq. 2.5
             obs[i, 13 + 2 * m] = -s * qx + c * qy
         index[i] = bj
+        s_now, cross_track, v_along = s_true, true_cross_track, true_along
         e0 = FIRST_TERM + n_terms
         if mode[i] == RESET:
             s_proj[i] = s_now
@@ -246,7 +277,6 @@ class PathFollowing(Task):
         self._noise_scale = np.array([self.start_noise[0], self.start_noise[0], self.start_noise[1]])
         self.reward_weights = check_weights("reward weight", reward_weights, DEFAULT_WEIGHTS)
         self._weights = np.array([self.reward_weights[n] for n in TERM_NAMES])
-        self._kp = params.kernel_array()
 
     @property
     def observation_size(self) -> int:
@@ -257,6 +287,7 @@ class PathFollowing(Task):
             "path": np.zeros((n, PATH_POINTS, 2)),
             "length": np.ones(n),
             "index": np.zeros(n, dtype=np.int64),
+            "measured_index": np.zeros(n, dtype=np.int64),
             "s_proj": np.zeros(n),
             "progress": np.zeros(n),
             "speed_ref": np.full(n, self.speed_range[0]),
@@ -315,18 +346,21 @@ class PathFollowing(Task):
             pose = np.array([x0 + noise[0], y0 + noise[1], math.atan2(y1 - y0, x1 - x0) + noise[2]])
         return start_state(pose, velocity)
 
-    def evaluate(self, state, action, buffers, mode, obs, metrics) -> None:
+    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
         path_following_kernel(
             state,
+            measured,
+            measured is state,
             action,
             buffers["path"],
             buffers["length"],
             buffers["index"],
+            buffers["measured_index"],
             buffers["s_proj"],
             buffers["progress"],
             buffers["speed_ref"],
             mode,
-            self._kp,
+            table,
             self._weights,
             self.max_cross_track_error,
             self.laps,

@@ -1,0 +1,128 @@
+"""The drive: the stage between an action in [-1, 1]³ and the wheel torques, chosen by name.
+
+- ``ideal`` (default): an action entry is a torque ``tau_max a`` N·m, held over the control period.
+- ``dc_motor``: a duty cycle, the voltage ``V_supply a`` on a DC motor and gearbox per wheel
+  (``DCMotorParams``), whose torque the kernel evaluates at every stage from the wheel speed.
+- ``wheel_velocity``: a wheel-speed setpoint ``max_wheel_speed a`` rad/s, tracked by a discrete PI
+  loop (``SpeedControllerParams``) that drives the motors.
+- ``body_velocity``: a body twist setpoint (vx, vy, omega) =
+  ``(max_body_speed, max_body_speed, max_yaw_rate) a`` in the robot frame, turned into wheel
+  setpoints by eq. 2.4 and tracked as ``wheel_velocity``: how a Robotino is driven.
+
+A drive is a small class: its name, the kernel's drive code, whether the robot has motors,
+and ``command``, which turns clipped actions into the kernel's commands. The drive's state
+(PI integrators, held voltages, currents) is ``RobotBatch.drive_state``, reset with the episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numba as nb
+import numpy as np
+
+from omni3_gym import kernels
+from omni3_gym.kernels import jacobian_rows
+from omni3_gym.params import Col
+
+# how a wheel command is scaled from an action entry, per drive (the kernel code decides its meaning)
+SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, SCALE_BODY_TWIST = 0, 1, 2, 3
+
+
+@nb.njit(cache=True)
+def action_to_command(action, table, scaling, clipped, command):  # pragma: no cover - compiled
+    """Clip actions (N, 3) to [-1, 1] into ``clipped`` and scale them by each robot's row into ``command``.
+
+    Returns the flat index of the first non-finite entry, or -1.
+    """
+    for i in range(action.shape[0]):
+        for j in range(3):
+            a = action[i, j]
+            if not math.isfinite(a):
+                return i * 3 + j
+            clipped[i, j] = min(max(a, -1.0), 1.0)
+        row = table[i]
+        a0, a1, a2 = clipped[i, 0], clipped[i, 1], clipped[i, 2]
+        if scaling == SCALE_TORQUE:
+            tau = row[Col.tau_max]
+            command[i, 0], command[i, 1], command[i, 2] = tau * a0, tau * a1, tau * a2
+        elif scaling == SCALE_VOLTAGE:
+            v = row[Col.supply_voltage]
+            command[i, 0], command[i, 1], command[i, 2] = v * a0, v * a1, v * a2
+        elif scaling == SCALE_WHEEL_SPEED:
+            w = row[Col.max_wheel_speed]
+            command[i, 0], command[i, 1], command[i, 2] = w * a0, w * a1, w * a2
+        else:
+            vx, vy = row[Col.max_body_speed] * a0, row[Col.max_body_speed] * a1
+            omega = row[Col.max_yaw_rate] * a2
+            # eq. 2.4: r psi_dot = J_R v_body, J_R being eq. 2.7's J at theta = 0
+            j11, j12, j21, j22, j31, j32 = jacobian_rows(0.0, 1.0)
+            L, inv_r = row[Col.L], row[Col.inv_r]
+            command[i, 0] = (j11 * vx + j12 * vy - L * omega) * inv_r
+            command[i, 1] = (j21 * vx + j22 * vy - L * omega) * inv_r
+            command[i, 2] = (j31 * vx + j32 * vy - L * omega) * inv_r
+    return -1
+
+
+@dataclass(frozen=True)
+class Drive:
+    """What an action means to the wheels; see the module docstring for the four drives."""
+
+    name: ClassVar[str]
+    kernel_code: ClassVar[int]
+    scaling: ClassVar[int]
+    motorized: ClassVar[bool] = True
+    """The robot has motors: their rotor inertia and friction join the wheels' (``derive_columns``)."""
+    action_unit: ClassVar[str]
+
+
+class IdealDrive(Drive):
+    name = "ideal"
+    kernel_code = kernels.IDEAL
+    scaling = SCALE_TORQUE
+    motorized = False
+    action_unit = "N·m / tau_max"
+
+
+class DCMotorDrive(Drive):
+    name = "dc_motor"
+    kernel_code = kernels.MOTOR
+    scaling = SCALE_VOLTAGE
+    action_unit = "V / supply_voltage (duty cycle)"
+
+
+class WheelVelocityDrive(Drive):
+    name = "wheel_velocity"
+    kernel_code = kernels.VELOCITY
+    scaling = SCALE_WHEEL_SPEED
+    action_unit = "rad/s / max_wheel_speed"
+
+
+class BodyVelocityDrive(Drive):
+    name = "body_velocity"
+    kernel_code = kernels.VELOCITY
+    scaling = SCALE_BODY_TWIST
+    action_unit = "(m/s, m/s, rad/s) / (max_body_speed, max_body_speed, max_yaw_rate)"
+
+
+DRIVES: dict[str, type[Drive]] = {
+    cls.name: cls for cls in (IdealDrive, DCMotorDrive, WheelVelocityDrive, BodyVelocityDrive)
+}
+
+
+def as_drive(name: str | Drive | None) -> Drive:
+    """A drive from its name (``DRIVES``) or an instance; None is ``ideal``."""
+    if name is None:
+        return IdealDrive()
+    if isinstance(name, Drive):
+        return name
+    if not isinstance(name, str) or name not in DRIVES:
+        raise ValueError(f"unknown actuator {name!r}; actuators: {sorted(DRIVES)}")
+    return DRIVES[name]()
+
+
+def new_drive_state(n: int) -> np.ndarray:
+    """Zero drive state (n, DRIVE_STATE_SIZE): integrators, voltages, currents."""
+    return np.zeros((n, kernels.DRIVE_STATE_SIZE))

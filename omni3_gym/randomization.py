@@ -1,0 +1,154 @@
+"""Domain randomisation: each robot's parameters drawn anew at each of its resets.
+
+``randomize=`` maps parameter names (any column of ``params.COLUMN_GROUP``: robot, motor,
+controller, latency, noise) to a distribution, or is the name of a preset (``PRESETS``)::
+
+    {"m2": {"scale": (0.8, 1.5)},         # uniform factor on the nominal value
+     "f2": {"log_scale": (0.5, 2.0)},     # log-uniform factor
+     "supply_voltage": {"range": (22.0, 25.5)},  # absolute, uniform
+     "action_delay": {"range": (1, 2)}}   # whole-step and tick columns draw integers, ends included
+
+A robot's values come from its own generator (the env's ``np_random``; sub-env ``i`` of a vector
+env seeded ``s`` is a single env seeded ``s + i``), drawn after the task's reset draws, one per
+name in sorted order, so a randomised env plays the same starts and goals as an unrandomised one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, derive_columns
+
+INTEGER_COLUMNS = frozenset({"action_delay", "observation_delay", "encoder_ticks"})
+KINDS = ("scale", "log_scale", "range")
+
+PRESETS: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
+    # What changes between a Robotino on the bench and the same model in use.
+    "robotino": {
+        # payload: the base is 11 kg with its wheels; it carries up to about half of that again
+        "m2": {"scale": (0.9, 1.5)},
+        "I2": {"scale": (0.9, 1.6)},
+        # floor and wheel wear: the data's three surfaces differ by about 2x in the currents they draw
+        "f1": {"log_scale": (0.5, 2.0)},
+        "f2": {"log_scale": (0.5, 2.0)},
+        "f3": {"log_scale": (0.5, 2.0)},
+        # winding temperature: copper's resistance rises 0.39 %/K, so +20 % at 50 K above ambient
+        "resistance": {"scale": (0.95, 1.2)},
+        # the motor constants' manufacturing tolerance
+        "torque_constant": {"scale": (0.95, 1.05)},
+        "back_emf_constant": {"scale": (0.95, 1.05)},
+        "gear_efficiency": {"range": (0.7, 0.9)},
+        # a 24 V lead-acid pack from charged (25.5 V) to nearly empty (22 V)
+        "supply_voltage": {"range": (22.0, 25.5)},
+        # the command path: one or two 20 ms steps (the logged sample period is 31 ms)
+        "action_delay": {"range": (1, 2)},
+    },
+    # the perturbations of the issue that found the ideal tasks too easy: each mass, inertia and
+    # friction scaled by up to 2x either way
+    "wide": {name: {"log_scale": (0.5, 2.0)} for name in ("m1", "I1", "m2", "I2", "f1", "f2", "f3")},
+}
+
+
+@dataclass(frozen=True)
+class Distribution:
+    name: str
+    kind: str
+    low: float
+    high: float
+
+    def draw(self, rng: np.random.Generator, nominal: float) -> float:
+        if self.kind == "range" and self.name in INTEGER_COLUMNS:
+            return float(rng.integers(int(self.low), int(self.high) + 1))
+        if self.kind == "range":
+            return float(rng.uniform(self.low, self.high))
+        if self.kind == "scale":
+            return nominal * float(rng.uniform(self.low, self.high))
+        return nominal * math.exp(float(rng.uniform(math.log(self.low), math.log(self.high))))
+
+    def bounds(self, nominal: float) -> tuple[float, float]:
+        if self.kind == "range":
+            return self.low, self.high
+        return nominal * self.low, nominal * self.high
+
+
+class Randomization:
+    """Parsed ``randomize=``: one ``Distribution`` per named parameter, drawn into table rows."""
+
+    def __init__(self, spec: Mapping[str, Any] | str | None) -> None:
+        if spec is None:
+            spec = {}
+        if isinstance(spec, str):
+            if spec not in PRESETS:
+                raise ValueError(f"unknown randomize preset {spec!r}; presets: {sorted(PRESETS)}")
+            spec = PRESETS[spec]
+        if not isinstance(spec, Mapping):
+            raise TypeError(f"randomize must be a preset name or a mapping of parameter names, got {spec!r}")
+        self.distributions: dict[str, Distribution] = {}
+        for name in sorted(spec):
+            self.distributions[name] = self._parse(name, spec[name])
+
+    @staticmethod
+    def _parse(name: str, value: Any) -> Distribution:
+        if name not in COLUMN_GROUP:
+            raise ValueError(f"randomize[{name!r}]: unknown parameter; parameters: {sorted(COLUMN_GROUP)}")
+        if not isinstance(value, Mapping) or len(value) != 1 or next(iter(value)) not in KINDS:
+            raise ValueError(
+                f"randomize[{name!r}] must be one of {{'scale': (lo, hi)}}, {{'log_scale': (lo, hi)}}, "
+                f"{{'range': (lo, hi)}}; got {value!r}"
+            )
+        kind, bounds = next(iter(value.items()))
+        try:
+            low, high = (float(b) for b in bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"randomize[{name!r}][{kind!r}] must be two numbers (low, high), got {bounds!r}") from None
+        if not (math.isfinite(low) and math.isfinite(high)) or low > high:
+            raise ValueError(f"randomize[{name!r}][{kind!r}] must be finite with low <= high, got {bounds!r}")
+        if kind != "range" and low <= 0.0:
+            raise ValueError(f"randomize[{name!r}][{kind!r}] factors must be > 0, got {bounds!r}")
+        if kind == "range" and low < 0.0:
+            raise ValueError(f"randomize[{name!r}]['range'] must be >= 0 (every parameter is), got {bounds!r}")
+        if name in INTEGER_COLUMNS and (kind != "range" or low != int(low) or high != int(high)):
+            raise ValueError(f"randomize[{name!r}] draws whole numbers: give {{'range': (lo, hi)}} with integers")
+        return Distribution(name, kind, low, high)
+
+    def __bool__(self) -> bool:
+        return bool(self.distributions)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.distributions)
+
+    def check(self, nominal: ParameterSet) -> None:
+        """Each drawn value must be one the parameters' own validation accepts (positive masses...)."""
+        for name, dist in self.distributions.items():
+            low, high = dist.bounds(nominal.value(name))
+            group = getattr(nominal, COLUMN_GROUP[name])
+            for value in (low, high):
+                try:
+                    type(group)(**{**group.__dict__, name: value})
+                except (TypeError, ValueError) as error:
+                    raise ValueError(f"randomize[{name!r}] reaches {value!r}, which is invalid: {error}") from None
+
+    def largest(self, name: str, nominal: ParameterSet) -> float:
+        """The largest value of ``name`` any robot can have."""
+        value = nominal.value(name)
+        if name in self.distributions:
+            value = max(value, self.distributions[name].bounds(value)[1])
+        return value
+
+    def draw_rows(self, table: np.ndarray, rows: Any, rngs: Any, nominal_row: np.ndarray, motorized: bool) -> None:
+        """Draw every named parameter of ``rows`` from their generators into ``table``; derive the rest."""
+        if not self.distributions:
+            return
+        rows = np.asarray(rows)
+        for i, rng in zip(rows, rngs, strict=True):
+            for name, dist in self.distributions.items():
+                table[i, Col[name]] = dist.draw(rng, float(nominal_row[Col[name]]))
+        block = table[rows]
+        derive_columns(block, motorized)
+        table[rows] = block

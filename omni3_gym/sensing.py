@@ -1,0 +1,188 @@
+"""What the policy measures: sensor noise, encoder quantisation, odometry, per robot and compiled.
+
+``sense`` turns the true state (N, 9) into a measurement (N, 9) in the layout the tasks observe::
+
+    [x, y, theta, x_dot, y_dot, theta_dot, rim1, rim2, rim3]
+     m  m  rad    m/s    m/s    rad/s      m/s (r psi_dot, eq. 2.7)
+
+Noise (``NoiseParams``, a row of the parameter table per robot): white Gaussian per step on the
+position, heading, body velocity (vx, vy), yaw rate and wheel speeds, plus a bias per episode
+drawn at reset; the velocity noise is added in the robot frame (where a robot measures it) and the
+result expressed in the world frame with the measured heading. ``encoder_ticks`` > 0 quantises the
+wheel angles and measures the wheel speeds as tick counts over the control period.
+
+With ``odometry`` the measured pose is dead reckoning: the heading integrates a gyro (the mean
+rate over each control period, with its noise and bias), the position integrates the body
+displacement of the wheel-angle increments (eq. 2.4 inverted: ``r d psi = J_R d s_body`` holds
+exactly for any motion, ``J_R`` being constant) along the heading's arc (the SE(2) exponential:
+exact for a constant body twist over the period). With no noise and no quantisation it is the
+true pose to round-off for such motions, and drifts otherwise only by the twist's variation
+within a period. Reward, success and ``info`` always use the true state.
+
+Each robot draws from its own generator (splitmix64, seeded at reset from the row's
+``np.random.Generator``), so a sub-env of a vector env measures what a single env does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from omni3_gym.kernels import jacobian_rows, rim_speeds
+from omni3_gym.params import Col
+from omni3_gym.tasks.base import RESET, SKIP
+
+MEASUREMENT_SIZE = 9
+# per-robot sensor state (N, SENSOR_STATE_SIZE): biases of the 9 measured entries and the gyro,
+# the last quantised wheel angles, the odometry pose and the last true heading
+BIAS, GYRO_BIAS, LAST_ANGLE, ODOMETRY_POSE, LAST_HEADING = 0, 9, 10, 13, 16
+SENSOR_STATE_SIZE = 17
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_TO_UNIT = 1.0 / 9007199254740992.0  # 2^-53
+
+
+@nb.njit(cache=True, inline="always")
+def _next_uint(rng_state, i):  # pragma: no cover - compiled
+    """splitmix64: the next 64 random bits of robot ``i``'s stream."""
+    z = rng_state[i] + _GOLDEN
+    rng_state[i] = z
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@nb.njit(cache=True, inline="always")
+def _uniform(rng_state, i):  # pragma: no cover - compiled
+    """Uniform in (0, 1), never 0 (a log follows)."""
+    return (float(_next_uint(rng_state, i) >> _S11) + 0.5) * _TO_UNIT
+
+
+@nb.njit(cache=True)
+def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
+    """Fill ``out`` with standard normal draws of robot ``i``'s stream (Box-Muller, both outputs used)."""
+    n = out.shape[0]
+    k = 0
+    while k < n:
+        radius = math.sqrt(-2.0 * math.log(_uniform(rng_state, i)))
+        angle = 2.0 * math.pi * _uniform(rng_state, i)
+        out[k] = radius * math.cos(angle)
+        if k + 1 < n:
+            out[k + 1] = radius * math.sin(angle)
+        k += 2
+
+
+@nb.njit(cache=True, inline="always")
+def _quantise(angle, tick):  # pragma: no cover - compiled
+    return math.floor(angle / tick) * tick
+
+
+@nb.njit(cache=True)
+def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured):  # pragma: no cover - compiled
+    """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first."""
+    normals = np.empty(MEASUREMENT_SIZE + 1)
+    for i in range(state.shape[0]):
+        if mode[i] == SKIP:
+            continue
+        row = table[i]
+        memory = sensor_state[i]
+        stds = (
+            row[Col.position_std],
+            row[Col.position_std],
+            row[Col.heading_std],
+            row[Col.velocity_std],
+            row[Col.velocity_std],
+            row[Col.yaw_rate_std],
+            row[Col.wheel_speed_std],
+            row[Col.wheel_speed_std],
+            row[Col.wheel_speed_std],
+        )
+        x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+        s, c = math.sin(th), math.cos(th)
+        L, r, inv_r = row[Col.L], row[Col.r], row[Col.inv_r]
+        ticks = row[Col.encoder_ticks]
+        tick = 2.0 * math.pi / ticks if ticks > 0.0 else 0.0
+        if mode[i] == RESET:
+            biases = (
+                row[Col.position_bias],
+                row[Col.position_bias],
+                row[Col.heading_bias],
+                row[Col.velocity_bias],
+                row[Col.velocity_bias],
+                row[Col.yaw_rate_bias],
+                row[Col.wheel_speed_bias],
+                row[Col.wheel_speed_bias],
+                row[Col.wheel_speed_bias],
+                row[Col.gyro_bias],
+            )
+            standard_normals(rng_state, i, normals)
+            for k in range(MEASUREMENT_SIZE + 1):
+                memory[BIAS + k] = biases[k] * normals[k]
+            for k in range(3):
+                angle = state[i, 6 + k]
+                memory[LAST_ANGLE + k] = _quantise(angle, tick) if tick > 0.0 else angle
+            memory[ODOMETRY_POSE], memory[ODOMETRY_POSE + 1], memory[ODOMETRY_POSE + 2] = x, y, th
+            memory[LAST_HEADING] = th
+        standard_normals(rng_state, i, normals)
+        # wheel speeds: true (eq. 2.7), or tick counts over the period
+        u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
+        rates = (u1 * inv_r, u2 * inv_r, u3 * inv_r)
+        increments = np.empty(3)
+        for k in range(3):
+            angle = state[i, 6 + k]
+            if tick > 0.0:
+                angle = _quantise(angle, tick)
+            if mode[i] == RESET:
+                increments[k] = rates[k] * dt
+                if tick > 0.0:
+                    increments[k] = round(increments[k] / tick) * tick
+            else:
+                increments[k] = angle - memory[LAST_ANGLE + k]
+            memory[LAST_ANGLE + k] = angle
+        for k in range(3):
+            rate = increments[k] / dt if tick > 0.0 else rates[k]
+            measured[i, 6 + k] = r * (rate + memory[BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
+        # pose
+        if odometry:
+            if mode[i] != RESET:
+                gyro = (th - memory[LAST_HEADING]) / dt + memory[BIAS + GYRO_BIAS] + row[Col.gyro_std] * normals[9]
+                turn = gyro * dt
+                # body displacement of the wheel increments: J_R^-1 = diag(2/3, 2/3, 1/(3 L²)) J_R^T (eq. 2.4)
+                j11, j12, j21, j22, j31, j32 = jacobian_rows(0.0, 1.0)
+                d1, d2, d3 = r * increments[0], r * increments[1], r * increments[2]
+                bx = (2.0 / 3.0) * (j11 * d1 + j21 * d2 + j31 * d3)
+                by = (2.0 / 3.0) * (j12 * d1 + j22 * d2 + j32 * d3)
+                if abs(turn) > 1e-9:
+                    a, b = math.sin(turn) / turn, (1.0 - math.cos(turn)) / turn
+                else:
+                    a, b = 1.0 - turn * turn / 6.0, 0.5 * turn
+                ox, oy = a * bx - b * by, b * bx + a * by  # along the arc, in the frame at the period's start
+                h0 = memory[ODOMETRY_POSE + 2]
+                cs, sn = math.cos(h0), math.sin(h0)
+                memory[ODOMETRY_POSE] += cs * ox - sn * oy
+                memory[ODOMETRY_POSE + 1] += sn * ox + cs * oy
+                memory[ODOMETRY_POSE + 2] = h0 + turn
+            measured[i, 0] = memory[ODOMETRY_POSE]
+            measured[i, 1] = memory[ODOMETRY_POSE + 1]
+            measured[i, 2] = memory[ODOMETRY_POSE + 2]
+        else:
+            measured[i, 0] = x + memory[BIAS] + stds[0] * normals[0]
+            measured[i, 1] = y + memory[BIAS + 1] + stds[1] * normals[1]
+            measured[i, 2] = th + memory[BIAS + 2] + stds[2] * normals[2]
+        memory[LAST_HEADING] = th
+        # velocity: noise in the robot frame (eq. 2.5), expressed in the world with the measured heading
+        vx = c * xd + s * yd + memory[BIAS + 3] + stds[3] * normals[3]
+        vy = -s * xd + c * yd + memory[BIAS + 4] + stds[4] * normals[4]
+        sm, cm = math.sin(measured[i, 2]), math.cos(measured[i, 2])
+        measured[i, 3] = cm * vx - sm * vy
+        measured[i, 4] = sm * vx + cm * vy
+        measured[i, 5] = thd + memory[BIAS + 5] + stds[5] * normals[5]
+
+
+def new_sensor_state(n: int) -> np.ndarray:
+    return np.zeros((n, SENSOR_STATE_SIZE))

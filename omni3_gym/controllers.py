@@ -8,7 +8,12 @@ velocity, so that compensation does not flip sign as the robot stops); the
 torques are then scaled down uniformly, if needed, to respect ``tau_max``.
 
 The functions are batched over robots; ``BaselinePolicy`` acts on an environment
-through the same action interface as a trained policy (``predict``).
+through the same action interface as a trained policy (``predict``), for every drive:
+torques for ``ideal``; for ``dc_motor`` the voltages that give those torques through the
+motor model at the measured wheel speeds; for the velocity drives the reference velocity
+itself (body twist, or its wheel speeds by eq. 2.4), which the drive's own PI loops track.
+It uses the nominal model, not each robot's randomised parameters, unless
+``model="robot"`` asks for each robot's own row.
 """
 
 from __future__ import annotations
@@ -19,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from omni3_gym.dynamics import inverse_dynamics
-from omni3_gym.params import RobotParams
+from omni3_gym.kinematics import wheel_speeds, wheel_speeds_from_body, world_to_body
+from omni3_gym.params import COLUMN_GROUP, Col, DCMotorParams, RobotParams, SpeedControllerParams
 
 
 @dataclass(frozen=True)
@@ -79,6 +85,17 @@ def torques_for(
     return torque * np.minimum(1.0, params.tau_max / np.maximum(peak, 1e-300))
 
 
+def go_to_pose_reference(state: np.ndarray, goal: np.ndarray, gains: PoseGains = PoseGains()) -> np.ndarray:
+    """World velocity (N, 3) the go-to-pose law commands robots in ``state`` (N, >= 6) to reach ``goal`` (N, 3)."""
+    error = goal[:, :2] - state[:, :2]
+    command = gains.kp / gains.kd * error
+    speed = np.linalg.norm(command, axis=-1, keepdims=True)
+    command *= np.minimum(1.0, gains.max_speed / np.maximum(speed, 1e-300))
+    heading_error = _wrap(goal[:, 2] - state[:, 2])
+    yaw_command = np.clip(gains.kp_heading / gains.kd_heading * heading_error, -gains.max_yaw_rate, gains.max_yaw_rate)
+    return np.concatenate([command, yaw_command[:, None]], axis=-1)
+
+
 def go_to_pose_torque(
     params: RobotParams, state: np.ndarray, goal: np.ndarray, gains: PoseGains = PoseGains()
 ) -> np.ndarray:
@@ -128,6 +145,43 @@ def path_reference(path: np.ndarray, index: np.ndarray, position: np.ndarray, wi
     return {"point": point, "tangent": tangent, "curvature": curvature, "heading": tangent_angle}
 
 
+@dataclass(frozen=True)
+class PathVelocityGains:
+    """Gains of the path-following velocity law (velocity drives): ``v = v_ref + k e``."""
+
+    k: float = 4.0  # 1/s, cross-track position
+    k_heading: float = 6.0  # 1/s
+
+
+def path_following_reference(
+    state: np.ndarray, path: np.ndarray, index: np.ndarray, speed: np.ndarray, gains: PathGains = PathGains(),
+    velocity_gains: PathVelocityGains = PathVelocityGains(),
+) -> np.ndarray:  # fmt: skip
+    """World velocity (N, 3) that tracks closed paths (N, P, 2) at ``speed`` (N,) m/s, facing along the tangent."""
+    ref = path_reference(path, index, state[:, :2], gains.curvature_window)
+    velocity = speed[:, None] * ref["tangent"] + velocity_gains.k * (ref["point"] - state[:, :2])
+    yaw_rate = speed * ref["curvature"] + velocity_gains.k_heading * _wrap(ref["heading"] - state[:, 2])
+    return np.concatenate([velocity, yaw_rate[:, None]], axis=-1)
+
+
+def motorized_model(params: RobotParams, motor: DCMotorParams) -> RobotParams:
+    """The robot as its motors see it: the rotor's inertia and friction added to the wheels' (``derive_columns``)."""
+    gear = motor.gear_ratio
+    return params.replace(I1=params.I1 + gear**2 * motor.rotor_inertia, f1=params.f1 + gear * motor.coulomb_friction)
+
+
+def voltages_for(motor: DCMotorParams, torque: np.ndarray, wheel_speed: np.ndarray) -> np.ndarray:
+    """Motor voltages (N, 3) V that give wheel ``torque`` (N, 3) N·m at ``wheel_speed`` (N, 3) rad/s,
+    inverting ``eta G (k_t i - b G psi_dot)`` and ``V = R i + k_e G psi_dot``; scaled down uniformly,
+    if needed, to the supply voltage."""
+    gear = motor.gear_ratio
+    current = torque / (motor.gear_efficiency * gear) + motor.viscous_friction * gear * wheel_speed
+    current = np.clip(current / motor.torque_constant, -motor.current_limit, motor.current_limit)
+    voltage = motor.resistance * current + motor.back_emf_constant * gear * wheel_speed
+    peak = np.max(np.abs(voltage), axis=-1, keepdims=True)
+    return voltage * np.minimum(1.0, motor.supply_voltage / np.maximum(peak, 1e-300))
+
+
 def path_following_torque(
     params: RobotParams,
     state: np.ndarray,
@@ -157,32 +211,99 @@ def path_following_torque(
 
 
 class BaselinePolicy:
-    """The computed-torque controller as a policy of a (single or vector) omni3_gym environment.
+    """The model-based baseline as a policy of a (single or vector) omni3_gym environment, for any drive.
 
-    ``predict(obs)`` returns actions ``torque / tau_max`` in [-1, 1] for the environment's
-    current state, read from the environment (the controller is model-based: it uses the
-    true state, as a state-feedback controller on a real robot would use its estimator).
-    Same call shape as SB3's ``model.predict``.
+    ``predict(obs)`` returns actions in [-1, 1] for the environment's current measurement (the
+    state the task observes, with its noise and delay; the true state where sensing is ideal),
+    read from the environment. Same call shape as SB3's ``model.predict``.
+
+    Args:
+        env: the environment.
+        pose_gains, path_gains, path_velocity_gains: the control laws' gains.
+        model: ``"nominal"`` (default) controls with the nominal parameters; ``"robot"`` with each
+            robot's own (randomised) row.
     """
 
-    def __init__(self, env: Any, pose_gains: PoseGains = PoseGains(), path_gains: PathGains = PathGains()) -> None:
+    def __init__(
+        self,
+        env: Any,
+        pose_gains: PoseGains = PoseGains(),
+        path_gains: PathGains = PathGains(),
+        path_velocity_gains: PathVelocityGains = PathVelocityGains(),
+        model: str = "nominal",
+    ) -> None:
         self.env = env.unwrapped
         self.pose_gains = pose_gains
         self.path_gains = path_gains
+        self.path_velocity_gains = path_velocity_gains
         task = self.env.task.name
         if task not in ("go_to_pose", "go_to_pose_goal", "path_following"):
             raise ValueError(f"no baseline for task {task!r}")
+        if model not in ("nominal", "robot"):
+            raise ValueError(f"model must be 'nominal' or 'robot', got {model!r}")
         self.task = task
+        self.model = model
+
+    def _models(self) -> list[tuple[np.ndarray, RobotParams, DCMotorParams, SpeedControllerParams]]:
+        """(rows, robot, motor, controller) groups of robots controlled with one model."""
+        batch = self.env.batch
+        nominal = batch.parameters
+        if self.model == "nominal":
+            return [(np.arange(batch.n), nominal.robot, nominal.motor, nominal.controller)]
+        groups = []
+        for i in range(batch.n):
+            row = batch.table[i]
+            values: dict[str, dict[str, float]] = {"robot": {}, "motor": {}, "controller": {}}
+            for name, group in COLUMN_GROUP.items():
+                if group in values:
+                    values[group][name] = float(row[Col[name]])
+            groups.append(
+                (
+                    np.array([i]),
+                    nominal.robot.replace(**values["robot"]),
+                    DCMotorParams(**values["motor"]),
+                    SpeedControllerParams(**values["controller"], period=nominal.controller.period),
+                )
+            )
+        return groups
 
     def actions(self) -> np.ndarray:
         batch = self.env.batch
-        params = self.env.params
-        if self.task == "path_following":
-            b = batch.buffers
-            torque = path_following_torque(params, batch.state, b["path"], b["index"], b["speed_ref"], self.path_gains)
-        else:
-            torque = go_to_pose_torque(params, batch.state, batch.buffers["goal"], self.pose_gains)
-        return (torque / params.tau_max).astype(np.float32)
+        drive = batch.drive.name
+        measured = batch.measurement
+        b = batch.buffers
+        out = np.empty((batch.n, 3))
+        for rows, robot, motor, controller in self._models():
+            state = measured[rows]
+            if drive in ("ideal", "dc_motor"):
+                model = motorized_model(robot, motor) if drive == "dc_motor" else robot
+                if self.task == "path_following":
+                    torque = path_following_torque(
+                        model, state, b["path"][rows], b["index"][rows], b["speed_ref"][rows], self.path_gains
+                    )
+                else:
+                    torque = go_to_pose_torque(model, state, b["goal"][rows], self.pose_gains)
+                if drive == "ideal":
+                    out[rows] = torque / robot.tau_max
+                else:
+                    speed = wheel_speeds(robot, state[:, 2], state[:, 3:6])
+                    out[rows] = voltages_for(motor, torque, speed) / motor.supply_voltage
+                continue
+            if self.task == "path_following":
+                velocity = path_following_reference(
+                    state, b["path"][rows], b["index"][rows], b["speed_ref"][rows], self.path_gains,
+                    self.path_velocity_gains,
+                )  # fmt: skip
+            else:
+                velocity = go_to_pose_reference(state, b["goal"][rows], self.pose_gains)
+            body = world_to_body(state[:, 2], velocity)
+            if drive == "body_velocity":
+                scale = np.array([controller.max_body_speed, controller.max_body_speed, controller.max_yaw_rate])
+                out[rows] = np.clip(body / scale, -1.0, 1.0)
+            else:
+                speed = wheel_speeds_from_body(robot, body)
+                out[rows] = np.clip(speed / controller.max_wheel_speed, -1.0, 1.0)
+        return out.astype(np.float32)
 
     def predict(
         self, observation: Any = None, state: Any = None, episode_start: Any = None, deterministic: bool = True

@@ -259,7 +259,7 @@ class SpeedControllerParams:
 
     proportional_gain: float = 0.15  # V·s/rad, motor side
     integral_gain: float = 1.5  # V/rad, motor side (zero at 10 rad/s, near the motor's mechanical pole)
-    period: float = field(default=0.005, metadata={"column": False})  # s; must divide the substep evenly
+    period: float = field(default=0.01, metadata={"column": False})  # s, 100 Hz; a whole number of substeps
     max_wheel_speed: float = 25.0  # rad/s, wheel side: the wheel_velocity action scale (0.86 of no-load speed)
     max_body_speed: float = 0.8  # m/s: the body_velocity action scale of vx and vy
     max_yaw_rate: float = 3.0  # rad/s: the body_velocity action scale of the yaw rate
@@ -388,8 +388,8 @@ class ParameterSet:
         return table[0]
 
     def table(self, n: int, motorized: bool = False) -> np.ndarray:
-        """A table (n, N_COLUMNS) of n copies of ``row()``, C-contiguous."""
-        return np.ascontiguousarray(np.broadcast_to(self.row(motorized), (n, N_COLUMNS)))
+        """A writable table (n, N_COLUMNS) of n copies of ``row()``, C-contiguous."""
+        return np.repeat(self.row(motorized)[None, :], n, axis=0)
 
 
 def derive_columns(table: np.ndarray, motorized: bool) -> None:

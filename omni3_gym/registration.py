@@ -1,22 +1,64 @@
-"""Registration of every environment id, in one place."""
+"""Registration of every environment id, in one place.
+
+Each task has an ideal id (the thesis's model: wheel torques, exact state, one nominal robot) and a
+realistic one (``...Realistic-v0``): the Robotino as it is driven and sensed, ``REALISTIC``.
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 import gymnasium as gym
 
 # id -> (entry point, vector entry point, max_episode_steps)
-_SPECS: dict[str, tuple[str, str, int]] = {
-    "Omni3GoToPose-v0": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.vector:GoToPoseVectorEnv", 500),
-    "Omni3PathFollowing-v0": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.vector:PathFollowingVectorEnv", 3000),
-    "Omni3GoToPoseGoal-v0": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.vector:GoToPoseGoalVectorEnv", 200),
+_TASKS: dict[str, tuple[str, str, int]] = {
+    "Omni3GoToPose": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.vector:GoToPoseVectorEnv", 500),
+    "Omni3PathFollowing": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.vector:PathFollowingVectorEnv", 3000),
+    "Omni3GoToPoseGoal": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.vector:GoToPoseGoalVectorEnv", 200),
 }
 
+REALISTIC_NOISE: dict[str, float] = {
+    # the overhead camera at rest, before the runs of the logged Robotino move (30 runs on gray):
+    # 0.1 px = 0.18 mm per axis and 0.16 degrees
+    "position_std": 2e-4,
+    "heading_std": 3e-3,
+    # the logged motor speeds come in steps of 2.83 rad/s (motor side), 0.177 rad/s at the wheel:
+    # as uniform quantisation, a std of 0.177 / sqrt(12) = 0.05 rad/s
+    "wheel_speed_std": 0.05,
+    # the body velocity a robot measures is those wheel speeds through eq. 2.4 inverted:
+    # r sqrt(2/3) 0.05 = 1.7 mm/s per axis and r 0.05 / (sqrt(3) L) = 0.009 rad/s
+    "velocity_std": 2e-3,
+    "yaw_rate_std": 1e-2,
+    # the encoders count about 2,000 ticks per motor revolution in the logs (1,963-1,974 measured), 16:1 gear
+    "encoder_ticks": 32000.0,
+}
+
+REALISTIC: dict[str, Any] = {
+    "actuator": "body_velocity",  # velocity setpoints tracked by the motors' PI loops, as a Robotino is driven
+    "randomize": "robotino",  # payload, friction, motor constants, battery voltage, 1-2 steps of action delay
+    "action_delay": 1,  # steps of 20 ms; the preset draws 1 or 2: with the observation's, 40-60 ms in all
+    "observation_delay": 1,
+    "noise": REALISTIC_NOISE,
+}
+"""The keyword arguments of every ``...Realistic-v0`` id (each can be overridden in ``gym.make``)."""
+
+_SPECS: dict[str, tuple[str, str, int, dict[str, Any]]] = {}
+for _task, (_entry, _vector, _steps) in _TASKS.items():
+    _SPECS[f"{_task}-v0"] = (_entry, _vector, _steps, {})
+    _SPECS[f"{_task}Realistic-v0"] = (_entry, _vector, _steps, REALISTIC)
+
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
+IDEAL_IDS: tuple[str, ...] = tuple(f"{task}-v0" for task in _TASKS)
+REALISTIC_IDS: tuple[str, ...] = tuple(f"{task}Realistic-v0" for task in _TASKS)
 
 
 def register_envs() -> None:
-    for env_id, (entry_point, vector_entry_point, max_steps) in _SPECS.items():
+    for env_id, (entry_point, vector_entry_point, max_steps, kwargs) in _SPECS.items():
         if env_id not in gym.registry:
             gym.register(
-                id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point, max_episode_steps=max_steps
+                id=env_id,
+                entry_point=entry_point,
+                vector_entry_point=vector_entry_point,
+                max_episode_steps=max_steps,
+                kwargs=dict(kwargs),
             )

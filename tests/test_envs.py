@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import omni3_gym
-from omni3_gym import ENV_IDS, Simulator, make_state
+from omni3_gym import ENV_IDS, IDEAL_IDS, Simulator, make_state
 from tests.trees import assert_identical as assert_same
 
 
@@ -29,7 +29,8 @@ def random_actions(n, seed=0):
 
 
 def test_all_ids_are_registered():
-    assert set(ENV_IDS) == {"Omni3GoToPose-v0", "Omni3PathFollowing-v0", "Omni3GoToPoseGoal-v0"}
+    assert set(IDEAL_IDS) == {"Omni3GoToPose-v0", "Omni3PathFollowing-v0", "Omni3GoToPoseGoal-v0"}
+    assert set(ENV_IDS) == set(IDEAL_IDS) | {name.replace("-v0", "Realistic-v0") for name in IDEAL_IDS}
     for env_id in ENV_IDS:
         assert env_id in gym.registry
 
@@ -86,7 +87,7 @@ def test_deepcopy_and_pickle_continue_identically(env_id):
     assert clones[1].render().shape == (512, 512, 3)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", IDEAL_IDS)
 def test_env_adds_nothing_to_the_dynamics(env_id):
     """Stepping from a fixed pose and velocity reproduces the simulator to the last bit."""
     env = gym.make(env_id).unwrapped

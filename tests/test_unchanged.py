@@ -21,18 +21,18 @@ def assert_arrays_identical(prefix: str, arrays: dict) -> None:
 
 
 @pytest.mark.parametrize("variant", sorted(recorder.VARIANTS))
-@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
+@pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
 def test_single_env_rollouts_are_bit_identical(env_id, variant):
     arrays = recorder.single_rollout(env_id, recorder.VARIANTS[variant], seed=3)
     assert_arrays_identical(f"single/{env_id}/{variant}/", arrays)
 
 
-@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
+@pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
 def test_vector_env_rollouts_are_bit_identical(env_id):
     assert_arrays_identical(f"vector/{env_id}/", recorder.vector_rollout(env_id, seed=11))
 
 
-@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
+@pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
 def test_baseline_controller_is_bit_identical(env_id):
     assert_arrays_identical(f"baseline/{env_id}/", recorder.baseline_rollout(env_id, seed=5))
 

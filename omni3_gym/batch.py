@@ -127,7 +127,8 @@ class RobotBatch:
         noisy = not self.parameters.noise.is_zero or any(
             COLUMN_GROUP[name] == "noise" for name in self.randomization.names
         )
-        self.sensing = noisy or self.odometry
+        # a delayed observation is a delayed measurement, so a delay switches the sensing on too
+        self.sensing = noisy or self.odometry or capacity["observation_delay"] > 1
         self.sensor_state = new_sensor_state(n)
         self.rng_state = np.zeros(n, dtype=np.uint64)
         self.measured = np.zeros((n, MEASUREMENT_SIZE)) if self.sensing else self.state
@@ -256,6 +257,13 @@ class RobotBatch:
         kernels.wheel_rates_batch(self.table, self.state, self.wheel_speed)
         return self.wheel_speed
 
+    def motor_currents(self) -> np.ndarray:
+        """(N, 3) A: the motors' armature currents now (zeros for the ideal drive)."""
+        out = np.zeros((self.n, 3))
+        if self.drive.kernel_code != kernels.IDEAL:
+            kernels.motor_currents_batch(self.table, self.state, self.drive_state, out)
+        return out
+
     def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
         """The randomised parameters of ``rows`` in this episode, by name (copies; empty without ``randomize``)."""
         return {name: self.table[rows, Col[name]].copy() for name in self.randomization.names}
@@ -286,6 +294,7 @@ class RobotBatch:
         }
         if self.drive.kernel_code != kernels.IDEAL:
             info["motor_voltage"] = self.drive_state[:, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
+            info["motor_current"] = self.motor_currents()
         if self.sensing or self.observation_ring is not None:
             info["measured_pose"] = self.measurement[:, :3].copy()
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0

@@ -695,3 +695,16 @@ def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
     for i in range(state.shape[0]):
         a, b, c = wheel_rates(table[i], state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         out[i, 0], out[i, 1], out[i, 2] = a, b, c
+
+
+@_jit
+def motor_currents_batch(table, state, drive_state, out):  # pragma: no cover - compiled
+    """Armature currents (N, 3) A of a batch at its wheel speeds under the held voltages, into ``out``."""
+    for i in range(state.shape[0]):
+        row = table[i]
+        rates = wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        for k in range(3):
+            if row[Col.inductance] > 0.0:
+                out[i, k] = drive_state[i, CURRENT + k]
+            else:
+                out[i, k] = motor_current(row, drive_state[i, VOLTAGE + k], rates[k])

@@ -16,8 +16,9 @@ rate over each control period, with its noise and bias), the position integrates
 displacement of the wheel-angle increments (eq. 2.4 inverted: ``r d psi = J_R d s_body`` holds
 exactly for any motion, ``J_R`` being constant) along the heading's arc (the SE(2) exponential:
 exact for a constant body twist over the period). With no noise and no quantisation it is the
-true pose to round-off for such motions, and drifts otherwise only by the twist's variation
-within a period. Reward, success and ``info`` always use the true state.
+true pose to round-off for any translation and any constant twist, and otherwise drifts only
+by the twist's variation within a period (second order in the period). With no noise at all,
+every measured entry equals the true one exactly. Reward, success and ``info`` always use the true state.
 
 Each robot draws from its own generator (splitmix64, seeded at reset from the row's
 ``np.random.Generator``), so a sub-env of a vector env measures what a single env does.
@@ -145,8 +146,9 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured): 
                 increments[k] = angle - memory[LAST_ANGLE + k]
             memory[LAST_ANGLE + k] = angle
         for k in range(3):
-            rate = increments[k] / dt if tick > 0.0 else rates[k]
-            measured[i, 6 + k] = r * (rate + memory[BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
+            # exact (eq. 2.7's rim speed itself) when there is nothing to add
+            rim = r * (increments[k] / dt) if tick > 0.0 else (u1, u2, u3)[k]
+            measured[i, 6 + k] = rim + r * (memory[BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
         # pose
         if odometry:
             if mode[i] != RESET:
@@ -175,12 +177,18 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured): 
             measured[i, 1] = y + memory[BIAS + 1] + stds[1] * normals[1]
             measured[i, 2] = th + memory[BIAS + 2] + stds[2] * normals[2]
         memory[LAST_HEADING] = th
-        # velocity: noise in the robot frame (eq. 2.5), expressed in the world with the measured heading
-        vx = c * xd + s * yd + memory[BIAS + 3] + stds[3] * normals[3]
-        vy = -s * xd + c * yd + memory[BIAS + 4] + stds[4] * normals[4]
-        sm, cm = math.sin(measured[i, 2]), math.cos(measured[i, 2])
-        measured[i, 3] = cm * vx - sm * vy
-        measured[i, 4] = sm * vx + cm * vy
+        # velocity: noise in the robot frame (eq. 2.5), the result in the world with the measured heading
+        nx = memory[BIAS + 3] + stds[3] * normals[3]
+        ny = memory[BIAS + 4] + stds[4] * normals[4]
+        th_m = measured[i, 2]
+        sm, cm = math.sin(th_m), math.cos(th_m)
+        if th_m == th:  # R(th_m) R(th)^T is the identity: the true velocity stays exact
+            measured[i, 3] = xd + (cm * nx - sm * ny)
+            measured[i, 4] = yd + (sm * nx + cm * ny)
+        else:
+            vx, vy = c * xd + s * yd + nx, -s * xd + c * yd + ny
+            measured[i, 3] = cm * vx - sm * vy
+            measured[i, 4] = sm * vx + cm * vy
         measured[i, 5] = thd + memory[BIAS + 5] + stds[5] * normals[5]
 
 

@@ -189,3 +189,39 @@ def test_random_policy_million_steps_stay_finite():
                 env.reset()
             total += 1
     assert total >= 1_000_000
+
+
+EVERY_OPTION = {
+    "odometry": True,
+    "motor": {"inductance": 8.9e-3, "viscous_friction": 1e-5, "coulomb_friction": 2e-3},
+    "substeps": 4,
+    "noise": {
+        "position_std": 2e-4, "heading_std": 3e-3, "velocity_std": 2e-3, "yaw_rate_std": 1e-2, "wheel_speed_std": 0.05,
+        "position_bias": 1e-3, "heading_bias": 1e-3, "velocity_bias": 1e-3, "yaw_rate_bias": 1e-3,
+        "wheel_speed_bias": 1e-2, "gyro_std": 0.01, "gyro_bias": 0.002, "encoder_ticks": 32000,
+    },
+    "randomize": {
+        "m2": {"scale": (0.9, 1.5)}, "f2": {"log_scale": (0.5, 2.0)}, "supply_voltage": {"range": (22.0, 25.5)},
+        "action_delay": {"range": (0, 3)}, "observation_delay": {"range": (0, 2)},
+        "position_std": {"range": (0.0, 1e-3)},
+    },
+}  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", omni3_gym.REALISTIC_IDS)
+def test_realistic_ids_with_every_option_run_a_million_random_steps_finite(env_id):
+    n, steps = 1000, 1000
+    envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **EVERY_OPTION)
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for t in range(steps):
+        obs, reward, terminated, truncated, info = envs.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
+        leaves = list(obs.values()) if isinstance(obs, dict) else [obs]
+        leaves += [reward] + [value for key, value in info.items() if not key.startswith("_")]
+        for leaf in leaves:
+            if not np.all(np.isfinite(leaf)):
+                raise AssertionError(f"{env_id}: non-finite output at step {t}")
+        ends += int(np.sum(terminated | truncated))
+    assert n * steps == 1_000_000 and ends > 0

@@ -106,3 +106,22 @@ def test_paired_default_step_is_bit_for_bit_one_robot_at_a_time(n):
     assert np.array_equal(paired, alone)
     assert np.array_equal(paired[~active], state[~active])
     assert not np.array_equal(paired[active], state[active])
+
+
+@pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
+def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator):
+    rng = np.random.default_rng(5)
+    n = 301  # odd, and above the threshold where the threads start
+    state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
+    command = rng.uniform(-0.7, 0.7, size=(n, 3)) * (1.0 if actuator == "ideal" else 20.0)
+    active = rng.random(n) < 0.9
+    results = []
+    for threads in (1, 2):
+        sim = Simulator(actuator=actuator, num_threads=threads)
+        s, d = state.copy(), np.zeros((n, kernels.DRIVE_STATE_SIZE))
+        for _ in range(20):
+            sim.step_inplace(s, command, active, None, d)
+        results.append((s, d))
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    np.testing.assert_array_equal(results[0][1], results[1][1])
+    assert not np.array_equal(results[0][0], state)

@@ -2,7 +2,10 @@
 
     python train/evaluate.py --run-dir DIR [--model best|final|latest] [--episodes 100] [--out FILE] [--compare]
     python train/evaluate.py --policy baseline --env Omni3GoToPose-v0 [--out FILE]
+    python train/evaluate.py --run-dir DIR --env Omni3GoToPoseRealistic-v0 --set actuator=ideal --out FILE
     options: --path FAMILY --speed V   fix the path family and reference speed (path following)
+             --env ID                  evaluate a run's policy on another id (same observation and action spaces)
+             --set KEY=VALUE           override an env keyword argument (the value is read as YAML)
 
 Prints a table and writes eval.json (into the run folder, or to --out).
 """
@@ -13,6 +16,8 @@ import argparse
 import sys
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_scenarios, summarize, table, write_json
 
@@ -28,7 +33,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--compare", action="store_true", help="also run the baseline on the same scenarios")
     parser.add_argument("--path", help="path family for every scenario (path following)")
     parser.add_argument("--speed", type=float, help="reference speed in m/s for every scenario (path following)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env keyword argument")
     args = parser.parse_args(argv)
+    overrides: dict[str, Any] = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            parser.error(f"--set takes KEY=VALUE, got {item!r}")
+        overrides[key] = yaml.safe_load(value)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
     options: dict[str, Any] = {}
@@ -41,14 +53,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.policy == "baseline":
             if not args.env:
                 parser.error("--policy baseline needs --env ID")
-            env_id, env_kwargs = args.env, {}
+            env_id, env_kwargs = args.env, dict(overrides)
             if args.run_dir:
                 parser.error("--policy baseline takes --env, not --run-dir")
         else:
             if not args.run_dir:
                 parser.error("give --run-dir DIR, or --policy baseline --env ID")
             make_act, config = load_run_policy(args.run_dir, args.model)
-            env_id, env_kwargs = config["env"]["id"], config["env"]["kwargs"]
+            env_id, env_kwargs = config["env"]["id"], {**config["env"]["kwargs"], **overrides}
+            if args.env and args.env != env_id:
+                env_id, env_kwargs = args.env, dict(overrides)
             episodes = run_scenarios(env_id, make_act, args.episodes, env_kwargs, options or None)
             summaries[f"{config['algo']} ({args.model})"] = summarize(episodes)
         if args.policy == "baseline" or args.compare:

@@ -131,6 +131,7 @@ class Omni3Env(gym.Env):
         }
         if batch.drive.kernel_code != kernels.IDEAL:
             info["motor_voltage"] = batch.drive_state[0, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
+            info["motor_current"] = batch.motor_currents()[0]
         if batch.measurement is not batch.state:
             info["measured_pose"] = batch.measurement[0, :3].copy()
         for key, column in self._scalar_keys:

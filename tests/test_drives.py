@@ -1,0 +1,194 @@
+"""The drives against their analytic cases: the DC motor's envelope and energy, the PI loop's discrete response."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from omni3_gym import RobotParams, Simulator, kernels, make_state
+from omni3_gym.drives import DRIVES, as_drive
+from omni3_gym.params import Col, DCMotorParams, ParameterSet
+
+FRICTIONLESS = RobotParams(friction="none", f1=0.0, f2=0.0, f3=0.0)
+
+
+def motor_row(**motor):
+    return ParameterSet(robot=FRICTIONLESS, motor=DCMotorParams(**motor)).row(motorized=True)
+
+
+def spin_up(sim, seconds, command, table=None):
+    """A robot at rest under the same command on every wheel: it turns in place."""
+    state = make_state(np.zeros((1, 3)))
+    drive_state = np.zeros((1, kernels.DRIVE_STATE_SIZE))
+    speeds = []
+    for _ in range(round(seconds / sim.dt)):
+        sim.step_inplace(state, np.full((1, 3), command), None, table, drive_state)
+        speeds.append(sim.wheel_speeds(state[0]))
+    return np.array(speeds), state, drive_state
+
+
+def test_free_wheels_at_full_voltage_reach_the_no_load_speed():
+    motor = DCMotorParams()
+    sim = Simulator(FRICTIONLESS, actuator="dc_motor", motor=motor)
+    speeds, _, _ = spin_up(sim, 4.0, motor.supply_voltage)
+    no_load = motor.supply_voltage / (motor.back_emf_constant * motor.gear_ratio)  # V / (k_e G)
+    assert no_load == pytest.approx(motor.no_load_speed)
+    np.testing.assert_allclose(speeds[-1], no_load, rtol=1e-6)
+    assert speeds[0, 0] < 0.2 * no_load  # it started from rest
+
+
+@pytest.mark.parametrize("current_limit", [10.0, 2.0])
+def test_stall_torque_is_eta_g_kt_v_over_r_clipped_by_the_current_limit(current_limit):
+    motor = DCMotorParams(current_limit=current_limit)
+    row = motor_row(current_limit=current_limit)
+    v = motor.supply_voltage
+    torque = kernels.motor_torque(row, kernels.motor_current(row, v, 0.0), 0.0)
+    expected = (
+        motor.gear_efficiency * motor.gear_ratio * motor.torque_constant * min(v / motor.resistance, current_limit)
+    )
+    assert torque == pytest.approx(expected, rel=1e-15)
+    assert torque == pytest.approx(motor.stall_torque, rel=1e-15)
+    assert (current_limit < v / motor.resistance) == (torque < 0.99 * 0.8 * 16 * 0.0514 * v / motor.resistance)
+
+
+def test_torque_speed_line_from_stall_to_no_load():
+    motor = DCMotorParams(current_limit=100.0)
+    row = motor_row(current_limit=100.0)
+    v = motor.supply_voltage
+    stall = motor.gear_efficiency * motor.gear_ratio * motor.torque_constant * v / motor.resistance
+    for fraction in np.linspace(0.0, 1.2, 13):
+        speed = fraction * motor.no_load_speed
+        torque = kernels.motor_torque(row, kernels.motor_current(row, v, speed), speed)
+        assert torque == pytest.approx(stall * (1.0 - fraction), abs=1e-12)
+
+
+def test_steady_state_under_a_viscous_load_lies_on_the_torque_speed_line():
+    # load b (motor side): eta G (k_t i - b G w) = 0 with i = (V - k_e G w) / R
+    b = 2e-4
+    motor = DCMotorParams(viscous_friction=b)
+    sim = Simulator(FRICTIONLESS, actuator="dc_motor", motor=motor)
+    v = 12.0
+    speeds, _, _ = spin_up(sim, 4.0, v)
+    g, kt, ke, r = motor.gear_ratio, motor.torque_constant, motor.back_emf_constant, motor.resistance
+    expected = kt * v / (g * (kt * ke + r * b))
+    np.testing.assert_allclose(speeds[-1], expected, rtol=1e-6)
+
+
+@pytest.mark.parametrize("efficiency", [1.0, 0.7])
+def test_electrical_power_is_mechanical_power_plus_losses(efficiency):
+    b = 3e-5
+    motor = DCMotorParams(viscous_friction=b, gear_efficiency=efficiency)
+    env = gym.make("Omni3GoToPose-v0", actuator="dc_motor", motor=motor, robot={"friction": "none"}).unwrapped
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(200):
+        _, _, terminated, _, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+        current, voltage = info["motor_current"], info["motor_voltage"]
+        speed, torque = info["wheel_speed"], info["wheel_torque"]
+        g = motor.gear_ratio
+        terminal = motor.resistance * current + motor.back_emf_constant * g * speed  # = V unless limited
+        electrical = terminal * current
+        mechanical = torque * speed
+        copper = motor.resistance * current**2
+        viscous = b * (g * speed) ** 2
+        gear = (1 - efficiency) * g * (motor.torque_constant * current - b * g * speed) * speed
+        np.testing.assert_allclose(electrical, mechanical + copper + viscous + gear, rtol=1e-12, atol=1e-12)
+        limited = np.abs(current) >= motor.current_limit
+        np.testing.assert_allclose(terminal[~limited], voltage[~limited], rtol=1e-12, atol=1e-12)
+        checked += int(np.sum(~limited))
+        if terminated:
+            env.reset()
+    assert checked > 300
+
+
+def test_inductance_kept_settles_to_the_neglected_model():
+    sims = [
+        Simulator(FRICTIONLESS, actuator="dc_motor", motor={"inductance": inductance}, substeps=4)
+        for inductance in (0.0, 8.9e-3)
+    ]
+    fast, _, _ = spin_up(sims[0], 3.0, 12.0)
+    slow, _, drive_state = spin_up(sims[1], 3.0, 12.0)
+    np.testing.assert_allclose(slow[-1], fast[-1], rtol=1e-6)
+    assert 0.0 < np.max(np.abs(slow[:5] - fast[:5]))  # the electrical lag shows at the start
+    assert np.all(drive_state[0, kernels.CURRENT :] != 0.0)
+
+
+def _pi_closed_form(sim, setpoint, ticks):
+    """Wheel speed after each PI tick for a robot turning in place (a first-order plant), friction off.
+
+    psi_dot' = a psi_dot + b V with a = -K k_e G, b = K = 3 (L/r)² eta G k_t / (R X33); over a tick
+    the voltage is held, so psi_{k+1} = e^{aT} psi_k + (e^{aT} - 1) / a b V_k exactly.
+    """
+    row = sim.nominal_table(1)[0]
+    m, c = sim.motor, sim.controller
+    g = m.gear_ratio
+    gain = (
+        3 * (row[Col.L] / row[Col.r]) ** 2 * m.gear_efficiency * g * m.torque_constant / (m.resistance * row[Col.x33])
+    )
+    a, b = -gain * m.back_emf_constant * g, gain
+    period = c.period
+    decay = math.exp(a * period)
+    speed, integral, out = 0.0, 0.0, []
+    for _ in range(ticks):
+        error = g * (setpoint - speed)
+        integral += c.integral_gain * period * error
+        voltage = c.proportional_gain * error + integral
+        speed = decay * speed + (decay - 1.0) / a * b * voltage
+        out.append(speed)
+    return np.array(out)
+
+
+def test_pi_step_response_matches_the_discrete_closed_form():
+    sim = Simulator(
+        FRICTIONLESS, actuator="wheel_velocity", substeps=8,
+        motor={"supply_voltage": 1e3, "current_limit": 1e3}, controller={"period": 0.01},
+    )  # fmt: skip
+    setpoint = 10.0
+    speeds, _, _ = spin_up(sim, 1.0, setpoint)
+    ticks_per_step = round(sim.dt / sim.controller.period)
+    expected = _pi_closed_form(sim, setpoint, len(speeds) * ticks_per_step)[ticks_per_step - 1 :: ticks_per_step]
+    np.testing.assert_allclose(speeds[:, 0], expected, rtol=1e-8, atol=1e-9)
+    assert abs(speeds[-1, 0] - setpoint) < 1e-3 * setpoint  # the integrator removes the error
+    assert np.max(speeds[:, 0]) > 0.5 * setpoint
+
+
+@pytest.mark.parametrize("twist", [(0.4, 0.0, 0.0), (0.2, -0.3, 1.0), (0.0, 0.0, -2.0)])
+def test_body_velocity_commands_are_tracked(twist):
+    env = gym.make("Omni3GoToPose-v0", actuator="body_velocity", arena_size=100.0).unwrapped
+    env.reset(seed=0, options={"pose": [0.0, 0.0, 0.3]})
+    scale = np.array([env.simulator.controller.max_body_speed] * 2 + [env.simulator.controller.max_yaw_rate])
+    action = (np.array(twist) / scale).astype(np.float32)
+    for _ in range(100):  # 2 s
+        _, _, _, _, info = env.step(action)
+    theta = info["pose"][2]
+    c, s = math.cos(theta), math.sin(theta)
+    vx, vy = info["velocity"][:2]
+    body = np.array([c * vx + s * vy, -s * vx + c * vy, info["velocity"][2]])
+    np.testing.assert_allclose(body, twist, atol=0.01 * max(np.abs(twist)))
+
+
+def test_velocity_drives_scale_actions_and_every_drive_is_named():
+    assert sorted(DRIVES) == ["body_velocity", "dc_motor", "ideal", "wheel_velocity"]
+    with pytest.raises(ValueError, match=r"unknown actuator 'servo'; actuators: \['body_velocity'"):
+        as_drive("servo")
+    with pytest.raises(ValueError, match="controller.period = 0.003 s must be a whole number of substeps"):
+        Simulator(actuator="wheel_velocity", controller={"period": 0.003})
+    with pytest.raises(ValueError, match="DCMotorParams.gear_efficiency must be in"):
+        DCMotorParams(gear_efficiency=1.5)
+    with pytest.raises(TypeError, match=r"unknown motor field\(s\) \['kv'\]"):
+        Simulator(actuator="dc_motor", motor={"kv": 1.0})
+    sim = Simulator(actuator="dc_motor")
+    with pytest.raises(ValueError, match=r"voltage command\[0, 2\] = 30.0 V exceeds supply_voltage = 24.0 V"):
+        sim.step(np.zeros(9), np.array([0.0, 0.0, 30.0]))
+
+
+def test_drive_state_is_reset_with_the_episode():
+    env = gym.make("Omni3GoToPoseRealistic-v0").unwrapped
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.ones(3, dtype=np.float32))
+    assert np.any(env.batch.drive_state != 0.0)
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.batch.drive_state, 0.0)

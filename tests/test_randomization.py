@@ -1,0 +1,102 @@
+"""Per-robot parameter rows and domain randomisation: exact, seeded, in range, the same in single and vector envs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from omni3_gym import ROBOTINO
+from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
+from omni3_gym.randomization import PRESETS, Randomization
+
+
+def test_a_batch_of_different_robots_steps_each_exactly_as_a_single_env_of_that_robot():
+    n = 12
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=n, vectorization_mode="vector_entry_point", randomize="wide")
+    envs.reset(seed=100)
+    drawn = envs.unwrapped.drawn_parameters
+    assert len({float(v) for v in drawn["m2"]}) == n  # every robot differs
+    singles = []
+    for i in range(n):
+        robot = ROBOTINO.replace(**{name: float(values[i]) for name, values in drawn.items()})
+        env = gym.make("Omni3GoToPose-v0", robot=robot).unwrapped  # no randomisation: that robot, fixed
+        env.reset(seed=100 + i)  # the same start and goal: randomisation draws after the task
+        np.testing.assert_array_equal(env.robot_row, envs.unwrapped.batch.table[i])
+        singles.append(env)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        actions = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+        envs.unwrapped.batch.step(actions)  # no autoreset: the episodes stay the drawn robots'
+        for i, env in enumerate(singles):
+            env.batch.step(actions[i])
+            np.testing.assert_array_equal(env.batch.state[0], envs.unwrapped.batch.state[i])
+            np.testing.assert_array_equal(env.batch.obs[0], envs.unwrapped.batch.obs[i])
+
+
+def test_sub_env_i_draws_what_a_single_env_seeded_s_plus_i_draws():
+    envs = gym.make_vec("Omni3GoToPoseRealistic-v0", num_envs=5, vectorization_mode="vector_entry_point")
+    envs.reset(seed=7)
+    vector = envs.unwrapped.drawn_parameters
+    for i in range(5):
+        _, info = gym.make("Omni3GoToPoseRealistic-v0").reset(seed=7 + i)
+        assert info["parameters"] == {name: float(values[i]) for name, values in vector.items()}
+
+
+def test_draws_are_reproducible_and_new_at_every_reset():
+    env = gym.make("Omni3PathFollowingRealistic-v0")
+    first = env.reset(seed=3)[1]["parameters"]
+    second = env.reset()[1]["parameters"]
+    assert first != second
+    assert env.reset(seed=3)[1]["parameters"] == first
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_drawn_values_stay_inside_their_ranges_and_derived_columns_follow(preset):
+    envs = gym.make_vec(
+        "Omni3GoToPose-v0", num_envs=2000, vectorization_mode="vector_entry_point", randomize=preset,
+        actuator="dc_motor",
+    )  # fmt: skip
+    envs.reset(seed=0)
+    nominal = envs.unwrapped.batch.parameters
+    table = envs.unwrapped.batch.table
+    for name, spec in PRESETS[preset].items():
+        ((kind, (low, high)),) = spec.items()
+        values = table[:, Col[name]]
+        lo, hi = (low, high) if kind == "range" else (nominal.value(name) * low, nominal.value(name) * high)
+        assert values.min() >= lo and values.max() <= hi, name
+        assert values.max() - values.min() > 0.5 * (hi - lo), name  # the range is used
+    expected = table.copy()
+    from omni3_gym.params import derive_columns
+
+    derive_columns(expected, motorized=True)
+    np.testing.assert_array_equal(table, expected)
+
+
+def test_log_uniform_scale_is_uniform_in_the_logarithm():
+    r = Randomization({"f2": {"log_scale": (0.25, 4.0)}})
+    rng = np.random.default_rng(0)
+    draws = np.array([r.distributions["f2"].draw(rng, 2.0) for _ in range(20000)])
+    logs = np.log(draws / 2.0) / np.log(4.0)  # uniform on [-1, 1]
+    assert abs(np.mean(logs)) < 0.02 and abs(np.std(logs) - 1 / np.sqrt(3)) < 0.01
+
+
+def test_every_parameter_name_is_accepted_and_bad_specs_are_named():
+    for name in COLUMN_GROUP:  # robot, motor, controller, latency and noise alike
+        Randomization({name: {"range": (1, 2)}})
+    with pytest.raises(ValueError, match=r"randomize\['mass'\]: unknown parameter"):
+        Randomization({"mass": {"scale": (0.9, 1.1)}})
+    with pytest.raises(ValueError, match=r"randomize\['m2'\] must be one of"):
+        Randomization({"m2": (0.9, 1.1)})
+    with pytest.raises(ValueError, match=r"low <= high"):
+        Randomization({"m2": {"scale": (1.1, 0.9)}})
+    with pytest.raises(ValueError, match="unknown randomize preset 'extreme'"):
+        Randomization("extreme")
+    with pytest.raises(
+        ValueError, match=r"randomize\['m2'\] reaches 0.0, which is invalid: RobotParams.m2 must be > 0"
+    ):
+        gym.make("Omni3GoToPose-v0", randomize={"m2": {"range": (0.0, 5.0)}})
+
+
+def test_nominal_row_holds_every_group():
+    row = ParameterSet().row()
+    for name in COLUMN_GROUP:
+        assert row[Col[name]] == ParameterSet().value(name)

@@ -40,7 +40,7 @@ def info_kernel(
     """
     n = state.shape[0]
     for i in range(n):
-        row = table[i]
+        row = kernels.row_of(table, i)
         for k in range(3):
             pose[i, k] = state[i, k]
             velocity[i, k] = state[i, 3 + k]
@@ -73,7 +73,9 @@ class RobotBatch:
 
     Attributes:
         state: (N, 9) simulator state, ``simulator.STATE_SIZE`` layout.
-        table: (N, N_COLUMNS) each robot's parameters (``params.Col``), redrawn at reset when randomised.
+        table: (N, N_COLUMNS) each robot's parameters (``params.Col``), redrawn at reset when randomised;
+            read it, do not write it (the kernels read ``kernel_table``: ``table``, or its first row
+            when no parameter is randomised).
         drive_state: (N, DRIVE_STATE_SIZE) PI integrators, held voltages, currents.
         measurement: (N, 9) what the task observes (``sensing``), or ``state`` itself with ideal sensing.
         obs: (N, obs) float32, or a dict of such arrays for the goal-conditioned task.
@@ -103,6 +105,8 @@ class RobotBatch:
         self.drive = drive
         self.nominal_row = self.parameters.row(drive.motorized)
         self.table = self.parameters.table(n, drive.motorized)
+        # what the kernels read: every robot's own row when they differ, else the one row they share
+        self.kernel_table = self.table if self.randomization else self.table[:1]
         self.state = np.zeros((n, STATE_SIZE))
         self.drive_state = new_drive_state(n)
         self.buffers = task.new_buffers(n)
@@ -161,7 +165,7 @@ class RobotBatch:
         """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score."""
         a = self.as_actions(action)
         scaling = self.drive.scaling
-        bad = action_to_command(a, self.table, scaling, self.action, self.command)
+        bad = action_to_command(a, self.kernel_table, scaling, self.action, self.command)
         if bad >= 0:
             row, wheel = divmod(bad, 3)
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
@@ -174,20 +178,22 @@ class RobotBatch:
             mode[:] = np.where(active, STEP, SKIP)
             self.steps[active] += 1
         if self.action_ring is not None:
-            delay_rows(self.action, self.action_ring, self.steps, self.table, ACTION_DELAY, mode, self._delayed_action)
-            action_to_command(self._delayed_action, self.table, scaling, self._scratch, self.command)
+            delay_rows(
+                self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
+            )
+            action_to_command(self._delayed_action, self.kernel_table, scaling, self._scratch, self.command)
         self.simulator.step_inplace(
-            self.state, self.command, self._all_rows if active is None else active, self.table, self.drive_state
+            self.state, self.command, self._all_rows if active is None else active, self.kernel_table, self.drive_state
         )
         self._measure(mode)
         self.task.evaluate(
-            self.state, self.measurement, self.action, self.table, self.buffers, mode, self.obs, self.metrics
+            self.state, self.measurement, self.action, self.kernel_table, self.buffers, mode, self.obs, self.metrics
         )
 
     def _measure(self, mode: np.ndarray) -> None:
         if self.sensing:
             sense(
-                self.table,
+                self.kernel_table,
                 self.state,
                 mode,
                 self.simulator.dt,
@@ -198,7 +204,13 @@ class RobotBatch:
             )
         if self.observation_ring is not None:
             delay_rows(
-                self.measured, self.observation_ring, self.steps, self.table, OBSERVATION_DELAY, mode, self.measurement
+                self.measured,
+                self.observation_ring,
+                self.steps,
+                self.kernel_table,
+                OBSERVATION_DELAY,
+                mode,
+                self.measurement,
             )
 
     def reset_rows(
@@ -227,10 +239,12 @@ class RobotBatch:
         self.drive_state[rows] = 0.0
         self.steps[rows] = 0
         if self.action_ring is not None:
-            delay_rows(self.action, self.action_ring, self.steps, self.table, ACTION_DELAY, mode, self._delayed_action)
+            delay_rows(
+                self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
+            )
         self._measure(mode)
         self.task.evaluate(
-            self.state, self.measurement, self.action, self.table, self.buffers, mode, self.obs, self.metrics
+            self.state, self.measurement, self.action, self.kernel_table, self.buffers, mode, self.obs, self.metrics
         )
 
     # --- read-outs ---------------------------------------------------------------------------
@@ -254,14 +268,14 @@ class RobotBatch:
 
     def update_wheel_speeds(self) -> np.ndarray:
         """Fill ``wheel_speed`` (N, 3), psi_dot in rad/s, from the current state (eq. 2.7) and return it."""
-        kernels.wheel_rates_batch(self.table, self.state, self.wheel_speed)
+        kernels.wheel_rates_batch(self.kernel_table, self.state, self.wheel_speed)
         return self.wheel_speed
 
     def motor_currents(self) -> np.ndarray:
         """(N, 3) A: the motors' armature currents now (zeros for the ideal drive)."""
         out = np.zeros((self.n, 3))
         if self.drive.kernel_code != kernels.IDEAL:
-            kernels.motor_currents_batch(self.table, self.state, self.drive_state, out)
+            kernels.motor_currents_batch(self.kernel_table, self.state, self.drive_state, out)
         return out
 
     def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
@@ -277,7 +291,7 @@ class RobotBatch:
         columns = tuple([np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM)])
         blocks = (pose, velocity, wheel_speed, wheel_torque, columns)
         info_kernel(
-            self.table,
+            self.kernel_table,
             self.drive.kernel_code,
             self.state,
             self.command,

@@ -24,7 +24,7 @@ import numba as nb
 import numpy as np
 
 from omni3_gym import kernels
-from omni3_gym.kernels import jacobian_rows
+from omni3_gym.kernels import jacobian_rows, row_of
 from omni3_gym.params import Col
 
 # how a wheel command is scaled from an action entry, per drive (the kernel code decides its meaning)
@@ -43,7 +43,7 @@ def action_to_command(action, table, scaling, clipped, command):  # pragma: no c
             if not math.isfinite(a):
                 return i * 3 + j
             clipped[i, j] = min(max(a, -1.0), 1.0)
-        row = table[i]
+        row = row_of(table, i)
         a0, a1, a2 = clipped[i, 0], clipped[i, 1], clipped[i, 2]
         if scaling == SCALE_TORQUE:
             tau = row[Col.tau_max]

@@ -81,6 +81,13 @@ def rim_speeds(s, c, L, xd, yd, thd):  # pragma: no cover - compiled
 
 
 @_jit
+def row_of(table, i):  # pragma: no cover - compiled
+    """Robot ``i``'s parameter row: its own, or the one row of a table (1, N_COLUMNS) that all robots share
+    (a batch of identical robots passes one row, and so reads no more memory per robot than a single one)."""
+    return table[i] if table.shape[0] > 1 else table[0]
+
+
+@_jit
 def _sgn(u: float) -> float:  # pragma: no cover - compiled
     if u > 0.0:
         return 1.0
@@ -498,10 +505,11 @@ def validate_batch(table, drive, state, command, active):  # pragma: no cover - 
     for i in range(state.shape[0]):
         if not active[i]:
             continue
+        row = row_of(table, i)
         if drive == IDEAL:
-            limit = table[i, Col.tau_max] * (1.0 + 1e-12)
+            limit = row[Col.tau_max] * (1.0 + 1e-12)
         elif drive == MOTOR:
-            limit = table[i, Col.supply_voltage] * (1.0 + 1e-12)
+            limit = row[Col.supply_voltage] * (1.0 + 1e-12)
         else:
             limit = np.inf
         for j in range(3):
@@ -516,61 +524,81 @@ def validate_batch(table, drive, state, command, active):  # pragma: no cover - 
     return OK, -1
 
 
+@_inline
+def _pair_loop(
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
+):  # pragma: no cover
+    """Consecutive ``rows`` two at a time (``step_two``); an odd last row is paired with a copy of itself.
+    ``bad[p]`` receives the first non-finite entry of row ``rows[p]`` after its step, or -1."""
+    n_rows = rows.shape[0]
+    n_pairs = (n_rows + 1) // 2
+    for p in nb.prange(n_pairs):
+        a = rows[2 * p]
+        if 2 * p + 1 < n_rows:
+            b = rows[2 * p + 1]
+            step_two(
+                row_of(table, a),
+                row_of(table, b),
+                code,
+                integrator,
+                drive,
+                h,
+                substeps,
+                update_every,
+                iterations,
+                state[a],
+                command[a],
+                drive_state[a],
+                state[b],
+                command[b],
+                drive_state[b],
+            )
+            bad[2 * p + 1] = _first_nonfinite(state[b])
+        else:
+            spare = state[a].copy()
+            spare_drive = drive_state[a].copy()
+            row = row_of(table, a)
+            step_two(
+                row,
+                row,
+                code,
+                integrator,
+                drive,
+                h,
+                substeps,
+                update_every,
+                iterations,
+                state[a],
+                command[a],
+                drive_state[a],
+                spare,
+                command[a],
+                spare_drive,
+            )
+        bad[2 * p] = _first_nonfinite(state[a])
+
+
 def _step_rows(
-    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
 ):  # pragma: no cover - compiled
     """Step ``rows`` (indices) of the batch, consecutive ones two at a time (``step_two``) with the
     default friction law and integrator compiled in; each pair is independent of the others, so the
     loop runs on all threads where it is compiled parallel."""
     n_rows = rows.shape[0]
-    n_pairs = (n_rows + 1) // 2
-    if code == IMPLICIT and integrator == RK4:
-        for p in nb.prange(n_pairs):
-            a = rows[2 * p]
-            if 2 * p + 1 < n_rows:
-                b = rows[2 * p + 1]
-                step_two(
-                    table[a],
-                    table[b],
-                    IMPLICIT,
-                    RK4,
-                    drive,
-                    h,
-                    substeps,
-                    update_every,
-                    iterations,
-                    state[a],
-                    command[a],
-                    drive_state[a],
-                    state[b],
-                    command[b],
-                    drive_state[b],
-                )
-            else:  # an odd last row: paired with a copy of itself, stepped alike and dropped
-                spare = state[a].copy()
-                spare_drive = drive_state[a].copy()
-                step_two(
-                    table[a],
-                    table[a],
-                    IMPLICIT,
-                    RK4,
-                    drive,
-                    h,
-                    substeps,
-                    update_every,
-                    iterations,
-                    state[a],
-                    command[a],
-                    drive_state[a],
-                    spare,
-                    command[a],
-                    spare_drive,
-                )
+    if code == IMPLICIT and integrator == RK4 and drive == IDEAL:
+        # the default of the ideal ids, with every branch on the law, integrator and drive folded away
+        _pair_loop(
+            table, IMPLICIT, RK4, IDEAL, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
+        )
+    elif code == IMPLICIT and integrator == RK4:
+        _pair_loop(
+            table, IMPLICIT, RK4, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
+        )
     else:
         for p in nb.prange(n_rows):
             i = rows[p]
             step_one(
-                table[i],
+                row_of(table, i),
                 code,
                 integrator,
                 drive,
@@ -582,6 +610,7 @@ def _step_rows(
                 command[i],
                 drive_state[i],
             )
+            bad[p] = _first_nonfinite(state[i])
 
 
 _step_rows_serial = nb.njit(cache=True, nogil=True)(_step_rows)
@@ -589,12 +618,11 @@ _step_rows_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_step_rows)
 
 
 @_jit
-def first_nonfinite_row(state, rows):  # pragma: no cover - compiled
-    """Flat index into ``state`` of the first non-finite entry among ``rows``, or -1."""
+def first_nonfinite_row(bad, rows):  # pragma: no cover - compiled
+    """Flat index into the state of the first non-finite entry that ``_step_rows`` flagged in ``bad``, or -1."""
     for p in range(rows.shape[0]):
-        j = _first_nonfinite(state[rows[p]])
-        if j >= 0:
-            return rows[p] * 9 + j
+        if bad[p] >= 0:
+            return rows[p] * 9 + bad[p]
     return -1
 
 
@@ -619,10 +647,11 @@ def step_batch(
     if status != OK:
         return status, index
     rows = np.flatnonzero(active)
+    bad = np.empty(rows.shape[0], dtype=np.int64)
     _step_rows_serial(
-        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows
+        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
     )
-    index = first_nonfinite_row(state, rows)
+    index = first_nonfinite_row(bad, rows)
     if index >= 0:
         return NONFINITE_RESULT, index
     return OK, -1
@@ -641,10 +670,11 @@ def step_batch_threaded(
     if status != OK:
         return status, index
     nb.set_num_threads(threads)
+    bad = np.empty(rows.shape[0], dtype=np.int64)
     _step_rows_parallel(
-        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows
+        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
     )
-    index = first_nonfinite_row(state, rows)
+    index = first_nonfinite_row(bad, rows)
     if index >= 0:
         return NONFINITE_RESULT, index
     return OK, -1
@@ -655,7 +685,7 @@ def accelerations_batch(table, code, pose, velocity, torque, out):  # pragma: no
     """Smooth-part accelerations (N, 3) of a batch under wheel torques into ``out``; for tests and controllers."""
     for i in range(pose.shape[0]):
         ax, ay, at = acceleration(
-            table[i],
+            row_of(table, i),
             code,
             pose[i, 2],
             velocity[i, 0],
@@ -675,7 +705,7 @@ def full_accelerations_batch(table, code, pose, velocity, torque, out):  # pragm
     q1 line: ``psi_ddot = A1^-1 b - K q2_ddot = (J_dot q2_dot + J q2_ddot) / r``.
     """
     for i in range(pose.shape[0]):
-        kp = table[i]
+        kp = row_of(table, i)
         L, inv_r = kp[Col.L], kp[Col.inv_r]
         th, xd, yd, thd = pose[i, 2], velocity[i, 0], velocity[i, 1], velocity[i, 2]
         ax, ay, at = acceleration(kp, code, th, xd, yd, thd, torque[i, 0], torque[i, 1], torque[i, 2])
@@ -693,7 +723,7 @@ def full_accelerations_batch(table, code, pose, velocity, torque, out):  # pragm
 def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
     """psi_dot (N, 3) rad/s of a batch of states (N, 9) into ``out``, eq. 2.7."""
     for i in range(state.shape[0]):
-        a, b, c = wheel_rates(table[i], state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        a, b, c = wheel_rates(row_of(table, i), state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         out[i, 0], out[i, 1], out[i, 2] = a, b, c
 
 
@@ -701,7 +731,7 @@ def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
 def motor_currents_batch(table, state, drive_state, out):  # pragma: no cover - compiled
     """Armature currents (N, 3) A of a batch at its wheel speeds under the held voltages, into ``out``."""
     for i in range(state.shape[0]):
-        row = table[i]
+        row = row_of(table, i)
         rates = wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         for k in range(3):
             if row[Col.inductance] > 0.0:

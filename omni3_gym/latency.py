@@ -11,6 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from omni3_gym.kernels import row_of
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
 
@@ -30,7 +31,7 @@ def delay_rows(values, ring, steps, table, column, mode, out):  # pragma: no cov
             continue
         t = steps[i]
         ring[i, t % capacity, :] = values[i]
-        out[i, :] = ring[i, (t - int(table[i, column])) % capacity]
+        out[i, :] = ring[i, (t - int(row_of(table, i)[column])) % capacity]
 
 
 ACTION_DELAY = int(Col.action_delay)

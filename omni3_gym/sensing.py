@@ -31,7 +31,7 @@ import math
 import numba as nb
 import numpy as np
 
-from omni3_gym.kernels import jacobian_rows, rim_speeds
+from omni3_gym.kernels import jacobian_rows, rim_speeds, row_of
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
 
@@ -90,7 +90,7 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured): 
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
-        row = table[i]
+        row = row_of(table, i)
         memory = sensor_state[i]
         stds = (
             row[Col.position_std],

@@ -151,7 +151,8 @@ class Simulator:
         return ParameterSet(robot=self.params, motor=self.motor, controller=self.controller)
 
     def nominal_table(self, n: int) -> np.ndarray:
-        """(n, N_COLUMNS) rows of the nominal parameters (cached; read, do not write)."""
+        """(n, N_COLUMNS) rows of the nominal parameters (cached; read, do not write). The kernels take
+        a table of one row as one row for all robots: ``nominal_table(1)`` serves any batch."""
         key = ("table", n)
         if key not in self._cache:
             self._cache[key] = self.nominal.table(n, self.drive.motorized)
@@ -192,7 +193,7 @@ class Simulator:
         if active is None:
             active = self._all_active(n)
         if table is None:
-            table = self.nominal_table(n)
+            table = self.nominal_table(1)
         if drive_state is None:
             if self.drive.kernel_code != kernels.IDEAL:
                 raise ValueError(f"the {self.drive.name} drive has state: pass drive_state (N, {DRIVE_STATE_SIZE})")
@@ -254,20 +255,21 @@ class Simulator:
     def _raise(self, status: int, index: int, state: np.ndarray, command: np.ndarray, table: np.ndarray) -> None:
         if status in (kernels.BAD_TORQUE, kernels.TORQUE_LIMIT, kernels.BAD_COMMAND):
             robot, wheel = divmod(index, 3)
+            row = table[robot if table.shape[0] > 1 else 0]
             value = float(command[robot, wheel])
             where = f"wheel {wheel + 1} of robot {robot}"
             if status == kernels.BAD_TORQUE:
                 raise ValueError(f"torque[{robot}, {wheel}] ({where}) is not finite: {value!r}")
             if status == kernels.TORQUE_LIMIT:
                 raise ValueError(
-                    f"torque[{robot}, {wheel}] = {value!r} N·m exceeds tau_max = {table[robot, Col.tau_max]} N·m "
+                    f"torque[{robot}, {wheel}] = {value!r} N·m exceeds tau_max = {row[Col.tau_max]} N·m "
                     f"({where}); clip it before stepping"
                 )
             if not np.isfinite(value):
                 raise ValueError(f"command[{robot}, {wheel}] ({where}) is not finite: {value!r}")
             raise ValueError(
                 f"voltage command[{robot}, {wheel}] = {value!r} V exceeds supply_voltage = "
-                f"{table[robot, Col.supply_voltage]} V ({where})"
+                f"{row[Col.supply_voltage]} V ({where})"
             )
         robot, entry = divmod(index, STATE_SIZE)
         if status == kernels.BAD_STATE:

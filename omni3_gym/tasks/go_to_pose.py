@@ -9,6 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
+from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import (
     FIRST_TERM,
@@ -72,7 +73,7 @@ def go_to_pose_kernel(
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
-        L = table[i, Col.L]
+        L = row_of(table, i)[Col.L]
         x, y = state[i, 0], state[i, 1]
         dx, dy, eth, distance, speed = pose_errors(state[i], goal[i])
         # what the policy sees: the measurement (the true state when ``exact``)

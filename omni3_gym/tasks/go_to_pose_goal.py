@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, write_motion
 from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose, pose_errors
@@ -72,7 +73,7 @@ def goal_kernel(
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
-        L = table[i, Col.L]
+        L = row_of(table, i)[Col.L]
         th = state[i, 2]
         c, s = math.cos(th), math.sin(th)
         if exact:

@@ -9,6 +9,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
+from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.prefetch import prefetch_point
 from omni3_gym.tasks import paths
@@ -141,7 +142,7 @@ def path_following_kernel(
                 prefetch_point(path, ahead, j % n_points)
         if mode[i] == SKIP:
             continue
-        L = table[i, Col.L]
+        L = row_of(table, i)[Col.L]
         x, y, th, xd, yd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4]
         total = length[i]
         spacing = total / n_points

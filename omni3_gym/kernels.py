@@ -109,21 +109,25 @@ def _clip(value, bound):  # pragma: no cover - compiled
 
 
 @_jit
+def _current(voltage, wheel_rate, emf_per_rate, inv_resistance, limit):  # pragma: no cover - compiled
+    return _clip((voltage - emf_per_rate * wheel_rate) * inv_resistance, limit)
+
+
+@_jit
+def _torque(current, wheel_rate, torque_per_amp, viscous_per_rate):  # pragma: no cover - compiled
+    return torque_per_amp * current - viscous_per_rate * wheel_rate
+
+
+@_jit
 def motor_current(row, voltage, wheel_rate):  # pragma: no cover - compiled
     """Armature current (A) with the inductance neglected: ``(V - k_e G psi_dot) / R``, clipped to the limit."""
-    back_emf = row[Col.back_emf_constant] * row[Col.gear_ratio] * wheel_rate
-    return _clip((voltage - back_emf) / row[Col.resistance], row[Col.current_limit])
+    return _current(voltage, wheel_rate, row[Col.emf_per_rate], row[Col.inv_resistance], row[Col.current_limit])
 
 
 @_jit
 def motor_torque(row, current, wheel_rate):  # pragma: no cover - compiled
     """Wheel torque (N·m) of a motor at ``current`` (A) and wheel speed (rad/s): ``eta G (k_t i - b G psi_dot)``."""
-    gear = row[Col.gear_ratio]
-    return (
-        row[Col.gear_efficiency]
-        * gear
-        * (row[Col.torque_constant] * current - row[Col.viscous_friction] * gear * wheel_rate)
-    )
+    return _torque(current, wheel_rate, row[Col.torque_per_amp], row[Col.viscous_per_rate])
 
 
 @_jit
@@ -145,31 +149,44 @@ def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - c
     return _acceleration(kp, code, math.sin(th), math.cos(th), xd, yd, thd, t1, t2, t3)
 
 
+@_jit
+def _motor_torques(
+    emf, inv_resistance, limit, per_amp, viscous, inductive, v1, v2, v3, i1, i2, i3, r1, r2, r3
+):  # pragma: no cover
+    """The motors' wheel torques at wheel speeds (r1, r2, r3) rad/s under voltages (v1, v2, v3), or at
+    the held currents (i1, i2, i3) where the inductance is kept."""
+    if not inductive:
+        i1 = _current(v1, r1, emf, inv_resistance, limit)
+        i2 = _current(v2, r2, emf, inv_resistance, limit)
+        i3 = _current(v3, r3, emf, inv_resistance, limit)
+    return _torque(i1, r1, per_amp, viscous), _torque(i2, r2, per_amp, viscous), _torque(i3, r3, per_amp, viscous)
+
+
 @_inline
-def _drive_torques(row, drive, drive_state, s, c, xd, yd, thd, c1, c2, c3):  # pragma: no cover - compiled
+def _drive_torques(row, drive, drive_state, r1, r2, r3, c1, c2, c3):  # pragma: no cover - compiled
     """Wheel torques from the commands: the commands themselves (IDEAL), or the motors' torques at
-    this velocity's wheel speeds under the held voltages."""
+    the wheel speeds (r1, r2, r3) rad/s under the held voltages. Only scalars go to the compiled call
+    (an array argument costs reference counting at every stage; inlining its body costs compile time)."""
     if drive == IDEAL:
         return c1, c2, c3
-    inv_r = row[Col.inv_r]
-    u1, u2, u3 = rim_speeds(s, c, row[Col.L], xd, yd, thd)
-    v = drive_state[VOLTAGE : VOLTAGE + 3]
-    return (
-        motor_torque_at(row, drive_state, v[0], u1 * inv_r, 0),
-        motor_torque_at(row, drive_state, v[1], u2 * inv_r, 1),
-        motor_torque_at(row, drive_state, v[2], u3 * inv_r, 2),
-    )
+    return _motor_torques(
+        row[Col.emf_per_rate], row[Col.inv_resistance], row[Col.current_limit], row[Col.torque_per_amp],
+        row[Col.viscous_per_rate], row[Col.inductance] > 0.0,
+        drive_state[VOLTAGE], drive_state[VOLTAGE + 1], drive_state[VOLTAGE + 2],
+        drive_state[CURRENT], drive_state[CURRENT + 1], drive_state[CURRENT + 2], r1, r2, r3,
+    )  # fmt: skip
 
 
 @_inline
 def derivative(kp, code, drive, drive_state, th, xd, yd, thd, c1, c2, c3):  # pragma: no cover - compiled
     """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos."""
     s, c = math.sin(th), math.cos(th)
-    t1, t2, t3 = _drive_torques(kp, drive, drive_state, s, c, xd, yd, thd, c1, c2, c3)
-    ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     inv_r = kp[Col.inv_r]
     u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
-    return ax, ay, ath, u1 * inv_r, u2 * inv_r, u3 * inv_r
+    r1, r2, r3 = u1 * inv_r, u2 * inv_r, u3 * inv_r
+    t1, t2, t3 = _drive_torques(kp, drive, drive_state, r1, r2, r3, c1, c2, c3)
+    ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
+    return ax, ay, ath, r1, r2, r3
 
 
 @_inline
@@ -362,7 +379,10 @@ def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):
             p3 + h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c),
         )
     s, c = math.sin(th), math.cos(th)
-    t1, t2, t3 = _drive_torques(kp, drive, drive_state, s, c, xd, yd, thd, t1, t2, t3)
+    if drive != IDEAL:
+        inv_r = kp[Col.inv_r]
+        u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
+        t1, t2, t3 = _drive_torques(kp, drive, drive_state, u1 * inv_r, u2 * inv_r, u3 * inv_r, t1, t2, t3)
     ax, ay, at = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return x, y, th, xd + h * ax, yd + h * ay, thd + h * at, p1, p2, p3
 
@@ -581,18 +601,15 @@ def _pair_loop(
 def _step_rows(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
 ):  # pragma: no cover - compiled
-    """Step ``rows`` (indices) of the batch, consecutive ones two at a time (``step_two``) with the
-    default friction law and integrator compiled in; each pair is independent of the others, so the
-    loop runs on all threads where it is compiled parallel."""
+    """Step ``rows`` (indices) of the batch: with the default friction law and integrator and the ideal
+    drive, consecutive ones two at a time (``step_two``) with all three compiled in; otherwise one at a
+    time (one more compiled copy of the paired loop would double the compile time of first use). Each
+    robot is independent of the others, so the loop runs on all threads where it is compiled parallel."""
     n_rows = rows.shape[0]
     if code == IMPLICIT and integrator == RK4 and drive == IDEAL:
         # the default of the ideal ids, with every branch on the law, integrator and drive folded away
         _pair_loop(
             table, IMPLICIT, RK4, IDEAL, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
-        )
-    elif code == IMPLICIT and integrator == RK4:
-        _pair_loop(
-            table, IMPLICIT, RK4, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
         )
     else:
         for p in nb.prange(n_rows):

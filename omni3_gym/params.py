@@ -339,6 +339,11 @@ DERIVED_COLUMNS: tuple[str, ...] = (
     "spin_inertia",
     "mass",
     "yaw_inertia",
+    # the motor's constants as the kernel uses them, at the wheel
+    "emf_per_rate",
+    "inv_resistance",
+    "torque_per_amp",
+    "viscous_per_rate",
 )
 """Columns computed from the others by ``derive_columns``, never drawn or set (``L``, ``f2``,
 ``f3`` and ``friction_velocity`` are base parameters kept here only for their place in memory)."""
@@ -397,7 +402,8 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
 
     ``X = diag(m + c, m + c, Iz + 3 I1 L² / r²)`` (eq. 2.15) with ``m = 3 m1 + m2``,
     ``Iz = 3 m1 L² + I2`` and ``c = 3 I1 / (2 r²)``; with a motor, ``I1`` is the wheel's spin
-    inertia plus the rotor's through the gear, and the wheel's friction adds the motor's.
+    inertia plus the rotor's through the gear, and the wheel's friction adds the motor's. The motor's
+    constants are also kept as the kernel uses them: ``k_e G``, ``1 / R``, ``eta G k_t`` and ``eta G² b``.
     """
     m1, r, L = table[:, Col.m1], table[:, Col.r], table[:, Col.L]
     spin = table[:, Col.I1]
@@ -421,6 +427,11 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
     table[:, Col.inv_r] = 1.0 / r
     table[:, Col.inv_x11] = 1.0 / x11
     table[:, Col.inv_x33] = 1.0 / x33
+    gear, efficiency = table[:, Col.gear_ratio], table[:, Col.gear_efficiency]
+    table[:, Col.emf_per_rate] = table[:, Col.back_emf_constant] * gear  # V per wheel rad/s
+    table[:, Col.inv_resistance] = 1.0 / table[:, Col.resistance]
+    table[:, Col.torque_per_amp] = efficiency * gear * table[:, Col.torque_constant]  # eta G k_t
+    table[:, Col.viscous_per_rate] = efficiency * gear**2 * table[:, Col.viscous_friction]  # eta G² b
 
 
 def kernel_row(params: RobotParams) -> np.ndarray:

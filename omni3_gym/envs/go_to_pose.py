@@ -16,13 +16,13 @@ class GoToPoseEnv(Omni3Env):
     start pose and a goal pose (position and heading) inside the arena.
 
     ## Action Space
-    ``Box(-1, 1, (3,), float32)``: one entry per wheel. The applied torque is
+    ``Box(-1, 1, (3,), float32)``: one entry per wheel. With the default ideal drive the applied torque is
     ``tau_max * clip(a, -1, 1)`` N·m (actions outside [-1, 1] are clipped, as
     documented here), held over the control period ``dt``. A non-finite entry
     raises ``ValueError`` naming it.
 
     ## Observation Space
-    ``Box(-inf, inf, (12,), float32)``:
+    ``Box(-1000, 1000, (12,), float32)``:
 
     | index | observation | unit |
     |---|---|---|
@@ -66,6 +66,19 @@ class GoToPoseEnv(Omni3Env):
     ``substeps`` (2), ``integrator`` ("rk4"), ``friction_iterations`` (16),
     ``arena_size`` (4 m), ``reward_type``, ``reward_weights``, ``tolerances``,
     ``min_goal_distance``, ``start_margin``, ``render_mode``, ``render_size`` (512 px).
+
+    ## Drive, latency, sensing, randomisation
+    ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
+    motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
+    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
+    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
+    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
+    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
+    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
+    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
+    info of a randomised env ``parameters``. ``Omni3GoToPoseRealistic-v0`` sets these for a Robotino
+    (``omni3_gym.registration.REALISTIC``); the README's "From the ideal model to a real drive" lists
+    every option with its units and default.
 
     ## Version History
     - v0: initial release.

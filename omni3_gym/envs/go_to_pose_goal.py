@@ -26,7 +26,7 @@ class GoToPoseGoalEnv(Omni3Env):
     | key | entries | unit |
     |---|---|---|
     | ``observation`` | x, y; cos, sin θ; body velocity (2); yaw rate × 0.2; rim speeds (3) | m, -, m/s, -, m/s |
-    | ``achieved_goal`` | x, y, cos theta, sin theta of the robot | m, - |
+    | ``achieved_goal`` | x, y, cos theta, sin theta of the robot (true, never noisy or delayed: the reward's) | m, - |
     | ``desired_goal`` | x, y, cos theta, sin theta of the goal | m, - |
 
     ## Rewards
@@ -41,6 +41,19 @@ class GoToPoseGoalEnv(Omni3Env):
 
     ## Arguments
     As ``Omni3GoToPose-v0`` without ``reward_weights`` and the speed tolerance.
+
+    ## Drive, latency, sensing, randomisation
+    ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
+    motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
+    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
+    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
+    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
+    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
+    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
+    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
+    info of a randomised env ``parameters``. ``Omni3GoToPoseGoalRealistic-v0`` sets these for a Robotino
+    (``omni3_gym.registration.REALISTIC``); the README's "From the ideal model to a real drive" lists
+    every option with its units and default.
 
     ## Version History
     - v0: initial release.

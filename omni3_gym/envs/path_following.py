@@ -18,7 +18,7 @@ class PathFollowingEnv(Omni3Env):
     ``Box(-1, 1, (3,), float32)``, torque ``tau_max * clip(a, -1, 1)`` N·m per wheel.
 
     ## Observation Space
-    ``Box(-inf, inf, (22,), float32)`` with the default five look-ahead points:
+    ``Box(-1000, 1000, (22,), float32)`` with the default five look-ahead points:
 
     | index | observation | unit |
     |---|---|---|
@@ -61,6 +61,19 @@ class PathFollowingEnv(Omni3Env):
     Simulator arguments as ``Omni3GoToPose-v0``; ``path_families``, ``speed`` (m/s or a
     (low, high) range, default (0.2, 0.8)), ``laps``, ``max_cross_track_error``,
     ``lookahead``, ``start_noise``, ``reward_weights``.
+
+    ## Drive, latency, sensing, randomisation
+    ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
+    motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
+    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
+    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
+    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
+    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
+    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
+    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
+    info of a randomised env ``parameters``. ``Omni3PathFollowingRealistic-v0`` sets these for a Robotino
+    (``omni3_gym.registration.REALISTIC``); the README's "From the ideal model to a real drive" lists
+    every option with its units and default.
 
     ## Version History
     - v0: initial release.

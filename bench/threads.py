@@ -35,7 +35,7 @@ def main() -> None:
             for t in (1, 2)
         }
         rates: dict[int, list[float]] = {1: [], 2: []}
-        for t, env in envs.items():
+        for env in envs.values():
             env.reset(seed=0)
             for k in range(10):
                 env.step(actions[k % 8])

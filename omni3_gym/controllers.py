@@ -101,13 +101,8 @@ def go_to_pose_torque(
 ) -> np.ndarray:
     """Torques (N, 3) that drive robots in ``state`` (N, 9) to ``goal`` poses (N, 3) and stop them there."""
     pose, velocity = state[:, :3], state[:, 3:6]
-    error = goal[:, :2] - pose[:, :2]
-    command = gains.kp / gains.kd * error
-    speed = np.linalg.norm(command, axis=-1, keepdims=True)
-    command *= np.minimum(1.0, gains.max_speed / np.maximum(speed, 1e-300))
-    heading_error = _wrap(goal[:, 2] - pose[:, 2])
-    yaw_command = np.clip(gains.kp_heading / gains.kd_heading * heading_error, -gains.max_yaw_rate, gains.max_yaw_rate)
-    reference = np.concatenate([command, yaw_command[:, None]], axis=-1)
+    reference = go_to_pose_reference(state, goal, gains)
+    command, yaw_command = reference[:, :2], reference[:, 2]
     acceleration = np.empty_like(reference)
     acceleration[:, :2] = gains.kd * (command - velocity[:, :2])
     acceleration[:, 2] = gains.kd_heading * (yaw_command - velocity[:, 2])

@@ -45,6 +45,24 @@ FRICTION_MODELS: dict[str, int] = {
   rest under a sub-breakaway torque and never chatters.
 """
 
+
+def _validate_numbers(spec: Any, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:
+    """Check and convert numeric fields in place; an error names the class and the field."""
+    kind = type(spec).__name__
+    for name in positive + nonnegative:
+        value = getattr(spec, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise TypeError(f"{kind}.{name} must be a real number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{kind}.{name} must be finite, got {value!r}")
+        if name in positive and value <= 0.0:
+            raise ValueError(f"{kind}.{name} must be > 0, got {value!r}")
+        if value < 0.0:
+            raise ValueError(f"{kind}.{name} must be >= 0, got {value!r}")
+        object.__setattr__(spec, name, value)
+
+
 _POSITIVE_FIELDS = ("m1", "I1", "r", "m2", "I2", "L", "tau_max", "friction_velocity")
 _NONNEGATIVE_FIELDS = ("f1", "f2", "f3")
 
@@ -72,18 +90,7 @@ class RobotParams:
     friction_velocity: float = 0.01  # m/s, regularisation speed of the tanh models
 
     def __post_init__(self) -> None:
-        for name in _POSITIVE_FIELDS + _NONNEGATIVE_FIELDS:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"RobotParams.{name} must be a real number, got {value!r}")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ValueError(f"RobotParams.{name} must be finite, got {value!r}")
-            if name in _POSITIVE_FIELDS and value <= 0.0:
-                raise ValueError(f"RobotParams.{name} must be > 0, got {value!r}")
-            if name in _NONNEGATIVE_FIELDS and value < 0.0:
-                raise ValueError(f"RobotParams.{name} must be >= 0, got {value!r}")
-            object.__setattr__(self, name, value)
+        _validate_numbers(self, _POSITIVE_FIELDS, _NONNEGATIVE_FIELDS)
         if self.friction not in FRICTION_MODELS:
             raise ValueError(f"RobotParams.friction must be one of {sorted(FRICTION_MODELS)}, got {self.friction!r}")
 
@@ -162,23 +169,6 @@ def as_robot_params(robot: RobotParams | Mapping[str, Any] | str | None) -> Robo
     raise TypeError(
         f"robot must be a RobotParams, a mapping of its fields or a preset name, got {type(robot).__name__}"
     )
-
-
-def _validate_numbers(spec: Any, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:
-    """Check and convert numeric fields in place; an error names the class and the field."""
-    kind = type(spec).__name__
-    for name in positive + nonnegative:
-        value = getattr(spec, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-            raise TypeError(f"{kind}.{name} must be a real number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ValueError(f"{kind}.{name} must be finite, got {value!r}")
-        if name in positive and value <= 0.0:
-            raise ValueError(f"{kind}.{name} must be > 0, got {value!r}")
-        if value < 0.0:
-            raise ValueError(f"{kind}.{name} must be >= 0, got {value!r}")
-        object.__setattr__(spec, name, value)
 
 
 def as_parameters(cls: Any, values: Mapping[str, Any] | Any | None, argument: str) -> Any:

@@ -15,7 +15,11 @@ FIXTURE = np.load(recorder.OUT)
 
 def assert_arrays_identical(prefix: str, arrays: dict) -> None:
     expected = sorted(k[len(prefix) :] for k in FIXTURE.files if k.startswith(prefix))
-    assert sorted(arrays) == expected
+    # every recorded array is there and identical; an info key an earlier test's SB3 machinery adds
+    # to the goal-conditioned env's info in the same process ("TimeLimit.truncated") is not physics
+    missing = sorted(set(expected) - set(arrays))
+    assert not missing, missing
+    assert set(arrays) - set(expected) <= {"info/TimeLimit.truncated"}
     for key in expected:
         np.testing.assert_array_equal(arrays[key], FIXTURE[prefix + key], err_msg=prefix + key, strict=True)
 

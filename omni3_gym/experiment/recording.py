@@ -65,14 +65,8 @@ def rollout(
             break
     success = bool(info["is_success"][0])
     venv.close()
-    return {
-        "records": records,
-        "frames": images,
-        "targets": targets,
-        "success": success,
-        "dt": dt,
-        "tau_max": native.params.tau_max,
-    }
+    return {"records": records, "frames": images, "targets": targets, "success": success, "dt": dt,
+            "tau_max": native.params.tau_max}  # fmt: skip
 
 
 def write_csv(path: Path, records: list[dict[str, float]]) -> None:
@@ -112,36 +106,18 @@ def write_figure(path: Path, episodes: list[dict[str, Any]], labels: list[str], 
             if number == 0:  # every episode of a scenario has the same target
                 ax_xy.plot(gx, gy, "k*", markersize=14, label="goal")
                 ax_xy.arrow(gx, gy, 0.2 * np.cos(gth), 0.2 * np.sin(gth), width=0.01, color="k")
-            ax_err.plot(
-                t,
-                100 * np.array([r["position_error"] for r in rec]),
-                color=line.get_color(),
-                label=f"{label} position error (cm)",
-            )
-            ax_err.plot(
-                t,
-                np.degrees([r["heading_error"] for r in rec]),
-                "--",
-                color=line.get_color(),
-                label=f"{label} heading error (°)",
-            )
+            ax_err.plot(t, 100 * np.array([r["position_error"] for r in rec]), color=line.get_color(),
+                        label=f"{label} position error (cm)")  # fmt: skip
+            ax_err.plot(t, np.degrees([r["heading_error"] for r in rec]), "--", color=line.get_color(),
+                        label=f"{label} heading error (°)")  # fmt: skip
         if "path" in targets:
             if number == 0:
                 p = np.vstack([targets["path"], targets["path"][:1]])
                 ax_xy.plot(p[:, 0], p[:, 1], "k:", lw=1, label="reference path")
-            ax_err.plot(
-                t,
-                100 * np.array([r["cross_track_error"] for r in rec]),
-                color=line.get_color(),
-                label=f"{label} cross-track error (cm)",
-            )
-            ax_err.plot(
-                t,
-                np.degrees([r["heading_error"] for r in rec]),
-                "--",
-                color=line.get_color(),
-                label=f"{label} heading error (°)",
-            )
+            ax_err.plot(t, 100 * np.array([r["cross_track_error"] for r in rec]), color=line.get_color(),
+                        label=f"{label} cross-track error (cm)")  # fmt: skip
+            ax_err.plot(t, np.degrees([r["heading_error"] for r in rec]), "--", color=line.get_color(),
+                        label=f"{label} heading error (°)")  # fmt: skip
         for k, style in enumerate(("-", "--", ":")):
             ax_tau.plot(
                 t, [r[f"tau{k + 1}"] for r in rec], style, color=line.get_color(), label=f"{label} wheel {k + 1}"

@@ -175,28 +175,26 @@ def train(
             return True
 
     per_call = max(1, n_envs)
-    callbacks = CallbackList(
-        [
-            StopWhenAsked(),
-            EvalCallback(
-                eval_env,
-                callback_on_new_best=SaveNormalizationWithBest(),
-                n_eval_episodes=config["eval"]["episodes"],
-                eval_freq=max(1, config["eval"]["freq"] // per_call),
-                best_model_save_path=str(run_dir / "best"),
-                log_path=str(run_dir / "eval"),
-                deterministic=True,
-                verbose=verbose,
-            ),
-            CheckpointCallback(
-                save_freq=max(1, config["checkpoint"]["freq"] // per_call),
-                save_path=str(run_dir / "checkpoints"),
-                name_prefix="model",
-                save_replay_buffer=config["algo"] == "sac",
-                save_vecnormalize=True,
-            ),
-        ]
-    )
+    callbacks = CallbackList([
+        StopWhenAsked(),
+        EvalCallback(
+            eval_env,
+            callback_on_new_best=SaveNormalizationWithBest(),
+            n_eval_episodes=config["eval"]["episodes"],
+            eval_freq=max(1, config["eval"]["freq"] // per_call),
+            best_model_save_path=str(run_dir / "best"),
+            log_path=str(run_dir / "eval"),
+            deterministic=True,
+            verbose=verbose,
+        ),
+        CheckpointCallback(
+            save_freq=max(1, config["checkpoint"]["freq"] // per_call),
+            save_path=str(run_dir / "checkpoints"),
+            name_prefix="model",
+            save_replay_buffer=config["algo"] == "sac",
+            save_vecnormalize=True,
+        ),
+    ])  # fmt: skip
     remaining = config["total_timesteps"] - steps_done
     start = time.perf_counter()
     with stopper:

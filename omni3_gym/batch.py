@@ -14,11 +14,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from omni3_gym import kernels
 from omni3_gym.drives import action_to_command, new_drive_state
+from omni3_gym.jit import compiled
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
 from omni3_gym.randomization import Randomization
@@ -27,7 +27,7 @@ from omni3_gym.simulator import STATE_SIZE, Simulator
 from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED, Task
 
 
-@nb.njit(cache=True)
+@compiled
 def info_kernel(
     table, drive, state, command, drive_state, metrics, first_column, pose, velocity, wheel_speed, wheel_torque, columns
 ):  # pragma: no cover

@@ -20,10 +20,10 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numba as nb
 import numpy as np
 
 from omni3_gym import kernels
+from omni3_gym.jit import compiled
 from omni3_gym.kernels import jacobian_rows, row_of
 from omni3_gym.params import Col
 
@@ -31,7 +31,7 @@ from omni3_gym.params import Col
 SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, SCALE_BODY_TWIST = 0, 1, 2, 3
 
 
-@nb.njit(cache=True)
+@compiled
 def action_to_command(action, table, scaling, clipped, command):  # pragma: no cover - compiled
     """Clip actions (N, 3) to [-1, 1] into ``clipped`` and scale them by each robot's row into ``command``.
 

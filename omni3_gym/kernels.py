@@ -16,12 +16,15 @@ and evaluates the DC motor's torque at every RK4 stage from that stage's wheel
 speed; ``VELOCITY`` holds it as a wheel-speed setpoint that a discrete PI loop
 turns into the motor voltage every ``update_every`` substeps.
 
-Speed comes from two things the tests guard bit for bit: with the default friction
-law and integrator, ``step_batch`` compiles its loop with both known, so every
-branch on them folds away; and it steps robots in pairs (``step_two``), so the
-processor overlaps two independent dependency chains (the friction solve is a
-sequential Gauss-Seidel sweep). The cost is compile time on first use, once per
-install (the kernels are cached): about 33 s on the machine of the README.
+Speed and compile time: each combination of friction law, integrator and drive gets its own batch
+stepper (``_make_stepper``), compiled on first use, whose three codes are constants, so numba prunes
+every branch on them and a process compiles only what it steps. The stepper steps robots two at a
+time, so that the processor overlaps two independent dependency chains (the friction solve is a
+sequential Gauss-Seidel sweep); ``step_one`` is the one-robot reference the tests hold it to, bit
+for bit. The stages of a substep are inlined into the stepper by numba; the RK4 derivative is a
+compiled call (LLVM inlines it where the codes are constants), since numba copies an inlined
+function's whole IR at every call site. First use of a configuration compiles in seconds
+(``bench/cold_start.py``); later processes load it from numba's cache.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import math
 import numba as nb
 import numpy as np
 
+from omni3_gym.jit import compiled, inlined, jit
 from omni3_gym.params import FRICTION_MODELS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
@@ -53,9 +57,9 @@ DRIVE_STATE_SIZE = 9
 # step status codes
 OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND = 0, 1, 2, 3, 4, 5
 
-_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+_jit = compiled
 # the stages of a step: inlined by numba itself so that LLVM optimises each substep as one block
-_inline = nb.njit(cache=True, fastmath=False, nogil=True, inline="always")
+_inline = inlined
 
 
 @_jit
@@ -163,28 +167,42 @@ def _motor_torques(
 
 
 @_inline
-def _drive_torques(row, drive, drive_state, r1, r2, r3, c1, c2, c3):  # pragma: no cover - compiled
-    """Wheel torques from the commands: the commands themselves (IDEAL), or the motors' torques at
-    the wheel speeds (r1, r2, r3) rad/s under the held voltages. Only scalars go to the compiled call
-    (an array argument costs reference counting at every stage; inlining its body costs compile time)."""
+def _drive_torques(row, drive, held, r1, r2, r3):  # pragma: no cover - compiled
+    """Wheel torques at wheel speeds (r1, r2, r3) rad/s from what the drive holds over the substep,
+    ``held`` = (e1, e2, e3, i1, i2, i3): the torques themselves (IDEAL, N·m), or the motors' torques
+    under the voltages e (V), or at the currents i (A) where the inductance is kept."""
+    e1, e2, e3, i1, i2, i3 = held
     if drive == IDEAL:
-        return c1, c2, c3
+        return e1, e2, e3
     return _motor_torques(
         row[Col.emf_per_rate], row[Col.inv_resistance], row[Col.current_limit], row[Col.torque_per_amp],
-        row[Col.viscous_per_rate], row[Col.inductance] > 0.0,
-        drive_state[VOLTAGE], drive_state[VOLTAGE + 1], drive_state[VOLTAGE + 2],
-        drive_state[CURRENT], drive_state[CURRENT + 1], drive_state[CURRENT + 2], r1, r2, r3,
+        row[Col.viscous_per_rate], row[Col.inductance] > 0.0, e1, e2, e3, i1, i2, i3, r1, r2, r3,
     )  # fmt: skip
 
 
 @_inline
-def derivative(kp, code, drive, drive_state, th, xd, yd, thd, c1, c2, c3):  # pragma: no cover - compiled
-    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos."""
+def _held(drive, drive_state, t1, t2, t3):  # pragma: no cover - compiled
+    """What the drive holds over a substep (``_drive_torques``): the commands as torques, or the
+    motors' voltages and currents, read once so that the stages take scalars only."""
+    if drive == IDEAL:
+        return t1, t2, t3, 0.0, 0.0, 0.0
+    return (
+        drive_state[VOLTAGE], drive_state[VOLTAGE + 1], drive_state[VOLTAGE + 2],
+        drive_state[CURRENT], drive_state[CURRENT + 1], drive_state[CURRENT + 2],
+    )  # fmt: skip
+
+
+@_jit
+def derivative(kp, code, drive, held, th, xd, yd, thd):  # pragma: no cover - compiled
+    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos.
+
+    A compiled call rather than inlined: the four RK4 stages share one copy, and LLVM inlines it
+    where the friction law and drive are constants (inlining it in numba's IR costs compile time)."""
     s, c = math.sin(th), math.cos(th)
     inv_r = kp[Col.inv_r]
     u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
     r1, r2, r3 = u1 * inv_r, u2 * inv_r, u3 * inv_r
-    t1, t2, t3 = _drive_torques(kp, drive, drive_state, r1, r2, r3, c1, c2, c3)
+    t1, t2, t3 = _drive_torques(kp, drive, held, r1, r2, r3)
     ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return ax, ay, ath, r1, r2, r3
 
@@ -350,22 +368,23 @@ def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):
     wheels' commands, turned into torques at every stage by the drive.
     """
     x, y, th, xd, yd, thd, p1, p2, p3 = q
+    held = _held(drive, drive_state, t1, t2, t3)
     if integrator == RK4:
         # stage 1
-        a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, drive_state, th, xd, yd, thd, t1, t2, t3)
+        a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, held, th, xd, yd, thd)
         # stage 2
         hh = 0.5 * h
         th2 = th + hh * thd
         xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
-        a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, drive_state, th2, xd2, yd2, thd2, t1, t2, t3)
+        a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, held, th2, xd2, yd2, thd2)
         # stage 3
         th3 = th + hh * thd2
         xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
-        a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, drive_state, th3, xd3, yd3, thd3, t1, t2, t3)
+        a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, held, th3, xd3, yd3, thd3)
         # stage 4
         th4 = th + h * thd3
         xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
-        a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, drive_state, th4, xd4, yd4, thd4, t1, t2, t3)
+        a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, held, th4, xd4, yd4, thd4)
         h6 = h / 6.0
         return (
             x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
@@ -382,7 +401,7 @@ def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):
     if drive != IDEAL:
         inv_r = kp[Col.inv_r]
         u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
-        t1, t2, t3 = _drive_torques(kp, drive, drive_state, u1 * inv_r, u2 * inv_r, u3 * inv_r, t1, t2, t3)
+        t1, t2, t3 = _drive_torques(kp, drive, held, u1 * inv_r, u2 * inv_r, u3 * inv_r)
     ax, ay, at = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return x, y, th, xd + h * ax, yd + h * ay, thd + h * at, p1, p2, p3
 
@@ -443,7 +462,7 @@ def _store(state, q):  # pragma: no cover - compiled
         state[k] = q[k]
 
 
-@_inline
+@_jit
 def step_one(
     kp, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state
 ):  # pragma: no cover
@@ -452,6 +471,9 @@ def step_one(
     Zero-order hold on the commands (3,) over the whole interval: torques in N·m (IDEAL),
     voltages in V (MOTOR) or wheel-speed setpoints in rad/s (VELOCITY, the PI loop running every
     ``update_every`` substeps); ``drive_state`` (DRIVE_STATE_SIZE,) is advanced alongside.
+
+    The batch steppers (``_make_stepper``) step robots two at a time; this one-robot form is the
+    reference they are tested against bit for bit.
     """
     implicit = code == IMPLICIT or code == IMPLICIT_ISO
     if drive == MOTOR:
@@ -467,48 +489,6 @@ def step_one(
             v = implicit_friction(kp, code == IMPLICIT_ISO, q[2], q[3], q[4], q[5], h, iterations)
         q = _finish_substep(kp, integrator, implicit, h, q, v)
     _store(state, q)
-
-
-@_inline
-def step_two(
-    kp_a,
-    kp_b,
-    code,
-    integrator,
-    drive,
-    h,
-    substeps,
-    update_every,
-    iterations,
-    state_a,
-    command_a,
-    drive_a,
-    state_b,
-    command_b,
-    drive_b,
-):  # pragma: no cover
-    """``step_one`` of two robots at once, bit for bit: the two interleaved give the processor
-    independent work to overlap (about 15 % faster per robot than one after the other)."""
-    implicit = code == IMPLICIT or code == IMPLICIT_ISO
-    if drive == MOTOR:
-        for k in range(3):
-            drive_a[VOLTAGE + k] = command_a[k]
-            drive_b[VOLTAGE + k] = command_b[k]
-    qa, qb = _load(state_a), _load(state_b)
-    period = h * update_every
-    for k in range(substeps):
-        tick = k % update_every
-        _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
-        _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
-        qa = _smooth_substep(kp_a, code, integrator, drive, drive_a, h, qa, command_a[0], command_a[1], command_a[2])
-        qb = _smooth_substep(kp_b, code, integrator, drive, drive_b, h, qb, command_b[0], command_b[1], command_b[2])
-        va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
-        if implicit:
-            va, vb = implicit_friction_two(kp_a, kp_b, code == IMPLICIT_ISO, qa[2], va, qb[2], vb, h, iterations)
-        qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
-        qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
-    _store(state_a, qa)
-    _store(state_b, qb)
 
 
 @_jit
@@ -544,99 +524,25 @@ def validate_batch(table, drive, state, command, active):  # pragma: no cover - 
     return OK, -1
 
 
-@_inline
-def _pair_loop(
-    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
-):  # pragma: no cover
-    """Consecutive ``rows`` two at a time (``step_two``); an odd last row is paired with a copy of itself.
-    ``bad[p]`` receives the first non-finite entry of row ``rows[p]`` after its step, or -1."""
-    n_rows = rows.shape[0]
-    n_pairs = (n_rows + 1) // 2
-    for p in nb.prange(n_pairs):
-        a = rows[2 * p]
-        if 2 * p + 1 < n_rows:
-            b = rows[2 * p + 1]
-            step_two(
-                row_of(table, a),
-                row_of(table, b),
-                code,
-                integrator,
-                drive,
-                h,
-                substeps,
-                update_every,
-                iterations,
-                state[a],
-                command[a],
-                drive_state[a],
-                state[b],
-                command[b],
-                drive_state[b],
-            )
-            bad[2 * p + 1] = _first_nonfinite(state[b])
-        else:
-            spare = state[a].copy()
-            spare_drive = drive_state[a].copy()
-            row = row_of(table, a)
-            step_two(
-                row,
-                row,
-                code,
-                integrator,
-                drive,
-                h,
-                substeps,
-                update_every,
-                iterations,
-                state[a],
-                command[a],
-                drive_state[a],
-                spare,
-                command[a],
-                spare_drive,
-            )
-        bad[2 * p] = _first_nonfinite(state[a])
-
-
-def _step_rows(
-    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
-):  # pragma: no cover - compiled
-    """Step ``rows`` (indices) of the batch: with the default friction law and integrator and the ideal
-    drive, consecutive ones two at a time (``step_two``) with all three compiled in; otherwise one at a
-    time (one more compiled copy of the paired loop would double the compile time of first use). Each
-    robot is independent of the others, so the loop runs on all threads where it is compiled parallel."""
-    n_rows = rows.shape[0]
-    if code == IMPLICIT and integrator == RK4 and drive == IDEAL:
-        # the default of the ideal ids, with every branch on the law, integrator and drive folded away
-        _pair_loop(
-            table, IMPLICIT, RK4, IDEAL, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
-        )
-    else:
-        for p in nb.prange(n_rows):
-            i = rows[p]
-            step_one(
-                row_of(table, i),
-                code,
-                integrator,
-                drive,
-                h,
-                substeps,
-                update_every,
-                iterations,
-                state[i],
-                command[i],
-                drive_state[i],
-            )
-            bad[p] = _first_nonfinite(state[i])
-
-
-_step_rows_serial = nb.njit(cache=True, nogil=True)(_step_rows)
-_step_rows_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_step_rows)
+@_jit
+def active_rows(active):  # pragma: no cover - compiled
+    """Indices (M,) int64 of the True entries of ``active`` (N,) bool: ``np.flatnonzero``, whose
+    compiled form costs a second more on first use."""
+    m = 0
+    for i in range(active.shape[0]):
+        m += 1 if active[i] else 0
+    rows = np.empty(m, dtype=np.int64)
+    m = 0
+    for i in range(active.shape[0]):
+        if active[i]:
+            rows[m] = i
+            m += 1
+    return rows
 
 
 @_jit
 def first_nonfinite_row(bad, rows):  # pragma: no cover - compiled
-    """Flat index into the state of the first non-finite entry that ``_step_rows`` flagged in ``bad``, or -1."""
+    """Flat index into the state of the first non-finite entry flagged in ``bad``, or -1."""
     for p in range(rows.shape[0]):
         if bad[p] >= 0:
             return rows[p] * 9 + bad[p]
@@ -647,54 +553,108 @@ PARALLEL_MIN_ROWS = 64
 """Below this many active rows one thread steps them: starting the others costs more than it saves."""
 
 
-@_jit
+def _make_stepper(code: int, integrator: int, drive: int, parallel: bool):  # noqa: C901 - one compiled body
+    """The batch step of one friction law, integrator and drive, compiled on first use.
+
+    The three codes are constants of the compiled function, so every branch on them folds away and
+    a process compiles only the combinations it steps (numba caches each on disk by its constants).
+    """
+
+    @jit(parallel=parallel)
+    def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
+        status, index = validate_batch(table, drive, state, command, active)
+        if status != OK:
+            return status, index
+        rows = active_rows(active)
+        n_rows = rows.shape[0]
+        bad = np.empty(n_rows, dtype=np.int64)
+        implicit = code == IMPLICIT or code == IMPLICIT_ISO
+        period = h * update_every
+        # consecutive rows two at a time, so that the processor overlaps their independent work
+        # (the friction solve is a sequential sweep); an odd last row is paired with a copy of itself.
+        # Written out here rather than called: an inlined call would copy all of it in numba's IR
+        for p in nb.prange((n_rows + 1) // 2):
+            a = rows[2 * p]
+            b = rows[2 * p + 1] if 2 * p + 1 < n_rows else a
+            kp_a, kp_b = row_of(table, a), row_of(table, b)
+            state_a, command_a, command_b, drive_a = state[a], command[a], command[b], drive_state[a]
+            state_b = state[b] if b != a else state[a].copy()
+            drive_b = drive_state[b] if b != a else drive_state[a].copy()
+            if drive == MOTOR:
+                for k in range(3):
+                    drive_a[VOLTAGE + k] = command_a[k]
+                    drive_b[VOLTAGE + k] = command_b[k]
+            qa, qb = _load(state_a), _load(state_b)
+            for k in range(substeps):
+                tick = k % update_every
+                _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
+                _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
+                qa = _smooth_substep(
+                    kp_a, code, integrator, drive, drive_a, h, qa, command_a[0], command_a[1], command_a[2]
+                )
+                qb = _smooth_substep(
+                    kp_b, code, integrator, drive, drive_b, h, qb, command_b[0], command_b[1], command_b[2]
+                )
+                va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
+                if implicit:
+                    va, vb = implicit_friction_two(
+                        kp_a, kp_b, code == IMPLICIT_ISO, qa[2], va, qb[2], vb, h, iterations
+                    )
+                qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
+                qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
+            _store(state_a, qa)
+            bad[2 * p] = _first_nonfinite(state_a)
+            if b != a:
+                _store(state_b, qb)
+                bad[2 * p + 1] = _first_nonfinite(state_b)
+        index = first_nonfinite_row(bad, rows)
+        if index >= 0:
+            return NONFINITE_RESULT, index
+        return OK, -1
+
+    return stepper
+
+
+_STEPPERS: dict[tuple[int, int, int, bool], object] = {}
+
+
+def _stepper(code: int, integrator: int, drive: int, parallel: bool):
+    key = (int(code), int(integrator), int(drive), bool(parallel))
+    if key not in _STEPPERS:
+        _STEPPERS[key] = _make_stepper(*key)
+    return _STEPPERS[key]
+
+
 def step_batch(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
-):  # pragma: no cover - compiled
+):
     """Validate and advance a batch on one thread: ``state`` (N, 9) and ``drive_state`` (N, DRIVE_STATE_SIZE) in place.
 
-    ``table`` (N, N_COLUMNS) holds each robot's parameters; ``command`` (N, 3) the drive's commands.
-    Rows where ``active`` (N,) bool is False are neither checked nor stepped.
+    ``table`` (N, N_COLUMNS) holds each robot's parameters, or one row (1, N_COLUMNS) that all share;
+    ``command`` (N, 3) the drive's commands. Rows where ``active`` (N,) bool is False are neither
+    checked nor stepped.
 
     Returns ``(status, index)``: ``OK`` or the first offending flat index into ``command``
     (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) or ``state`` (BAD_STATE, NONFINITE_RESULT).
     Validation runs before any robot is stepped.
     """
-    status, index = validate_batch(table, drive, state, command, active)
-    if status != OK:
-        return status, index
-    rows = np.flatnonzero(active)
-    bad = np.empty(rows.shape[0], dtype=np.int64)
-    _step_rows_serial(
-        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
+    return _stepper(code, integrator, drive, False)(
+        table, h, substeps, update_every, iterations, state, command, drive_state, active
     )
-    index = first_nonfinite_row(bad, rows)
-    if index >= 0:
-        return NONFINITE_RESULT, index
-    return OK, -1
 
 
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads
 ):
     """``step_batch`` with the rows stepped on ``threads`` of numba's threads: the same result, bit for bit."""
-    rows = np.flatnonzero(active)
-    if threads <= 1 or rows.shape[0] < PARALLEL_MIN_ROWS:
+    if threads <= 1 or np.count_nonzero(active) < PARALLEL_MIN_ROWS:
         return step_batch(
             table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
         )
-    status, index = validate_batch(table, drive, state, command, active)
-    if status != OK:
-        return status, index
     nb.set_num_threads(threads)
-    bad = np.empty(rows.shape[0], dtype=np.int64)
-    _step_rows_parallel(
-        table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, rows, bad
+    return _stepper(code, integrator, drive, True)(
+        table, h, substeps, update_every, iterations, state, command, drive_state, active
     )
-    index = first_nonfinite_row(bad, rows)
-    if index >= 0:
-        return NONFINITE_RESULT, index
-    return OK, -1
 
 
 @_jit

@@ -8,30 +8,36 @@ the episode, slot 0 what the reset left (zero actions, the reset measurement), s
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
+from omni3_gym.jit import compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
 
 
-@nb.njit(cache=True)
+@compiled
 def delay_rows(values, ring, steps, table, column, mode, out):  # pragma: no cover - compiled
     """Push ``values`` (N, K) of step ``steps[i]`` into ``ring`` (N, capacity, K) and write into ``out``
     the entry ``table[i, column]`` steps older. RESET rows fill their whole ring with ``values``."""
-    capacity = ring.shape[1]
+    capacity, size = ring.shape[1], ring.shape[2]
+    # element loops rather than slice assignments: those compile a broadcasting check with its
+    # error formatting, seconds of first-use compile time
     for i in range(values.shape[0]):
         if mode[i] == SKIP:
             continue
         if mode[i] == RESET:
-            for slot in range(capacity):
-                ring[i, slot, :] = values[i]
-            out[i, :] = values[i]
+            for j in range(size):
+                for slot in range(capacity):
+                    ring[i, slot, j] = values[i, j]
+                out[i, j] = values[i, j]
             continue
         t = steps[i]
-        ring[i, t % capacity, :] = values[i]
-        out[i, :] = ring[i, (t - int(row_of(table, i)[column])) % capacity]
+        now, then = t % capacity, (t - int(row_of(table, i)[column])) % capacity
+        for j in range(size):
+            ring[i, now, j] = values[i, j]
+        for j in range(size):
+            out[i, j] = ring[i, then, j]
 
 
 ACTION_DELAY = int(Col.action_delay)

@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from omni3_gym.jit import compiled, inlined
 from omni3_gym.kernels import jacobian_rows, rim_speeds, row_of
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
@@ -48,7 +48,7 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2^-53
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def _next_uint(rng_state, i):  # pragma: no cover - compiled
     """splitmix64: the next 64 random bits of robot ``i``'s stream."""
     z = rng_state[i] + _GOLDEN
@@ -58,13 +58,13 @@ def _next_uint(rng_state, i):  # pragma: no cover - compiled
     return z ^ (z >> _S31)
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def _uniform(rng_state, i):  # pragma: no cover - compiled
     """Uniform in (0, 1), never 0 (a log follows)."""
     return (float(_next_uint(rng_state, i) >> _S11) + 0.5) * _TO_UNIT
 
 
-@nb.njit(cache=True)
+@compiled
 def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
     """Fill ``out`` with standard normal draws of robot ``i``'s stream (Box-Muller, both outputs used)."""
     n = out.shape[0]
@@ -78,12 +78,22 @@ def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
         k += 2
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def _quantise(angle, tick):  # pragma: no cover - compiled
     return math.floor(angle / tick) * tick
 
 
-@nb.njit(cache=True)
+@inlined
+def _with(triple, k, value):  # pragma: no cover - compiled
+    """``triple`` with entry ``k`` replaced: a per-robot array would be allocated on the heap."""
+    if k == 0:
+        return value, triple[1], triple[2]
+    if k == 1:
+        return triple[0], value, triple[2]
+    return triple[0], triple[1], value
+
+
+@compiled
 def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured):  # pragma: no cover - compiled
     """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first."""
     normals = np.empty(MEASUREMENT_SIZE + 1)
@@ -133,17 +143,18 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured): 
         # wheel speeds: true (eq. 2.7), or tick counts over the period
         u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
         rates = (u1 * inv_r, u2 * inv_r, u3 * inv_r)
-        increments = np.empty(3)
+        increments = (0.0, 0.0, 0.0)
         for k in range(3):
             angle = state[i, 6 + k]
             if tick > 0.0:
                 angle = _quantise(angle, tick)
             if mode[i] == RESET:
-                increments[k] = rates[k] * dt
+                increment = rates[k] * dt
                 if tick > 0.0:
-                    increments[k] = round(increments[k] / tick) * tick
+                    increment = round(increment / tick) * tick
             else:
-                increments[k] = angle - memory[LAST_ANGLE + k]
+                increment = angle - memory[LAST_ANGLE + k]
+            increments = _with(increments, k, increment)
             memory[LAST_ANGLE + k] = angle
         for k in range(3):
             # exact (eq. 2.7's rim speed itself) when there is nothing to add

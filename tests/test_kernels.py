@@ -69,45 +69,66 @@ def test_compiled_six_accelerations_equal_the_kkt_solve():
 
 
 @nb.njit
-def _one_at_a_time(table, h, substeps, iterations, state, torque, active):
-    drive_state = np.zeros(kernels.DRIVE_STATE_SIZE)
+def _one_at_a_time(
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
+):
     for i in range(state.shape[0]):
         if active[i]:
             kernels.step_one(
                 table[i],
-                kernels.IMPLICIT,
-                kernels.RK4,
-                kernels.IDEAL,
+                code,
+                integrator,
+                drive,
                 h,
                 substeps,
-                1,
+                update_every,
                 iterations,
                 state[i],
-                torque[i],
-                drive_state,
+                command[i],
+                drive_state[i],
             )
 
 
-@pytest.mark.parametrize("n", [1, 2, 7, 64])
-def test_paired_default_step_is_bit_for_bit_one_robot_at_a_time(n):
-    # the default law and integrator step robots in pairs: the pairing, an odd last robot and
-    # inactive rows in between must not change a single bit of any robot's result
-    sim = Simulator()
-    assert (sim.params.friction, sim.integrator) == ("implicit", "rk4")
+@pytest.mark.parametrize(
+    ("friction", "integrator", "actuator", "n"),
+    [
+        ("implicit", "rk4", "ideal", 1),
+        ("implicit", "rk4", "ideal", 2),
+        ("implicit", "rk4", "ideal", 7),
+        ("implicit", "rk4", "ideal", 64),
+        ("implicit_isotropic", "semi_implicit_euler", "ideal", 7),
+        ("tanh", "rk4", "ideal", 7),
+        ("implicit", "rk4", "dc_motor", 7),
+        ("implicit", "rk4", "wheel_velocity", 7),
+        ("coulomb", "semi_implicit_euler", "wheel_velocity", 7),
+    ],
+)
+def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, actuator, n):
+    # every batch stepper steps robots in pairs: the pairing, an odd last robot and inactive rows
+    # in between must not change a single bit of any robot's result, or of its drive's state
+    sim = Simulator(robot={"friction": friction}, integrator=integrator, actuator=actuator)
     rng = np.random.default_rng(n)
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
     state[: n // 3, 3:6] = 0.0  # at rest: the friction solve sticks and runs more sweeps
-    torque = rng.uniform(-0.7, 0.7, size=(n, 3))
+    bound = {"ideal": 0.7, "dc_motor": 20.0, "wheel_velocity": 8.0}[actuator]
+    command = rng.uniform(-bound, bound, size=(n, 3))
     active = rng.random(n) < 0.8 if n > 2 else np.ones(n, dtype=bool)
+    table = sim.nominal_table(n)
+    code, integ, drive, h, substeps, update_every, iterations = sim._kernel_args
     paired, alone = state.copy(), state.copy()
+    drive_paired, drive_alone = np.zeros((n, kernels.DRIVE_STATE_SIZE)), np.zeros((n, kernels.DRIVE_STATE_SIZE))
     for _ in range(25):
-        sim.step_inplace(paired, torque, active)
-        _one_at_a_time(sim.nominal_table(n), sim.substep, sim.substeps, sim.friction_iterations, alone, torque, active)
-    assert np.array_equal(paired, alone)
+        sim.step_inplace(paired, command, active, table, drive_paired)
+        _one_at_a_time(
+            table, code, integ, drive, h, substeps, update_every, iterations, alone, command, drive_alone, active
+        )
+    np.testing.assert_array_equal(paired, alone)
+    np.testing.assert_array_equal(drive_paired, drive_alone)
     assert np.array_equal(paired[~active], state[~active])
     assert not np.array_equal(paired[active], state[active])
 
 
+@pytest.mark.skipif(nb.config.NUMBA_NUM_THREADS < 2, reason="numba sees one core (a pinned process)")
 @pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
 def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator):
     rng = np.random.default_rng(5)

@@ -21,10 +21,10 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import Any
 
-import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from omni3_gym.jit import inlined
 from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams
 
@@ -40,13 +40,13 @@ YAW_RATE_SCALE = 0.2
 OBSERVATION_LIMIT = 1.0e3
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def wrap_angle(a: float) -> float:  # pragma: no cover - compiled
     """Angle in [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def write_motion(obs, i, k, c, s, measured, exact, L):  # pragma: no cover - compiled
     """Entries k..k+5 of row i: body velocity (2, m/s), yaw rate × 0.2, wheel rim speeds r psi_dot (3, m/s).
 

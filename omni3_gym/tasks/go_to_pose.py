@@ -6,9 +6,9 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numba as nb
 import numpy as np
 
+from omni3_gym.jit import compiled, inlined
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import (
@@ -46,14 +46,14 @@ FINE_SCALE = 0.1  # m: the tanh channels resolve errors at this scale
 OBSERVATION_SIZE = 12
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def pose_errors(state, goal):  # pragma: no cover - compiled
     """World-frame goal offset (dx, dy) m, heading error rad in [-pi, pi), distance m and speed m/s."""
     dx, dy = goal[0] - state[0], goal[1] - state[1]
     return dx, dy, wrap_angle(goal[2] - state[2]), math.sqrt(dx * dx + dy * dy), math.hypot(state[3], state[4])
 
 
-@nb.njit(cache=True)
+@compiled
 def go_to_pose_kernel(
     state,
     measured,

@@ -16,10 +16,10 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from omni3_gym.jit import compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, write_motion
@@ -29,7 +29,7 @@ OBSERVATION_SIZE = 10
 GOAL_SIZE = 4
 
 
-@nb.njit(cache=True)
+@compiled
 def goal_reward_one(a, g, tol_position, tol_heading, sparse):  # pragma: no cover - compiled
     """Reward and success of one (achieved, desired) pair of float32 goals (4,)."""
     dx = np.float64(a[0]) - np.float64(g[0])
@@ -43,13 +43,13 @@ def goal_reward_one(a, g, tol_position, tol_heading, sparse):  # pragma: no cove
     return -(distance + HEADING_LENGTH * heading_error), success
 
 
-@nb.njit(cache=True)
+@compiled
 def goal_reward_kernel(achieved, desired, tol_position, tol_heading, sparse, reward, success):  # pragma: no cover
     for i in range(achieved.shape[0]):
         reward[i], success[i] = goal_reward_one(achieved[i], desired[i], tol_position, tol_heading, sparse)
 
 
-@nb.njit(cache=True)
+@compiled
 def goal_kernel(
     state,
     measured,

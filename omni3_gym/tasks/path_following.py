@@ -6,9 +6,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numba as nb
 import numpy as np
 
+from omni3_gym.jit import compiled, inlined
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.prefetch import prefetch_point
@@ -53,7 +53,7 @@ FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
-@nb.njit(cache=True, inline="always")
+@inlined
 def _segment_distance(path, i, j, k, x, y):  # pragma: no cover - compiled
     """Squared distance from (x, y) to segment j -> k of path i, and the position along it in [0, 1]."""
     ax, ay = path[i, j, 0], path[i, j, 1]
@@ -63,7 +63,7 @@ def _segment_distance(path, i, j, k, x, y):  # pragma: no cover - compiled
     return px * px + py * py, t
 
 
-@nb.njit(cache=True, inline="always")
+@compiled
 def _closest(path, i, x, y, start, everywhere):  # pragma: no cover - compiled
     """Closest segment of path ``i`` to (x, y) and the position along it: everywhere (after a reset);
     otherwise walking from segment ``start`` while the distance falls (at most SEARCH_WINDOW segments),
@@ -89,7 +89,7 @@ def _closest(path, i, x, y, start, everywhere):  # pragma: no cover - compiled
     return bj, bt
 
 
-@nb.njit(cache=True, inline="always")
+@compiled
 def _path_frame(path, i, bj, bt, spacing, x, y, th, xd, yd):  # pragma: no cover - compiled
     """Tangent, arc length, cross-track error, heading error (sin, cos) and velocity along and across."""
     n_points = path.shape[1]
@@ -107,7 +107,7 @@ def _path_frame(path, i, bj, bt, spacing, x, y, th, xd, yd):  # pragma: no cover
     return s_now, cross_track, c, s, sin_eth, cos_eth, v_along, v_normal
 
 
-@nb.njit(cache=True)
+@compiled
 def path_following_kernel(
     state,
     measured,

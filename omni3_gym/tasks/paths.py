@@ -13,14 +13,15 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-import numba as nb
 import numpy as np
+
+from omni3_gym.jit import compiled
 
 DEFAULT_POINTS = 1024
 _DENSE = 2048  # samples of a curve before resampling at equal arc length
 
 
-@nb.njit(cache=True)
+@compiled
 def _resample_kernel(curve, points, out, arc):  # pragma: no cover - compiled
     """Points at equal arc length along the closed polyline ``curve`` (M, 2); returns the length."""
     m = curve.shape[0]
@@ -101,7 +102,7 @@ def _rounded_square_exact(side: float, corner_radius: float, points: int) -> tup
     return out, arc, float(length)
 
 
-@nb.njit(cache=True)
+@compiled
 def _rounded_square_kernel(side, rc, out, arc):  # pragma: no cover - compiled
     """Points at exactly equal arc length, counter-clockwise from the middle of the right side."""
     half = 0.5 * side
@@ -155,7 +156,7 @@ def random_curve(
     return curve
 
 
-@nb.njit(cache=True)
+@compiled
 def _star_curve(k, amplitude, phase, radius, unit_circle, out):  # pragma: no cover - compiled
     """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at the n angles t_i = 2 pi i / n of ``unit_circle``
     (n, 2: cos t, sin t). cos(k t_i) is the table's entry k i mod n, so no trigonometric call per point."""
@@ -260,7 +261,7 @@ def transform(
     return out
 
 
-@nb.njit(cache=True)
+@compiled
 def _place_kernel(points, scale, c, s, shift_x, shift_y, reverse, out):  # pragma: no cover - compiled
     """out[p] = R(c, s) (scale points[q]) + shift, with q = p or, reversed, the points after the start backwards."""
     n = points.shape[0]

@@ -1,0 +1,71 @@
+"""First use of every environment id: its first ``gym.make(id).reset(); step()`` in a fresh process.
+
+Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3]
+
+Cold: a subprocess with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), so every
+kernel the id uses compiles, as on a fresh install. Warm: the same with the cache that run left,
+the median of ``--warm-repeats`` runs. Each figure is the time from before ``gym.make`` to after the
+first ``step``; the import of the package is timed apart. Pinned to one core; the ids run one
+after the other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+PROBE = """
+import json, sys, time
+start = time.perf_counter()
+import gymnasium as gym
+import omni3_gym
+imported = time.perf_counter()
+env = gym.make(sys.argv[1])
+env.reset(seed=0)
+env.step(env.action_space.sample())
+done = time.perf_counter()
+print(json.dumps({"import": imported - start, "first_step": done - imported}))
+"""
+
+
+def probe(env_id: str, cache_dir: str) -> dict[str, float]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMNI3_GYM_QUIET="1")
+    out = subprocess.run(
+        [sys.executable, "-c", PROBE, env_id], env=env, capture_output=True, text=True, check=True
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main() -> None:
+    common.pin_one_core()
+    import omni3_gym
+
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
+    parser.add_argument("--warm-repeats", type=int, default=3)
+    args = parser.parse_args()
+    print(f"machine: {common.machine()}; one core")
+    print("| id | import, s | cold first step, s | warm first step, s |")
+    print("|---|---:|---:|---:|")
+    for env_id in args.ids:
+        with tempfile.TemporaryDirectory(prefix="omni3-numba-cache-") as cache_dir:
+            cold = probe(env_id, cache_dir)
+            warm = [probe(env_id, cache_dir) for _ in range(args.warm_repeats)]
+        print(
+            f"| {env_id} | {statistics.median(w['import'] for w in warm):.2f} | {cold['first_step']:.1f} "
+            f"| {statistics.median(w['first_step'] for w in warm):.2f} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -30,11 +30,12 @@ function's whole IR at every call site. First use of a configuration compiles in
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
-import numba as nb
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined, jit
+from omni3_gym.jit import compiled, inlined
 from omni3_gym.params import FRICTION_MODELS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
@@ -550,17 +551,17 @@ def first_nonfinite_row(bad, rows):  # pragma: no cover - compiled
 
 
 PARALLEL_MIN_ROWS = 64
-"""Below this many active rows one thread steps them: starting the others costs more than it saves."""
+"""Below this many rows per thread one thread steps the batch: handing out the blocks costs more than it saves."""
 
 
-def _make_stepper(code: int, integrator: int, drive: int, parallel: bool):  # noqa: C901 - one compiled body
+def _make_stepper(code: int, integrator: int, drive: int):
     """The batch step of one friction law, integrator and drive, compiled on first use.
 
     The three codes are constants of the compiled function, so every branch on them folds away and
     a process compiles only the combinations it steps (numba caches each on disk by its constants).
     """
 
-    @jit(parallel=parallel)
+    @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
         status, index = validate_batch(table, drive, state, command, active)
         if status != OK:
@@ -573,7 +574,7 @@ def _make_stepper(code: int, integrator: int, drive: int, parallel: bool):  # no
         # consecutive rows two at a time, so that the processor overlaps their independent work
         # (the friction solve is a sequential sweep); an odd last row is paired with a copy of itself.
         # Written out here rather than called: an inlined call would copy all of it in numba's IR
-        for p in nb.prange((n_rows + 1) // 2):
+        for p in range((n_rows + 1) // 2):
             a = rows[2 * p]
             b = rows[2 * p + 1] if 2 * p + 1 < n_rows else a
             kp_a, kp_b = row_of(table, a), row_of(table, b)
@@ -615,11 +616,11 @@ def _make_stepper(code: int, integrator: int, drive: int, parallel: bool):  # no
     return stepper
 
 
-_STEPPERS: dict[tuple[int, int, int, bool], object] = {}
+_STEPPERS: dict[tuple[int, int, int], Any] = {}
 
 
-def _stepper(code: int, integrator: int, drive: int, parallel: bool):
-    key = (int(code), int(integrator), int(drive), bool(parallel))
+def _stepper(code: int, integrator: int, drive: int) -> Any:
+    key = (int(code), int(integrator), int(drive))
     if key not in _STEPPERS:
         _STEPPERS[key] = _make_stepper(*key)
     return _STEPPERS[key]
@@ -638,23 +639,51 @@ def step_batch(
     (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) or ``state`` (BAD_STATE, NONFINITE_RESULT).
     Validation runs before any robot is stepped.
     """
-    return _stepper(code, integrator, drive, False)(
+    return _stepper(code, integrator, drive)(
         table, h, substeps, update_every, iterations, state, command, drive_state, active
     )
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="omni3-step")
+    return _POOLS[threads]
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads
 ):
-    """``step_batch`` with the rows stepped on ``threads`` of numba's threads: the same result, bit for bit."""
-    if threads <= 1 or np.count_nonzero(active) < PARALLEL_MIN_ROWS:
+    """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows: the same result,
+    bit for bit (a robot's step does not depend on which robot it is paired with).
+
+    The compiled stepper releases the GIL, so the blocks run at once. Validation of the whole batch
+    comes first, as in ``step_batch``; a non-finite result is reported at the first offending row.
+    """
+    n = state.shape[0]
+    if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
         return step_batch(
             table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
         )
-    nb.set_num_threads(threads)
-    return _stepper(code, integrator, drive, True)(
-        table, h, substeps, update_every, iterations, state, command, drive_state, active
-    )
+    status, index = validate_batch(table, drive, state, command, active)
+    if status != OK:
+        return status, index
+    stepper = _stepper(code, integrator, drive)
+    bounds = np.linspace(0, n, threads + 1).astype(np.int64)
+
+    def block(lo: int, hi: int) -> tuple[int, int]:
+        rows = table[lo:hi] if table.shape[0] > 1 else table
+        return stepper(
+            rows, h, substeps, update_every, iterations, state[lo:hi], command[lo:hi], drive_state[lo:hi], active[lo:hi]
+        )
+
+    results = list(_pool(threads).map(block, bounds[:-1], bounds[1:]))
+    for lo, (status, index) in zip(bounds[:-1], results, strict=True):
+        if status != OK:  # a flat index into the block's state (9 a row) or commands (3 a row)
+            return status, index + int(lo) * (3 if status in (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) else 9)
+    return OK, -1
 
 
 @_jit

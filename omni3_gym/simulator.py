@@ -80,7 +80,7 @@ class Simulator:
         motor: ``DCMotorParams`` or a mapping of its fields (the motor drives).
         controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
             ``period`` must be a whole number of substeps.
-        num_threads: threads that step a large batch (numba's); the result does not depend on it.
+        num_threads: threads that step a large batch, each a block of rows; the result does not depend on it.
 
     Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
     every robot has the nominal parameters given here.

@@ -151,10 +151,46 @@ def test_bad_arguments_are_named():
     env = gym.make("Omni3GoToPose-v0")
     with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['target'\]"):
         env.reset(options={"target": [0, 0, 0]})
-    with pytest.raises(ValueError, match=r"options\['goal'\] must be 3 finite numbers"):
+    with pytest.raises(ValueError, match=r"options\['goal'\]\[1\] must be a finite real number, got nan"):
         env.reset(options={"goal": [0, np.nan, 0]})
     with pytest.raises(ValueError, match="outside the arena"):
         env.reset(options={"goal": [5.0, 0, 0]})
+
+
+@pytest.mark.parametrize(
+    ("env_id", "options", "message"),
+    [
+        (
+            "Omni3GoToPose-v0",
+            {"velocity": [1e200, 0, 0]},
+            r"options\['velocity'\]\[0\] = 1e\+200 is beyond its bound of ±10",
+        ),
+        (
+            "Omni3GoToPose-v0",
+            {"velocity": [0, 0, 60.0]},
+            r"options\['velocity'\]\[2\] = 60.0 is beyond its bound of ±50",
+        ),
+        ("Omni3GoToPose-v0", {"goal": "abc"}, r"options\['goal'\] must be a sequence of 3 numbers, got 'abc'"),
+        ("Omni3GoToPose-v0", {"pose": [0, 0]}, r"options\['pose'\] must be a sequence of 3 numbers"),
+        ("Omni3GoToPose-v0", {"pose": [True, 0, 0]}, r"options\['pose'\]\[0\] must be a finite real number, got True"),
+        ("Omni3GoToPose-v0", {"pose": [0, 1j, 0]}, r"options\['pose'\]\[1\] must be a finite real number, got 1j"),
+        ("Omni3GoToPose-v0", {"pose": [0, 0, 1e6]}, r"options\['pose'\]\[2\] = 1000000.0 is beyond its bound of ±100"),
+        ("Omni3GoToPose-v0", [("pose", [0, 0, 0])], r"reset options must be a mapping .* got list"),
+        (
+            "Omni3PathFollowing-v0",
+            {"pose": [500.0, 0, 0]},
+            r"options\['pose'\]\[0\] = 500.0 is beyond its bound of ±100",
+        ),
+        ("Omni3PathFollowing-v0", {"speed": 50.0}, r"options\['speed'\] = 50.0 m/s is beyond its bound of 10 m/s"),
+        ("Omni3PathFollowing-v0", {"speed": "fast"}, r"options\['speed'\] must be a finite number > 0, got 'fast'"),
+    ],
+)
+def test_reset_options_are_checked_and_the_error_names_the_key(env_id, options, message):
+    env = gym.make(env_id)
+    with pytest.raises(ValueError, match=message):
+        env.reset(seed=0, options=options)
+    obs, _ = env.reset(seed=0, options={"velocity": [9.9, -9.9, 49.0]})  # within the bounds: accepted, finite
+    assert np.all(np.isfinite(obs))
 
 
 def test_robot_argument_takes_params_mapping_and_preset():

@@ -97,7 +97,7 @@ def result_algo(run: Path) -> str:
     [
         ({"n_env": 4}, "unknown key 'n_env'"),
         ({"eval": {"frequency": 4}}, "unknown key 'eval.frequency'"),
-        ({"n_envs": "four"}, "'n_envs' must be a integer"),
+        ({"n_envs": "four"}, "'n_envs' must be an integer"),
         ({"algo": "dqn"}, "'algo' must be one of \\['ppo', 'sac'\\]"),
         ({"env": {"id": "CartPole-v1"}}, "'env.id' must be one of"),
         ({"total_timesteps": 0}, "'total_timesteps' must be >= 1"),
@@ -152,7 +152,7 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
         time.sleep(0.2)
     process.send_signal(signal.SIGTERM)
     output, _ = process.communicate(timeout=240)
-    assert process.returncode == 130, output.decode()
+    assert process.returncode == 128 + signal.SIGTERM, output.decode()
     summary = json.loads((run / "summary.json").read_text())
     assert not summary["finished"] and summary["timesteps"] < total
     assert not (run / "model.zip").exists()
@@ -161,4 +161,111 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
     assert resumed.returncode == 0, resumed.stderr.decode()
     summary = json.loads((run / "summary.json").read_text())
     assert summary["finished"] and total <= summary["timesteps"] < total + 4 * 64
+    assert (run / "model.zip").exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "overrides", "message"),
+    [
+        ("algo_kwargs: {n_stepz: 128}", [], r"unknown key 'algo_kwargs.n_stepz' for ppo; did you mean 'n_steps'\?"),
+        ("algo_kwargs: {gamma: high}", [], r"'algo_kwargs.gamma' must be a number, got 'high'"),
+        ("algo_kwargs: {n_steps: 6.5}", [], r"'algo_kwargs.n_steps' must be an integer, got 6.5"),
+        ("policy: BigPolicy", [], r"'policy' must be one of \['CnnPolicy', 'MlpPolicy', 'MultiInputPolicy'\]"),
+        ("env: {id: Omni3GoToPose-v0, kwargs: {dt: 0}}", [], r"'env.kwargs' are not accepted .* dt must be"),
+        ("env: {id: Omni3GoToPose-v0, kwargs: {friction: coulomb}}", [], r"pass robot=\{'friction': ...\}"),
+        ("", ["--set", "algo_kwargs.seed=3"], r"'algo_kwargs.seed' is set by the training script"),
+    ],
+)
+def test_the_whole_config_is_checked_before_any_work(tmp_path, capsys, text, overrides, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text("env: {id: Omni3GoToPose-v0}\nalgo: ppo\n" + text + "\n")
+    run = tmp_path / "run"
+    assert train_cli.main([str(path), "--run-dir", str(run), *overrides]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "Traceback" not in err
+    assert __import__("re").search(message, err), err
+    assert not run.exists()
+
+
+def test_scientific_notation_is_a_number_in_the_file_and_in_set(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("env: {id: Omni3GoToPose-v0}\nalgo: ppo\nalgo_kwargs: {learning_rate: 3e-4}\n")
+    assert config_module.load(path)["algo_kwargs"]["learning_rate"] == 3e-4
+    config = config_module.load(path, ["algo_kwargs.learning_rate=1e-3", "total_timesteps=2e5"])
+    assert config["algo_kwargs"]["learning_rate"] == 1e-3
+    assert config["total_timesteps"] == 200_000 and isinstance(config["total_timesteps"], int)
+    with pytest.raises(config_module.ConfigError, match="'total_timesteps' must be an integer, got 2.5"):
+        config_module.load(path, ["total_timesteps=2.5"])
+
+
+@pytest.mark.parametrize("flags", [["--seed", "1"], ["--timesteps", "100"], ["--set", "n_envs=2"], []])
+def test_a_config_that_is_not_a_mapping_is_an_error_naming_the_file(tmp_path, capsys, flags):
+    path = tmp_path / "list.yaml"
+    path.write_text("- env\n- algo\n")
+    assert train_cli.main([str(path), "--run-dir", str(tmp_path / "run"), *flags]) == 2
+    assert f"{path}: the config must be a mapping of keys to values, got a list" in capsys.readouterr().err
+
+
+def test_a_resumed_evaluation_keeps_the_history_and_the_best_score(tmp_path):
+    import numpy as np
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    from omni3_gym.experiment.training import _resumable_eval_callback
+    from omni3_gym.sb3 import make_sb3_vec_env
+
+    (tmp_path / "eval").mkdir()
+    np.savez(
+        tmp_path / "eval" / "evaluations.npz",
+        timesteps=[100, 200, 300],
+        results=[[1.0, 2.0], [25.76, 25.76], [3.0, 3.0]],
+        ep_lengths=[[5, 5], [6, 6], [7, 7]],
+        successes=[[False, True], [True, True], [False, False]],
+    )
+    venv = make_sb3_vec_env("Omni3GoToPose-v0", 2, seed=0)
+    callback = _resumable_eval_callback(EvalCallback)(venv, log_path=str(tmp_path / "eval"), resumed_at=200)
+    callback.init_callback(PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu"))
+    assert callback.best_mean_reward == 25.76  # a worse evaluation will not replace the best model
+    assert callback.evaluations_timesteps == [100, 200]  # the one after the checkpoint is redone
+    assert callback.evaluations_results == [[1.0, 2.0], [25.76, 25.76]]
+    assert callback.evaluations_successes == [[False, True], [True, True]]
+
+
+@pytest.mark.slow
+def test_interrupted_twice_the_run_keeps_every_evaluation_checkpoint_and_the_best_model(tmp_path):
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    run = tmp_path / "run"
+    total = 9000
+    first = [sys.executable, str(ROOT / "train" / "train.py"), str(ROOT / "configs" / "ppo_go_to_pose.yaml"),
+             "--run-dir", str(run), "--timesteps", str(total), "--no-progress",
+             *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]  # fmt: skip
+    resume = [sys.executable, str(ROOT / "train" / "train.py"), "--resume", str(run), "--no-progress"]
+    seen_checkpoints: set[str] = set()
+    evaluations_before = 0
+    for session, (args, sig) in enumerate([(first, signal.SIGINT), (resume, signal.SIGTERM), (resume, None)]):
+        process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        if sig is not None:
+            deadline = time.time() + 240
+            while (
+                time.time() < deadline
+                and len(set((run / "checkpoints").glob("model_*_steps.zip"))) <= len(seen_checkpoints) + 1
+            ):
+                time.sleep(0.2)
+            process.send_signal(sig)
+        output, _ = process.communicate(timeout=300)
+        assert process.returncode == (0 if sig is None else 128 + sig), (session, output.decode())
+        checkpoints = {p.name for p in (run / "checkpoints").glob("model_*_steps.zip")}
+        assert seen_checkpoints <= checkpoints, f"session {session} lost {seen_checkpoints - checkpoints}"
+        seen_checkpoints = checkpoints
+        with np.load(run / "eval" / "evaluations.npz") as data:
+            timesteps, results = data["timesteps"], data["results"]
+        assert len(timesteps) > evaluations_before, session  # every session adds, none replaces
+        assert np.all(np.diff(timesteps) > 0)
+        evaluations_before = len(timesteps)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["finished"] and total <= summary["timesteps"]
+    best = PPO.load(run / "best" / "best_model.zip", device="cpu")
+    assert best.num_timesteps == timesteps[int(np.argmax(results.mean(axis=1)))]  # the best over all sessions
     assert (run / "model.zip").exists()

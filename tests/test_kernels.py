@@ -128,11 +128,10 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
     assert not np.array_equal(paired[active], state[active])
 
 
-@pytest.mark.skipif(nb.config.NUMBA_NUM_THREADS < 2, reason="numba sees one core (a pinned process)")
 @pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
 def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator):
     rng = np.random.default_rng(5)
-    n = 301  # odd, and above the threshold where the threads start
+    n = 301  # odd, and above the size where the threads start: blocks of 150 and 151 rows
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
     command = rng.uniform(-0.7, 0.7, size=(n, 3)) * (1.0 if actuator == "ideal" else 20.0)
     active = rng.random(n) < 0.9

@@ -4,14 +4,17 @@
                           [--set key.path=value ...] [--no-progress]
     python train/train.py --resume DIR
 
-Ctrl-C or SIGTERM saves a checkpoint before exiting; ``--resume`` continues from the
-latest checkpoint to the configured total step count.
+Ctrl-C or SIGTERM saves a checkpoint before exiting (status 130 or 143); ``--resume`` continues
+from the latest checkpoint to the configured total step count, or starts a run whose start failed.
+The whole config is checked before any work (the run folder is created after): a bad key or value
+exits with status 2 and a message naming the file and the key.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -47,14 +50,20 @@ def main(argv: list[str] | None = None) -> int:
             if args.timesteps is not None:
                 overrides.append(f"total_timesteps={args.timesteps}")
             config = config_module.load(args.config, overrides)
+            config_module.check_runnable(config, str(args.config))
             run_dir = args.run_dir or new_run_dir(args.config)
         summary = train(config, run_dir, command, resume=bool(args.resume), progress_bar=not args.no_progress,
                         verbose=args.verbose)  # fmt: skip
     except (config_module.ConfigError, FileExistsError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before training started: no checkpoint yet
+        print("interrupted during start-up; a run folder left behind starts again with --resume", file=sys.stderr)
+        return 128 + signal.SIGINT
     print(json.dumps({"run_dir": str(run_dir), **summary}, indent=2))
-    return 0 if summary["finished"] else 130
+    if summary["finished"]:
+        return 0
+    return 128 + int(signal.Signals[summary["stopped_by"]]) if summary["stopped_by"] else 1
 
 
 if __name__ == "__main__":

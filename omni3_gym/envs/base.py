@@ -7,6 +7,7 @@ task observes and scores it, both as batched compiled calls (here a batch of one
 from __future__ import annotations
 
 import collections
+import dataclasses
 import inspect
 from typing import Any, ClassVar, SupportsFloat
 
@@ -16,7 +17,7 @@ from gymnasium import spaces
 
 from omni3_gym import kernels
 from omni3_gym.batch import RobotBatch
-from omni3_gym.params import LatencyParams, NoiseParams, ParameterSet, as_parameters
+from omni3_gym.params import PARAMETER_GROUPS, LatencyParams, NoiseParams, ParameterSet, as_parameters
 from omni3_gym.randomization import Randomization
 from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
 from omni3_gym.tasks.base import SUCCESS, TERMINATED, Task
@@ -29,7 +30,15 @@ def split_task_kwargs(task_class: type[Task], kwargs: dict[str, Any], owner: str
     accepted = set(inspect.signature(task_class.__init__).parameters) - {"self", "params", "dt"}
     unknown = sorted(set(kwargs) - accepted)
     if unknown:
-        raise TypeError(f"{owner} got unknown argument(s) {unknown}; task arguments: {sorted(accepted)}")
+        hints = []
+        for group, cls in PARAMETER_GROUPS.items():
+            named = [name for name in unknown if name in {f.name for f in dataclasses.fields(cls)}]
+            if named:
+                example = ", ".join(f"{name!r}: ..." for name in named)
+                kind = f"is a {group} parameter" if len(named) == 1 else f"are {group} parameters"
+                hints.append(f"{', '.join(named)} {kind}: pass {group}={{{example}}}")
+        hint = "; " + "; ".join(hints) if hints else ""
+        raise TypeError(f"{owner} got unknown argument(s) {unknown}{hint}; task arguments: {sorted(accepted)}")
     return kwargs
 
 

@@ -24,6 +24,12 @@ the key and the file.
 from __future__ import annotations
 
 import copy
+import difflib
+import inspect
+import math
+import re
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +38,29 @@ import yaml
 
 class ConfigError(ValueError):
     """A configuration that cannot be run; the message names the file and the key."""
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML with the numbers of YAML 1.2: ``3e-4`` and ``1e6`` are floats (YAML 1.1 reads them as strings)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+][0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def parse_yaml(text: str) -> Any:
+    """YAML as the configs are read: safe, with YAML 1.2 numbers."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 ALGORITHMS = ("ppo", "sac")
@@ -68,7 +97,7 @@ _SCHEMA: dict[str, Any] = {
 
 def _type_name(types: Any) -> str:
     types = types if isinstance(types, tuple) else (types,)
-    names = {dict: "mapping", bool: "boolean", int: "integer", float: "number", str: "string"}
+    names = {dict: "a mapping", bool: "a boolean", int: "an integer", float: "a number", str: "a string"}
     return " or ".join(names.get(t, t.__name__) for t in types)
 
 
@@ -81,9 +110,11 @@ def _check(node: Any, schema: dict[str, Any], where: str, source: str) -> None:
             raise ConfigError(f"{source}: unknown key '{path}'; known keys here: {sorted(schema)}")
         types, nested = schema[key]
         types_t = types if isinstance(types, tuple) else (types,)
+        if int in types_t and isinstance(value, float) and value.is_integer():
+            node[key] = value = int(value)  # 1e6 steps: scientific notation for a whole number
         ok = isinstance(value, types_t) and not (isinstance(value, bool) and bool not in types_t)
         if not ok:
-            raise ConfigError(f"{source}: '{path}' must be a {_type_name(types)}, got {value!r}")
+            raise ConfigError(f"{source}: '{path}' must be {_type_name(types)}, got {value!r}")
         if nested is not None and isinstance(value, dict):
             _check(value, nested, path, source)
 
@@ -139,13 +170,15 @@ def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]
     path = Path(path)
     source = str(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = parse_yaml(path.read_text())
     except FileNotFoundError as error:
         raise ConfigError(f"{source}: no such config file") from error
     except yaml.YAMLError as error:
         raise ConfigError(f"{source}: not valid YAML: {error}") from error
     if raw is None:
         raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: the config must be a mapping of keys to values, got a {type(raw).__name__}")
     for item in overrides or []:
         if "=" not in item:
             raise ConfigError(f"--set {item!r}: expected key.path=value")
@@ -156,7 +189,7 @@ def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"--set {item!r}: '{part}' is not a mapping")
-        node[parts[-1]] = yaml.safe_load(value)
+        node[parts[-1]] = parse_yaml(value)
     return validate(raw, source)
 
 
@@ -185,3 +218,93 @@ def sb3_kwargs(config: dict[str, Any]) -> dict[str, Any]:
 
 def dump(config: dict[str, Any], path: Path) -> None:
     path.write_text(yaml.safe_dump(config, sort_keys=False))
+
+
+def _accepts(annotation: Any, value: Any) -> bool | None:
+    """Whether ``value`` fits a simple annotation (int, float, bool, str, mappings, sequences, their
+    unions and Optional); None where the annotation says nothing checkable."""
+    if annotation is inspect.Parameter.empty or annotation is Any:
+        return None
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        verdicts = [_accepts(a, value) for a in typing.get_args(annotation)]
+        if any(v is True for v in verdicts):
+            return True
+        return None if any(v is None for v in verdicts) else False
+    if annotation is type(None):
+        return value is None
+    if annotation is bool:
+        return isinstance(value, bool)
+    if annotation is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if annotation is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if annotation is str:
+        return isinstance(value, str)
+    if annotation is dict or origin is dict:
+        return isinstance(value, dict)
+    if origin in (list, tuple) or annotation in (list, tuple):
+        return isinstance(value, (list, tuple))
+    return None
+
+
+_EXPECTED = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", dict: "a mapping"}
+
+
+def _describe(annotation: Any) -> str:
+    args = typing.get_args(annotation) if typing.get_origin(annotation) in (typing.Union, types.UnionType) else ()
+    names = [_EXPECTED[a] for a in (args or (annotation,)) if a in _EXPECTED]
+    if type(None) in args:
+        names.append("null")
+    return " or ".join(names) or str(annotation)
+
+
+def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
+    """What ``validate`` cannot see without the libraries: ``policy`` among the algorithm's policy
+    names, every ``algo_kwargs`` key in its constructor's signature with a value of its annotated
+    type, and ``env.kwargs`` accepted by the environment, which is built once and closed. Raises
+    ``ConfigError`` naming the file and the key path."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO, SAC
+
+    algo_class: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    policies = sorted(algo_class.policy_aliases)
+    if config["policy"] not in policies:
+        raise ConfigError(
+            f"{source}: 'policy' must be one of {policies} for {config['algo']}, got {config['policy']!r}"
+        )
+    signature = inspect.signature(algo_class.__init__)
+    try:
+        hints = typing.get_type_hints(algo_class.__init__)
+    except Exception:  # an annotation that does not resolve: check by the defaults' types only
+        hints = {}
+    reserved = {"self", "policy", "env", "seed", "device", "tensorboard_log", "verbose", "_init_setup_model"}
+    known = sorted(set(signature.parameters) - reserved)
+    for key, value in config["algo_kwargs"].items():
+        path = f"algo_kwargs.{key}"
+        if key in reserved:
+            raise ConfigError(f"{source}: '{path}' is set by the training script; remove it")
+        if key not in signature.parameters:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ConfigError(f"{source}: unknown key '{path}' for {config['algo']}{hint} (known: {known})")
+        annotation = hints.get(key, signature.parameters[key].annotation)
+        if key in ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"):
+            continue  # names of the schema, checked by validate and resolved by sb3_kwargs
+        if (
+            isinstance(value, float)
+            and value.is_integer()
+            and _accepts(annotation, int(value))
+            and not _accepts(annotation, value)
+        ):
+            config["algo_kwargs"][key] = value = int(value)  # n_steps: 2e3
+        if _accepts(annotation, value) is False:
+            raise ConfigError(f"{source}: '{path}' must be {_describe(annotation)}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{source}: '{path}' must be finite, got {value!r}")
+    try:
+        env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
+    except (TypeError, ValueError) as error:
+        cause = error.__cause__ or error  # gym.make re-raises a TypeError with its own suffix
+        raise ConfigError(f"{source}: 'env.kwargs' are not accepted by {config['env']['id']}: {cause}") from None
+    env.close()

@@ -9,6 +9,12 @@ A run folder holds::
     checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.pkl, model_replay_buffer_<...>.pkl
     model.zip          final model                  vecnormalize.pkl   final normalisation statistics
     summary.json       steps, wall-clock seconds, steps per second
+
+Every session of a run adds to it and loses nothing: ``--resume`` continues from the latest
+checkpoint, ``eval/evaluations.npz`` keeps the evaluations of all sessions, and the best model is
+replaced only by a better one than any earlier session's. A run that stops before its first
+checkpoint (a failed start, Ctrl-C) leaves its folder with ``config.yaml``: ``--resume`` on it starts
+the run from step 0 with that config.
 """
 
 from __future__ import annotations
@@ -68,10 +74,11 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
 
 
 class _StopOnSignal:
-    """Turns SIGINT and SIGTERM into a clean stop at the next environment step."""
+    """Turns SIGINT and SIGTERM into a clean stop at the next environment step; ``signum`` records which."""
 
     def __init__(self) -> None:
         self.requested = False
+        self.signum: int | None = None
         self._previous: dict[int, Any] = {}
 
     def __enter__(self) -> _StopOnSignal:
@@ -81,10 +88,79 @@ class _StopOnSignal:
 
     def _handle(self, signum: int, _frame: Any) -> None:
         self.requested = True
+        self.signum = signum
 
     def __exit__(self, *exc: Any) -> None:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
+
+
+def _resumable_eval_callback(eval_callback_class: Any) -> Any:
+    """SB3's EvalCallback that starts from the run's earlier evaluations, so that a resumed run keeps
+    their history in ``evaluations.npz`` and replaces the best model only with a better one."""
+
+    class ResumableEvalCallback(eval_callback_class):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: Any, resumed_at: int = 0, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.resumed_at = resumed_at
+
+        def _init_callback(self) -> None:
+            super()._init_callback()
+            history = Path(self.log_path + ".npz") if self.log_path is not None else None
+            if history is None or not history.exists():
+                return
+            with np.load(history) as data:
+                timesteps = [int(t) for t in data["timesteps"]]
+                results = [list(map(float, r)) for r in data["results"]]
+                lengths = [list(map(int, n)) for n in data["ep_lengths"]]
+                successes = [list(map(bool, k)) for k in data["successes"]] if "successes" in data else []
+            if results:
+                # the best model on disk came from one of these, even one after the checkpoint resumed from
+                self.best_mean_reward = max(float(np.mean(r)) for r in results)
+            # evaluations after the checkpoint belong to steps this session runs again
+            keep = [k for k, t in enumerate(timesteps) if t <= self.resumed_at]
+            self.evaluations_timesteps = [timesteps[k] for k in keep]
+            self.evaluations_results = [results[k] for k in keep]
+            self.evaluations_length = [lengths[k] for k in keep]
+            self.evaluations_successes = [successes[k] for k in keep if k < len(successes)]
+
+    return ResumableEvalCallback
+
+
+def expected_steps(config: dict[str, Any], remaining: int) -> int:
+    """The environment steps ``learn(remaining)`` will run: SB3 stops at the end of the collection
+    that reaches ``remaining``, a PPO rollout of ``n_steps`` per env or ``train_freq`` steps per env."""
+    kwargs = config["algo_kwargs"]
+    if config["algo"] == "ppo":
+        per_env = int(kwargs.get("n_steps", 2048))
+    else:
+        frequency = kwargs.get("train_freq", 1)
+        per_env = int(frequency[0] if isinstance(frequency, (list, tuple)) else frequency)
+        if isinstance(frequency, (list, tuple)) and frequency[1] != "step":
+            return remaining  # collections counted in episodes: their length is not known beforehand
+    chunk = per_env * config["n_envs"]
+    return -(-remaining // chunk) * chunk if remaining > 0 else 0
+
+
+def _progress_callback(base_callback: Any, total: int) -> Any:
+    """A progress bar on stderr over the steps this session runs (``expected_steps``)."""
+
+    class ProgressOnStderr(base_callback):  # type: ignore[misc, valid-type]
+        def _on_training_start(self) -> None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, file=sys.stderr, unit="step", unit_scale=True, dynamic_ncols=True)
+            self.start = self.num_timesteps
+
+        def _on_step(self) -> bool:
+            self.bar.n = min(self.num_timesteps - self.start, total)
+            self.bar.refresh()
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return ProgressOnStderr()
 
 
 def _make_envs(config: dict[str, Any], seed: int, n_envs: int, training: bool):
@@ -123,13 +199,16 @@ def train(
     algo_class: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
     n_envs = config["n_envs"]
     seed = config["seed"]
+    found = latest_checkpoint(run_dir) if resume else None
     if resume:
-        found = latest_checkpoint(run_dir)
-        if found is None:
-            raise FileNotFoundError(f"{run_dir}: no checkpoint to resume from (checkpoints/model_*_steps.zip)")
+        if not (run_dir / "config.yaml").exists():
+            raise FileNotFoundError(f"{run_dir}: not a run folder (no config.yaml); start a run with a config file")
     else:
         if run_dir.exists() and any(run_dir.iterdir()):
-            raise FileExistsError(f"{run_dir} exists and is not empty; a run never overwrites another")
+            raise FileExistsError(
+                f"{run_dir} exists and is not empty; a run never overwrites another: continue it with "
+                f"--resume {run_dir}, or give another --run-dir"
+            )
         run_dir.mkdir(parents=True, exist_ok=True)
         config_module.dump(config, run_dir / "config.yaml")
         (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
@@ -138,8 +217,8 @@ def train(
 
     venv = _make_envs(config, seed, n_envs, training=True)
     eval_env = _make_envs(config, seed + 1_000_000, min(config["eval"]["episodes"], 16), training=False)
-    if resume:
-        path, steps_done = found  # type: ignore[misc]
+    if found is not None:
+        path, steps_done = found
         stats = run_dir / "checkpoints" / f"model_vecnormalize_{steps_done}_steps.pkl"
         if isinstance(venv, VecNormalize) and stats.exists():
             venv = VecNormalize.load(str(stats), venv.venv)
@@ -177,8 +256,9 @@ def train(
     per_call = max(1, n_envs)
     callbacks = CallbackList([
         StopWhenAsked(),
-        EvalCallback(
+        _resumable_eval_callback(EvalCallback)(
             eval_env,
+            resumed_at=steps_done,
             callback_on_new_best=SaveNormalizationWithBest(),
             n_eval_episodes=config["eval"]["episodes"],
             eval_freq=max(1, config["eval"]["freq"] // per_call),
@@ -196,14 +276,15 @@ def train(
         ),
     ])  # fmt: skip
     remaining = config["total_timesteps"] - steps_done
+    if progress_bar and remaining > 0:
+        callbacks.callbacks.append(_progress_callback(BaseCallback, expected_steps(config, remaining)))
     start = time.perf_counter()
     with stopper:
         if remaining > 0:
             model.learn(
                 total_timesteps=remaining,
                 callback=callbacks,
-                progress_bar=progress_bar,
-                reset_num_timesteps=not resume,
+                reset_num_timesteps=found is None,
                 tb_log_name=config["algo"],
             )
     elapsed = time.perf_counter() - start
@@ -227,6 +308,7 @@ def train(
         "env_id": config["env"]["id"],
         "timesteps": steps,
         "finished": not interrupted,
+        "stopped_by": signal.Signals(stopper.signum).name if stopper.signum is not None else None,
         "wall_clock_seconds": previous.get("wall_clock_seconds", 0.0) + elapsed,
         "steps_per_second_this_session": (steps - steps_done) / elapsed if elapsed > 0 else None,
     }

@@ -93,14 +93,45 @@ def check_positive(name: str, value: Any) -> float:
     return float(value)
 
 
-def option_vector(options: Mapping[str, Any], key: str, size: int) -> np.ndarray | None:
-    """A finite float vector from ``reset(options=...)``, or None when absent."""
+START_SPEED_LIMIT = 10.0
+"""Bound of a start velocity given as a reset option, m/s per axis: ten times the Robotino's top speed."""
+START_YAW_RATE_LIMIT = 50.0
+"""Bound of a start yaw rate given as a reset option, rad/s."""
+POSE_LIMIT = 100.0
+"""Bound of a start position given as a reset option where the task has no arena, m per axis, and of any
+heading, rad."""
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def option_vector(
+    options: Mapping[str, Any], key: str, size: int, bounds: tuple[float, ...] | None = None
+) -> np.ndarray | None:
+    """A float vector (size,) from ``reset(options=...)``, or None when absent.
+
+    Each entry must be a real number (not a bool, complex or string), finite, and within ``bounds``
+    (one absolute bound per entry) where given; the error names the key and the entry.
+    """
     if key not in options or options[key] is None:
         return None
-    value = np.asarray(options[key], dtype=np.float64)
-    if value.shape != (size,) or not np.all(np.isfinite(value)):
-        raise ValueError(f"options[{key!r}] must be {size} finite numbers, got {options[key]!r}")
-    return value
+    given = options[key]
+    entries = list(given) if isinstance(given, (list, tuple, np.ndarray)) else None
+    if entries is None or np.ndim(given) != 1 or len(entries) != size:
+        raise ValueError(f"options[{key!r}] must be a sequence of {size} numbers, got {given!r}")
+    for k, entry in enumerate(entries):
+        if not _is_real(entry) or not math.isfinite(entry):
+            raise ValueError(f"options[{key!r}][{k}] must be a finite real number, got {entry!r}")
+        if bounds is not None and abs(entry) > bounds[k]:
+            raise ValueError(f"options[{key!r}][{k}] = {entry!r} is beyond its bound of ±{bounds[k]:g}")
+    return np.asarray(entries, dtype=np.float64)
+
+
+def start_velocity(options: Mapping[str, Any]) -> np.ndarray | None:
+    """The ``velocity`` reset option (world xd, yd m/s and yaw rate rad/s), bounded by
+    ``START_SPEED_LIMIT`` and ``START_YAW_RATE_LIMIT``."""
+    return option_vector(options, "velocity", 3, (START_SPEED_LIMIT, START_SPEED_LIMIT, START_YAW_RATE_LIMIT))
 
 
 def start_state(pose: Any, velocity: np.ndarray | None) -> np.ndarray:
@@ -170,7 +201,13 @@ class Task(ABC):
         docstring); ``measured is state`` when the sensing is ideal. ``table`` holds each robot's parameters."""
 
     def check_options(self, options: Mapping[str, Any] | None) -> Mapping[str, Any]:
-        options = options or {}
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise ValueError(
+                f"reset options must be a mapping of option names to values, e.g. {{'pose': [0, 0, 0]}}, "
+                f"got {type(options).__name__} {options!r}"
+            )
         unknown = sorted(set(options) - self.option_keys)
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown} for {self.name}; accepted: {sorted(self.option_keys)}")

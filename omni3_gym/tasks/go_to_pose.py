@@ -13,6 +13,7 @@ from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import (
     FIRST_TERM,
+    POSE_LIMIT,
     RESET,
     REWARD,
     SKIP,
@@ -23,6 +24,7 @@ from omni3_gym.tasks.base import (
     check_weights,
     option_vector,
     start_state,
+    start_velocity,
     wrap_angle,
     write_motion,
 )
@@ -199,9 +201,10 @@ class GoToPose(Task):
     def reset_row(
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
     ) -> np.ndarray:
-        pose = option_vector(options, "pose", 3)
-        velocity = option_vector(options, "velocity", 3)
-        goal = option_vector(options, "goal", 3)
+        bounds = (math.inf, math.inf, POSE_LIMIT)  # positions: the arena, checked below with its own message
+        pose = option_vector(options, "pose", 3, bounds)
+        velocity = start_velocity(options)
+        goal = option_vector(options, "goal", 3, bounds)
         # draws are made in a fixed order whether or not an option replaces them, so an option
         # changes only what it names
         sampled_pose = self._sample_pose(rng)

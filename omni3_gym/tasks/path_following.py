@@ -15,9 +15,11 @@ from omni3_gym.prefetch import prefetch_point
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
     FIRST_TERM,
+    POSE_LIMIT,
     RESET,
     REWARD,
     SKIP,
+    START_SPEED_LIMIT,
     STEP,
     SUCCESS,
     TERMINATED,
@@ -26,6 +28,7 @@ from omni3_gym.tasks.base import (
     check_weights,
     option_vector,
     start_state,
+    start_velocity,
     write_motion,
 )
 
@@ -329,8 +332,8 @@ class PathFollowing(Task):
     def reset_row(
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
     ) -> np.ndarray:
-        pose = option_vector(options, "pose", 3)
-        velocity = option_vector(options, "velocity", 3)
+        pose = option_vector(options, "pose", 3, (POSE_LIMIT, POSE_LIMIT, POSE_LIMIT))
+        velocity = start_velocity(options)
         polyline = buffers["path"][i]
         if "path" in options:
             length = self._path_from_option(rng, options["path"], polyline)
@@ -339,6 +342,8 @@ class PathFollowing(Task):
         speed = float(rng.uniform(*self.speed_range))
         if "speed" in options:
             speed = check_positive("options['speed']", options["speed"])
+            if speed > START_SPEED_LIMIT:
+                raise ValueError(f"options['speed'] = {speed!r} m/s is beyond its bound of {START_SPEED_LIMIT:g} m/s")
         noise = rng.normal(size=3) * self._noise_scale
         buffers["length"][i] = length
         buffers["speed_ref"][i] = speed

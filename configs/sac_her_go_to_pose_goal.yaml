@@ -1,13 +1,13 @@
 # SAC with hindsight experience replay on the goal-conditioned env and its sparse reward.
 #
 # The policy acts at 10 Hz (dt 0.1 s, ten 10 ms physics substeps: the default integration
-# step) over 40-step episodes, the default 4 s. Under a reward of -1 per step the values
-# HER propagates reach back gamma^k, so the control period sets how far a reached goal is
+# step) over 40-step episodes: the env's 4 s time limit at that dt. Under a reward of -1
+# per step the values HER propagates reach back gamma^k, so the control period sets how far a reached goal is
 # felt: at the default 50 Hz a 2 s approach is 100 steps and the same run reached 57 %
 # after 300 k steps; at 10 Hz it is 20 steps.
 env:
   id: Omni3GoToPoseGoal-v0
-  kwargs: {reward_type: sparse, dt: 0.1, substeps: 10, max_episode_steps: 40}
+  kwargs: {reward_type: sparse, dt: 0.1, substeps: 10}
 algo: sac
 policy: MultiInputPolicy
 n_envs: 4

@@ -153,7 +153,10 @@ class RobotBatch:
 
     def as_actions(self, action: Any) -> np.ndarray:
         """Actions as float64 (N, 3), or a ValueError that says what is wrong."""
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":  # bool, complex, strings, objects: nothing to convert silently
+            raise ValueError(f"action must hold real numbers (float), got dtype {raw.dtype}: {action!r}")
+        a = raw.astype(np.float64, copy=False)
         if a.shape == (3,) and self.n == 1:
             return a.reshape(1, 3)
         if a.shape != (self.n, 3):

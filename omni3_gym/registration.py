@@ -10,11 +10,13 @@ from typing import Any
 
 import gymnasium as gym
 
-# id -> (entry point, vector entry point, max_episode_steps)
-_TASKS: dict[str, tuple[str, str, int]] = {
-    "Omni3GoToPose": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.vector:GoToPoseVectorEnv", 500),
-    "Omni3PathFollowing": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.vector:PathFollowingVectorEnv", 3000),
-    "Omni3GoToPoseGoal": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.vector:GoToPoseGoalVectorEnv", 200),
+# id -> (entry point, vector entry point). No max_episode_steps: each env ends its episodes by its own
+# time limit in seconds (``time_limit``; 10 s, 60 s and 4 s), so that a change of dt keeps the duration;
+# ``gym.make(id, max_episode_steps=N)`` adds Gymnasium's TimeLimit of N steps on top.
+_TASKS: dict[str, tuple[str, str]] = {
+    "Omni3GoToPose": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.vector:GoToPoseVectorEnv"),
+    "Omni3PathFollowing": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.vector:PathFollowingVectorEnv"),
+    "Omni3GoToPoseGoal": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.vector:GoToPoseGoalVectorEnv"),
 }
 
 REALISTIC_NOISE: dict[str, float] = {
@@ -42,10 +44,10 @@ REALISTIC: dict[str, Any] = {
 }
 """The keyword arguments of every ``...Realistic-v0`` id (each can be overridden in ``gym.make``)."""
 
-_SPECS: dict[str, tuple[str, str, int, dict[str, Any]]] = {}
-for _task, (_entry, _vector, _steps) in _TASKS.items():
-    _SPECS[f"{_task}-v0"] = (_entry, _vector, _steps, {})
-    _SPECS[f"{_task}Realistic-v0"] = (_entry, _vector, _steps, REALISTIC)
+_SPECS: dict[str, tuple[str, str, dict[str, Any]]] = {}
+for _task, (_entry, _vector) in _TASKS.items():
+    _SPECS[f"{_task}-v0"] = (_entry, _vector, {})
+    _SPECS[f"{_task}Realistic-v0"] = (_entry, _vector, REALISTIC)
 
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 IDEAL_IDS: tuple[str, ...] = tuple(f"{task}-v0" for task in _TASKS)
@@ -53,12 +55,11 @@ REALISTIC_IDS: tuple[str, ...] = tuple(f"{task}Realistic-v0" for task in _TASKS)
 
 
 def register_envs() -> None:
-    for env_id, (entry_point, vector_entry_point, max_steps, kwargs) in _SPECS.items():
+    for env_id, (entry_point, vector_entry_point, kwargs) in _SPECS.items():
         if env_id not in gym.registry:
             gym.register(
                 id=env_id,
                 entry_point=entry_point,
                 vector_entry_point=vector_entry_point,
-                max_episode_steps=max_steps,
                 kwargs=dict(kwargs),
             )

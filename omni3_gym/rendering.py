@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Iterable
 
 import numpy as np
@@ -37,6 +38,10 @@ def wheel_positions(L: float) -> np.ndarray:
     return L * np.stack([-d[:, 1], d[:, 0]], axis=1)
 
 
+HEADLESS_DRIVERS = ("dummy", "offscreen")
+"""SDL video drivers that show nothing: a ``human`` window on them is drawn off-screen."""
+
+
 class Renderer:
     """Draws frames of ``size`` × ``size`` pixels; ``mode`` "rgb_array" or "human"."""
 
@@ -56,6 +61,12 @@ class Renderer:
         self.fps = fps
         if mode == "human":
             pygame.display.init()
+            driver = pygame.display.get_driver()
+            if driver in HEADLESS_DRIVERS:
+                sys.stderr.write(
+                    f"omni3_gym: render_mode='human' has no screen here (SDL video driver {driver!r}): the window "
+                    "is drawn off-screen; use render_mode='rgb_array' to get the frames\n"
+                )
             self.window = pygame.display.set_mode((size, size))
             pygame.display.set_caption("omni3_gym")
             self.clock = pygame.time.Clock()

@@ -31,7 +31,8 @@ class Omni3VectorEnv(VectorEnv):
 
     Args:
         num_envs: number of sub-environments.
-        max_episode_steps: time limit (steps); ``None`` for none. ``gym.make_vec`` passes the registered one.
+        max_episode_steps: a limit in steps on top of the env's ``time_limit`` (seconds): an episode ends
+            at the earlier of the two, as ``gym.make(id, max_episode_steps=N)`` does for the single env.
         render_index: the sub-environment ``render()`` draws.
         **env_kwargs: the single environment's arguments (``robot``, ``dt``, task options, ``render_mode``...).
     """
@@ -55,7 +56,8 @@ class Omni3VectorEnv(VectorEnv):
             isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
         ):
             raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
-        self.max_episode_steps = max_episode_steps
+        limits = [k for k in (max_episode_steps, proto.max_episode_steps) if k is not None]
+        self.max_episode_steps = min(limits) if limits else None
         if not 0 <= render_index < self.num_envs:
             raise ValueError(f"render_index must be in [0, {self.num_envs}), got {render_index!r}")
         self.render_index = render_index
@@ -148,7 +150,8 @@ class Omni3VectorEnv(VectorEnv):
         return self.batch.observation_rows(), self.batch.rewards.copy(), terminated, truncated, self._info()
 
     def time_limit_reached(self) -> np.ndarray:
-        """(N,) bool: the sub-envs whose episode has run ``max_episode_steps`` steps."""
+        """(N,) bool: the sub-envs whose episode has run ``max_episode_steps`` steps (the env's time limit,
+        or the ``max_episode_steps`` given if shorter)."""
         if self.max_episode_steps is None:
             return np.zeros(self.num_envs, dtype=bool)
         return self.elapsed >= self.max_episode_steps

@@ -1,6 +1,7 @@
 """Every registered environment against Gymnasium's and SB3's checks, and against the physics core."""
 
 import copy
+import math
 import pickle
 import warnings
 
@@ -261,3 +262,44 @@ def test_realistic_ids_with_every_option_run_a_million_random_steps_finite(env_i
                 raise AssertionError(f"{env_id}: non-finite output at step {t}")
         ends += int(np.sum(terminated | truncated))
     assert n * steps == 1_000_000 and ends > 0
+
+
+@pytest.mark.parametrize(
+    ("env_id", "seconds"), [("Omni3GoToPose-v0", 10.0), ("Omni3PathFollowing-v0", 60.0), ("Omni3GoToPoseGoal-v0", 4.0)]
+)
+@pytest.mark.parametrize("dt", [0.02, 0.05])
+def test_time_limits_are_in_seconds_whatever_dt(env_id, seconds, dt):
+    env = gym.make(env_id, dt=dt, substeps=max(1, round(dt / 0.01)))
+    assert env.unwrapped.dt == dt and env.unwrapped.time_limit == seconds
+    assert env.unwrapped.max_episode_steps == round(seconds / dt)
+    assert env.spec.max_episode_steps is None  # no step-counted TimeLimit from the registration
+    vec = gym.make_vec(
+        env_id, num_envs=2, vectorization_mode="vector_entry_point", dt=dt, substeps=max(1, round(dt / 0.01))
+    )
+    assert vec.max_episode_steps == round(seconds / dt)
+
+
+def _steps_to_truncation(env, limit=10_000):
+    env.reset(seed=0)
+    for k in range(1, limit + 1):
+        _, _, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.float32))
+        assert not terminated
+        if truncated:
+            return k
+    return None
+
+
+def test_the_env_truncates_after_its_time_limit_and_max_episode_steps_caps_it():
+    # goal-conditioned: never terminated, so only the limits end an episode
+    assert _steps_to_truncation(gym.make("Omni3GoToPoseGoal-v0", dt=0.04, substeps=4)) == 100  # 4 s
+    assert _steps_to_truncation(gym.make("Omni3GoToPoseGoal-v0", max_episode_steps=30)) == 30  # the earlier
+    assert _steps_to_truncation(gym.make("Omni3GoToPoseGoal-v0", max_episode_steps=900)) == 200
+    env = gym.make("Omni3GoToPoseGoal-v0", time_limit=math.inf, max_episode_steps=900)
+    assert _steps_to_truncation(env) == 900
+    assert _steps_to_truncation(gym.make("Omni3GoToPoseGoal-v0", time_limit=0.5)) == 25
+    vec = gym.make_vec(
+        "Omni3GoToPoseGoal-v0", num_envs=3, vectorization_mode="vector_entry_point", max_episode_steps=900
+    )
+    assert vec.max_episode_steps == 200
+    with pytest.raises(ValueError, match=r"time_limit must be a number of seconds > 0 \(math.inf for none\), got 0"):
+        gym.make("Omni3GoToPose-v0", time_limit=0)

@@ -73,7 +73,7 @@ def test_every_config_trains_evaluates_and_records(config_path, tmp_path, capsys
         assert (run / "best" / "vecnormalize.pkl").exists()  # the statistics that go with the best model
     assert evaluate_cli.main(["--run-dir", str(run), "--model", "final", "--episodes", "3", "--compare"]) == 0
     result = json.loads((run / "eval.json").read_text())
-    assert set(result["results"]) == {f"{result_algo(run)} (final)", "baseline"}
+    assert set(result["results"]) == {f"{result_algo(run)} (model.zip)", "baseline"}
     for summary in result["results"].values():
         assert summary["episodes"] == 3 and 0.0 <= summary["success_rate"] <= 1.0
     out = tmp_path / "rec"
@@ -269,3 +269,53 @@ def test_interrupted_twice_the_run_keeps_every_evaluation_checkpoint_and_the_bes
     best = PPO.load(run / "best" / "best_model.zip", device="cpu")
     assert best.num_timesteps == timesteps[int(np.argmax(results.mean(axis=1)))]  # the best over all sessions
     assert (run / "model.zip").exists()
+
+
+def test_a_folder_left_by_a_failed_start_is_resumed_from_step_zero(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    config = config_module.load(
+        ROOT / "configs" / "ppo_go_to_pose.yaml",
+        [s for s in small(ROOT / "configs" / "ppo_go_to_pose.yaml") if s != "--set"],
+    )
+    config_module.dump(config, run / "config.yaml")  # what a start that failed before its first checkpoint leaves
+    (run / "command.txt").write_text("train/train.py ...\n")
+    assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), "--run-dir", str(run)]) == 2
+    assert f"continue it with --resume {run}" in capsys.readouterr().err
+    assert train_cli.main(["--resume", str(run), "--timesteps", "256", "--no-progress"]) == 0
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["finished"] and summary["timesteps"] >= 256
+    assert (run / "model.zip").exists()
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_start_up_exits_130_without_a_traceback(tmp_path):
+    run = tmp_path / "run"
+    args = [sys.executable, str(ROOT / "train" / "train.py"), str(ROOT / "configs" / "ppo_go_to_pose.yaml"),
+            "--run-dir", str(run), "--no-progress"]  # fmt: skip
+    process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(1.5)  # importing torch and checking the config take longer than this
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 128 + signal.SIGINT, err.decode()
+    assert b"Traceback" not in err
+
+
+def test_corrupted_run_files_are_named_errors(tmp_path):
+    from omni3_gym.experiment.evaluation import DamagedFileError, load_run_policy
+
+    run = tmp_path / "run"
+    assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), "--run-dir", str(run), "--timesteps", "256",
+                           "--no-progress", *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]) == 0  # fmt: skip
+    stats = run / "vecnormalize.pkl"
+    stats.write_bytes(stats.read_bytes()[:100])  # truncated
+    with pytest.raises(DamagedFileError, match=r"vecnormalize.pkl: the VecNormalize statistics cannot be read"):
+        load_run_policy(run, "final")
+    (run / "model.zip").write_bytes(b"not a zip file")
+    with pytest.raises(DamagedFileError, match=r"model.zip: the model cannot be read"):
+        load_run_policy(run, "final")
+    with pytest.raises(FileNotFoundError, match="no checkpoint in .*checkpoints"):
+        import shutil
+
+        shutil.rmtree(run / "checkpoints")
+        load_run_policy(run, "latest")

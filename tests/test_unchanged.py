@@ -24,10 +24,18 @@ def assert_arrays_identical(prefix: str, arrays: dict) -> None:
         np.testing.assert_array_equal(arrays[key], FIXTURE[prefix + key], err_msg=prefix + key, strict=True)
 
 
+# at 561ada4 an episode's limit was counted in steps, whatever dt; it is now in seconds (10 s, 60 s, 4 s),
+# so a variant with another dt asks for the old step count explicitly
+STEPS_AT_561ADA4 = {"Omni3GoToPose-v0": 500, "Omni3PathFollowing-v0": 3000, "Omni3GoToPoseGoal-v0": 200}
+
+
 @pytest.mark.parametrize("variant", sorted(recorder.VARIANTS))
 @pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
 def test_single_env_rollouts_are_bit_identical(env_id, variant):
-    arrays = recorder.single_rollout(env_id, recorder.VARIANTS[variant], seed=3)
+    kwargs = dict(recorder.VARIANTS[variant])
+    if "dt" in kwargs:
+        kwargs["time_limit"] = STEPS_AT_561ADA4[env_id] * kwargs["dt"]
+    arrays = recorder.single_rollout(env_id, kwargs, seed=3)
     assert_arrays_identical(f"single/{env_id}/{variant}/", arrays)
 
 

@@ -7,7 +7,8 @@
              --env ID                  evaluate a run's policy on another id (same observation and action spaces)
              --set KEY=VALUE           override an env keyword argument (the value is read as YAML)
 
-Prints a table and writes eval.json (into the run folder, or to --out).
+Prints a table and writes eval.json into the run folder evaluated, or to --out (the baseline alone:
+only to --out). Each result is labelled with the model file it came from.
 """
 
 from __future__ import annotations
@@ -19,7 +20,15 @@ from typing import Any
 
 import yaml
 
-from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_scenarios, summarize, table, write_json
+from omni3_gym.experiment.evaluation import (
+    baseline_act,
+    load_run_policy,
+    model_label,
+    run_scenarios,
+    summarize,
+    table,
+    write_json,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,12 +68,12 @@ def main(argv: list[str] | None = None) -> int:
         else:
             if not args.run_dir:
                 parser.error("give --run-dir DIR, or --policy baseline --env ID")
-            make_act, config = load_run_policy(args.run_dir, args.model)
+            make_act, config, model_path = load_run_policy(args.run_dir, args.model)
             env_id, env_kwargs = config["env"]["id"], {**config["env"]["kwargs"], **overrides}
             if args.env and args.env != env_id:
                 env_id, env_kwargs = args.env, dict(overrides)
             episodes = run_scenarios(env_id, make_act, args.episodes, env_kwargs, options or None)
-            summaries[f"{config['algo']} ({args.model})"] = summarize(episodes)
+            summaries[model_label(args.run_dir, model_path, config["algo"])] = summarize(episodes)
         if args.policy == "baseline" or args.compare:
             episodes_b = run_scenarios(env_id, baseline_act, args.episodes, env_kwargs, options or None)
             summaries["baseline"] = summarize(episodes_b)
@@ -73,9 +82,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"{env_id}, {args.episodes} scenarios" + (f", options {options}" if options else ""))
     print(table(summaries))
-    out = args.out or (args.run_dir / "eval.json" if args.run_dir else Path(f"eval-{env_id}.json"))
-    write_json(out, {"env_id": env_id, "env_kwargs": env_kwargs, "options": options, "results": summaries})
-    print(f"wrote {out}")
+    # written only where asked (--out) or into the run folder evaluated; a baseline-only run writes nothing
+    out = args.out or (args.run_dir / "eval.json" if args.run_dir else None)
+    if out is not None:
+        write_json(out, {"env_id": env_id, "env_kwargs": env_kwargs, "options": options, "results": summaries})
+        print(f"wrote {out}")
     return 0
 
 

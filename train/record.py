@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from omni3_gym.experiment.evaluation import baseline_act, load_run_policy
+from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, model_label
 from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
 
 
@@ -47,11 +47,11 @@ def main(argv: list[str] | None = None) -> int:
         else:
             if not args.run_dir:
                 parser.error("give --run-dir DIR, or --policy baseline --env ID")
-            make_act, config = load_run_policy(args.run_dir, args.model)
+            make_act, config, model_path = load_run_policy(args.run_dir, args.model)
             env_id, env_kwargs = config["env"]["id"], config["env"]["kwargs"]
-            policies.append((config["algo"], make_act))
+            policies.append((config["algo"], model_label(args.run_dir, model_path, config["algo"]), make_act))
         if args.policy == "baseline" or args.compare:
-            policies.append(("baseline", baseline_act))
+            policies.append(("baseline", "baseline", baseline_act))
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -59,9 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     for scenario in args.scenarios:
         episodes, labels = [], []
-        for label, make_act in policies:
+        for name, label, make_act in policies:
             episode = rollout(env_id, make_act, scenario, env_kwargs, options or None, frames=not args.no_video)
-            stem = out_dir / f"{label}_scenario{scenario}"
+            stem = out_dir / f"{name}_scenario{scenario}"
             write_csv(stem.with_suffix(".csv"), episode["records"])
             if not args.no_video:
                 write_video(stem.with_suffix(f".{args.format}"), episode["frames"], 1.0 / episode["dt"])

@@ -18,11 +18,13 @@ import signal
 import sys
 from pathlib import Path
 
-from omni3_gym.experiment import config as config_module
-from omni3_gym.experiment.training import new_run_dir, train
-
 
 def main(argv: list[str] | None = None) -> int:
+    # imported here, so that Ctrl-C during the imports is handled as during the rest of the start-up
+    from omni3_gym.experiment import config as config_module
+    from omni3_gym.experiment.evaluation import DamagedFileError
+    from omni3_gym.experiment.training import new_run_dir, train
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", nargs="?", type=Path, help="YAML run config (see configs/)")
     parser.add_argument("--run-dir", type=Path, help="run folder (default runs/<config>-<time>); must be new or empty")
@@ -54,9 +56,12 @@ def main(argv: list[str] | None = None) -> int:
             run_dir = args.run_dir or new_run_dir(args.config)
         summary = train(config, run_dir, command, resume=bool(args.resume), progress_bar=not args.no_progress,
                         verbose=args.verbose)  # fmt: skip
-    except (config_module.ConfigError, FileExistsError, FileNotFoundError) as error:
+    except (config_module.ConfigError, DamagedFileError, FileExistsError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except OSError as error:  # a write that failed (a full disk): every file of the run is whole or absent
+        print(f"error: {error}; the checkpoints written before are intact: free space, then --resume", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:  # before training started: no checkpoint yet
         print("interrupted during start-up; a run folder left behind starts again with --resume", file=sys.stderr)
         return 128 + signal.SIGINT
@@ -67,4 +72,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # during the imports, before main's own handling
+        print("interrupted during start-up; nothing was written", file=sys.stderr)
+        sys.exit(128 + signal.SIGINT)

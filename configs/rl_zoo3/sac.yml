@@ -15,7 +15,7 @@ Omni3GoToPose-v0:
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # as configs/sac_her_go_to_pose_goal.yaml, which reached 100 % in 40 k steps; it acts at 10 Hz, so pass
-#   --env-kwargs dt:0.1 substeps:10 max_episode_steps:40
+#   --env-kwargs dt:0.1 substeps:10   (the env's 4 s are then 40 steps)
 Omni3GoToPoseGoal-v0:
   n_envs: 4
   n_timesteps: !!float 1e5

@@ -9,6 +9,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import inspect
+import math
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
@@ -42,11 +43,28 @@ def split_task_kwargs(task_class: type[Task], kwargs: dict[str, Any], owner: str
     return kwargs
 
 
+def episode_limit(time_limit: Any, dt: float) -> tuple[float, int | None]:
+    """``(time_limit, max_episode_steps)``: the episode's length in seconds and in control periods of
+    ``dt`` (rounded, at least one); ``math.inf`` for no limit, ``(inf, None)``."""
+    if (
+        isinstance(time_limit, bool)
+        or not isinstance(time_limit, (int, float, np.integer, np.floating))
+        or math.isnan(time_limit)
+        or time_limit <= 0
+    ):
+        raise ValueError(f"time_limit must be a number of seconds > 0 (math.inf for none), got {time_limit!r}")
+    if math.isinf(time_limit):
+        return math.inf, None
+    return float(time_limit), max(1, round(time_limit / dt))
+
+
 class Omni3Env(gym.Env):
     """Base of the robot's environments; see each registered environment for its documentation."""
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1 / DEFAULT_DT)}  # noqa: RUF012
     task_class: ClassVar[type[Task]]
+    default_time_limit: ClassVar[float]
+    """Episode length in seconds when ``time_limit`` is not given."""
 
     def __init__(
         self,
@@ -67,10 +85,14 @@ class Omni3Env(gym.Env):
         num_threads: int = 1,
         render_mode: str | None = None,
         render_size: int = 512,
+        time_limit: float | None = None,
         **task_kwargs: Any,
     ) -> None:
         self.simulator = Simulator(
             robot, dt, substeps, integrator, friction_iterations, actuator, motor, controller, num_threads
+        )
+        self.time_limit, self.max_episode_steps = episode_limit(
+            self.default_time_limit if time_limit is None else time_limit, self.simulator.dt
         )
         self.params = self.simulator.params
         latency = LatencyParams(action_delay=action_delay, observation_delay=observation_delay)
@@ -102,6 +124,7 @@ class Omni3Env(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
         self._batch.reset_rows(self._row0, (self.np_random,), self.task.check_options(options))
+        self._elapsed = 0
         self._trail.clear()
         self._trail.append((self._batch.state[0, 0], self._batch.state[0, 1]))
         if self.render_mode == "human":
@@ -113,12 +136,14 @@ class Omni3Env(gym.Env):
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self._batch.step(action)
+        self._elapsed += 1
         m = self._batch.metrics[0]
         if self.render_mode is not None:
             self._trail.append((self._batch.state[0, 0], self._batch.state[0, 1]))
             if self.render_mode == "human":
                 self.render()
-        return self._observation(), float(m[0]), bool(m[TERMINATED]), False, self._info()
+        truncated = self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps
+        return self._observation(), float(m[0]), bool(m[TERMINATED]), truncated, self._info()
 
     def _observation(self) -> Any:
         obs = self._batch.obs

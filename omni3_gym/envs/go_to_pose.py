@@ -54,7 +54,7 @@ class GoToPoseEnv(Omni3Env):
     ## Episode End
     Terminates on success (position error < 5 cm, heading error < 5°, speed
     < 5 cm/s; ``tolerances``) or on leaving the arena (|x| or |y| > arena_size/2).
-    Truncated by the time limit of the registration (500 steps = 10 s).
+    Truncated after ``time_limit`` seconds (default 10 s: 500 steps at the default dt).
 
     ## Info
     ``pose``, ``velocity`` (world), ``wheel_speed`` (rad/s), ``wheel_torque`` (N·m applied),
@@ -65,7 +65,8 @@ class GoToPoseEnv(Omni3Env):
     ``robot`` (``RobotParams``, mapping of its fields or preset name), ``dt`` (0.02 s),
     ``substeps`` (2), ``integrator`` ("rk4"), ``friction_iterations`` (16),
     ``arena_size`` (4 m), ``reward_type``, ``reward_weights``, ``tolerances``,
-    ``min_goal_distance``, ``start_margin``, ``render_mode``, ``render_size`` (512 px).
+    ``min_goal_distance``, ``start_margin``, ``render_mode``, ``render_size`` (512 px),
+    ``time_limit`` (10 s; ``math.inf`` for none; ``env.unwrapped.max_episode_steps`` is it in steps of dt).
 
     ## Drive, latency, sensing, randomisation
     ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
@@ -90,3 +91,4 @@ class GoToPoseEnv(Omni3Env):
     """
 
     task_class = GoToPose
+    default_time_limit = 10.0

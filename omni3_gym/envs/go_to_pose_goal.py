@@ -37,10 +37,10 @@ class GoToPoseGoalEnv(Omni3Env):
     ## Episode End
     Never terminated: success does not end the episode (staying at the goal is what
     earns reward), and neither does leaving the arena (under -1 per step, an early end
-    would reward leaving). The registration's time limit (200 steps = 4 s) truncates.
+    would reward leaving). Truncated after ``time_limit`` seconds (default 4 s: 200 steps at the default dt).
 
     ## Arguments
-    As ``Omni3GoToPose-v0`` without ``reward_weights`` and the speed tolerance.
+    As ``Omni3GoToPose-v0`` without ``reward_weights`` and the speed tolerance; ``time_limit`` (4 s).
 
     ## Drive, latency, sensing, randomisation
     ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
@@ -67,6 +67,7 @@ class GoToPoseGoalEnv(Omni3Env):
     """
 
     task_class = GoToPoseGoal
+    default_time_limit = 4.0
     task: GoToPoseGoal
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:

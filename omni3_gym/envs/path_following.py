@@ -49,8 +49,8 @@ class PathFollowingEnv(Omni3Env):
 
     ## Episode End
     Terminates with success after ``laps`` (1) laps of progress, or when the cross-track
-    error exceeds ``max_cross_track_error`` (0.5 m). Truncated at the registration's time
-    limit (3,000 steps = 60 s).
+    error exceeds ``max_cross_track_error`` (0.5 m). Truncated after ``time_limit`` seconds
+    (default 60 s: 3,000 steps at the default dt).
 
     ## Info
     As every robot env (``pose``, ``velocity``, ``wheel_speed``, ``wheel_torque``,
@@ -60,7 +60,7 @@ class PathFollowingEnv(Omni3Env):
     ## Arguments
     Simulator arguments as ``Omni3GoToPose-v0``; ``path_families``, ``speed`` (m/s or a
     (low, high) range, default (0.2, 0.8)), ``laps``, ``max_cross_track_error``,
-    ``lookahead``, ``start_noise``, ``reward_weights``.
+    ``lookahead``, ``start_noise``, ``reward_weights``; ``time_limit`` (60 s).
 
     ## Drive, latency, sensing, randomisation
     ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
@@ -85,3 +85,4 @@ class PathFollowingEnv(Omni3Env):
     """
 
     task_class = PathFollowing
+    default_time_limit = 60.0

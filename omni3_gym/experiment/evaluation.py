@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -22,8 +23,31 @@ EVAL_SEED = 10_000
 Act = Callable[[Any], np.ndarray]
 
 
-def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any]]:
-    """A factory ``make_act(venv) -> act(obs)`` for a trained run, and the run's config.
+class DamagedFileError(ValueError):
+    """A run's file that exists but cannot be read: truncated, overwritten, or not what its name says."""
+
+
+def read_or_explain(path: Path, what: str, read: Callable[[], Any]) -> Any:
+    """``read()``, or a ``DamagedFileError`` naming ``path`` and what it should hold."""
+    try:
+        return read()
+    except (
+        OSError,
+        EOFError,
+        ValueError,
+        KeyError,
+        AttributeError,
+        pickle.UnpicklingError,
+        zipfile.BadZipFile,
+    ) as error:
+        raise DamagedFileError(
+            f"{path}: the {what} cannot be read ({type(error).__name__}: {error}); the file is damaged or was "
+            "not written by this run: use another checkpoint (--model), or delete it and resume from an earlier one"
+        ) from error
+
+
+def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any], Path]:
+    """A factory ``make_act(venv) -> act(obs)`` for a trained run, the run's config, and the model file used.
 
     ``which``: ``best`` (the best evaluation checkpoint, falling back to ``final``), ``final``, or
     ``latest`` (the latest periodic checkpoint, e.g. of an interrupted run).
@@ -46,6 +70,11 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
         "latest": [] if found is None else [found[0]],
     }[which]
     path = next((p for p in candidates if p.exists()), None)
+    if path is None and which == "latest":
+        raise FileNotFoundError(
+            f"no checkpoint in {run_dir / 'checkpoints'} (model_<steps>_steps.zip); "
+            "--model best or final evaluates the run's saved models"
+        )
     if path is None:
         raise FileNotFoundError(f"no trained model in {run_dir} (looked for {', '.join(str(p) for p in candidates)})")
     algo: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
@@ -54,7 +83,7 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
         from omni3_gym.sb3 import make_sb3_vec_env
 
         env = make_sb3_vec_env(config["env"]["id"], 1, env_kwargs=config["env"]["kwargs"])  # HER needs one to load
-    model = algo.load(path, env=env, device="cpu")
+    model = read_or_explain(path, "model", lambda: algo.load(path, env=env, device="cpu"))
     normalizer = None
     stats = path.parent / "vecnormalize.pkl"  # the statistics saved with that model
     if which == "latest" or not (stats.exists() or (run_dir / "vecnormalize.pkl").exists()):
@@ -63,8 +92,7 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
     elif not stats.exists():
         stats = run_dir / "vecnormalize.pkl"
     if config["normalize"] and stats.exists():
-        with open(stats, "rb") as f:
-            normalizer = pickle.load(f)
+        normalizer = read_or_explain(stats, "VecNormalize statistics", lambda: pickle.loads(stats.read_bytes()))
         normalizer.training = False
         normalizer.norm_reward = False
 
@@ -77,7 +105,16 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
 
         return act
 
-    return make_act, config
+    return make_act, config, path
+
+
+def model_label(run_dir: Path, model_path: Path, algo: str) -> str:
+    """``ppo (best/best_model.zip)``: the algorithm and the model file, relative to the run folder."""
+    try:
+        shown = model_path.relative_to(run_dir)
+    except ValueError:
+        shown = model_path
+    return f"{algo} ({shown})"
 
 
 def baseline_act(venv: Any) -> Act:

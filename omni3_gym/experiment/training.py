@@ -20,6 +20,7 @@ the run from step 0 with that config.
 from __future__ import annotations
 
 import json
+import os
 import platform
 import re
 import signal
@@ -31,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from omni3_gym.experiment import config as config_module
+from omni3_gym.experiment.evaluation import DamagedFileError, read_or_explain
 
 
 def versions() -> dict[str, str]:
@@ -93,6 +95,47 @@ class _StopOnSignal:
     def __exit__(self, *exc: Any) -> None:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
+
+
+def _write_atomically(path: Path, write: Any) -> None:
+    """``write(temporary_path)``, then rename it to ``path``: a file of the run is whole or absent, even
+    when the disk fills or the process is killed while it is written."""
+    temporary = path.with_name(f".tmp-{path.name}")
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def save_checkpoint(model: Any, checkpoints: Path, steps: int, replay_buffer: bool) -> Path:
+    """Save the checkpoint of ``steps`` into ``checkpoints``: the replay buffer (SAC) and the VecNormalize
+    statistics first, the model last, each written whole (``_write_atomically``), so that a model file
+    marks a complete checkpoint. Returns the model's path."""
+    checkpoints.mkdir(parents=True, exist_ok=True)
+    if replay_buffer and getattr(model, "replay_buffer", None) is not None:
+        _write_atomically(
+            checkpoints / f"model_replay_buffer_{steps}_steps.pkl", lambda p: model.save_replay_buffer(str(p))
+        )
+    normalizer = model.get_vec_normalize_env()
+    if normalizer is not None:
+        _write_atomically(checkpoints / f"model_vecnormalize_{steps}_steps.pkl", lambda p: normalizer.save(str(p)))
+    path = checkpoints / f"model_{steps}_steps.zip"
+    # SB3 adds ".zip" to a name without it: the temporary name keeps the suffix
+    _write_atomically(path, lambda p: model.save(str(p)))
+    return path
+
+
+def _checkpoint_callback(base_callback: Any, every: int, checkpoints: Path, replay_buffer: bool) -> Any:
+    """A checkpoint (``save_checkpoint``) every ``every`` calls, as SB3's CheckpointCallback but whole."""
+
+    class WholeCheckpoints(base_callback):  # type: ignore[misc, valid-type]
+        def _on_step(self) -> bool:
+            if self.n_calls % every == 0:
+                save_checkpoint(self.model, checkpoints, self.num_timesteps, replay_buffer)
+            return True
+
+    return WholeCheckpoints()
 
 
 def _resumable_eval_callback(eval_callback_class: Any) -> Any:
@@ -192,7 +235,7 @@ def train(
 ) -> dict[str, Any]:
     """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the summary."""
     from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     run_dir = Path(run_dir)
@@ -220,12 +263,19 @@ def train(
     if found is not None:
         path, steps_done = found
         stats = run_dir / "checkpoints" / f"model_vecnormalize_{steps_done}_steps.pkl"
-        if isinstance(venv, VecNormalize) and stats.exists():
-            venv = VecNormalize.load(str(stats), venv.venv)
-        model = algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        if isinstance(venv, VecNormalize) and not stats.exists():
+            raise DamagedFileError(
+                f"{path}: its VecNormalize statistics {stats.name} are missing; delete the checkpoint to resume "
+                "from the one before"
+            )
+        if isinstance(venv, VecNormalize):
+            venv = read_or_explain(stats, "VecNormalize statistics", lambda: VecNormalize.load(str(stats), venv.venv))
+        model = read_or_explain(
+            path, "model", lambda: algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        )
         buffer = run_dir / "checkpoints" / f"model_replay_buffer_{steps_done}_steps.pkl"
         if config["algo"] == "sac" and buffer.exists():
-            model.load_replay_buffer(buffer)
+            read_or_explain(buffer, "replay buffer", lambda: model.load_replay_buffer(buffer))
     else:
         kwargs = config_module.sb3_kwargs(config)
         model = algo_class(
@@ -267,12 +317,11 @@ def train(
             deterministic=True,
             verbose=verbose,
         ),
-        CheckpointCallback(
-            save_freq=max(1, config["checkpoint"]["freq"] // per_call),
-            save_path=str(run_dir / "checkpoints"),
-            name_prefix="model",
-            save_replay_buffer=config["algo"] == "sac",
-            save_vecnormalize=True,
+        _checkpoint_callback(
+            BaseCallback,
+            max(1, config["checkpoint"]["freq"] // per_call),
+            run_dir / "checkpoints",
+            config["algo"] == "sac",
         ),
     ])  # fmt: skip
     remaining = config["total_timesteps"] - steps_done
@@ -291,17 +340,11 @@ def train(
     interrupted = stopper.requested
     steps = int(model.num_timesteps)
     if interrupted:
-        checkpoints = run_dir / "checkpoints"
-        checkpoints.mkdir(exist_ok=True)
-        model.save(checkpoints / f"model_{steps}_steps.zip")
-        if isinstance(venv, VecNormalize):
-            venv.save(str(checkpoints / f"model_vecnormalize_{steps}_steps.pkl"))
-        if config["algo"] == "sac":
-            model.save_replay_buffer(checkpoints / f"model_replay_buffer_{steps}_steps.pkl")
+        save_checkpoint(model, run_dir / "checkpoints", steps, config["algo"] == "sac")
     else:
-        model.save(run_dir / "model.zip")
         if isinstance(venv, VecNormalize):
-            venv.save(str(run_dir / "vecnormalize.pkl"))
+            _write_atomically(run_dir / "vecnormalize.pkl", lambda p: venv.save(str(p)))
+        _write_atomically(run_dir / "model.zip", lambda p: model.save(str(p)))
     previous = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
     summary = {
         "algo": config["algo"],

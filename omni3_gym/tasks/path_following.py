@@ -258,7 +258,7 @@ class PathFollowing(Task):
         reward_weights: Mapping[str, float] | None = None,
     ) -> None:
         super().__init__(params, dt)
-        families = tuple(path_families)
+        families = (path_families,) if isinstance(path_families, str) else tuple(path_families)
         if not families:
             raise ValueError("path_families must name at least one family")
         for family in families:

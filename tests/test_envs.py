@@ -303,3 +303,21 @@ def test_the_env_truncates_after_its_time_limit_and_max_episode_steps_caps_it():
     assert vec.max_episode_steps == 200
     with pytest.raises(ValueError, match=r"time_limit must be a number of seconds > 0 \(math.inf for none\), got 0"):
         gym.make("Omni3GoToPose-v0", time_limit=0)
+
+
+@pytest.mark.parametrize(
+    ("action", "dtype"),
+    [([True, False, True], "bool"), ([0.1 + 1j, 0, 0], "complex128"), (["0.1", "0", "0"], "<U3")],
+)
+def test_actions_that_are_not_real_numbers_are_refused(action, dtype):
+    env = gym.make("Omni3GoToPose-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action must hold real numbers \\(float\\), got dtype {dtype}"):
+        env.unwrapped.step(np.array(action))
+
+
+def test_path_families_takes_one_family_as_a_string():
+    env = gym.make("Omni3PathFollowing-v0", path_families="circle")
+    assert env.unwrapped.task.path_families == ("circle",)
+    with pytest.raises(ValueError, match="unknown path family 'spiral'"):
+        gym.make("Omni3PathFollowing-v0", path_families="spiral")

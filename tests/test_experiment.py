@@ -319,3 +319,17 @@ def test_corrupted_run_files_are_named_errors(tmp_path):
 
         shutil.rmtree(run / "checkpoints")
         load_run_policy(run, "latest")
+
+
+def test_the_progress_bar_counts_the_steps_the_session_really_runs(tmp_path, capsys):
+    from omni3_gym.experiment.training import expected_steps
+
+    ppo = config_module.load(ROOT / "configs" / "ppo_go_to_pose.yaml", ["n_envs=16", "algo_kwargs.n_steps=128"])
+    assert expected_steps(ppo, 1_500_000) == 1_501_184  # 733 rollouts of 16 x 128, as SB3 runs them
+    sac = config_module.load(ROOT / "configs" / "sac_go_to_pose.yaml", ["n_envs=4"])
+    assert expected_steps(sac, 1001) == 1004
+    run = tmp_path / "run"
+    flags = ["--run-dir", str(run), "--timesteps", "300", *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]
+    assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), *flags]) == 0
+    out, err = capsys.readouterr()
+    assert "512/512" in err and "512/512" not in out  # on stderr, to the real total: two rollouts of 4 x 64

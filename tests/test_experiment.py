@@ -40,6 +40,13 @@ def small(config_path: Path) -> list[str]:
     return [item for s in sets for item in ("--set", s)]
 
 
+def small_run_command(run: Path, total: int) -> list[str]:
+    """The command line of a small PPO go-to-pose run of ``total`` steps into ``run``."""
+    config = ROOT / "configs" / "ppo_go_to_pose.yaml"
+    return [sys.executable, str(ROOT / "train" / "train.py"), str(config), "--run-dir", str(run),
+            "--timesteps", str(total), "--no-progress", *small(config)]  # fmt: skip
+
+
 def test_there_are_the_five_documented_configs():
     names = {p.name for p in CONFIGS}
     assert {
@@ -143,9 +150,7 @@ def test_a_run_never_overwrites_another(tmp_path):
 def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
     run = tmp_path / "run"
     total = 6000
-    args = [sys.executable, str(ROOT / "train" / "train.py"), str(ROOT / "configs" / "ppo_go_to_pose.yaml"),
-            "--run-dir", str(run), "--timesteps", str(total), "--no-progress",
-            *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]  # fmt: skip
+    args = small_run_command(run, total)
     process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     deadline = time.time() + 240
     while time.time() < deadline and not any((run / "checkpoints").glob("model_*_steps.zip")):
@@ -238,9 +243,7 @@ def test_interrupted_twice_the_run_keeps_every_evaluation_checkpoint_and_the_bes
 
     run = tmp_path / "run"
     total = 9000
-    first = [sys.executable, str(ROOT / "train" / "train.py"), str(ROOT / "configs" / "ppo_go_to_pose.yaml"),
-             "--run-dir", str(run), "--timesteps", str(total), "--no-progress",
-             *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]  # fmt: skip
+    first = small_run_command(run, total)
     resume = [sys.executable, str(ROOT / "train" / "train.py"), "--resume", str(run), "--no-progress"]
     seen_checkpoints: set[str] = set()
     evaluations_before = 0

@@ -361,50 +361,61 @@ def wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
 
 
 @_inline
-def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):  # pragma: no cover - compiled
-    """The smooth part of one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3).
-
-    RK4 advances everything; semi-implicit Euler advances the velocity only (the pose
-    follows from the velocity after friction, in ``_finish_substep``). (t1, t2, t3) are the
-    wheels' commands, turned into torques at every stage by the drive.
-    """
+def _rk4_smooth(kp, code, drive, held, h, q):  # pragma: no cover - compiled
+    """RK4 over one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3), the drive's ``held``
+    inputs (``_held``) turned into torques at every stage."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
-    held = _held(drive, drive_state, t1, t2, t3)
-    if integrator == RK4:
-        # stage 1
-        a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, held, th, xd, yd, thd)
-        # stage 2
-        hh = 0.5 * h
-        th2 = th + hh * thd
-        xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
-        a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, held, th2, xd2, yd2, thd2)
-        # stage 3
-        th3 = th + hh * thd2
-        xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
-        a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, held, th3, xd3, yd3, thd3)
-        # stage 4
-        th4 = th + h * thd3
-        xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
-        a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, held, th4, xd4, yd4, thd4)
-        h6 = h / 6.0
-        return (
-            x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
-            y + h6 * (yd + 2.0 * yd2 + 2.0 * yd3 + yd4),
-            th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4),
-            xd + h6 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
-            yd + h6 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y),
-            thd + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
-            p1 + h6 * (w1a + 2.0 * w2a + 2.0 * w3a + w4a),
-            p2 + h6 * (w1b + 2.0 * w2b + 2.0 * w3b + w4b),
-            p3 + h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c),
-        )
+    # stage 1
+    a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, held, th, xd, yd, thd)
+    # stage 2
+    hh = 0.5 * h
+    th2 = th + hh * thd
+    xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
+    a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, held, th2, xd2, yd2, thd2)
+    # stage 3
+    th3 = th + hh * thd2
+    xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
+    a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, held, th3, xd3, yd3, thd3)
+    # stage 4
+    th4 = th + h * thd3
+    xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
+    a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, held, th4, xd4, yd4, thd4)
+    h6 = h / 6.0
+    return (
+        x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
+        y + h6 * (yd + 2.0 * yd2 + 2.0 * yd3 + yd4),
+        th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4),
+        xd + h6 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
+        yd + h6 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y),
+        thd + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
+        p1 + h6 * (w1a + 2.0 * w2a + 2.0 * w3a + w4a),
+        p2 + h6 * (w1b + 2.0 * w2b + 2.0 * w3b + w4b),
+        p3 + h6 * (w1c + 2.0 * w2c + 2.0 * w3c + w4c),
+    )
+
+
+@_inline
+def _euler_smooth(kp, code, drive, held, h, q):  # pragma: no cover - compiled
+    """Semi-implicit Euler's smooth part: the velocity only (the pose follows from the velocity after
+    friction, in ``_finish_substep``)."""
+    x, y, th, xd, yd, thd, p1, p2, p3 = q
     s, c = math.sin(th), math.cos(th)
+    t1, t2, t3 = held[0], held[1], held[2]  # the torques of the ideal drive
     if drive != IDEAL:
         inv_r = kp[Col.inv_r]
         u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
         t1, t2, t3 = _drive_torques(kp, drive, held, u1 * inv_r, u2 * inv_r, u3 * inv_r)
     ax, ay, at = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return x, y, th, xd + h * ax, yd + h * ay, thd + h * at, p1, p2, p3
+
+
+@_inline
+def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):  # pragma: no cover - compiled
+    """The smooth part of one substep of ``q`` by ``integrator``; (t1, t2, t3) are the wheels' commands."""
+    held = _held(drive, drive_state, t1, t2, t3)
+    if integrator == RK4:
+        return _rk4_smooth(kp, code, drive, held, h, q)
+    return _euler_smooth(kp, code, drive, held, h, q)
 
 
 @_inline
@@ -588,14 +599,18 @@ def _make_stepper(code: int, integrator: int, drive: int):
             qa, qb = _load(state_a), _load(state_b)
             for k in range(substeps):
                 tick = k % update_every
-                _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
-                _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
-                qa = _smooth_substep(
-                    kp_a, code, integrator, drive, drive_a, h, qa, command_a[0], command_a[1], command_a[2]
-                )
-                qb = _smooth_substep(
-                    kp_b, code, integrator, drive, drive_b, h, qb, command_b[0], command_b[1], command_b[2]
-                )
+                if drive != IDEAL:
+                    _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
+                    _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
+                held_a = _held(drive, drive_a, command_a[0], command_a[1], command_a[2])
+                held_b = _held(drive, drive_b, command_b[0], command_b[1], command_b[2])
+                # a branch on a constant: numba drops the other before inlining, so it costs no compile time
+                if integrator == RK4:
+                    qa = _rk4_smooth(kp_a, code, drive, held_a, h, qa)
+                    qb = _rk4_smooth(kp_b, code, drive, held_b, h, qb)
+                else:
+                    qa = _euler_smooth(kp_a, code, drive, held_a, h, qa)
+                    qb = _euler_smooth(kp_b, code, drive, held_b, h, qb)
                 va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
                 if implicit:
                     va, vb = implicit_friction_two(

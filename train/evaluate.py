@@ -14,12 +14,12 @@ only to --out). Each result is labelled with the model file it came from.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from omni3_gym.experiment.config import parse_yaml
 from omni3_gym.experiment.evaluation import (
     baseline_act,
     load_run_policy,
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         key, sep, value = item.partition("=")
         if not sep or not key:
             parser.error(f"--set takes KEY=VALUE, got {item!r}")
-        overrides[key] = yaml.safe_load(value)
+        overrides[key] = parse_yaml(value)  # YAML 1.2 numbers, as in the configs (1e-3 is a float)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
     options: dict[str, Any] = {}
@@ -91,4 +91,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted: the evaluation was not finished; nothing more was written", file=sys.stderr)
+        sys.exit(128 + signal.SIGINT)

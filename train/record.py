@@ -11,6 +11,7 @@ Scenario k is the evaluation scenario k (seed 10000 + k), as in evaluate.py.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -76,4 +77,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted: the recording was not finished; nothing more was written", file=sys.stderr)
+        sys.exit(128 + signal.SIGINT)

@@ -188,10 +188,40 @@ class RobotBatch:
         self.simulator.step_inplace(
             self.state, self.command, self._all_rows if active is None else active, self.kernel_table, self.drive_state
         )
-        self._measure(mode)
-        self.task.evaluate(
-            self.state, self.measurement, self.action, self.kernel_table, self.buffers, mode, self.obs, self.metrics
+        threads = self.simulator.num_threads
+        if threads > 1 and self.n >= kernels.PARALLEL_MIN_ROWS * threads:
+            # measure and score blocks of rows on the simulator's threads (the kernels release the GIL)
+            bounds = np.linspace(0, self.n, threads + 1).astype(np.int64)
+            list(
+                kernels.thread_pool(threads).map(
+                    lambda lo, hi: self._observe_rows(slice(lo, hi), mode), bounds[:-1], bounds[1:]
+                )
+            )
+        else:
+            self._observe_rows(slice(None), mode)
+
+    def _observe_rows(self, rows: slice, mode: np.ndarray) -> None:
+        """Measure and score the block ``rows`` of the batch: every kernel works row by row, so a block is
+        the same computation on views of every array (a shared one-row table is passed whole)."""
+        table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
+        state, mode_rows = self.state[rows], mode[rows]
+        if self.sensing:
+            sense(
+                table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
+                self.sensor_state[rows], self.measured[rows],
+            )  # fmt: skip
+        if self.observation_ring is not None:
+            delay_rows(
+                self.measured[rows], self.observation_ring[rows], self.steps[rows], table, OBSERVATION_DELAY,
+                mode_rows, self.measurement[rows],
+            )  # fmt: skip
+        # with ideal sensing the measurement is the state itself, and the task must see the same object
+        measurement = state if self.measurement is self.state else self.measurement[rows]
+        obs: Any = (
+            {key: value[rows] for key, value in self.obs.items()} if isinstance(self.obs, dict) else self.obs[rows]
         )
+        buffers = {key: value[rows] for key, value in self.buffers.items()}
+        self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, self.metrics[rows])
 
     def _measure(self, mode: np.ndarray) -> None:
         if self.sensing:

@@ -659,7 +659,8 @@ def step_batch(
     )
 
 
-def _pool(threads: int) -> ThreadPoolExecutor:
+def thread_pool(threads: int) -> ThreadPoolExecutor:
+    """The process's pool of ``threads`` threads for blocks of rows (the simulator's and the batch's)."""
     if threads not in _POOLS:
         _POOLS[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="omni3-step")
     return _POOLS[threads]
@@ -694,7 +695,7 @@ def step_batch_threaded(
             rows, h, substeps, update_every, iterations, state[lo:hi], command[lo:hi], drive_state[lo:hi], active[lo:hi]
         )
 
-    results = list(_pool(threads).map(block, bounds[:-1], bounds[1:]))
+    results = list(thread_pool(threads).map(block, bounds[:-1], bounds[1:]))
     for lo, (status, index) in zip(bounds[:-1], results, strict=True):
         if status != OK:  # a flat index into the block's state (9 a row) or commands (3 a row)
             return status, index + int(lo) * (3 if status in (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) else 9)

@@ -113,3 +113,24 @@ def test_goal_vector_env_compute_reward_is_batched():
     reward = envs.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], None)
     assert reward.shape == (4,)
     np.testing.assert_array_equal(envs.unwrapped.compute_reward(obs["achieved_goal"], obs["achieved_goal"], None), 0)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_two_threads_give_the_vector_env_of_one_bit_for_bit(env_id):
+    # the physics, the sensors and the task's scoring run in blocks of rows on two threads
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, size=(120, 301, 3)).astype(np.float32)
+    runs = []
+    for threads in (1, 2):
+        envs = gym.make_vec(env_id, num_envs=301, vectorization_mode="vector_entry_point", num_threads=threads)
+        out = [envs.reset(seed=4)[0]]
+        for a in actions:
+            obs, reward, terminated, truncated, info = envs.step(a)
+            out += [obs, reward, terminated, truncated, info["pose"], info["is_success"]]
+        runs.append(out)
+    for one, two in zip(*runs, strict=True):
+        if isinstance(one, dict):
+            for key in one:
+                np.testing.assert_array_equal(one[key], two[key])
+        else:
+            np.testing.assert_array_equal(one, two)

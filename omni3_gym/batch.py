@@ -188,17 +188,13 @@ class RobotBatch:
         self.simulator.step_inplace(
             self.state, self.command, self._all_rows if active is None else active, self.kernel_table, self.drive_state
         )
-        threads = self.simulator.num_threads
-        if threads > 1 and self.n >= kernels.PARALLEL_MIN_ROWS * threads:
-            # measure and score blocks of rows on the simulator's threads (the kernels release the GIL)
-            bounds = np.linspace(0, self.n, threads + 1).astype(np.int64)
-            list(
-                kernels.thread_pool(threads).map(
-                    lambda lo, hi: self._observe_rows(slice(lo, hi), mode), bounds[:-1], bounds[1:]
-                )
-            )
-        else:
-            self._observe_rows(slice(None), mode)
+        self._observe(mode)
+
+    def _observe(self, mode: np.ndarray) -> None:
+        """Measure and score the rows ``mode`` names, in blocks of rows on the simulator's threads."""
+        kernels.in_row_blocks(
+            self.n, self.simulator.num_threads, lambda lo, hi: self._observe_rows(slice(lo, hi), mode)
+        )
 
     def _observe_rows(self, rows: slice, mode: np.ndarray) -> None:
         """Measure and score the block ``rows`` of the batch: every kernel works row by row, so a block is
@@ -222,29 +218,6 @@ class RobotBatch:
         )
         buffers = {key: value[rows] for key, value in self.buffers.items()}
         self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, self.metrics[rows])
-
-    def _measure(self, mode: np.ndarray) -> None:
-        if self.sensing:
-            sense(
-                self.kernel_table,
-                self.state,
-                mode,
-                self.simulator.dt,
-                self.odometry,
-                self.rng_state,
-                self.sensor_state,
-                self.measured,
-            )
-        if self.observation_ring is not None:
-            delay_rows(
-                self.measured,
-                self.observation_ring,
-                self.steps,
-                self.kernel_table,
-                OBSERVATION_DELAY,
-                mode,
-                self.measurement,
-            )
 
     def reset_rows(
         self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping[str, Any]
@@ -275,10 +248,7 @@ class RobotBatch:
             delay_rows(
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
             )
-        self._measure(mode)
-        self.task.evaluate(
-            self.state, self.measurement, self.action, self.kernel_table, self.buffers, mode, self.obs, self.metrics
-        )
+        self._observe(mode)
 
     # --- read-outs ---------------------------------------------------------------------------
     @property

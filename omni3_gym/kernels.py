@@ -30,8 +30,9 @@ function's whole IR at every call site. First use of a configuration compiles in
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -573,10 +574,13 @@ def _make_stepper(code: int, integrator: int, drive: int):
     """
 
     @compiled
-    def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
-        status, index = validate_batch(table, drive, state, command, active)
-        if status != OK:
-            return status, index
+    def stepper(
+        table, h, substeps, update_every, iterations, state, command, drive_state, active, check
+    ):  # pragma: no cover
+        if check:  # False where the caller validated the whole batch already
+            status, index = validate_batch(table, drive, state, command, active)
+            if status != OK:
+                return status, index
         rows = active_rows(active)
         n_rows = rows.shape[0]
         bad = np.empty(n_rows, dtype=np.int64)
@@ -631,6 +635,8 @@ def _make_stepper(code: int, integrator: int, drive: int):
     return stepper
 
 
+T = TypeVar("T")
+
 _STEPPERS: dict[tuple[int, int, int], Any] = {}
 
 
@@ -655,7 +661,7 @@ def step_batch(
     Validation runs before any robot is stepped.
     """
     return _stepper(code, integrator, drive)(
-        table, h, substeps, update_every, iterations, state, command, drive_state, active
+        table, h, substeps, update_every, iterations, state, command, drive_state, active, True
     )
 
 
@@ -669,36 +675,40 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
+def in_row_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[tuple[int, T]]:
+    """``work(lo, hi)`` on contiguous blocks of ``n`` rows, one per thread of ``threads``, as
+    ``[(lo, result)]``; a single block on this thread where fewer than ``PARALLEL_MIN_ROWS`` rows
+    would fall to each. The compiled kernels release the GIL, so the blocks run at once."""
+    if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
+        return [(0, work(0, n))]
+    bounds = [int(b) for b in np.linspace(0, n, threads + 1)]
+    return list(zip(bounds[:-1], thread_pool(threads).map(work, bounds[:-1], bounds[1:]), strict=True))
+
+
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads
 ):
-    """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows: the same result,
-    bit for bit (a robot's step does not depend on which robot it is paired with).
+    """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows (``in_row_blocks``):
+    the same result, bit for bit (a robot's step does not depend on which robot it is paired with).
 
-    The compiled stepper releases the GIL, so the blocks run at once. Validation of the whole batch
-    comes first, as in ``step_batch``; a non-finite result is reported at the first offending row.
+    Validation of the whole batch comes first, as in ``step_batch``; a non-finite result is reported at
+    the first offending row.
     """
-    n = state.shape[0]
-    if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
-        return step_batch(
-            table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
-        )
     status, index = validate_batch(table, drive, state, command, active)
     if status != OK:
         return status, index
     stepper = _stepper(code, integrator, drive)
-    bounds = np.linspace(0, n, threads + 1).astype(np.int64)
 
     def block(lo: int, hi: int) -> tuple[int, int]:
         rows = table[lo:hi] if table.shape[0] > 1 else table
         return stepper(
-            rows, h, substeps, update_every, iterations, state[lo:hi], command[lo:hi], drive_state[lo:hi], active[lo:hi]
-        )
+            rows, h, substeps, update_every, iterations, state[lo:hi], command[lo:hi], drive_state[lo:hi],
+            active[lo:hi], False,
+        )  # fmt: skip
 
-    results = list(thread_pool(threads).map(block, bounds[:-1], bounds[1:]))
-    for lo, (status, index) in zip(bounds[:-1], results, strict=True):
-        if status != OK:  # a flat index into the block's state (9 a row) or commands (3 a row)
-            return status, index + int(lo) * (3 if status in (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) else 9)
+    for lo, (status, index) in in_row_blocks(state.shape[0], threads, block):
+        if status != OK:  # NONFINITE_RESULT: a flat index into the block's state, 9 entries a row
+            return status, index + lo * 9
     return OK, -1
 
 

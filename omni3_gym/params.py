@@ -46,12 +46,17 @@ FRICTION_MODELS: dict[str, int] = {
 """
 
 
+def is_real_number(value: Any) -> bool:
+    """A Python or NumPy integer or float, not a bool (which Python counts as an integer)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
 def _validate_numbers(spec: Any, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:
     """Check and convert numeric fields in place; an error names the class and the field."""
     kind = type(spec).__name__
     for name in positive + nonnegative:
         value = getattr(spec, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        if not is_real_number(value):
             raise TypeError(f"{kind}.{name} must be a real number, got {value!r}")
         value = float(value)
         if not math.isfinite(value):

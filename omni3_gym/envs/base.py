@@ -18,7 +18,14 @@ from gymnasium import spaces
 
 from omni3_gym import kernels
 from omni3_gym.batch import RobotBatch
-from omni3_gym.params import PARAMETER_GROUPS, LatencyParams, NoiseParams, ParameterSet, as_parameters
+from omni3_gym.params import (
+    PARAMETER_GROUPS,
+    LatencyParams,
+    NoiseParams,
+    ParameterSet,
+    as_parameters,
+    is_real_number,
+)
 from omni3_gym.randomization import Randomization
 from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
 from omni3_gym.tasks.base import SUCCESS, TERMINATED, Task
@@ -46,12 +53,7 @@ def split_task_kwargs(task_class: type[Task], kwargs: dict[str, Any], owner: str
 def episode_limit(time_limit: Any, dt: float) -> tuple[float, int | None]:
     """``(time_limit, max_episode_steps)``: the episode's length in seconds and in control periods of
     ``dt`` (rounded, at least one); ``math.inf`` for no limit, ``(inf, None)``."""
-    if (
-        isinstance(time_limit, bool)
-        or not isinstance(time_limit, (int, float, np.integer, np.floating))
-        or math.isnan(time_limit)
-        or time_limit <= 0
-    ):
+    if not is_real_number(time_limit) or math.isnan(time_limit) or time_limit <= 0:
         raise ValueError(f"time_limit must be a number of seconds > 0 (math.inf for none), got {time_limit!r}")
     if math.isinf(time_limit):
         return math.inf, None

@@ -26,7 +26,7 @@ from gymnasium import spaces
 
 from omni3_gym.jit import inlined
 from omni3_gym.kernels import rim_speeds
-from omni3_gym.params import RobotParams
+from omni3_gym.params import RobotParams, is_real_number
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
 FIRST_TERM = 3
@@ -72,23 +72,14 @@ def check_weights(kind: str, given: Mapping[str, float] | None, defaults: Mappin
     for name, value in (given or {}).items():
         if name not in defaults:
             raise ValueError(f"unknown {kind} {name!r}; known: {sorted(defaults)}")
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float, np.integer, np.floating))
-            or not math.isfinite(value)
-        ):
+        if not is_real_number(value) or not math.isfinite(value):
             raise ValueError(f"{kind} {name!r} must be a finite number, got {value!r}")
         out[name] = float(value)
     return out
 
 
 def check_positive(name: str, value: Any) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float, np.integer, np.floating))
-        or not math.isfinite(value)
-        or value <= 0
-    ):
+    if not is_real_number(value) or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return float(value)
 
@@ -100,10 +91,6 @@ START_YAW_RATE_LIMIT = 50.0
 POSE_LIMIT = 100.0
 """Bound of a start position given as a reset option where the task has no arena, m per axis, and of any
 heading, rad."""
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
 def option_vector(
@@ -121,7 +108,7 @@ def option_vector(
     if entries is None or np.ndim(given) != 1 or len(entries) != size:
         raise ValueError(f"options[{key!r}] must be a sequence of {size} numbers, got {given!r}")
     for k, entry in enumerate(entries):
-        if not _is_real(entry) or not math.isfinite(entry):
+        if not is_real_number(entry) or not math.isfinite(entry):
             raise ValueError(f"options[{key!r}][{k}] must be a finite real number, got {entry!r}")
         if bounds is not None and abs(entry) > bounds[k]:
             raise ValueError(f"options[{key!r}][{k}] = {entry!r} is beyond its bound of ±{bounds[k]:g}")

@@ -98,13 +98,8 @@ def test_signals_at_random_points_then_resume_lose_no_checkpoint(tmp_path, ignor
 
 
 def _latest_files(run: Path) -> dict[str, Path]:
-    steps = training.latest_checkpoint(run)[1]
-    folder = run / "checkpoints"
-    return {
-        "model": folder / f"model_{steps}_steps.zip",
-        "statistics": folder / f"model_vecnormalize_{steps}_steps.pkl",
-        "replay buffer": folder / f"model_replay_buffer_{steps}_steps.pkl",
-    }
+    files = training.checkpoint_files(run / "checkpoints", training.latest_checkpoint(run)[1])
+    return {"model": files.model, "statistics": files.statistics, "replay buffer": files.replay_buffer}
 
 
 @pytest.mark.parametrize(
@@ -152,9 +147,10 @@ def test_a_full_disk_fails_the_run_and_leaves_the_earlier_checkpoints_whole(tmp_
     steps = checkpoint_steps(run)
     assert steps  # the checkpoints written before the disk filled
     for k in steps:  # each whole: the model's archive is intact and its statistics are beside it
-        with zipfile.ZipFile(run / "checkpoints" / f"model_{k}_steps.zip") as archive:
+        files = training.checkpoint_files(run / "checkpoints", k)
+        with zipfile.ZipFile(files.model) as archive:
             assert archive.testzip() is None
-        assert (run / "checkpoints" / f"model_vecnormalize_{k}_steps.pkl").exists()
+        assert files.statistics.exists()
     monkeypatch.setattr(training, "_write_atomically", real)
     resumed = training.train(ppo_config(1024), run, ["test"], resume=True, progress_bar=False)
     assert resumed["finished"] and json.loads((run / "summary.json").read_text())["finished"]

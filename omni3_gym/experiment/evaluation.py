@@ -59,7 +59,7 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
 
     run_dir = Path(run_dir)
     config = config_module.load(run_dir / "config.yaml")
-    from omni3_gym.experiment.training import latest_checkpoint
+    from omni3_gym.experiment.training import checkpoint_files, latest_checkpoint
 
     if which not in ("best", "final", "latest"):
         raise ValueError(f"which must be 'best', 'final' or 'latest', got {which!r}")
@@ -88,7 +88,7 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
     stats = path.parent / "vecnormalize.pkl"  # the statistics saved with that model
     if which == "latest" or not (stats.exists() or (run_dir / "vecnormalize.pkl").exists()):
         if found is not None:  # a checkpoint's own statistics, or an interrupted run's latest
-            stats = run_dir / "checkpoints" / f"model_vecnormalize_{found[1]}_steps.pkl"
+            stats = checkpoint_files(run_dir / "checkpoints", found[1]).statistics
     elif not stats.exists():
         stats = run_dir / "vecnormalize.pkl"
     if config["normalize"] and stats.exists():

@@ -27,7 +27,7 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -61,6 +61,24 @@ def new_run_dir(config_path: Path, root: Path = Path("runs")) -> Path:
         candidate = Path(f"{base}-{k}")
         k += 1
     return candidate
+
+
+class CheckpointFiles(NamedTuple):
+    """The files of the checkpoint at one step count, in a run's ``checkpoints/`` folder."""
+
+    model: Path
+    statistics: Path  # VecNormalize
+    replay_buffer: Path  # SAC
+
+
+def checkpoint_files(checkpoints: Path, steps: int) -> CheckpointFiles:
+    """The checkpoint files of ``steps``, named as SB3's CheckpointCallback names them
+    (``latest_checkpoint`` finds the newest)."""
+    return CheckpointFiles(
+        checkpoints / f"model_{steps}_steps.zip",
+        checkpoints / f"model_vecnormalize_{steps}_steps.pkl",
+        checkpoints / f"model_replay_buffer_{steps}_steps.pkl",
+    )
 
 
 def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
@@ -113,17 +131,15 @@ def save_checkpoint(model: Any, checkpoints: Path, steps: int, replay_buffer: bo
     statistics first, the model last, each written whole (``_write_atomically``), so that a model file
     marks a complete checkpoint. Returns the model's path."""
     checkpoints.mkdir(parents=True, exist_ok=True)
+    files = checkpoint_files(checkpoints, steps)
     if replay_buffer and getattr(model, "replay_buffer", None) is not None:
-        _write_atomically(
-            checkpoints / f"model_replay_buffer_{steps}_steps.pkl", lambda p: model.save_replay_buffer(str(p))
-        )
+        _write_atomically(files.replay_buffer, lambda p: model.save_replay_buffer(str(p)))
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        _write_atomically(checkpoints / f"model_vecnormalize_{steps}_steps.pkl", lambda p: normalizer.save(str(p)))
-    path = checkpoints / f"model_{steps}_steps.zip"
+        _write_atomically(files.statistics, lambda p: normalizer.save(str(p)))
     # SB3 adds ".zip" to a name without it: the temporary name keeps the suffix
-    _write_atomically(path, lambda p: model.save(str(p)))
-    return path
+    _write_atomically(files.model, lambda p: model.save(str(p)))
+    return files.model
 
 
 def _checkpoint_callback(base_callback: Any, every: int, checkpoints: Path, replay_buffer: bool) -> Any:
@@ -262,18 +278,18 @@ def train(
     eval_env = _make_envs(config, seed + 1_000_000, min(config["eval"]["episodes"], 16), training=False)
     if found is not None:
         path, steps_done = found
-        stats = run_dir / "checkpoints" / f"model_vecnormalize_{steps_done}_steps.pkl"
-        if isinstance(venv, VecNormalize) and not stats.exists():
-            raise DamagedFileError(
-                f"{path}: its VecNormalize statistics {stats.name} are missing; delete the checkpoint to resume "
-                "from the one before"
-            )
+        files = checkpoint_files(run_dir / "checkpoints", steps_done)
+        stats, buffer = files.statistics, files.replay_buffer
         if isinstance(venv, VecNormalize):
+            if not stats.exists():
+                raise DamagedFileError(
+                    f"{path}: its VecNormalize statistics {stats.name} are missing; delete the checkpoint to "
+                    "resume from the one before"
+                )
             venv = read_or_explain(stats, "VecNormalize statistics", lambda: VecNormalize.load(str(stats), venv.venv))
         model = read_or_explain(
             path, "model", lambda: algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
         )
-        buffer = run_dir / "checkpoints" / f"model_replay_buffer_{steps_done}_steps.pkl"
         if config["algo"] == "sac" and buffer.exists():
             read_or_explain(buffer, "replay buffer", lambda: model.load_replay_buffer(buffer))
     else:

@@ -95,10 +95,12 @@ _SCHEMA: dict[str, Any] = {
 }
 
 
+_TYPE_NAMES = {dict: "a mapping", bool: "a boolean", int: "an integer", float: "a number", str: "a string"}
+
+
 def _type_name(types: Any) -> str:
     types = types if isinstance(types, tuple) else (types,)
-    names = {dict: "a mapping", bool: "a boolean", int: "an integer", float: "a number", str: "a string"}
-    return " or ".join(names.get(t, t.__name__) for t in types)
+    return " or ".join(_TYPE_NAMES.get(t, t.__name__) for t in types)
 
 
 def _check(node: Any, schema: dict[str, Any], where: str, source: str) -> None:
@@ -248,12 +250,9 @@ def _accepts(annotation: Any, value: Any) -> bool | None:
     return None
 
 
-_EXPECTED = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", dict: "a mapping"}
-
-
 def _describe(annotation: Any) -> str:
     args = typing.get_args(annotation) if typing.get_origin(annotation) in (typing.Union, types.UnionType) else ()
-    names = [_EXPECTED[a] for a in (args or (annotation,)) if a in _EXPECTED]
+    names = [_TYPE_NAMES[a] for a in (args or (annotation,)) if a in _TYPE_NAMES]
     if type(None) in args:
         names.append("null")
     return " or ".join(names) or str(annotation)

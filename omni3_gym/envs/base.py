@@ -60,6 +60,20 @@ def episode_limit(time_limit: Any, dt: float) -> tuple[float, int | None]:
     return float(time_limit), max(1, round(time_limit / dt))
 
 
+DRIVE_OPTIONS = """\
+    ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
+    motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
+    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
+    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
+    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
+    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
+    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
+    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
+    info of a randomised env ``parameters``."""
+"""The section "Drive, latency, sensing, randomisation" of every env's docstring, where it says
+``{drive_options}``: the options are the base class's, so they are written once."""
+
+
 class Omni3Env(gym.Env):
     """Base of the robot's environments; see each registered environment for its documentation."""
 
@@ -67,6 +81,11 @@ class Omni3Env(gym.Env):
     task_class: ClassVar[type[Task]]
     default_time_limit: ClassVar[float]
     """Episode length in seconds when ``time_limit`` is not given."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.__doc__ and "{drive_options}" in cls.__doc__:
+            cls.__doc__ = cls.__doc__.replace("    {drive_options}", DRIVE_OPTIONS)
 
     def __init__(
         self,

@@ -69,15 +69,8 @@ class GoToPoseEnv(Omni3Env):
     ``time_limit`` (10 s; ``math.inf`` for none; ``env.unwrapped.max_episode_steps`` is it in steps of dt).
 
     ## Drive, latency, sensing, randomisation
-    ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
-    motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
-    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
-    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
-    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
-    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
-    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
-    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
-    info of a randomised env ``parameters``. ``Omni3GoToPoseRealistic-v0`` sets these for a Robotino
+    {drive_options}
+    ``Omni3GoToPoseRealistic-v0`` sets these for a Robotino
     (``omni3_gym.registration.REALISTIC``); the README's "From the ideal model to a real drive" lists
     every option with its units and default.
 

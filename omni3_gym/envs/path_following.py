@@ -63,15 +63,8 @@ class PathFollowingEnv(Omni3Env):
     ``lookahead``, ``start_noise``, ``reward_weights``; ``time_limit`` (60 s).
 
     ## Drive, latency, sensing, randomisation
-    ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
-    motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
-    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
-    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
-    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
-    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
-    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
-    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
-    info of a randomised env ``parameters``. ``Omni3PathFollowingRealistic-v0`` sets these for a Robotino
+    {drive_options}
+    ``Omni3PathFollowingRealistic-v0`` sets these for a Robotino
     (``omni3_gym.registration.REALISTIC``); the README's "From the ideal model to a real drive" lists
     every option with its units and default.
 

@@ -1,0 +1,112 @@
+"""The Robotino log loader on the shipped subset (tests/fixtures/robotino): units, lengths, known values,
+the conventions that tie the log to the model, and errors for files of another format."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omni3_gym import kinematics
+from omni3_gym.params import ROBOTINO
+from omni3_gym.real import LogFormatError, body_to_motor, load_folder, load_run, logs, motor_to_body
+
+DATA = Path(__file__).parent / "fixtures" / "robotino"
+
+
+def test_direction_run_units_lengths_and_known_values():
+    run = load_run(DATA / "gray" / "exp00.csv")
+    assert len(run) == 577 and run.t.shape == (577,) and run.surface == "gray" and run.number == 0
+    for field in ("motor_speed_set", "motor_speed", "motor_current", "encoder", "body_velocity_set", "pose"):
+        assert getattr(run, field).shape == (577, 3), field
+    # the file's first rows: t 0.0061 ms and 28.0666 ms; setpoints -34.641, 0, 34.641 rad/s; 0.025641 A
+    assert run.t[0] == pytest.approx(6.1e-6) and run.t[1] == pytest.approx(0.0280666)
+    np.testing.assert_allclose(run.motor_speed_set[0], [-34.641, 0.0, 34.641])
+    np.testing.assert_allclose(run.motor_current[1], [0.025641] * 3)
+    np.testing.assert_allclose(run.body_velocity_set[0], [0.1, 0.0, 0.0])
+    assert run.speed == pytest.approx(0.1) and run.direction == pytest.approx(0.0)
+    # about 31 ms between samples, for about 18 s
+    assert np.median(np.diff(run.t)) == pytest.approx(0.031, abs=0.002) and 17.0 < run.t[-1] < 19.0
+    # the logged speeds and currents are multiples of their quantisation steps
+    assert np.allclose(
+        run.motor_speed / logs.SPEED_SAMPLE_STEP, np.round(run.motor_speed / logs.SPEED_SAMPLE_STEP), atol=0.02
+    )
+    assert np.all(run.motor_current >= 0.0)
+
+
+def test_camera_pose_is_metres_and_radians_in_the_start_frame():
+    run = load_run(DATA / "gray" / "exp00.csv")
+    still = slice(0, run.start_index)
+    assert run.start_index > 0 and np.all(run.motor_speed[still] == 0.0)
+    np.testing.assert_allclose(run.pose[still].mean(axis=0), 0.0, atol=1e-12)
+    # the end, worked out by hand from the raw pixels: image displacement (-57.5, -460.0) px from a start
+    # marker angle of 359 degrees, i.e. a robot heading of 269 degrees in the image
+    start = run.camera[still].mean(axis=0)
+    dx = (run.camera[-1, 0] - start[0]) * 1.8404619693756104e-3
+    dy = (run.camera[-1, 1] - start[1]) * 1.8371639251708984e-3
+    heading = math.radians(start[2]) - math.pi / 2
+    forward = dx * math.cos(heading) + dy * math.sin(heading)
+    left = -dx * math.sin(heading) + dy * math.cos(heading)
+    np.testing.assert_allclose(run.pose[-1, :2], [forward, left], atol=1e-12)
+    # commanded along +x at 0.1 m/s: it went forward about 0.85 m, much less than 1.8 m
+    assert 0.7 < run.pose[-1, 0] < 1.0 and abs(run.pose[-1, 1]) < 0.2
+    assert run.pose[-1, 2] == pytest.approx(math.radians(run.camera[-1, 2] + 360.0 - start[2]), abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "name", ["gray/exp00.csv", "gray/exp18.csv", "gray/exp100.csv", "green/exp36.csv", "table/exp00.csv"]
+)
+def test_setpoints_follow_eq_2_7_through_the_gear_with_the_logs_sign(name):
+    run = load_run(DATA / name)
+    np.testing.assert_allclose(body_to_motor(run.body_velocity_set), run.motor_speed_set, atol=2e-3)
+    # the same through the package's kinematics: psi_dot = J(0) v / r, motor = -G psi_dot
+    # and through the world-frame form at heading 0: psi_dot = J(0) v / r, motor = -G psi_dot
+    wheel = kinematics.wheel_speeds(ROBOTINO, np.zeros(len(run)), run.body_velocity_set)
+    np.testing.assert_allclose(-logs.GEAR_RATIO * wheel, run.motor_speed_set, atol=2e-3)
+    np.testing.assert_allclose(run.wheel_speed_set, wheel, atol=2e-4)
+    np.testing.assert_allclose(motor_to_body(run.motor_speed_set), run.body_velocity_set, atol=1e-4)
+
+
+def test_motor_test_has_no_camera_and_its_setpoints_stand_for_a_rotation():
+    run = load_run(DATA / "motor" / "validation_data.csv")
+    assert len(run) == 1238 and run.pose is None and run.camera is None and run.axis_current is None
+    np.testing.assert_allclose(run.motor_speed_set[0], [125.89] * 3)
+    # equal motor speeds turn the robot in place: w = -motor r / (G L)... with the log's sign
+    np.testing.assert_allclose(run.body_velocity_set[0], [0.0, 0.0, 125.89 * 0.040 / (16 * 0.125)], atol=1e-9)
+
+
+def test_folder_is_read_in_run_order():
+    runs = load_folder(DATA / "gray")
+    assert [r.number for r in runs] == [0, 18, 100]
+    with pytest.raises(FileNotFoundError, match="no folder"):
+        load_folder(DATA / "nowhere")
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    return path
+
+
+def test_files_of_another_format_get_named_errors(tmp_path):
+    lines = (DATA / "motor" / "validation_data.csv").read_text().splitlines()
+    with pytest.raises(FileNotFoundError):
+        load_run(tmp_path / "missing.csv")
+    with pytest.raises(LogFormatError, match="three header rows"):
+        load_run(_write(tmp_path, "\n".join(lines[:2]) + "\n"))
+    with pytest.raises(LogFormatError, match="keys"):
+        load_run(_write(tmp_path, "\n".join(lines[:2] + ["a;b;c;"] + lines[3:6])))
+    with pytest.raises(LogFormatError, match="'t' is in 's'"):
+        load_run(_write(tmp_path, "\n".join([lines[0], lines[1].replace("ms;", "s;", 1)] + lines[2:6])))
+    with pytest.raises(LogFormatError, match="not a number"):
+        load_run(_write(tmp_path, "\n".join(lines[:4] + [lines[4].replace("31.5999", "abc")])))
+    with pytest.raises(LogFormatError, match="rows of"):
+        load_run(_write(tmp_path, "\n".join(lines[:4] + ["1;2;3;"])))
+    with pytest.raises(LogFormatError, match="do not increase"):
+        load_run(_write(tmp_path, "\n".join(lines[:3] + [lines[4], lines[3]])))
+    with pytest.raises(LogFormatError, match="no samples"):
+        load_run(_write(tmp_path, "\n".join(lines[:3]) + "\n"))
+    with pytest.raises(LogFormatError, match="non-finite"):
+        load_run(_write(tmp_path, "\n".join(lines[:4] + [lines[4].replace("31.5999", "nan")])))

@@ -10,8 +10,18 @@ import numpy as np
 import pytest
 
 from omni3_gym import kinematics
-from omni3_gym.params import ROBOTINO
-from omni3_gym.real import LogFormatError, body_to_motor, load_folder, load_run, logs, motor_to_body
+from omni3_gym.params import ROBOTINO, ParameterSet
+from omni3_gym.real import (
+    LogFormatError,
+    RobotinoRun,
+    body_to_motor,
+    identify,
+    load_folder,
+    load_run,
+    logs,
+    motor_to_body,
+    replay,
+)
 
 DATA = Path(__file__).parent / "fixtures" / "robotino"
 
@@ -110,3 +120,63 @@ def test_files_of_another_format_get_named_errors(tmp_path):
         load_run(_write(tmp_path, "\n".join(lines[:3]) + "\n"))
     with pytest.raises(LogFormatError, match="non-finite"):
         load_run(_write(tmp_path, "\n".join(lines[:4] + [lines[4].replace("31.5999", "nan")])))
+
+
+def _commanded_run(direction_deg: float, speed: float) -> RobotinoRun:
+    """A run with only its setpoints: ``speed`` m/s in ``direction_deg`` for 3.5 s, sampled every 31 ms."""
+    t = np.arange(0.0, 3.5, 0.031)
+    angle = np.radians(direction_deg)
+    body = np.tile([speed * np.cos(angle), speed * np.sin(angle), 0.0], (t.shape[0], 1))
+    zeros = np.zeros((t.shape[0], 3))
+    return RobotinoRun(
+        path=Path(f"exp{int(direction_deg // 10)}.csv"), surface="synthetic", t=t, motor_speed_set=body_to_motor(body),
+        motor_speed=zeros, motor_current=zeros, encoder=zeros, body_velocity_set=body, pose=None, camera=None,
+        axis_current=None,
+    )  # fmt: skip
+
+
+def test_steady_current_fit_recovers_known_friction_from_the_models_own_noisy_data():
+    """Currents simulated by the model itself (isotropic law, f1 = 0.15 N·m and f2 = 30 N, near the
+    values of the logs) for the logs' 36 directions at 0.2 m/s, with Gaussian noise of 0.01 A added
+    (the spread of a logged run's second-half mean, from its block means): the fit finds both within
+    2 %, and a law without body friction fits it far worse."""
+    runs = [_commanded_run(direction, 0.2) for direction in range(0, 360, 10)]
+    truth = identify.with_values(
+        ParameterSet(robot=ROBOTINO.replace(friction="implicit_isotropic")), {"f1": 0.15, "f2": 30.0}
+    )
+    clean = identify.model_steady_currents(runs, truth)[0]
+    measured = clean + np.random.default_rng(0).normal(0.0, 0.01, clean.shape)
+    fit = identify.fit_steady_currents(runs, "isotropic", measured=measured, initial={"f1": 0.2, "f2": 10.0})
+    assert fit.values["f1"] == pytest.approx(0.15, rel=0.02)
+    assert fit.values["f2"] == pytest.approx(30.0, rel=0.02)
+    assert fit.fit_error < 0.03
+    wheel_only = identify.fit_steady_currents(runs, "wheel_coulomb", measured=measured, initial={"f1": 0.2})
+    assert wheel_only.fit_error > 5 * fit.fit_error
+
+
+def test_held_out_directions_are_every_third_ten_degree_step():
+    runs = load_folder(DATA / "gray")  # 0, 90 and 140 degrees
+    assert [identify.held_out(r) for r in runs] == [False, False, True]
+    fitting, held = identify.split(runs)
+    assert [r.number for r in fitting] == [0, 18] and [r.number for r in held] == [100]
+
+
+def test_replay_predicts_the_run_on_its_time_base():
+    """The no-slip model with the PI drive: on the run's time stamps, the wheels reach their setpoints,
+    the robot moves in the commanded direction at the commanded speed, and a dead time shifts it all."""
+    run = load_run(DATA / "gray" / "exp100.csv")  # 0.2 m/s at 140 degrees
+    predicted = replay(run)
+    assert predicted.t is run.t
+    for field in ("motor_speed", "motor_current", "pose", "body_velocity", "motor_speed_set"):
+        assert getattr(predicted, field).shape == (len(run), 3), field
+    late = run.t > 2.0
+    np.testing.assert_allclose(predicted.motor_speed[late], run.motor_speed_set[late], rtol=2e-3, atol=0.05)
+    np.testing.assert_allclose(predicted.body_velocity[late], run.body_velocity_set[late], atol=1e-3)
+    travelled = predicted.pose[-1, :2] - predicted.pose[np.flatnonzero(late)[0], :2]
+    assert math.degrees(math.atan2(travelled[1], travelled[0])) == pytest.approx(140.0, abs=0.1)
+    assert np.all(predicted.motor_current >= 0.0) and np.all(predicted.motor_current[late].mean(0) > 0.01)
+    delayed = replay(run, dead_time=0.2)
+    shifted = np.interp(run.t - 0.2, run.t, predicted.motor_speed[:, 0], left=0.0)
+    assert np.max(np.abs(delayed.motor_speed[:, 0] - shifted)) < 0.05 * np.max(np.abs(run.motor_speed_set[:, 0]))
+    with pytest.raises(ValueError, match="dead_time"):
+        replay(run, dead_time=-1.0)

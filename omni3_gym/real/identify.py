@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -100,12 +101,14 @@ def measured_steady_currents(runs: Sequence[RobotinoRun]) -> np.ndarray:
 
 
 def _truncated(run: RobotinoRun, duration: float) -> RobotinoRun:
+    """The run's samples up to ``duration`` s (every per-sample array cut alike)."""
     keep = run.t <= duration
-    fields = {}
-    for f in dataclasses.fields(run):
-        value = getattr(run, f.name)
-        fields[f.name] = value[keep] if isinstance(value, np.ndarray) else value
-    return dataclasses.replace(run, **fields)
+    cut: dict[str, Any] = {
+        f.name: getattr(run, f.name)[keep]
+        for f in dataclasses.fields(run)
+        if isinstance(getattr(run, f.name), np.ndarray)
+    }
+    return dataclasses.replace(run, **cut)
 
 
 def _table(parameters: ParameterSet, n: int, values: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -37,7 +37,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from omni3_gym.jit import compiled, inlined
-from omni3_gym.params import FRICTION_MODELS, Col
+from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 
@@ -52,9 +52,12 @@ INTEGRATORS: dict[str, int] = {"semi_implicit_euler": SEMI_IMPLICIT_EULER, "rk4"
 
 # drive codes: what a wheel's command is (the body-velocity drive maps to VELOCITY before the kernel)
 IDEAL, MOTOR, VELOCITY = 0, 1, 2
-# drive state per robot, (N, DRIVE_STATE_SIZE): PI integrators (V), held motor voltages (V), currents (A)
-INTEGRAL, VOLTAGE, CURRENT = 0, 3, 6
-DRIVE_STATE_SIZE = 9
+# contact codes, by name from params.CONTACT_MODELS
+RIGID, SLIP = CONTACT_MODELS["rigid"], CONTACT_MODELS["slip"]
+# drive state per robot, (N, DRIVE_STATE_SIZE): PI integrators (V), held motor voltages (V), currents (A),
+# and the wheel speeds (rad/s), which are state of their own under the slip contact only
+INTEGRAL, VOLTAGE, CURRENT, WHEEL_RATE = 0, 3, 6, 9
+DRIVE_STATE_SIZE = 12
 
 # step status codes
 OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND = 0, 1, 2, 3, 4, 5
@@ -440,21 +443,28 @@ def _finish_substep(kp, integrator, implicit, h, q, v):  # pragma: no cover - co
 
 @_inline
 def _drive_update(row, drive, h, period, substep, q, command, drive_state):  # pragma: no cover - compiled
-    """The drive's work at the start of a substep: the PI loop on its ticks, the current where the
-    inductance is kept (exactly, for the wheel speed held over the substep)."""
+    """``_drive_update_at`` at the wheel speeds of the rigid contact, eq. 2.7 from ``q``."""
     if drive == IDEAL:
         return
     x, y, th, xd, yd, thd, p1, p2, p3 = q
-    rates = wheel_rates(row, th, xd, yd, thd)
+    _drive_update_at(row, drive, h, period, substep, wheel_rates(row, th, xd, yd, thd), command, drive_state)
+
+
+@_inline
+def _drive_update_at(row, drive, h, period, substep, rates, command, drive_state):  # pragma: no cover - compiled
+    """The drive's work at the start of a substep, at wheel speeds ``rates`` (rad/s): the PI loop on its
+    ticks, the current where the inductance is kept (exactly, for the wheel speed held over the substep)."""
+    if drive == IDEAL:
+        return
     supply = row[Col.supply_voltage]
     if drive == VELOCITY and substep == 0:
         gear = row[Col.gear_ratio]
-        kp, ki = row[Col.proportional_gain], row[Col.integral_gain]
+        kp, ki, kff = row[Col.proportional_gain], row[Col.integral_gain], row[Col.feedforward_gain]
         for k in range(3):
             error = gear * (command[k] - rates[k])  # motor side, rad/s
             integral = _clip(drive_state[INTEGRAL + k] + ki * period * error, supply)
             drive_state[INTEGRAL + k] = integral
-            drive_state[VOLTAGE + k] = _clip(kp * error + integral, supply)
+            drive_state[VOLTAGE + k] = _clip(kp * error + integral + kff * gear * command[k], supply)
     if row[Col.inductance] > 0.0:
         # L di/dt = V - R i - k_e G psi_dot: first order with the wheel speed held, integrated exactly
         decay = math.exp(-h * row[Col.resistance] / row[Col.inductance])
@@ -635,21 +645,178 @@ def _make_stepper(code: int, integrator: int, drive: int):
     return stepper
 
 
+@_jit
+def _traction_row(lam, bound, eps_h, inv_w, g):  # pragma: no cover - compiled
+    """One wheel's traction row: the impulse ``lam`` (N·s) moved to where ``g - eps_h lam = 0`` (``g`` the
+    slip velocity, m/s, ``eps_h`` the compliance over h), projected on [-bound, bound]; returns the new
+    impulse and its change. ``inv_w`` = 1 / (D M^-1 D^T + eps_h)."""
+    new = _clip(lam + (g - eps_h * lam) * inv_w, bound)
+    return new, new - lam
+
+
+@_jit
+def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover - compiled
+    """One semi-implicit Euler substep of a robot whose wheels slip (``CONTACT_MODELS['slip']``).
+
+    ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3), ``w`` = the wheel speeds (3,) rad/s, (t1, t2, t3)
+    the wheel torques (N·m). The body (mass ``3 m1 + m2``, yaw inertia ``3 m1 L² + I2``) and the three
+    wheel spins (inertia ``I1``, with the rotor's) are separate bodies joined by the traction rows.
+
+    The torques act first; then one projected Gauss-Seidel solve finds every impulse of the substep at
+    once: per wheel, the traction (``g_k = r psi_dot_k - u_k`` the slip velocity, ``u_k`` the row of
+    eq. 2.7, the force ``C g / v_ref`` with ``v_ref = max(|r psi_dot|, |u|, v0)`` taken at the substep's
+    start, bounded by ``traction_limit``) and the wheel's Coulomb friction (bounded by ``h f1``); on the
+    body, eq. 2.13's translation and yaw friction (``implicit``/``implicit_isotropic``; ``none`` leaves
+    them out). Returns the new ``q`` and ``w``.
+    """
+    x, y, th, xd, yd, thd, p1, p2, p3 = q
+    w1, w2, w3 = w
+    L, r = kp[Col.L], kp[Col.r]
+    spin = kp[Col.spin_inertia]
+    inv_m, inv_iz, inv_i = 1.0 / kp[Col.mass], 1.0 / kp[Col.yaw_inertia], 1.0 / spin
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
+    # compliance of each traction row over h, from the speeds at the substep's start (before the torques)
+    u1, u2, u3 = j11 * xd + j12 * yd - L * thd, j21 * xd + j22 * yd - L * thd, j31 * xd + j32 * yd - L * thd
+    floor, stiffness = kp[Col.slip_speed_floor], kp[Col.slip_stiffness]
+    e1 = max(abs(r * w1), abs(u1), floor) / (stiffness * h)
+    e2 = max(abs(r * w2), abs(u2), floor) / (stiffness * h)
+    e3 = max(abs(r * w3), abs(u3), floor) / (stiffness * h)
+    w1 += h * t1 * inv_i
+    w2 += h * t2 * inv_i
+    w3 += h * t3 * inv_i
+    r_over_i = r * inv_i
+    inv_eff = r * r_over_i + inv_m + L * L * inv_iz  # D_k M^-1 D_k^T, the same for the three wheels
+    bound = h * kp[Col.traction_limit]
+    spin_bound, move_bound, yaw_bound = h * kp[Col.wheel_friction], h * kp[Col.f2], h * kp[Col.f3]
+    friction = code == IMPLICIT or code == IMPLICIT_ISO  # none: no friction anywhere
+    a1 = a2 = a3 = 0.0  # traction impulses, N·s
+    s1 = s2 = s3 = 0.0  # wheel friction impulses, N·m·s
+    fx = fy = ft = 0.0  # body friction impulses
+    for _ in range(iterations):
+        change = 0.0
+        # traction: the impulse lam acts on the body along (j_k1, j_k2, -L) and on the wheel as -r lam
+        g = r * w1 - (j11 * xd + j12 * yd - L * thd)
+        a1, d = _traction_row(a1, bound, e1, 1.0 / (inv_eff + e1), g)
+        xd += j11 * inv_m * d
+        yd += j12 * inv_m * d
+        thd -= L * inv_iz * d
+        w1 -= r_over_i * d
+        change = max(change, abs(d))
+        g = r * w2 - (j21 * xd + j22 * yd - L * thd)
+        a2, d = _traction_row(a2, bound, e2, 1.0 / (inv_eff + e2), g)
+        xd += j21 * inv_m * d
+        yd += j22 * inv_m * d
+        thd -= L * inv_iz * d
+        w2 -= r_over_i * d
+        change = max(change, abs(d))
+        g = r * w3 - (j31 * xd + j32 * yd - L * thd)
+        a3, d = _traction_row(a3, bound, e3, 1.0 / (inv_eff + e3), g)
+        xd += j31 * inv_m * d
+        yd += j32 * inv_m * d
+        thd -= L * inv_iz * d
+        w3 -= r_over_i * d
+        change = max(change, abs(d))
+        if friction:
+            # the wheels' own Coulomb friction (eq. 2.13, F1) on their spins
+            new = _clip(s1 - w1 * spin, spin_bound)
+            w1 += (new - s1) * inv_i
+            change = max(change, abs(new - s1) / r)
+            s1 = new
+            new = _clip(s2 - w2 * spin, spin_bound)
+            w2 += (new - s2) * inv_i
+            change = max(change, abs(new - s2) / r)
+            s2 = new
+            new = _clip(s3 - w3 * spin, spin_bound)
+            w3 += (new - s3) * inv_i
+            change = max(change, abs(new - s3) / r)
+            s3 = new
+            # the body's (eq. 2.13, F2 and F3)
+            mass = kp[Col.mass]
+            if code == IMPLICIT_ISO:
+                px, py = fx - xd * mass, fy - yd * mass
+                norm = math.sqrt(px * px + py * py)
+                if norm > move_bound:
+                    px *= move_bound / norm
+                    py *= move_bound / norm
+            else:  # eq. 2.13, F2 on world x and y
+                px, py = _clip(fx - xd * mass, move_bound), _clip(fy - yd * mass, move_bound)
+            xd += (px - fx) * inv_m
+            yd += (py - fy) * inv_m
+            change = max(change, abs(px - fx), abs(py - fy))
+            fx, fy = px, py
+            new = _clip(ft - thd * kp[Col.yaw_inertia], yaw_bound)
+            thd += (new - ft) * inv_iz
+            change = max(change, abs(new - ft) / L)
+            ft = new
+        if change <= 1e-13:
+            break
+    th += h * thd
+    return (
+        (x + h * xd, y + h * yd, th, xd, yd, thd, p1 + h * w1, p2 + h * w2, p3 + h * w3),
+        (w1, w2, w3),
+    )
+
+
+def _make_slip_stepper(code: int, drive: int):
+    """The batch step under the slip contact for one friction law and drive, one robot at a time
+    (``slip_substep`` per substep, the drive's work as in the rigid steppers, at the wheels' own speeds,
+    which are kept in ``drive_state[:, WHEEL_RATE:]``)."""
+
+    @compiled
+    def stepper(
+        table, h, substeps, update_every, iterations, state, command, drive_state, active, check
+    ):  # pragma: no cover
+        if check:
+            status, index = validate_batch(table, drive, state, command, active)
+            if status != OK:
+                return status, index
+        period = h * update_every
+        for i in range(state.shape[0]):
+            if not active[i]:
+                continue
+            row, ds, cmd = row_of(table, i), drive_state[i], command[i]
+            if drive == MOTOR:
+                for k in range(3):
+                    ds[VOLTAGE + k] = cmd[k]
+            q = _load(state[i])
+            w = (ds[WHEEL_RATE], ds[WHEEL_RATE + 1], ds[WHEEL_RATE + 2])
+            for k in range(substeps):
+                _drive_update_at(row, drive, h, period, k % update_every, w, cmd, ds)
+                held = _held(drive, ds, cmd[0], cmd[1], cmd[2])
+                t1, t2, t3 = _drive_torques(row, drive, held, w[0], w[1], w[2])
+                q, w = slip_substep(row, code, h, iterations, q, w, t1, t2, t3)
+            _store(state[i], q)
+            for k in range(3):
+                ds[WHEEL_RATE + k] = w[k]
+            j = _first_nonfinite(state[i])
+            if j >= 0:
+                return NONFINITE_RESULT, i * 9 + j
+            for k in range(3):
+                if not math.isfinite(w[k]):
+                    return NONFINITE_RESULT, i * 9 + 6 + k
+        return OK, -1
+
+    return stepper
+
+
 T = TypeVar("T")
 
-_STEPPERS: dict[tuple[int, int, int], Any] = {}
+_STEPPERS: dict[tuple[int, int, int, int], Any] = {}
 
 
-def _stepper(code: int, integrator: int, drive: int) -> Any:
-    key = (int(code), int(integrator), int(drive))
+def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID) -> Any:
+    """The batch stepper of a friction law, integrator, drive and contact (the slip contact has one
+    integrator of its own, semi-implicit Euler), made and compiled on first use."""
+    key = (int(code), int(integrator), int(drive), int(contact))
     if key not in _STEPPERS:
-        _STEPPERS[key] = _make_stepper(*key)
+        _STEPPERS[key] = _make_slip_stepper(key[0], key[2]) if contact == SLIP else _make_stepper(*key[:3])
     return _STEPPERS[key]
 
 
 def step_batch(
-    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active
-):
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active,
+    contact=RIGID,
+):  # fmt: skip
     """Validate and advance a batch on one thread: ``state`` (N, 9) and ``drive_state`` (N, DRIVE_STATE_SIZE) in place.
 
     ``table`` (N, N_COLUMNS) holds each robot's parameters, or one row (1, N_COLUMNS) that all share;
@@ -660,7 +827,7 @@ def step_batch(
     (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) or ``state`` (BAD_STATE, NONFINITE_RESULT).
     Validation runs before any robot is stepped.
     """
-    return _stepper(code, integrator, drive)(
+    return _stepper(code, integrator, drive, contact)(
         table, h, substeps, update_every, iterations, state, command, drive_state, active, True
     )
 
@@ -686,8 +853,9 @@ def in_row_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[t
 
 
 def step_batch_threaded(
-    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads
-):
+    table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads,
+    contact=RIGID,
+):  # fmt: skip
     """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows (``in_row_blocks``):
     the same result, bit for bit (a robot's step does not depend on which robot it is paired with).
 
@@ -697,7 +865,7 @@ def step_batch_threaded(
     status, index = validate_batch(table, drive, state, command, active)
     if status != OK:
         return status, index
-    stepper = _stepper(code, integrator, drive)
+    stepper = _stepper(code, integrator, drive, contact)
 
     def block(lo: int, hi: int) -> tuple[int, int]:
         rows = table[lo:hi] if table.shape[0] > 1 else table
@@ -760,13 +928,30 @@ def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
 
 
 @_jit
+def motor_current_at(row, drive_state, wheel_rate, wheel):  # pragma: no cover - compiled
+    """One wheel's armature current (A): the held current where the inductance is kept, otherwise that of
+    the held voltage at this wheel speed (rad/s)."""
+    if row[Col.inductance] > 0.0:
+        return drive_state[CURRENT + wheel]
+    return motor_current(row, drive_state[VOLTAGE + wheel], wheel_rate)
+
+
+@_jit
 def motor_currents_batch(table, state, drive_state, out):  # pragma: no cover - compiled
-    """Armature currents (N, 3) A of a batch at its wheel speeds under the held voltages, into ``out``."""
+    """Armature currents (N, 3) A of a batch at its wheel speeds (eq. 2.7, the rigid contact) under the
+    held voltages, into ``out``."""
     for i in range(state.shape[0]):
         row = row_of(table, i)
         rates = wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         for k in range(3):
-            if row[Col.inductance] > 0.0:
-                out[i, k] = drive_state[i, CURRENT + k]
-            else:
-                out[i, k] = motor_current(row, drive_state[i, VOLTAGE + k], rates[k])
+            out[i, k] = motor_current_at(row, drive_state[i], rates[k], k)
+
+
+@_jit
+def motor_currents_at_rates(table, rates, drive_state, out):  # pragma: no cover - compiled
+    """Armature currents (N, 3) A of a batch at given wheel speeds ``rates`` (N, 3) rad/s (the slip
+    contact's own), into ``out``."""
+    for i in range(rates.shape[0]):
+        row = row_of(table, i)
+        for k in range(3):
+            out[i, k] = motor_current_at(row, drive_state[i], rates[i, k], k)

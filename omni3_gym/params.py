@@ -68,8 +68,31 @@ def _validate_numbers(spec: Any, positive: tuple[str, ...], nonnegative: tuple[s
         object.__setattr__(spec, name, value)
 
 
-_POSITIVE_FIELDS = ("m1", "I1", "r", "m2", "I2", "L", "tau_max", "friction_velocity")
-_NONNEGATIVE_FIELDS = ("f1", "f2", "f3")
+_POSITIVE_FIELDS = (
+    "m1",
+    "I1",
+    "r",
+    "m2",
+    "I2",
+    "L",
+    "tau_max",
+    "friction_velocity",
+    "slip_stiffness",
+    "slip_speed_floor",
+)
+_NONNEGATIVE_FIELDS = ("f1", "f2", "f3", "traction_limit")
+
+CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
+"""How a wheel meets the ground, and the codes the compiled kernels use.
+
+- ``rigid``: the seed's model, no slip: ``r psi_dot = J q2_dot`` holds exactly (eq. 2.7), the wheel
+  speeds follow from the body's velocity.
+- ``slip``: each wheel spins on its own, and the ground pushes it along its drive direction with a
+  traction force ``F = C kappa`` of the slip ratio ``kappa = (r psi_dot - u) / max(|r psi_dot|, |u|, v0)``
+  (``u`` the ground speed of eq. 2.7's row, ``C`` = ``slip_stiffness``, ``v0`` = ``slip_speed_floor``),
+  limited to ``traction_limit`` (``mu N``). ``rigid`` is its limit as ``C`` and the limit grow without
+  bound; ``traction_limit = 0`` lifts the wheels off the ground.
+"""
 
 
 @dataclass(frozen=True)
@@ -93,11 +116,17 @@ class RobotParams:
     tau_max: float = 0.7  # N·m, torque limit of one wheel motor
     friction: str = "implicit"  # a key of FRICTION_MODELS
     friction_velocity: float = 0.01  # m/s, regularisation speed of the tanh models
+    contact: str = "rigid"  # a key of CONTACT_MODELS
+    traction_limit: float = 60.0  # N, the largest traction force of one wheel (mu N) under the slip contact
+    slip_stiffness: float = 1000.0  # N per unit slip ratio, the slip contact's traction at small slip
+    slip_speed_floor: float = 0.01  # m/s, the speed below which the slip ratio is taken over this speed
 
     def __post_init__(self) -> None:
         _validate_numbers(self, _POSITIVE_FIELDS, _NONNEGATIVE_FIELDS)
         if self.friction not in FRICTION_MODELS:
             raise ValueError(f"RobotParams.friction must be one of {sorted(FRICTION_MODELS)}, got {self.friction!r}")
+        if self.contact not in CONTACT_MODELS:
+            raise ValueError(f"RobotParams.contact must be one of {sorted(CONTACT_MODELS)}, got {self.contact!r}")
 
     # Derived quantities -----------------------------------------------------
     @property
@@ -248,12 +277,14 @@ class SpeedControllerParams:
     """The discrete PI wheel-speed controller of the velocity drives, and their action scales.
 
     Per wheel, every ``period`` s: ``e = G (psi_dot_set - psi_dot)`` (motor side, rad/s),
-    ``I += k_i period e``, ``V = clip(k_p e + I, ±V_supply)``, held until the next update; the
-    integrator is clamped to ``±V_supply`` (anti-windup).
+    ``I += k_i period e``, ``V = clip(k_p e + I + k_ff G psi_dot_set, ±V_supply)``, held until the next
+    update; the integrator is clamped to ``±V_supply`` (anti-windup). ``k_ff`` feeds the setpoint
+    forward (``k_e`` cancels the back-EMF at the setpoint); 0 leaves it out.
     """
 
     proportional_gain: float = 0.15  # V·s/rad, motor side
     integral_gain: float = 1.5  # V/rad, motor side (zero at 10 rad/s, near the motor's mechanical pole)
+    feedforward_gain: float = 0.0  # V·s/rad, motor side, on the setpoint
     period: float = field(default=0.01, metadata={"column": False})  # s, 100 Hz; a whole number of substeps
     max_wheel_speed: float = 25.0  # rad/s, wheel side: the wheel_velocity action scale (0.86 of no-load speed)
     max_body_speed: float = 0.8  # m/s: the body_velocity action scale of vx and vy
@@ -263,7 +294,7 @@ class SpeedControllerParams:
         _validate_numbers(
             self,
             ("period", "max_wheel_speed", "max_body_speed", "max_yaw_rate"),
-            ("proportional_gain", "integral_gain"),
+            ("proportional_gain", "integral_gain", "feedforward_gain"),
         )
 
 

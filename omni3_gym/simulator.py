@@ -28,6 +28,7 @@ from omni3_gym.drives import Drive, as_drive, new_drive_state
 from omni3_gym.kernels import DRIVE_STATE_SIZE
 from omni3_gym.kinematics import wheel_speeds
 from omni3_gym.params import (
+    CONTACT_MODELS,
     FRICTION_MODELS,
     Col,
     DCMotorParams,
@@ -47,6 +48,7 @@ DEFAULT_DT = 0.02
 DEFAULT_SUBSTEPS = 2
 DEFAULT_INTEGRATOR = "rk4"
 DEFAULT_FRICTION_ITERATIONS = 16
+_SLIP_FRICTION = ("none", "implicit", "implicit_isotropic")
 
 _STATE_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot", "psi1", "psi2", "psi3")
 
@@ -98,6 +100,7 @@ class Simulator:
     params: RobotParams = field(init=False, repr=False)
     drive: Drive = field(init=False, repr=False)
     update_every: int = field(init=False, repr=False)
+    contact_code: int = field(init=False, repr=False)
     _kernel_args: tuple = field(init=False, repr=False, compare=False)
     _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
@@ -134,6 +137,18 @@ class Simulator:
                     f"period; change substeps or the period"
                 )
         object.__setattr__(self, "update_every", update_every)
+        object.__setattr__(self, "contact_code", CONTACT_MODELS[self.params.contact])
+        if self.contact_code == kernels.SLIP:
+            if self.integrator != "semi_implicit_euler":
+                raise ValueError(
+                    "the slip contact is integrated by semi-implicit Euler (its traction is stiff): pass "
+                    f"integrator='semi_implicit_euler', not {self.integrator!r}"
+                )
+            if self.params.friction not in _SLIP_FRICTION:
+                raise ValueError(
+                    f"the slip contact takes the friction models {list(_SLIP_FRICTION)}, "
+                    f"got friction={self.params.friction!r}"
+                )
         kernel_args = (
             FRICTION_MODELS[self.params.friction],
             kernels.INTEGRATORS[self.integrator],
@@ -197,16 +212,22 @@ class Simulator:
         if drive_state is None:
             if self.drive.kernel_code != kernels.IDEAL:
                 raise ValueError(f"the {self.drive.name} drive has state: pass drive_state (N, {DRIVE_STATE_SIZE})")
+            if self.contact_code == kernels.SLIP:
+                raise ValueError(
+                    f"the slip contact keeps the wheel speeds in drive_state: pass drive_state (N, {DRIVE_STATE_SIZE})"
+                )
             key = ("drive_state", n)
             if key not in self._cache:
                 self._cache[key] = new_drive_state(n)
             drive_state = self._cache[key]
         if self.num_threads > 1:
             status, index = kernels.step_batch_threaded(
-                table, *self._kernel_args, state, command, drive_state, active, self.num_threads
+                table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code
             )  # type: ignore[call-arg]
         else:
-            status, index = kernels.step_batch(table, *self._kernel_args, state, command, drive_state, active)  # type: ignore[call-arg]
+            status, index = kernels.step_batch(
+                table, *self._kernel_args, state, command, drive_state, active, self.contact_code
+            )  # type: ignore[call-arg]
         if status != kernels.OK:
             self._raise(status, index, state, command, table)
 
@@ -231,8 +252,8 @@ class Simulator:
         shape = np.broadcast_shapes(state.shape[:-1], command.shape[:-1])
         new = np.ascontiguousarray(np.broadcast_to(state, shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)).copy()
         flat_command = np.ascontiguousarray(np.broadcast_to(command, shape + (3,)).reshape(-1, 3))
-        if drive_state is None and self.drive.kernel_code != kernels.IDEAL:
-            drive_state = new_drive_state(new.shape[0])
+        if drive_state is None and (self.drive.kernel_code != kernels.IDEAL or self.contact_code == kernels.SLIP):
+            drive_state = self.rolling_drive_state(new)
         self.step_inplace(new, flat_command, None, table, drive_state)
         return new.reshape(shape + (STATE_SIZE,))
 
@@ -241,16 +262,34 @@ class Simulator:
         commands = np.asarray(commands, dtype=np.float64)
         out = [np.asarray(state, dtype=np.float64)]
         drive_state = None
-        if self.drive.kernel_code != kernels.IDEAL:
-            drive_state = new_drive_state(int(np.prod(np.broadcast_shapes(out[0].shape[:-1], commands.shape[1:-1]))))
+        if self.drive.kernel_code != kernels.IDEAL or self.contact_code == kernels.SLIP:
+            shape = np.broadcast_shapes(out[0].shape[:-1], commands.shape[1:-1])
+            drive_state = self.rolling_drive_state(
+                np.broadcast_to(out[0], shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)
+            )
         for command in commands:
             out.append(self.step(out[-1], command, table, drive_state))
         return np.stack(out)
 
-    def wheel_speeds(self, state: ArrayLike) -> np.ndarray:
-        """psi_dot (..., 3) rad/s of states (..., 9), eq. 2.7."""
+    def wheel_speeds(self, state: ArrayLike, drive_state: np.ndarray | None = None) -> np.ndarray:
+        """psi_dot (..., 3) rad/s of states (..., 9): eq. 2.7 under the rigid contact; under the slip
+        contact the wheels' own speeds, kept in ``drive_state`` (..., DRIVE_STATE_SIZE)."""
+        if self.contact_code == kernels.SLIP:
+            if drive_state is None:
+                raise ValueError("under the slip contact the wheel speeds are in drive_state: pass it")
+            return np.array(drive_state[..., kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3])
         state = np.asarray(state, dtype=np.float64)
         return wheel_speeds(self.params, state[..., 2], state[..., VELOCITY])
+
+    def rolling_drive_state(self, state: ArrayLike) -> np.ndarray:
+        """A zero drive state (N, DRIVE_STATE_SIZE) for states (N, 9), with the wheel speeds of rolling
+        without slip (eq. 2.7): where the slip contact starts from."""
+        state = np.asarray(state, dtype=np.float64).reshape(-1, STATE_SIZE)
+        drive_state = new_drive_state(state.shape[0])
+        drive_state[:, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3] = wheel_speeds(
+            self.params, state[:, 2], state[:, VELOCITY]
+        )
+        return drive_state
 
     def _raise(self, status: int, index: int, state: np.ndarray, command: np.ndarray, table: np.ndarray) -> None:
         if status in (kernels.BAD_TORQUE, kernels.TORQUE_LIMIT, kernels.BAD_COMMAND):

@@ -112,7 +112,7 @@ def test_inductance_kept_settles_to_the_neglected_model():
     slow, _, drive_state = spin_up(sims[1], 3.0, 12.0)
     np.testing.assert_allclose(slow[-1], fast[-1], rtol=1e-6)
     assert 0.0 < np.max(np.abs(slow[:5] - fast[:5]))  # the electrical lag shows at the start
-    assert np.all(drive_state[0, kernels.CURRENT :] != 0.0)
+    assert np.all(drive_state[0, kernels.CURRENT : kernels.CURRENT + 3] != 0.0)
 
 
 def _pi_closed_form(sim, setpoint, ticks):

@@ -20,7 +20,8 @@ Held-out runs: the direction runs are split by direction (``held_out``): directi
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,8 +29,7 @@ import numpy as np
 
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, derive_columns
 from omni3_gym.real.logs import RobotinoRun
-from omni3_gym.real.replay import REPLAY_SUBSTEPS, replay_batch
-from omni3_gym.simulator import Simulator
+from omni3_gym.real.replay import replay_batch, replay_simulator
 
 SETTLE_TIME = 3.0
 """s of each run the steady-state fit simulates."""
@@ -135,15 +135,7 @@ def model_steady_currents(
     short = [_truncated(run, SETTLE_TIME) for run in runs]
     # robot (j, i): parameter row j replaying run i
     table = _table(parameters, k * n, {name: np.repeat(np.broadcast_to(v, (k,)), n) for name, v in values.items()})
-    simulator = Simulator(
-        robot=parameters.robot,
-        dt=parameters.controller.period,
-        substeps=REPLAY_SUBSTEPS,
-        actuator="wheel_velocity",
-        motor=parameters.motor,
-        controller=parameters.controller,
-    )
-    results = replay_batch(short * k, table, simulator, dead_time)
+    results = replay_batch(short * k, table, replay_simulator(parameters), dead_time)
     out = np.empty((k, n, 3))
     for index, result in enumerate(results):
         window = result.t >= SETTLE_TIME - STEADY_WINDOW
@@ -179,6 +171,46 @@ def with_values(parameters: ParameterSet, values: Mapping[str, float]) -> Parame
     )
 
 
+def least_squares_on_model(
+    residuals: Callable[[dict[str, np.ndarray]], np.ndarray],
+    start: Mapping[str, float],
+    relative_step: float = 1e-3,
+    span: float = 100.0,
+) -> tuple[dict[str, float], int]:
+    """Minimise the sum of squares of ``residuals`` over the parameters named in ``start`` (their initial
+    values, each > 0), in log space within a factor ``span`` of the start (trust-region reflective);
+    returns the values found and the number of model evaluations.
+
+    ``residuals(values)`` maps each name to (K,) values and returns (K, M) residuals: one batch of the
+    model evaluates the point and its forward-difference neighbours together (K = parameters + 1).
+    """
+    from scipy.optimize import least_squares
+
+    names = list(start)
+    p = len(names)
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    count = [0]
+
+    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = x.tobytes()
+        if key not in cache:
+            points = np.repeat(x[None, :], p + 1, axis=0)
+            points[1:] += np.eye(p) * relative_step
+            out = residuals({name: np.exp(points[:, j]) for j, name in enumerate(names)})
+            cache.clear()
+            cache[key] = (out[0], ((out[1:] - out[0]) / relative_step).T)
+            count[0] += 1
+        return cache[key]
+
+    x0 = np.log([float(start[name]) for name in names])
+    # within a factor of ``span`` of the start: a model far outside it may not be integrable at all
+    bounds = (x0 - math.log(span), x0 + math.log(span))
+    solution = least_squares(
+        lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1], bounds=bounds, method="trf", xtol=1e-10
+    )
+    return {name: float(np.exp(solution.x[j])) for j, name in enumerate(names)}, count[0]
+
+
 def fit_steady_currents(
     runs: Sequence[RobotinoRun],
     law: FrictionLaw | str,
@@ -192,36 +224,18 @@ def fit_steady_currents(
 
     ``initial`` gives starting values (default: ``parameters``' own, or 0.1 where that is zero).
     """
-    from scipy.optimize import least_squares
-
     law = FRICTION_LAWS[law] if isinstance(law, str) else law
     base = parameters or ParameterSet()
     base = dataclasses.replace(base, robot=dataclasses.replace(base.robot, friction=law.model))
     base = with_values(base, {name: 0.0 for name in law.zero})
     target = measured_steady_currents(runs) if measured is None else np.asarray(measured, dtype=np.float64)
     start = {name: (initial or {}).get(name, base.value(name) or 0.1) for name in law.free}
-    x0 = np.log([start[name] for name in law.free])
-    p = len(law.free)
-    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-    count = [0]
 
-    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        key = x.tobytes()
-        if key not in cache:
-            # the point and its p forward-difference neighbours, in one batch
-            points = np.repeat(x[None, :], p + 1, axis=0)
-            points[1:] += np.eye(p) * relative_step
-            values = {name: np.exp(points[:, j]) for j, name in enumerate(law.free)}
-            currents = model_steady_currents(runs, base, values)
-            residuals = (currents - target[None]).reshape(p + 1, -1)
-            jacobian = ((residuals[1:] - residuals[0]) / relative_step).T
-            cache.clear()
-            cache[key] = (residuals[0], jacobian)
-            count[0] += 1
-        return cache[key]
+    def residuals(values: dict[str, np.ndarray]) -> np.ndarray:
+        currents = model_steady_currents(runs, base, values)
+        return (currents - target[None]).reshape(currents.shape[0], -1)
 
-    solution = least_squares(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1], method="lm", xtol=1e-10)
-    values = {name: float(np.exp(solution.x[j])) for j, name in enumerate(law.free)}
+    values, evaluations = least_squares_on_model(residuals, start, relative_step)
     values.update({name: 0.0 for name in law.zero})
     fitted = with_values(base, values)
     predicted = model_steady_currents(runs, fitted)[0]
@@ -230,12 +244,102 @@ def fit_steady_currents(
         values=values,
         parameters=fitted,
         fit_error=float(np.median(relative_current_error(predicted, target))),
-        evaluations=count[0],
+        evaluations=evaluations,
     )
+
+
+LIFTED = {"contact": "slip", "traction_limit": 0.0, "friction": "implicit", "f1": 0.0}
+"""The robot of the motor step tests: its wheels off the ground (``lifted``)."""
+
+MOTOR_TEST_FREE = ("proportional_gain", "feedforward_gain", "coulomb_friction", "viscous_friction", "rotor_inertia")
+"""What a motor step test's speed and current responses fix, with the integral gain, which the logs
+show to be near zero either way (``fit_motor_test``)."""
+
+SPEED_SCALE = 3.0
+"""rad/s: a motor speed residual's weight (about the logs' speed quantisation step)."""
+
+CURRENT_SCALE = 0.1
+"""A: a current residual's weight (the spread of a steady logged current)."""
+
+
+def lifted(parameters: ParameterSet) -> ParameterSet:
+    """``parameters`` with the wheels off the ground (the slip contact without traction)."""
+    return dataclasses.replace(parameters, robot=parameters.robot.replace(**LIFTED))
+
+
+def motor_test_residuals(
+    runs: Sequence[RobotinoRun],
+    parameters: ParameterSet,
+    values: Mapping[str, np.ndarray],
+    dead_time: float,
+) -> np.ndarray:
+    """(K, M): the weighted speed and current errors of every sample of the runs, for K parameter rows
+    (``values`` as in ``model_steady_currents``)."""
+    k = max((np.atleast_1d(v).shape[0] for v in values.values()), default=1)
+    n = len(runs)
+    columns = {name: np.repeat(np.broadcast_to(np.atleast_1d(v), (k,)), n) for name, v in values.items()}
+    table = _table(parameters, k * n, columns)
+    results = replay_batch(list(runs) * k, table, replay_simulator(parameters), dead_time)
+    out = []
+    for j in range(k):
+        parts = []
+        for i, run in enumerate(runs):
+            result = results[j * n + i]
+            parts.append(((result.motor_speed - run.motor_speed) / SPEED_SCALE).ravel())
+            parts.append(((result.motor_current - run.motor_current) / CURRENT_SCALE).ravel())
+        out.append(np.concatenate(parts))
+    return np.stack(out)
+
+
+@dataclass(frozen=True)
+class MotorFit:
+    """The result of ``fit_motor_test``: the fitted values, the dead time (s), the parameter set with
+    them (wheels on the ground again), and the RMS of the weighted residuals."""
+
+    values: dict[str, float]
+    dead_time: float
+    parameters: ParameterSet
+    rms: float
+    evaluations: int
+
+
+def fit_motor_test(
+    runs: Sequence[RobotinoRun],
+    parameters: ParameterSet | None = None,
+    free: Sequence[str] = MOTOR_TEST_FREE,
+    initial: Mapping[str, float] | None = None,
+    dead_times: Sequence[float] = tuple(np.arange(0.0, 0.201, 0.02)),
+) -> MotorFit:
+    """Fit the motor and speed controller to motor step tests (lifted wheels): least squares on the
+    replayed speeds and currents for each dead time of ``dead_times`` (s; a replay is piecewise constant
+    in it, so it is searched, not differentiated), keeping the best."""
+    base = parameters or ParameterSet()
+    base = with_values(base, {"integral_gain": 0.0}) if "integral_gain" not in free else base
+    base_lifted = lifted(base)
+    best: MotorFit | None = None
+    for dead_time in dead_times:
+        start = {name: (initial or {}).get(name, base.value(name) or 1e-3) for name in free}
+
+        def residuals(values: dict[str, np.ndarray], dead_time: float = float(dead_time)) -> np.ndarray:
+            return motor_test_residuals(runs, base_lifted, values, dead_time)
+
+        values, evaluations = least_squares_on_model(residuals, start)
+        final = residuals({name: np.array([value]) for name, value in values.items()})[0]
+        rms = float(np.sqrt(np.mean(final**2)))
+        if best is None or rms < best.rms:
+            best = MotorFit(values, float(dead_time), with_values(base, values), rms, evaluations)
+    assert best is not None
+    return best
 
 
 __all__ = [
     "FRICTION_LAWS",
+    "LIFTED",
+    "MotorFit",
+    "fit_motor_test",
+    "least_squares_on_model",
+    "lifted",
+    "motor_test_residuals",
     "FrictionFit",
     "FrictionLaw",
     "fit_steady_currents",

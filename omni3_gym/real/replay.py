@@ -92,16 +92,19 @@ def replay_batch(
     state = np.zeros((n, STATE_SIZE))
     drive_state = new_drive_state(n)
     table = np.ascontiguousarray(table, dtype=np.float64)
+    slip = simulator.contact_code == kernels.SLIP
     states = np.empty((steps + 1, n, STATE_SIZE))
+    rates = np.zeros((steps + 1, n, 3))
     currents = np.zeros((steps + 1, n, 3))
     states[0] = state
     for k in range(steps):
         simulator.step_inplace(state, wheel_setpoints[k], table=table, drive_state=drive_state)
         states[k + 1] = state
-        kernels.motor_currents_batch(table, state, drive_state, currents[k + 1])
-    rates = np.empty((steps + 1, n, 3))
-    for k in range(steps + 1):
-        kernels.wheel_rates_batch(table, states[k], rates[k])
+        if slip:
+            rates[k + 1] = drive_state[:, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3]
+        else:
+            kernels.wheel_rates_batch(table, state, rates[k + 1])
+        kernels.motor_currents_at_rates(table, rates[k + 1], drive_state, currents[k + 1])
     results = []
     for i, run in enumerate(runs):
         motor = _at(run.t, grid, rates[:, i] * (MOTOR_SIGN * GEAR_RATIO))
@@ -128,13 +131,21 @@ def replay(
     """The model's prediction of ``run`` for one robot: a ``ParameterSet`` (robot, motor, controller), or
     a robot preset's name with the default motor and controller (``None``: the ``robotino`` preset)."""
     parameters = robot if isinstance(robot, ParameterSet) else ParameterSet(robot=as_robot_params(robot))
-    simulator = Simulator(
+    simulator = replay_simulator(parameters, friction_iterations)
+    return replay_batch([run], parameters.table(1, motorized=True), simulator, dead_time)[0]
+
+
+def replay_simulator(parameters: ParameterSet, friction_iterations: int = 16) -> Simulator:
+    """The simulator a replay steps: the ``wheel_velocity`` drive on a grid of the controller's period,
+    ``REPLAY_SUBSTEPS`` substeps each; RK4 for the rigid contact, semi-implicit Euler for the slip
+    contact (the only integrator it has)."""
+    return Simulator(
         robot=parameters.robot,
         dt=parameters.controller.period,
         substeps=REPLAY_SUBSTEPS,
+        integrator="semi_implicit_euler" if parameters.robot.contact == "slip" else "rk4",
         actuator="wheel_velocity",
         motor=parameters.motor,
         controller=parameters.controller,
         friction_iterations=friction_iterations,
     )
-    return replay_batch([run], parameters.table(1, motorized=True), simulator, dead_time)[0]

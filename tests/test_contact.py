@@ -1,0 +1,108 @@
+"""The slip contact (``RobotParams.contact = "slip"``): its no-slip limit, lifted wheels, the traction law
+in steady state, and its errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from omni3_gym.params import ROBOTINO, Col, DCMotorParams
+from omni3_gym.simulator import Simulator
+
+
+def _simulator(robot, h, actuator=None, iterations=200, **kwargs):
+    return Simulator(
+        robot=robot, dt=0.02, substeps=round(0.02 / h), integrator="semi_implicit_euler",
+        friction_iterations=iterations, actuator=actuator, **kwargs,
+    )  # fmt: skip
+
+
+def _drive(sim, seconds, command, start=None):
+    state = np.zeros((1, 9)) if start is None else np.array(start, dtype=np.float64)[None]
+    drive_state = sim.rolling_drive_state(state)
+    for k in range(round(seconds / sim.dt)):
+        sim.step_inplace(state, command(k), drive_state=drive_state)
+    return state[0], sim.wheel_speeds(state, drive_state)[0]
+
+
+def _torques(k):
+    return (np.array([0.5, -0.3, 0.1]) * np.cos(0.1 * k + np.arange(3)))[None]
+
+
+def test_rigid_contact_is_the_limit_of_stiff_unbounded_traction():
+    """Two seconds of varying torques from rest, friction on: as the slip stiffness grows (traction
+    unbounded) the slip contact's pose approaches the rigid model's, to the integrators' common O(h)."""
+    h = 2.5e-4
+    rigid, rigid_rates = _drive(_simulator(ROBOTINO, h), 2.0, _torques)
+    errors = []
+    for stiffness in (1e2, 1e3, 1e4, 1e5, 1e6):
+        robot = ROBOTINO.replace(contact="slip", slip_stiffness=stiffness, traction_limit=1e9)
+        state, rates = _drive(_simulator(robot, h), 2.0, _torques)
+        errors.append(np.abs(state[:3] - rigid[:3]).max())
+        if stiffness == 1e6:
+            np.testing.assert_allclose(state[3:6], rigid[3:6], atol=1e-6)
+            # rad/s, of about 10: the rigid model takes them at the substep's new heading, the slip contact
+            # at its start, an O(h) difference
+            np.testing.assert_allclose(rates, rigid_rates, atol=2e-3)
+    assert errors[0] > 1e-4 and errors[-1] < 1e-6
+    assert all(later < earlier for earlier, later in zip(errors, errors[1:], strict=False))
+
+
+def test_lifted_wheels_spin_freely_and_the_body_stays():
+    """traction_limit = 0: the wheels are off the ground. A constant torque spins a frictionless wheel up
+    at tau / I exactly; the body never moves."""
+    robot = ROBOTINO.replace(contact="slip", traction_limit=0.0, friction="none")
+    sim = _simulator(robot, 1e-3)
+    torque = np.array([[0.1, -0.2, 0.05]])
+    state, rates = _drive(sim, 1.0, lambda k: torque)
+    np.testing.assert_array_equal(state[:6], 0.0)
+    spin = sim.nominal_table(1)[0, Col.spin_inertia]
+    np.testing.assert_allclose(rates, torque[0] * 1.0 / spin, rtol=1e-12)
+
+
+def test_lifted_dc_motor_reaches_its_no_load_speed():
+    """A lifted wheel at full voltage, friction off: V / (k_e G) (relative error <= 1e-6)."""
+    motor = DCMotorParams()
+    robot = ROBOTINO.replace(contact="slip", traction_limit=0.0, friction="none")
+    sim = _simulator(robot, 1e-3, actuator="dc_motor", motor=motor)
+    voltage = np.full((1, 3), motor.supply_voltage)
+    _, rates = _drive(sim, 3.0, lambda k: voltage)
+    np.testing.assert_allclose(rates, motor.no_load_speed, rtol=1e-6)
+
+
+def test_steady_slip_ratio_follows_the_traction_law():
+    """Driving along +x at a held wheel speed against isotropic body friction f2 (wheel friction off):
+    wheels 1 and 3 each push f2 / sqrt(3), so the slip ratio is f2 / (sqrt(3) C) and the body moves at
+    (2 / sqrt(3)) r psi_dot_set (1 - f2 / (sqrt(3) C))."""
+    f2, stiffness = 20.0, 150.0
+    robot = ROBOTINO.replace(
+        contact="slip", slip_stiffness=stiffness, traction_limit=1e3, friction="implicit_isotropic", f1=0.0, f2=f2
+    )
+    sim = _simulator(robot, 2.5e-3, actuator="wheel_velocity", motor={"coulomb_friction": 0.0})
+    wheel_set = 0.2 * math.sqrt(3.0) / 2.0 / robot.r  # rad/s: 0.2 m/s along x without slip
+    command = np.array([[wheel_set, 0.0, -wheel_set]])
+    state, rates = _drive(sim, 4.0, lambda k: command)
+    np.testing.assert_allclose(rates, command[0], atol=1e-6)
+    slip_ratio = f2 / (math.sqrt(3.0) * stiffness)
+    expected = 2.0 / math.sqrt(3.0) * robot.r * wheel_set * (1.0 - slip_ratio)
+    assert state[3] == pytest.approx(expected, rel=1e-6)
+    assert abs(state[4]) < 1e-9 and abs(state[5]) < 1e-9
+
+
+def test_slip_contact_errors_name_the_fix():
+    robot = ROBOTINO.replace(contact="slip")
+    with pytest.raises(ValueError, match="integrator='semi_implicit_euler'"):
+        Simulator(robot=robot)
+    with pytest.raises(ValueError, match="friction models"):
+        Simulator(robot=robot.replace(friction="coulomb"), integrator="semi_implicit_euler")
+    sim = Simulator(robot=robot, integrator="semi_implicit_euler")
+    with pytest.raises(ValueError, match="drive_state"):
+        sim.step_inplace(np.zeros((1, 9)), np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="drive_state"):
+        sim.wheel_speeds(np.zeros((1, 9)))
+    with pytest.raises(ValueError, match="RobotParams.contact must be one of"):
+        ROBOTINO.replace(contact="sticky")
+    with pytest.raises(ValueError, match="traction_limit must be >= 0"):
+        ROBOTINO.replace(traction_limit=-1.0)

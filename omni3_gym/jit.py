@@ -15,12 +15,59 @@ one line goes to stderr, once per process (``OMNI3_GYM_QUIET=1`` silences it).
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 import sys
+from pathlib import Path
 from typing import Any, Literal
 
 import numba as nb
-from numba.core import event
+from numba.core import caching, event
+
+
+@functools.cache
+def package_source_key() -> bytes:
+    """A hash of every source file of the package, read once per process.
+
+    Numba checks a cached function against its own file only, but a compiled function also freezes the
+    constants it reads from other modules (the parameter table's column numbers, the drive codes...):
+    with only its own file to go by, a cache written before a change elsewhere would be loaded after it.
+    The package's cached functions are stamped with this key too, so any change to the package (a new
+    release, an edit) compiles them again.
+    """
+    digest = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.digest()
+
+
+class _PackageStamped:
+    """A numba cache locator for the package's functions whose source stamp adds ``package_source_key``."""
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> Any:
+        if not (getattr(py_func, "__module__", "") or "").startswith("omni3_gym"):
+            return None
+        return super().from_function(py_func, py_file)  # type: ignore[misc]
+
+    def get_source_stamp(self) -> Any:
+        return (super().get_source_stamp(), package_source_key())  # type: ignore[misc]
+
+
+def _numba_name(name: str) -> Any:
+    """A class of numba's caching module by its public name, or by the private one of older numbas."""
+    return getattr(caching, name, None) or getattr(caching, "_" + name)
+
+
+_LOCATORS = [
+    type(f"PackageStamped{name}", (_PackageStamped, _numba_name(name)), {})
+    for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
+]
+# first in numba's list, so that they serve the package's functions and leave every other one as it was
+_numba_name("CacheImpl")._locator_classes[:0] = _LOCATORS
 
 
 def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False) -> Any:

@@ -678,15 +678,17 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     # compliance of each traction row over h, from the speeds at the substep's start (before the torques)
     u1, u2, u3 = j11 * xd + j12 * yd - L * thd, j21 * xd + j22 * yd - L * thd, j31 * xd + j32 * yd - L * thd
     floor, stiffness = kp[Col.slip_speed_floor], kp[Col.slip_stiffness]
-    e1 = max(abs(r * w1), abs(u1), floor) / (stiffness * h)
-    e2 = max(abs(r * w2), abs(u2), floor) / (stiffness * h)
-    e3 = max(abs(r * w3), abs(u3), floor) / (stiffness * h)
+    # each wheel's stiffness and traction limit scale with its share of the weight
+    n1, n2, n3 = kp[Col.load_share_1], kp[Col.load_share_2], kp[Col.load_share_3]
+    e1 = max(abs(r * w1), abs(u1), floor) / (stiffness * n1 * h)
+    e2 = max(abs(r * w2), abs(u2), floor) / (stiffness * n2 * h)
+    e3 = max(abs(r * w3), abs(u3), floor) / (stiffness * n3 * h)
     w1 += h * t1 * inv_i
     w2 += h * t2 * inv_i
     w3 += h * t3 * inv_i
     r_over_i = r * inv_i
     inv_eff = r * r_over_i + inv_m + L * L * inv_iz  # D_k M^-1 D_k^T, the same for the three wheels
-    bound = h * kp[Col.traction_limit]
+    bound = h * kp[Col.traction_limit]  # of an evenly loaded wheel
     spin_bound, move_bound, yaw_bound = h * kp[Col.wheel_friction], h * kp[Col.f2], h * kp[Col.f3]
     friction = code == IMPLICIT or code == IMPLICIT_ISO  # none: no friction anywhere
     a1 = a2 = a3 = 0.0  # traction impulses, N·s
@@ -696,21 +698,21 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
         change = 0.0
         # traction: the impulse lam acts on the body along (j_k1, j_k2, -L) and on the wheel as -r lam
         g = r * w1 - (j11 * xd + j12 * yd - L * thd)
-        a1, d = _traction_row(a1, bound, e1, 1.0 / (inv_eff + e1), g)
+        a1, d = _traction_row(a1, bound * n1, e1, 1.0 / (inv_eff + e1), g)
         xd += j11 * inv_m * d
         yd += j12 * inv_m * d
         thd -= L * inv_iz * d
         w1 -= r_over_i * d
         change = max(change, abs(d))
         g = r * w2 - (j21 * xd + j22 * yd - L * thd)
-        a2, d = _traction_row(a2, bound, e2, 1.0 / (inv_eff + e2), g)
+        a2, d = _traction_row(a2, bound * n2, e2, 1.0 / (inv_eff + e2), g)
         xd += j21 * inv_m * d
         yd += j22 * inv_m * d
         thd -= L * inv_iz * d
         w2 -= r_over_i * d
         change = max(change, abs(d))
         g = r * w3 - (j31 * xd + j32 * yd - L * thd)
-        a3, d = _traction_row(a3, bound, e3, 1.0 / (inv_eff + e3), g)
+        a3, d = _traction_row(a3, bound * n3, e3, 1.0 / (inv_eff + e3), g)
         xd += j31 * inv_m * d
         yd += j32 * inv_m * d
         thd -= L * inv_iz * d

@@ -83,6 +83,17 @@ _POSITIVE_FIELDS = (
 _NONNEGATIVE_FIELDS = ("f1", "f2", "f3", "traction_limit")
 
 CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
+
+WHEEL_POSITIONS = ((0.5, math.sqrt(3.0) / 2.0), (-1.0, 0.0), (0.5, -math.sqrt(3.0) / 2.0))
+"""Each wheel's position in the robot frame, in units of L: the wheel k whose row of eq. 2.7 it is."""
+
+
+def wheel_load_shares(offset_x: Any, offset_y: Any, L: Any) -> tuple[Any, Any, Any]:
+    """Each wheel's share of the weight, ``3 N_k / (m g) = 1 + 2 c . p_k / L²``, for the weight acting at
+    ``c`` = (offset_x, offset_y) m (scalars or arrays); the three sum to 3."""
+    return tuple(1.0 + 2.0 * (offset_x * px + offset_y * py) / L for px, py in WHEEL_POSITIONS)  # type: ignore[return-value]
+
+
 """How a wheel meets the ground, and the codes the compiled kernels use.
 
 - ``rigid``: the seed's model, no slip: ``r psi_dot = J q2_dot`` holds exactly (eq. 2.7), the wheel
@@ -90,8 +101,11 @@ CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
 - ``slip``: each wheel spins on its own, and the ground pushes it along its drive direction with a
   traction force ``F = C kappa`` of the slip ratio ``kappa = (r psi_dot - u) / max(|r psi_dot|, |u|, v0)``
   (``u`` the ground speed of eq. 2.7's row, ``C`` = ``slip_stiffness``, ``v0`` = ``slip_speed_floor``),
-  limited to ``traction_limit`` (``mu N``). ``rigid`` is its limit as ``C`` and the limit grow without
-  bound; ``traction_limit = 0`` lifts the wheels off the ground.
+  limited to ``traction_limit`` (``mu N``). Both are per wheel of an evenly loaded robot: each wheel's
+  are scaled by its share of the weight, ``3 N_k / (m g) = 1 + 2 c . p_k / L²`` for a weight acting at
+  ``c = (load_offset_x, load_offset_y)`` (statics of a tripod; ``p_k`` the wheel's position). ``rigid``
+  is its limit as ``C`` and the limit grow without bound; ``traction_limit = 0`` lifts the wheels off
+  the ground.
 """
 
 
@@ -120,6 +134,8 @@ class RobotParams:
     traction_limit: float = 60.0  # N, the largest traction force of one wheel (mu N) under the slip contact
     slip_stiffness: float = 1000.0  # N per unit slip ratio, the slip contact's traction at small slip
     slip_speed_floor: float = 0.01  # m/s, the speed below which the slip ratio is taken over this speed
+    load_offset_x: float = 0.0  # m, robot frame: where the weight acts, which shares it among the wheels
+    load_offset_y: float = 0.0  # m, robot frame
 
     def __post_init__(self) -> None:
         _validate_numbers(self, _POSITIVE_FIELDS, _NONNEGATIVE_FIELDS)
@@ -127,6 +143,18 @@ class RobotParams:
             raise ValueError(f"RobotParams.friction must be one of {sorted(FRICTION_MODELS)}, got {self.friction!r}")
         if self.contact not in CONTACT_MODELS:
             raise ValueError(f"RobotParams.contact must be one of {sorted(CONTACT_MODELS)}, got {self.contact!r}")
+        for name in ("load_offset_x", "load_offset_y"):
+            value = getattr(self, name)
+            if not is_real_number(value) or not math.isfinite(value):
+                raise ValueError(f"RobotParams.{name} must be a finite number (m), got {value!r}")
+            object.__setattr__(self, name, float(value))
+        shares = wheel_load_shares(self.load_offset_x, self.load_offset_y, self.L)
+        if min(shares) <= 0.0:
+            raise ValueError(
+                f"RobotParams.load_offset ({self.load_offset_x}, {self.load_offset_y}) m puts the weight outside "
+                f"the wheels' triangle (wheel load shares {[round(x, 3) for x in shares]}); keep it within "
+                f"L / 2 = {self.L / 2} m"
+            )
 
     # Derived quantities -----------------------------------------------------
     @property
@@ -370,6 +398,10 @@ DERIVED_COLUMNS: tuple[str, ...] = (
     "inv_resistance",
     "torque_per_amp",
     "viscous_per_rate",
+    # the slip contact's share of the weight on each wheel
+    "load_share_1",
+    "load_share_2",
+    "load_share_3",
 )
 """Columns computed from the others by ``derive_columns``, never drawn or set (``L``, ``f2``,
 ``f3`` and ``friction_velocity`` are base parameters kept here only for their place in memory)."""
@@ -458,6 +490,8 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
     table[:, Col.inv_resistance] = 1.0 / table[:, Col.resistance]
     table[:, Col.torque_per_amp] = efficiency * gear * table[:, Col.torque_constant]  # eta G k_t
     table[:, Col.viscous_per_rate] = efficiency * gear**2 * table[:, Col.viscous_friction]  # eta G² b
+    shares = wheel_load_shares(table[:, Col.load_offset_x], table[:, Col.load_offset_y], L)
+    table[:, Col.load_share_1], table[:, Col.load_share_2], table[:, Col.load_share_3] = shares
 
 
 def kernel_row(params: RobotParams) -> np.ndarray:

@@ -3,6 +3,8 @@ the conventions that tie the log to the model, and errors for files of another f
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -15,11 +17,13 @@ from omni3_gym.real import (
     LogFormatError,
     RobotinoRun,
     body_to_motor,
+    calibrate,
     identify,
     load_folder,
     load_run,
     logs,
     motor_to_body,
+    presets,
     replay,
 )
 
@@ -180,3 +184,38 @@ def test_replay_predicts_the_run_on_its_time_base():
     assert np.max(np.abs(delayed.motor_speed[:, 0] - shifted)) < 0.05 * np.max(np.abs(run.motor_speed_set[:, 0]))
     with pytest.raises(ValueError, match="dead_time"):
         replay(run, dead_time=-1.0)
+
+
+CALIBRATION = Path(__file__).parents[1] / "docs" / "real_robot" / "calibration.json"
+
+
+@pytest.mark.parametrize("name", sorted(presets.CALIBRATED))
+def test_calibrated_presets_are_the_reports_fit(name):
+    """Each preset's values are the ones ``bench/real_robot.py`` last fitted (to the 4 digits written)."""
+    fitted = json.loads(CALIBRATION.read_text())["presets"][name]
+    preset = presets.calibrated(name)
+    for group, values in fitted.items():
+        for field, value in values.items():
+            mine = getattr(getattr(preset, group), field)
+            if isinstance(value, str):
+                assert mine == value, (group, field)
+            else:
+                assert mine == pytest.approx(value, rel=1e-3, abs=1e-6), (group, field)
+    assert set(calibrate.preset_values(preset)) == set(fitted)
+
+
+def test_replay_with_a_calibrated_preset_slips_as_the_camera_saw():
+    """gray/exp100.csv is held out of the fit: with the gray preset the replayed robot covers the ground
+    the camera saw within 5 %, and without slip it would cover about 60 % more."""
+    run = load_run(DATA / "gray" / "exp100.csv")
+    measured = identify.measured_body_speeds([run])[0]
+    slip = replay(run, "robotino_gray")
+    rigid = replay(
+        run, dataclasses.replace(presets.ROBOTINO_GRAY, robot=presets.ROBOTINO_GRAY.robot.replace(contact="rigid"))
+    )
+    half = len(run) // 2
+    for result, low, high in ((slip, 0.95, 1.05), (rigid, 1.4, 1.8)):
+        speed = np.hypot(result.body_velocity[half:, 0], result.body_velocity[half:, 1]).mean()
+        assert low < speed / measured < high
+    with pytest.raises(ValueError, match="unknown calibrated preset"):
+        presets.calibrated("robotino_ice")

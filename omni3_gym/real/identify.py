@@ -119,13 +119,25 @@ def _table(parameters: ParameterSet, n: int, values: Mapping[str, np.ndarray]) -
     return table
 
 
-def model_steady_currents(
+@dataclass(frozen=True)
+class SteadyOutputs:
+    """The model's steady state for K parameter rows and N runs: each motor's current (K, N, 3) A and
+    speed magnitude (K, N, 3) rad/s, and the body's speed (K, N) m/s and yaw rate (K, N) rad/s."""
+
+    motor_current: np.ndarray
+    motor_speed: np.ndarray
+    body_speed: np.ndarray
+    yaw_rate: np.ndarray
+
+
+def model_steady(
     runs: Sequence[RobotinoRun],
     parameters: ParameterSet,
     values: Mapping[str, np.ndarray] | None = None,
     dead_time: float = 0.0,
-) -> np.ndarray:
-    """(K, N, 3) A: the model's steady currents for each of the N runs under each of K parameter rows.
+) -> SteadyOutputs:
+    """The model's steady state for each of the N runs under each of K parameter rows: replays of the
+    runs' first ``SETTLE_TIME`` s, averaged over the last ``STEADY_WINDOW``.
 
     ``values`` maps column names to (K,) values that replace ``parameters``' (K = 1 without it).
     """
@@ -136,11 +148,25 @@ def model_steady_currents(
     # robot (j, i): parameter row j replaying run i
     table = _table(parameters, k * n, {name: np.repeat(np.broadcast_to(v, (k,)), n) for name, v in values.items()})
     results = replay_batch(short * k, table, replay_simulator(parameters), dead_time)
-    out = np.empty((k, n, 3))
+    current, speed, body, yaw = np.empty((k, n, 3)), np.empty((k, n, 3)), np.empty((k, n)), np.empty((k, n))
     for index, result in enumerate(results):
         window = result.t >= SETTLE_TIME - STEADY_WINDOW
-        out[index // n, index % n] = result.motor_current[window].mean(axis=0)
-    return out
+        j, i = divmod(index, n)
+        current[j, i] = result.motor_current[window].mean(axis=0)
+        speed[j, i] = np.abs(result.motor_speed[window]).mean(axis=0)
+        body[j, i] = np.hypot(result.body_velocity[window, 0], result.body_velocity[window, 1]).mean()
+        yaw[j, i] = result.body_velocity[window, 2].mean()
+    return SteadyOutputs(current, speed, body, yaw)
+
+
+def model_steady_currents(
+    runs: Sequence[RobotinoRun],
+    parameters: ParameterSet,
+    values: Mapping[str, np.ndarray] | None = None,
+    dead_time: float = 0.0,
+) -> np.ndarray:
+    """(K, N, 3) A: the model's steady currents (``model_steady``)."""
+    return model_steady(runs, parameters, values, dead_time).motor_current
 
 
 def relative_current_error(predicted: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -176,39 +202,55 @@ def least_squares_on_model(
     start: Mapping[str, float],
     relative_step: float = 1e-3,
     span: float = 100.0,
+    linear: Mapping[str, tuple[float, float]] | None = None,
 ) -> tuple[dict[str, float], int]:
     """Minimise the sum of squares of ``residuals`` over the parameters named in ``start`` (their initial
-    values, each > 0), in log space within a factor ``span`` of the start (trust-region reflective);
-    returns the values found and the number of model evaluations.
+    values); returns the values found and the number of model evaluations.
 
+    A parameter is fitted in log space within a factor ``span`` of its start (it must start > 0), or, if
+    ``linear`` gives it bounds (lo, hi), as it is within them (a quantity that may be negative; its
+    difference step is ``relative_step`` of the bounds' width). Trust-region reflective.
     ``residuals(values)`` maps each name to (K,) values and returns (K, M) residuals: one batch of the
     model evaluates the point and its forward-difference neighbours together (K = parameters + 1).
     """
     from scipy.optimize import least_squares
 
+    linear = dict(linear or {})
     names = list(start)
     p = len(names)
+    is_log = np.array([name not in linear for name in names])
+    steps = np.array(
+        [
+            relative_step if log else relative_step * (linear[n][1] - linear[n][0])
+            for n, log in zip(names, is_log, strict=True)
+        ]
+    )
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
     count = [0]
+
+    def values_of(points: np.ndarray) -> dict[str, np.ndarray]:
+        return {name: np.exp(points[:, j]) if is_log[j] else points[:, j] for j, name in enumerate(names)}
 
     def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = x.tobytes()
         if key not in cache:
             points = np.repeat(x[None, :], p + 1, axis=0)
-            points[1:] += np.eye(p) * relative_step
-            out = residuals({name: np.exp(points[:, j]) for j, name in enumerate(names)})
+            points[1:] += np.diag(steps)
+            out = residuals(values_of(points))
             cache.clear()
-            cache[key] = (out[0], ((out[1:] - out[0]) / relative_step).T)
+            cache[key] = (out[0], ((out[1:] - out[0]) / steps[:, None]).T)
             count[0] += 1
         return cache[key]
 
-    x0 = np.log([float(start[name]) for name in names])
-    # within a factor of ``span`` of the start: a model far outside it may not be integrable at all
-    bounds = (x0 - math.log(span), x0 + math.log(span))
+    x0 = np.array([math.log(float(start[n])) if log else float(start[n]) for n, log in zip(names, is_log, strict=True)])
+    # log parameters within a factor ``span`` of the start: a model far outside it may not be integrable
+    lower = np.array([x0[j] - math.log(span) if is_log[j] else linear[n][0] for j, n in enumerate(names)])
+    upper = np.array([x0[j] + math.log(span) if is_log[j] else linear[n][1] for j, n in enumerate(names)])
     solution = least_squares(
-        lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1], bounds=bounds, method="trf", xtol=1e-10
+        lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1], bounds=(lower, upper), method="trf", xtol=1e-10
     )
-    return {name: float(np.exp(solution.x[j])) for j, name in enumerate(names)}, count[0]
+    found = values_of(solution.x[None, :])
+    return {name: float(found[name][0]) for name in names}, count[0]
 
 
 def fit_steady_currents(
@@ -245,6 +287,146 @@ def fit_steady_currents(
         parameters=fitted,
         fit_error=float(np.median(relative_current_error(predicted, target))),
         evaluations=evaluations,
+    )
+
+
+def measured_steady_speeds(runs: Sequence[RobotinoRun]) -> np.ndarray:
+    """(N, 3) rad/s: each run's motor speed magnitudes averaged over its second half."""
+    return np.stack([np.abs(run.motor_speed[len(run) // 2 :]).mean(axis=0) for run in runs])
+
+
+CAMERA_WINDOW = 10
+"""Samples over which the camera's displacement gives one speed (about 0.3 s)."""
+
+
+def measured_body_speeds(runs: Sequence[RobotinoRun]) -> np.ndarray:
+    """(N,) m/s: each run's speed over the ground from the camera, averaged over its second half (the
+    displacement over ``CAMERA_WINDOW`` samples, over the time it took)."""
+    speeds = []
+    for run in runs:
+        if run.pose is None:
+            raise ValueError(f"{run.path}: no camera pose (a motor test?)")
+        half = len(run) // 2
+        step = np.hypot(*(run.pose[half + CAMERA_WINDOW :, :2] - run.pose[half:-CAMERA_WINDOW, :2]).T)
+        speeds.append(float(np.mean(step / (run.t[half + CAMERA_WINDOW :] - run.t[half:-CAMERA_WINDOW]))))
+    return np.array(speeds)
+
+
+def measured_yaw_rates(runs: Sequence[RobotinoRun]) -> np.ndarray:
+    """(N,) rad/s: each run's yaw rate from the camera, over its second half (a line fitted to the heading)."""
+    rates = []
+    for run in runs:
+        if run.pose is None:
+            raise ValueError(f"{run.path}: no camera pose (a motor test?)")
+        half = len(run) // 2
+        rates.append(float(np.polyfit(run.t[half:], run.pose[half:, 2], 1)[0]))
+    return np.array(rates)
+
+
+SPEED_BIAS = "speed_bias"
+"""The name of the fitted offset by which the logged motor speeds read low (rad/s): a sensor's, not the
+model's, so it is not a table column."""
+
+
+@dataclass(frozen=True)
+class ControllerFit:
+    """The result of ``fit_controller``: the gains (column name -> value), the speed sensor's offset
+    (rad/s, the logged speed being the true one minus it), and the RMS speed error on the fitting runs."""
+
+    values: dict[str, float]
+    speed_bias: float
+    rms: float
+    evaluations: int
+
+
+def fit_controller(
+    groups: Sequence[tuple[Sequence[RobotinoRun], ParameterSet]],
+    free: Sequence[str] = ("proportional_gain", "feedforward_gain"),
+    initial: Mapping[str, float] | None = None,
+) -> ControllerFit:
+    """Fit the speed controller's gains, shared by every group of runs (a surface's runs with its own
+    parameters), and the sensor's speed offset, to the steady motor speeds of the runs."""
+    measured = [measured_steady_speeds(runs) for runs, _ in groups]
+    start = {name: (initial or {}).get(name, groups[0][1].value(name) or 0.1) for name in free}
+    start[SPEED_BIAS] = (initial or {}).get(SPEED_BIAS, 1.0)
+
+    def residuals(values: dict[str, np.ndarray]) -> np.ndarray:
+        columns = {name: value for name, value in values.items() if name != SPEED_BIAS}
+        bias = values[SPEED_BIAS][:, None, None]
+        parts = [
+            (model_steady(runs, parameters, columns).motor_speed - bias - target[None]).reshape(bias.shape[0], -1)
+            for (runs, parameters), target in zip(groups, measured, strict=True)
+        ]
+        return np.concatenate(parts, axis=1)
+
+    values, evaluations = least_squares_on_model(residuals, start)
+    final = residuals({name: np.array([value]) for name, value in values.items()})[0]
+    bias = values.pop(SPEED_BIAS)
+    return ControllerFit(values, bias, float(np.sqrt(np.mean(final**2))), evaluations)
+
+
+def with_slip(parameters: ParameterSet, **values: float) -> ParameterSet:
+    """``parameters`` with the slip contact (and any of its parameters given)."""
+    return dataclasses.replace(parameters, robot=parameters.robot.replace(contact="slip", **values))
+
+
+SLIP_FREE = ("slip_stiffness", "load_offset_x", "load_offset_y")
+"""What ``fit_slip`` fits: the stiffness of an evenly loaded wheel and where the weight acts."""
+
+LOAD_OFFSET_BOUND = 0.05
+"""m: the load offsets are fitted within this of the centre (the wheels' triangle reaches L / 2)."""
+
+GROUND_SPEED_SCALE = 0.01
+"""m/s: a ground speed residual's weight."""
+
+YAW_RATE_SCALE = 0.02
+"""rad/s: a yaw rate residual's weight."""
+
+
+@dataclass(frozen=True)
+class SlipFit:
+    """The result of ``fit_slip``: the values (column name -> value) and, on the fitting runs, the median
+    relative ground speed error and the RMS yaw rate error (rad/s)."""
+
+    values: dict[str, float]
+    speed_error: float
+    yaw_rate_rms: float
+
+
+def fit_slip(
+    runs: Sequence[RobotinoRun],
+    parameters: ParameterSet,
+    free: Sequence[str] = SLIP_FREE,
+    initial: Mapping[str, float] | None = None,
+    yaw_rates: bool = False,
+) -> SlipFit:
+    """Fit the slip contact (``free`` of ``SLIP_FREE``) to the runs' speeds over the ground and, with
+    ``yaw_rates``, their yaw rates, both from the camera over each run's second half
+    (``measured_body_speeds``, ``measured_yaw_rates``).
+
+    The yaw rates are left out by default: the weight's offset explains how the speed over the ground
+    varies with the direction of motion, but not the yaw drift of the logs, and fitting the drift as
+    well moves the speeds off (on the logs: the table's held-out speed error from 2.5 % to 15.5 %)."""
+    speed = measured_body_speeds(runs)
+    yaw = measured_yaw_rates(runs)
+    slipping = with_slip(parameters)
+    start = {"slip_stiffness": 100.0, "load_offset_x": 0.0, "load_offset_y": 0.0, **(initial or {})}
+    start = {name: start[name] for name in free}
+    bounds = {name: (-LOAD_OFFSET_BOUND, LOAD_OFFSET_BOUND) for name in free if name.startswith("load_offset")}
+
+    def residuals(values: dict[str, np.ndarray]) -> np.ndarray:
+        model = model_steady(runs, slipping, values)
+        parts = [(model.body_speed - speed[None]) / GROUND_SPEED_SCALE]
+        if yaw_rates:
+            parts.append((model.yaw_rate - yaw[None]) / YAW_RATE_SCALE)
+        return np.concatenate(parts, axis=1)
+
+    values, _ = least_squares_on_model(residuals, start, linear=bounds)
+    model = model_steady(runs, with_slip(parameters, **values))
+    return SlipFit(
+        values,
+        float(np.median(np.abs(model.body_speed[0] - speed) / speed)),
+        float(np.sqrt(np.mean((model.yaw_rate[0] - yaw) ** 2))),
     )
 
 
@@ -334,6 +516,16 @@ def fit_motor_test(
 
 __all__ = [
     "FRICTION_LAWS",
+    "ControllerFit",
+    "SteadyOutputs",
+    "fit_controller",
+    "fit_slip",
+    "SlipFit",
+    "measured_body_speeds",
+    "measured_yaw_rates",
+    "measured_steady_speeds",
+    "model_steady",
+    "with_slip",
     "LIFTED",
     "MotorFit",
     "fit_motor_test",

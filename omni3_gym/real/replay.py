@@ -5,7 +5,7 @@ motor setpoints through the gear are the PI loops' wheel-speed setpoints) and re
 what the run logged. ``replay_batch`` does the same for many runs and parameter rows at once, one robot
 of the batch per pair, which is how the identification evaluates the model.
 
-Time: the model steps on a grid of ``controller.period`` (10 ms by default), ``substeps`` substeps each.
+Time: the model steps on a grid of about 10 ms (``replay_simulator``).
 A logged setpoint holds from its time stamp (plus ``dead_time``) until the next one, as the logger sent
 it; the predicted signals are sampled at the run's time stamps by linear interpolation between grid
 points. The robot starts at rest at the origin of the run's start frame, the frame of ``run.pose``.
@@ -13,19 +13,23 @@ points. The robot starts at rest at the origin of the run's start frame, the fra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from omni3_gym import kernels
+from omni3_gym import kernels, kinematics
 from omni3_gym.drives import new_drive_state
 from omni3_gym.params import ParameterSet, as_robot_params
-from omni3_gym.real.logs import GEAR_RATIO, MOTOR_SIGN, RobotinoRun, motor_to_body
+from omni3_gym.real.logs import GEAR_RATIO, MOTOR_SIGN, RobotinoRun
 from omni3_gym.simulator import STATE_SIZE, Simulator
 
-REPLAY_SUBSTEPS = 4
-"""Substeps per controller period: 2.5 ms at the default 100 Hz loop."""
+REPLAY_STEP = 0.01
+"""s, about the step of the replay's grid (the signals are recorded on it)."""
+
+REPLAY_SUBSTEP = 0.0025
+"""s, the longest substep: 4 per period of the default 100 Hz loop."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,7 +41,8 @@ class ReplayResult:
         motor_speed: (T, 3) rad/s, motor side, with the log's signs.
         motor_current: (T, 3) A, magnitudes, as the log records them.
         pose: (T, 3) [m, m, rad] in the run's start frame.
-        body_velocity: (T, 3) [m/s, m/s, rad/s] in the robot frame.
+        body_velocity: (T, 3) [m/s, m/s, rad/s], the body's own velocity in the robot frame (under the
+            slip contact it is not what the wheel speeds imply).
         motor_speed_set: (T, 3) rad/s, the setpoints the model was given (the run's, delayed).
     """
 
@@ -109,13 +114,14 @@ def replay_batch(
     for i, run in enumerate(runs):
         motor = _at(run.t, grid, rates[:, i] * (MOTOR_SIGN * GEAR_RATIO))
         pose = _at(run.t, grid, states[:, i, :3])
+        velocity = kinematics.world_to_body(states[:, i, 2], states[:, i, 3:6])
         results.append(
             ReplayResult(
                 t=run.t,
                 motor_speed=motor,
                 motor_current=np.abs(_at(run.t, grid, currents[:, i])),
                 pose=pose,
-                body_velocity=motor_to_body(motor),
+                body_velocity=_at(run.t, grid, velocity),
                 motor_speed_set=_at(run.t, grid[:-1], setpoints[:, i]),
             )
         )
@@ -128,21 +134,33 @@ def replay(
     dead_time: float = 0.0,
     friction_iterations: int = 16,
 ) -> ReplayResult:
-    """The model's prediction of ``run`` for one robot: a ``ParameterSet`` (robot, motor, controller), or
-    a robot preset's name with the default motor and controller (``None``: the ``robotino`` preset)."""
-    parameters = robot if isinstance(robot, ParameterSet) else ParameterSet(robot=as_robot_params(robot))
+    """The model's prediction of ``run`` for one robot: a ``ParameterSet`` (robot, motor, controller), a
+    calibrated preset's name (``omni3_gym.real.presets``: ``robotino_gray``...), or a robot preset's name
+    with the default motor and controller (``None``: the ``robotino`` preset)."""
+    from omni3_gym.real.presets import CALIBRATED
+
+    if isinstance(robot, ParameterSet):
+        parameters = robot
+    elif isinstance(robot, str) and robot in CALIBRATED:
+        parameters = CALIBRATED[robot]
+    else:
+        parameters = ParameterSet(robot=as_robot_params(robot))
     simulator = replay_simulator(parameters, friction_iterations)
     return replay_batch([run], parameters.table(1, motorized=True), simulator, dead_time)[0]
 
 
 def replay_simulator(parameters: ParameterSet, friction_iterations: int = 16) -> Simulator:
-    """The simulator a replay steps: the ``wheel_velocity`` drive on a grid of the controller's period,
-    ``REPLAY_SUBSTEPS`` substeps each; RK4 for the rigid contact, semi-implicit Euler for the slip
-    contact (the only integrator it has)."""
+    """The simulator a replay steps: the ``wheel_velocity`` drive on a grid of about ``REPLAY_STEP``
+    (a whole number of controller periods), with substeps of at most ``REPLAY_SUBSTEP``, a whole number
+    per period; RK4 for the rigid contact, semi-implicit Euler for the slip contact (the only integrator
+    it has)."""
+    period = parameters.controller.period
+    periods = max(1, round(REPLAY_STEP / period))
+    per_period = max(1, math.ceil(period / REPLAY_SUBSTEP - 1e-9))
     return Simulator(
         robot=parameters.robot,
-        dt=parameters.controller.period,
-        substeps=REPLAY_SUBSTEPS,
+        dt=periods * period,
+        substeps=periods * per_period,
         integrator="semi_implicit_euler" if parameters.robot.contact == "slip" else "rk4",
         actuator="wheel_velocity",
         motor=parameters.motor,

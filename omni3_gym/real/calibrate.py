@@ -1,0 +1,179 @@
+"""The whole calibration against the logged Robotino, in the order its stages depend on each other.
+
+1. **Friction** per surface: every law of ``identify.FRICTION_LAWS`` fitted to the steady motor currents
+   of the surface's fitting runs. The law kept is the one of those with a friction on the body
+   (``GROUND_LAWS``) that fits them best, chosen on the fitting runs only so that the held-out figures
+   stay held out: a law with friction on the wheel spins only puts no force on the ground, so under it
+   the robot would never slip, and the camera shows it does.
+2. **Speed controller**, shared by the surfaces: its proportional and feed-forward gains (at a 1 kHz
+   loop, no integral) and the speed sensor's offset, fitted to the steady motor speeds of every
+   surface's fitting runs under that surface's friction.
+3. **Motor** from the step tests (``motor/``), wheels lifted: its Coulomb and viscous friction and the
+   rotor's inertia under that controller, and the dead time between a logged setpoint and the motors.
+4. **Slip** per surface: the slip contact's stiffness and the point where the weight acts (which shares
+   it, and so the traction, among the wheels) fitted to the camera's speed over the ground and yaw rate
+   on the fitting runs.
+
+The held-out runs (``identify.held_out``) score each stage (``SurfaceCalibration.held_out``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from omni3_gym.params import ParameterSet, SpeedControllerParams
+from omni3_gym.real import identify, validate
+from omni3_gym.real.logs import RobotinoRun, load_folder, load_run
+from omni3_gym.real.replay import replay_batch, replay_simulator
+
+SURFACES = ("gray", "green", "table")
+"""The surfaces of the logs, each a folder of direction runs."""
+
+CONTROLLER_START = SpeedControllerParams(period=0.001, proportional_gain=0.7, integral_gain=0.0, feedforward_gain=0.045)
+"""The controller the calibration starts from: a 1 kHz loop (the logs' speed quantisation, one encoder
+tick per 1.1 ms, points to a loop of about that rate; at 100 Hz the fitted gain would make it unstable)."""
+
+GROUND_LAWS = ("seed_eq_2_13", "isotropic")
+"""The laws with a friction on the body, among which the calibration keeps one (see the module docstring)."""
+
+FRICTION_START = {"f1": 0.1, "f2": 10.0, "viscous_friction": 1e-4}
+MOTOR_START = {"coulomb_friction": 0.005, "viscous_friction": 1e-5, "rotor_inertia": 1e-5}
+MOTOR_FIT_FILE = "data_for_identification_without_integral.csv"
+MOTOR_VALIDATION_FILE = "validation_data.csv"
+
+
+@dataclass
+class SurfaceCalibration:
+    """One surface: its runs, the fit of every friction law, the law kept and the parameters found,
+    with and without slip, and the held-out figures (``held_out``)."""
+
+    surface: str
+    fitting: list[RobotinoRun]
+    held: list[RobotinoRun]
+    laws: dict[str, identify.FrictionFit] = field(default_factory=dict)
+    law_held_out_error: dict[str, float] = field(default_factory=dict)
+    law: str = ""
+    parameters: ParameterSet | None = None  # the rigid contact
+    slip: identify.SlipFit | None = None
+    held_out: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def slipping(self) -> ParameterSet:
+        assert self.parameters is not None and self.slip is not None
+        return identify.with_slip(self.parameters, **self.slip.values)
+
+
+@dataclass
+class Calibration:
+    """Every stage's result (see the module docstring)."""
+
+    surfaces: dict[str, SurfaceCalibration]
+    controller: identify.ControllerFit
+    motor: identify.MotorFit
+    motor_runs: dict[str, RobotinoRun]
+    motor_figures: dict[str, dict[str, float]]
+
+    def preset(self, surface: str) -> ParameterSet:
+        """The calibrated parameters of a surface: its friction law and slip, the shared controller and
+        the motor's rotor inertia (the wheels' Coulomb friction, the motor's included, is in ``f1``)."""
+        calibration = self.surfaces[surface]
+        parameters = identify.with_values(calibration.slipping, {"rotor_inertia": self.motor.values["rotor_inertia"]})
+        return parameters
+
+
+def _fit_friction(calibration: SurfaceCalibration, base: ParameterSet) -> None:
+    measured = identify.measured_steady_currents(calibration.held)
+    for name in identify.FRICTION_LAWS:
+        fit = identify.fit_steady_currents(calibration.fitting, name, parameters=base, initial=FRICTION_START)
+        calibration.laws[name] = fit
+        predicted = identify.model_steady_currents(calibration.held, fit.parameters)[0]
+        calibration.law_held_out_error[name] = float(np.median(identify.relative_current_error(predicted, measured)))
+    calibration.law = min(GROUND_LAWS, key=lambda name: calibration.laws[name].fit_error)
+    calibration.parameters = calibration.laws[calibration.law].parameters
+
+
+def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit) -> None:
+    assert calibration.parameters is not None
+    held = calibration.held
+    figures = calibration.held_out
+    figures["current_error"] = calibration.law_held_out_error[calibration.law]
+    measured_speed = identify.measured_body_speeds(held)
+    for name, parameters in (("rigid", calibration.parameters), ("slip", calibration.slipping)):
+        results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters))
+        speed = [validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(held, results, strict=True)]
+        final = [validate.final_position_error(r, x) for r, x in zip(held, results, strict=True)]
+        body = identify.model_steady(held, parameters).body_speed[0]
+        figures[f"motor_speed_error_{name}"] = float(np.median(speed))
+        figures[f"body_speed_error_{name}"] = float(np.median(np.abs(body - measured_speed) / measured_speed))
+        figures[f"final_position_error_{name}"] = float(np.median(final))
+
+
+def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibration:
+    """Run every stage on the logs in ``data`` (the folder with ``gray/``, ``green/``, ``table/`` and
+    ``motor/``)."""
+    data = Path(data)
+    base = ParameterSet(controller=CONTROLLER_START)
+    calibrations = {}
+    for surface in surfaces:
+        fitting, held = identify.split(load_folder(data / surface))
+        calibrations[surface] = SurfaceCalibration(surface, fitting, held)
+        _fit_friction(calibrations[surface], base)
+    controller = identify.fit_controller(
+        [(c.fitting, c.parameters) for c in calibrations.values() if c.parameters is not None],
+        initial={**{k: base.value(k) for k in ("proportional_gain", "feedforward_gain")}, identify.SPEED_BIAS: 0.5},
+    )
+    for calibration in calibrations.values():
+        assert calibration.parameters is not None
+        calibration.parameters = identify.with_values(calibration.parameters, controller.values)
+        calibration.slip = identify.fit_slip(calibration.fitting, calibration.parameters)
+        _score(calibration, controller)
+    motor_runs = {name: load_run(data / "motor" / name) for name in (MOTOR_FIT_FILE, MOTOR_VALIDATION_FILE)}
+    motor = identify.fit_motor_test(
+        [motor_runs[MOTOR_FIT_FILE]],
+        identify.with_values(base, controller.values),
+        free=tuple(MOTOR_START),
+        initial=MOTOR_START,
+        dead_times=tuple(np.round(np.arange(0.04, 0.161, 0.02), 3)),
+    )
+    return Calibration(calibrations, controller, motor, motor_runs, _motor_figures(motor, motor_runs, controller))
+
+
+def _motor_figures(
+    motor: identify.MotorFit, runs: Mapping[str, RobotinoRun], controller: identify.ControllerFit
+) -> dict[str, dict[str, float]]:
+    lifted = identify.lifted(motor.parameters)
+    out = {}
+    for name, run in runs.items():
+        result = replay_batch([run], lifted.table(1, motorized=True), replay_simulator(lifted), motor.dead_time)[0]
+        on = np.any(run.motor_speed_set != 0.0, axis=1)
+        speed_error = run.motor_speed - validate.logged_speed(result, controller.speed_bias)
+        out[name] = {
+            "speed_rms": float(np.sqrt(np.mean(speed_error**2))),
+            "setpoint_rms": float(np.sqrt(np.mean(run.motor_speed_set**2))),
+            "current_rms": float(np.sqrt(np.mean((run.motor_current - result.motor_current) ** 2))),
+            "steady_current_measured": float(run.motor_current[on].mean()),
+            "steady_current_model": float(result.motor_current[on].mean()),
+        }
+    return out
+
+
+def preset_values(parameters: ParameterSet) -> dict[str, object]:
+    """The fields of a calibrated ``ParameterSet`` that differ from the defaults, by group: what a preset
+    (``omni3_gym.real.presets``) writes out."""
+    default = ParameterSet()
+    out: dict[str, object] = {}
+    for group in ("robot", "motor", "controller"):
+        mine, theirs = getattr(parameters, group), getattr(default, group)
+        changed = {
+            f.name: getattr(mine, f.name)
+            for f in dataclasses.fields(mine)
+            if getattr(mine, f.name) != getattr(theirs, f.name)
+        }
+        if changed:
+            out[group] = changed
+    return out

@@ -1,0 +1,41 @@
+"""How far a replay is from the run it predicts: the figures of the real-robot report.
+
+Each takes a run and the model's ``ReplayResult`` of it (``replay``/``replay_batch``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from omni3_gym.real.logs import RobotinoRun
+from omni3_gym.real.replay import ReplayResult
+
+
+def logged_speed(result: ReplayResult, speed_bias: float) -> np.ndarray:
+    """(T, 3) rad/s: the model's motor speeds as the robot's sensor logs them, ``speed_bias`` rad/s
+    nearer zero (``identify.ControllerFit.speed_bias``)."""
+    return result.motor_speed - speed_bias * np.sign(result.motor_speed)
+
+
+def speed_error_fraction(run: RobotinoRun, result: ReplayResult, speed_bias: float = 0.0) -> float:
+    """RMS over the run's samples from the first turn of a wheel of (logged - predicted) motor speed, over
+    the RMS of the setpoints there."""
+    moving = slice(run.start_index, None)
+    error = run.motor_speed[moving] - logged_speed(result, speed_bias)[moving]
+    return float(np.sqrt(np.mean(error**2)) / np.sqrt(np.mean(run.motor_speed_set[moving] ** 2)))
+
+
+def distance_travelled(run: RobotinoRun, window: int = 10) -> float:
+    """m: the length of the camera's track, summed over steps of ``window`` samples (which averages out
+    the camera's noise)."""
+    if run.pose is None:
+        raise ValueError(f"{run.path}: no camera pose")
+    points = run.pose[::window, :2]
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+
+
+def final_position_error(run: RobotinoRun, result: ReplayResult) -> float:
+    """The distance (m) between the camera's final position and the model's, over the distance travelled."""
+    if run.pose is None:
+        raise ValueError(f"{run.path}: no camera pose")
+    return float(np.hypot(*(result.pose[-1, :2] - run.pose[-1, :2])) / distance_travelled(run))

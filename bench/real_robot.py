@@ -111,7 +111,8 @@ def figure_trajectories(result: cal.Calibration, folder: Path) -> str:
         chosen = held[:: max(1, len(held) // 4)][:4]
         for name, parameters, style in (("no slip", calibration.parameters, ":"), ("slip", calibration.slipping, "-")):
             assert parameters is not None
-            predicted = replay_batch(chosen, parameters.table(1, motorized=True), replay_simulator(parameters))
+            table = parameters.table(1, motorized=True)
+            predicted = replay_batch(chosen, table, replay_simulator(parameters), result.direction_run_dead_time)
             for k, p in enumerate(predicted):
                 ax.plot(p.pose[:, 0], p.pose[:, 1], style, color=f"C{k}", label=f"model, {name}" if k == 0 else None)
         for k, run in enumerate(chosen):
@@ -141,6 +142,33 @@ def figure_slip(result: cal.Calibration, folder: Path) -> str:
     ax.set(xlabel="direction of motion (degrees, robot frame)", ylabel="slip: 1 - ground speed / wheel speed")
     ax.legend(fontsize=7, ncol=2)
     return _save(fig, folder / "slip_by_direction.png")
+
+
+def _motor_test_steps(result: cal.Calibration) -> list[tuple[float, float]]:
+    """(|setpoint| rad/s, mean current A over the step's second half) of every step of the motor tests."""
+    steps = []
+    for run in result.motor_runs.values():
+        setpoint = run.motor_speed_set[:, 0]
+        edges = np.flatnonzero(np.diff(setpoint) != 0.0) + 1
+        for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(setpoint)], strict=True):
+            if setpoint[lo] != 0.0 and hi - lo > 20:
+                steps.append((abs(float(setpoint[lo])), float(run.motor_current[(lo + hi) // 2 : hi].mean())))
+    return steps
+
+
+def _driving_currents(result: cal.Calibration) -> np.ndarray:
+    """Steady currents (A) of the driving motors on the carpets (setpoint >= 80 % of the run's largest)."""
+    out = []
+    for name in ("gray", "green"):
+        if name not in result.surfaces:
+            continue
+        s = result.surfaces[name]
+        runs = s.fitting + s.held
+        currents = identify.measured_steady_currents(runs)
+        for run, current in zip(runs, currents, strict=True):
+            setpoint = np.abs(run.motor_speed_set[-1])
+            out.extend(current[setpoint >= 0.8 * setpoint.max()])
+    return np.array(out)
 
 
 def _percent(value: float) -> str:
@@ -196,7 +224,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             "f1 (N·m)",
             "f2 (N)",
             "slip stiffness C (N)",
-            "slip ratio of a driving wheel, f2 / (sqrt(3) C)",
+            "slip ratio at f2 / sqrt(3)",
+            "load offset (mm)",
         ],
         parameter_rows,
     )
@@ -210,6 +239,14 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         ["motor test", "speed RMS error (rad/s)", "current RMS error (A)", "mean current, measured / model (A)"],
         motor_rows,
     )
+    air = _motor_test_steps(result)
+    ground = _driving_currents(result)
+    f1_values = [s.parameters.robot.f1 for s in surfaces.values() if s.parameters is not None]
+    f1_range = f"{min(f1_values):.2f}–{max(f1_values):.2f} N·m on the surfaces"
+    air_low, air_high = min(a[1] for a in air), max(a[1] for a in air)
+    speed_low, speed_high = min(a[0] for a in air), max(a[0] for a in air)
+    ground_low, ground_high = np.percentile(ground, [5, 95])
+    sample = float(np.median(np.diff(next(iter(result.motor_runs.values())).t)))
     text = f"""# The model against a real Robotino
 
 Written by `python bench/real_robot.py` in {seconds:.0f} s on {common.machine()} (one core), from the logs in
@@ -226,7 +263,8 @@ differences in the same batch). The stages (`omni3_gym.real.calibrate`):
 1. friction per surface, from the steady motor currents (mean over each run's second half);
 2. the speed controller, shared by the surfaces, from the steady motor speeds;
 3. the motor, from the step tests, wheels lifted;
-4. the slip contact's stiffness per surface, from the camera's speed over the ground.
+4. the slip contact per surface, its stiffness and where the weight acts (which shares the traction among
+   the wheels), from the camera's speed over the ground.
 
 ## Held-out errors
 
@@ -260,9 +298,10 @@ speeds read {c.speed_bias:.2f} rad/s low. RMS steady-speed error on the fitting 
 Motor, from the step tests with the wheels lifted: Coulomb friction {m.values["coulomb_friction"]:.4f} N·m and
 viscous friction {m.values["viscous_friction"]:.2e} N·m·s/rad (motor side), rotor and gear inertia
 {m.values["rotor_inertia"]:.2e} kg·m², dead time {1000 * m.dead_time:.0f} ms between a logged setpoint and the
-motors (searched on a 20 ms grid). The motor's Coulomb friction through the gear,
-{16 * m.values["coulomb_friction"]:.3f} N·m at the wheel, is close to the wheel-spin friction f1 fitted on the
-ground (0.13–0.19 N·m on the carpets): the ground fits' f1 is mostly the motor's.
+motors in the step tests (searched on a 20 ms grid); the direction runs' replays use
+{1000 * result.direction_run_dead_time:.0f} ms, searched apart on their fitting runs. The motor's Coulomb
+friction through the gear, {16 * m.values["coulomb_friction"]:.3f} N·m at the wheel, is close to the
+wheel-spin friction f1 fitted on the ground ({f1_range}): the ground fits' f1 is mostly the motor's.
 
 {motor_table}
 
@@ -270,10 +309,11 @@ ground (0.13–0.19 N·m on the carpets): the ground fits' f1 is mostly the moto
 
 ## Were the wheels on the ground in the motor tests?
 
-No. The steady current is 0.17–0.25 A at every speed from 25 to 175 rad/s, against 0.8–1.3 A for a driving
-wheel on the carpets, and the speed reaches each setpoint within one 31 ms sample; a wheel carrying the
-robot's inertia would take several. Replayed with the wheels lifted (the slip contact with no traction), the
-model follows both.
+No. The steady current of a motor test's steps is {air_low:.2f}–{air_high:.2f} A at every speed from
+{speed_low:.0f} to {speed_high:.0f} rad/s, against {ground_low:.2f}–{ground_high:.2f} A for a driving wheel on the
+carpets (the motors whose setpoint is at least 80 % of the largest), and the speed reaches each setpoint
+within one {1000 * sample:.0f} ms sample; a wheel carrying the robot's inertia would take several.
+Replayed with the wheels lifted (the slip contact with no traction), the model follows both.
 
 ## Slip
 
@@ -309,6 +349,7 @@ def main() -> None:
     summary = {
         "presets": presets,
         "dead_time": result.motor.dead_time,
+        "direction_run_dead_time": result.direction_run_dead_time,
         "speed_bias": result.controller.speed_bias,
         "motor": result.motor.values,
         "held_out": {name: s.held_out for name, s in result.surfaces.items()},

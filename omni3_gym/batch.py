@@ -29,11 +29,13 @@ from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINA
 
 @compiled
 def info_kernel(
-    table, drive, state, command, drive_state, metrics, first_column, pose, velocity, wheel_speed, wheel_torque, columns
-):  # pragma: no cover
+    table, drive, state, command, drive_state, own_rates, metrics, first_column, pose, velocity, wheel_speed,
+    wheel_torque, columns,
+):  # pragma: no cover  # fmt: skip
     """The per-row info of a batch, in one pass into fresh arrays.
 
-    ``pose``, ``velocity`` (world), ``wheel_speed`` (psi_dot, rad/s, eq. 2.7) and
+    ``pose``, ``velocity`` (world), ``wheel_speed`` (psi_dot, rad/s: eq. 2.7, or ``own_rates`` (N, 3)
+    under the slip contact, empty otherwise) and
     ``wheel_torque`` (N·m: the command of the ideal drive, the motors' torque at the
     current wheel speeds otherwise) are (N, 3); ``columns`` is a tuple of (N,) arrays that
     receive the metrics columns from ``first_column`` on.
@@ -44,7 +46,10 @@ def info_kernel(
         for k in range(3):
             pose[i, k] = state[i, k]
             velocity[i, k] = state[i, 3 + k]
-        w0, w1, w2 = kernels.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+        if own_rates.shape[0] > 0:
+            w0, w1, w2 = own_rates[i, 0], own_rates[i, 1], own_rates[i, 2]
+        else:
+            w0, w1, w2 = kernels.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = w0, w1, w2
         if drive == kernels.IDEAL:
             for k in range(3):
@@ -58,6 +63,9 @@ def info_kernel(
         column = columns[k]
         for i in range(n):
             column[i] = metrics[i, first_column + k]
+
+
+_NO_RATES = np.zeros((0, 3))
 
 
 class RobotBatch:
@@ -132,7 +140,9 @@ class RobotBatch:
             COLUMN_GROUP[name] == "noise" for name in self.randomization.names
         )
         # a delayed observation is a delayed measurement, so a delay switches the sensing on too
-        self.sensing = noisy or self.odometry or capacity["observation_delay"] > 1
+        # and so does the slip contact: the wheels' speeds are then their own, not eq. 2.7's of the state
+        self.slip = simulator.contact_code == kernels.SLIP
+        self.sensing = noisy or self.odometry or capacity["observation_delay"] > 1 or self.slip
         self.sensor_state = new_sensor_state(n)
         self.rng_state = np.zeros(n, dtype=np.uint64)
         self.measured = np.zeros((n, MEASUREMENT_SIZE)) if self.sensing else self.state
@@ -204,7 +214,7 @@ class RobotBatch:
         if self.sensing:
             sense(
                 table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
-                self.sensor_state[rows], self.measured[rows],
+                self.sensor_state[rows], self.measured[rows], self._own_wheel_rates(rows),
             )  # fmt: skip
         if self.observation_ring is not None:
             delay_rows(
@@ -243,6 +253,8 @@ class RobotBatch:
         self.action[rows] = 0.0
         self.command[rows] = 0.0
         self.drive_state[rows] = 0.0
+        if self.slip:  # the wheels start rolling with the robot, without slip
+            self.drive_state[rows] = self.simulator.rolling_drive_state(self.state[rows])
         self.steps[rows] = 0
         if self.action_ring is not None:
             delay_rows(
@@ -269,16 +281,31 @@ class RobotBatch:
             return {key: value[rows].copy() for key, value in self.obs.items()}
         return self.obs[rows].copy()
 
+    def _own_wheel_rates(self, rows: Any = slice(None)) -> np.ndarray:
+        """(M, 3) rad/s: the slip contact's wheel speeds of ``rows`` (a view of the drive state), or an empty
+        (0, 3) array under the rigid contact, where the kernels take them from the state by eq. 2.7."""
+        if self.slip:
+            return self.drive_state[rows, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3]
+        return _NO_RATES
+
     def update_wheel_speeds(self) -> np.ndarray:
-        """Fill ``wheel_speed`` (N, 3), psi_dot in rad/s, from the current state (eq. 2.7) and return it."""
-        kernels.wheel_rates_batch(self.kernel_table, self.state, self.wheel_speed)
+        """Fill ``wheel_speed`` (N, 3), psi_dot in rad/s, and return it: eq. 2.7 of the current state, or the
+        wheels' own speeds under the slip contact."""
+        if self.slip:
+            self.wheel_speed[:] = self._own_wheel_rates()
+        else:
+            kernels.wheel_rates_batch(self.kernel_table, self.state, self.wheel_speed)
         return self.wheel_speed
 
     def motor_currents(self) -> np.ndarray:
         """(N, 3) A: the motors' armature currents now (zeros for the ideal drive)."""
         out = np.zeros((self.n, 3))
         if self.drive.kernel_code != kernels.IDEAL:
-            kernels.motor_currents_batch(self.kernel_table, self.state, self.drive_state, out)
+            if self.slip:
+                rates = np.ascontiguousarray(self._own_wheel_rates())
+                kernels.motor_currents_at_rates(self.kernel_table, rates, self.drive_state, out)
+            else:
+                kernels.motor_currents_batch(self.kernel_table, self.state, self.drive_state, out)
         return out
 
     def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
@@ -299,6 +326,7 @@ class RobotBatch:
             self.state,
             self.command,
             self.drive_state,
+            self._own_wheel_rates(),
             self.metrics,
             FIRST_TERM,
             *blocks,

@@ -94,8 +94,11 @@ def _with(triple, k, value):  # pragma: no cover - compiled
 
 
 @compiled
-def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured):  # pragma: no cover - compiled
-    """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first."""
+def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, own_rates):  # pragma: no cover
+    """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first.
+
+    ``own_rates`` (N, 3) rad/s are the wheels' speeds under the slip contact; empty (0, 3) under the rigid
+    one, whose wheel speeds follow from the state by eq. 2.7."""
     normals = np.empty(MEASUREMENT_SIZE + 1)
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
@@ -140,9 +143,13 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured): 
             memory[ODOMETRY_POSE], memory[ODOMETRY_POSE + 1], memory[ODOMETRY_POSE + 2] = x, y, th
             memory[LAST_HEADING] = th
         standard_normals(rng_state, i, normals)
-        # wheel speeds: true (eq. 2.7), or tick counts over the period
-        u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
-        rates = (u1 * inv_r, u2 * inv_r, u3 * inv_r)
+        # wheel speeds: true (eq. 2.7, or the slip contact's own), or tick counts over the period
+        if own_rates.shape[0] > 0:
+            rates = (own_rates[i, 0], own_rates[i, 1], own_rates[i, 2])
+            u1, u2, u3 = r * rates[0], r * rates[1], r * rates[2]
+        else:
+            u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
+            rates = (u1 * inv_r, u2 * inv_r, u3 * inv_r)
         increments = (0.0, 0.0, 0.0)
         for k in range(3):
             angle = state[i, 6 + k]

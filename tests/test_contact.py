@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from omni3_gym import kinematics
 from omni3_gym.params import ROBOTINO, Col, DCMotorParams
 from omni3_gym.simulator import Simulator
 
@@ -106,3 +107,53 @@ def test_slip_contact_errors_name_the_fix():
         ROBOTINO.replace(contact="sticky")
     with pytest.raises(ValueError, match="traction_limit must be >= 0"):
         ROBOTINO.replace(traction_limit=-1.0)
+
+
+SLIP_ENV = {
+    "robot": ROBOTINO.replace(contact="slip", slip_stiffness=60.0, load_offset_x=-0.02),
+    "integrator": "semi_implicit_euler",
+}
+
+
+@pytest.mark.parametrize("env_id", ["Omni3GoToPose-v0", "Omni3PathFollowingRealistic-v0"])
+def test_envs_take_the_slip_contact(env_id):
+    """An env with the slip contact: Gymnasium's checker passes, the native vector env equals
+    SyncVectorEnv step for step across resets, and the info's wheel speeds are the wheels' own (not
+    eq. 2.7's of the body's velocity: they differ by the slip)."""
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    from tests.trees import assert_identical
+
+    check_env(gym.make(env_id, **SLIP_ENV).unwrapped, skip_render_check=True)
+    kwargs = {"max_episode_steps": 40, **SLIP_ENV}
+    native = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec(env_id, num_envs=3, vectorization_mode="sync", **kwargs)
+    assert_identical(native.reset(seed=3)[0], sync.reset(seed=3)[0])
+    rng = np.random.default_rng(0)
+    slipping = 0.0
+    for _ in range(100):
+        actions = rng.uniform(-1, 1, size=(3, 3)).astype(np.float32)
+        out_n, out_s = native.step(actions), sync.step(actions)
+        for x, y in zip(out_n[:4], out_s[:4], strict=True):
+            assert_identical(x, y)
+        for key in ("pose", "velocity", "wheel_speed", "wheel_torque"):
+            assert_identical(out_n[4][key], out_s[4][key])
+        info = out_n[4]
+        rolling = np.stack(
+            [kinematics.wheel_speeds(ROBOTINO, p[2], v) for p, v in zip(info["pose"], info["velocity"], strict=True)]
+        )
+        slipping = max(slipping, float(np.abs(info["wheel_speed"] - rolling).max()))
+        assert np.all(np.isfinite(out_n[0] if not isinstance(out_n[0], dict) else out_n[0]["observation"]))
+    assert slipping > 0.1  # rad/s: the wheels spin faster than the body rolls
+
+
+def test_slip_env_starts_its_wheels_rolling():
+    """A reset with a start velocity sets the wheels' own speeds to eq. 2.7's: the robot starts without slip."""
+    import gymnasium as gym
+
+    env = gym.make("Omni3GoToPose-v0", **SLIP_ENV).unwrapped
+    env.reset(seed=0, options={"velocity": [0.3, -0.2, 1.0]})
+    batch = env._batch
+    rolling = kinematics.wheel_speeds(ROBOTINO, batch.state[0, 2], batch.state[0, 3:6])
+    np.testing.assert_allclose(batch.update_wheel_speeds()[0], rolling, rtol=1e-12)

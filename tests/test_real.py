@@ -219,3 +219,20 @@ def test_replay_with_a_calibrated_preset_slips_as_the_camera_saw():
         assert low < speed / measured < high
     with pytest.raises(ValueError, match="unknown calibrated preset"):
         presets.calibrated("robotino_ice")
+
+
+def test_slip_fit_recovers_stiffness_and_load_offset_from_the_models_own_noisy_speeds():
+    """Ground speeds simulated by the slip contact itself (C = 40 N, the weight 20 mm towards wheel 2) for
+    36 directions, with 2 mm/s of Gaussian noise: the fit finds C within 2 % and the offset within 1 mm."""
+    runs = [_commanded_run(direction, 0.2) for direction in range(0, 360, 10)]
+    base = identify.with_values(
+        ParameterSet(robot=ROBOTINO.replace(friction="implicit_isotropic")), {"f1": 0.15, "f2": 25.0}
+    )
+    truth = identify.with_slip(base, slip_stiffness=40.0, load_offset_x=-0.02, load_offset_y=0.0)
+    clean = identify.model_steady(runs, truth).body_speed[0]
+    noisy = clean + np.random.default_rng(1).normal(0.0, 0.002, clean.shape)
+    assert 0.1 < np.ptp(clean / 0.2) < 0.3  # the offset makes the slip vary with the direction
+    fit = identify.fit_slip(runs, base, initial={"slip_stiffness": 100.0}, measured=(noisy, np.zeros(len(runs))))
+    assert fit.values["slip_stiffness"] == pytest.approx(40.0, rel=0.02)
+    assert fit.values["load_offset_x"] == pytest.approx(-0.02, abs=1e-3)
+    assert abs(fit.values["load_offset_y"]) < 1e-3

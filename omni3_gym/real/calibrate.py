@@ -9,7 +9,8 @@
    loop, no integral) and the speed sensor's offset, fitted to the steady motor speeds of every
    surface's fitting runs under that surface's friction.
 3. **Motor** from the step tests (``motor/``), wheels lifted: its Coulomb and viscous friction and the
-   rotor's inertia under that controller, and the dead time between a logged setpoint and the motors.
+   rotor's inertia under that controller, and the dead time between a logged setpoint and the motors
+   (the direction runs' own is searched apart, on their fitting runs: ``_direction_run_dead_time``).
 4. **Slip** per surface: the slip contact's stiffness and the point where the weight acts (which shares
    it, and so the traction, among the wheels) fitted to the camera's speed over the ground and yaw rate
    on the fitting runs.
@@ -77,6 +78,7 @@ class Calibration:
     motor: identify.MotorFit
     motor_runs: dict[str, RobotinoRun]
     motor_figures: dict[str, dict[str, float]]
+    direction_run_dead_time: float
 
     def preset(self, surface: str) -> ParameterSet:
         """The calibrated parameters of a surface: its friction law and slip, the shared controller and
@@ -97,14 +99,38 @@ def _fit_friction(calibration: SurfaceCalibration, base: ParameterSet) -> None:
     calibration.parameters = calibration.laws[calibration.law].parameters
 
 
-def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit) -> None:
+DIRECTION_RUN_DEAD_TIMES = (0.0, 0.03, 0.06, 0.09, 0.12)
+"""s: the dead times searched for the direction runs (``_direction_run_dead_time``)."""
+
+
+def _direction_run_dead_time(
+    calibrations: Mapping[str, SurfaceCalibration], controller: identify.ControllerFit
+) -> float:
+    """The dead time of ``DIRECTION_RUN_DEAD_TIMES`` under which the slip model's motor speeds best follow
+    the fitting runs of every surface (the median of ``validate.speed_error_fraction``); the shortest of
+    equals. Their logs may not share the motor tests' timing, so it is found apart."""
+    scores = []
+    for dead_time in DIRECTION_RUN_DEAD_TIMES:
+        errors = []
+        for calibration in calibrations.values():
+            parameters = calibration.slipping
+            runs = calibration.fitting
+            results = replay_batch(runs, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
+            errors += [
+                validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(runs, results, strict=True)
+            ]
+        scores.append(round(float(np.median(errors)), 4))
+    return DIRECTION_RUN_DEAD_TIMES[int(np.argmin(scores))]
+
+
+def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, dead_time: float) -> None:
     assert calibration.parameters is not None
     held = calibration.held
     figures = calibration.held_out
     figures["current_error"] = calibration.law_held_out_error[calibration.law]
     measured_speed = identify.measured_body_speeds(held)
     for name, parameters in (("rigid", calibration.parameters), ("slip", calibration.slipping)):
-        results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters))
+        results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
         speed = [validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(held, results, strict=True)]
         final = [validate.final_position_error(r, x) for r, x in zip(held, results, strict=True)]
         body = identify.model_steady(held, parameters).body_speed[0]
@@ -127,11 +153,6 @@ def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibra
         [(c.fitting, c.parameters) for c in calibrations.values() if c.parameters is not None],
         initial={**{k: base.value(k) for k in ("proportional_gain", "feedforward_gain")}, identify.SPEED_BIAS: 0.5},
     )
-    for calibration in calibrations.values():
-        assert calibration.parameters is not None
-        calibration.parameters = identify.with_values(calibration.parameters, controller.values)
-        calibration.slip = identify.fit_slip(calibration.fitting, calibration.parameters)
-        _score(calibration, controller)
     motor_runs = {name: load_run(data / "motor" / name) for name in (MOTOR_FIT_FILE, MOTOR_VALIDATION_FILE)}
     motor = identify.fit_motor_test(
         [motor_runs[MOTOR_FIT_FILE]],
@@ -140,7 +161,16 @@ def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibra
         initial=MOTOR_START,
         dead_times=tuple(np.round(np.arange(0.04, 0.161, 0.02), 3)),
     )
-    return Calibration(calibrations, controller, motor, motor_runs, _motor_figures(motor, motor_runs, controller))
+    for calibration in calibrations.values():
+        assert calibration.parameters is not None
+        calibration.parameters = identify.with_values(calibration.parameters, controller.values)
+        calibration.slip = identify.fit_slip(calibration.fitting, calibration.parameters)
+    dead_time = _direction_run_dead_time(calibrations, controller)
+    for calibration in calibrations.values():
+        _score(calibration, controller, dead_time)
+    return Calibration(
+        calibrations, controller, motor, motor_runs, _motor_figures(motor, motor_runs, controller), dead_time
+    )
 
 
 def _motor_figures(

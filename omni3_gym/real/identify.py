@@ -399,6 +399,7 @@ def fit_slip(
     free: Sequence[str] = SLIP_FREE,
     initial: Mapping[str, float] | None = None,
     yaw_rates: bool = False,
+    measured: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SlipFit:
     """Fit the slip contact (``free`` of ``SLIP_FREE``) to the runs' speeds over the ground and, with
     ``yaw_rates``, their yaw rates, both from the camera over each run's second half
@@ -407,8 +408,7 @@ def fit_slip(
     The yaw rates are left out by default: the weight's offset explains how the speed over the ground
     varies with the direction of motion, but not the yaw drift of the logs, and fitting the drift as
     well moves the speeds off (on the logs: the table's held-out speed error from 2.5 % to 15.5 %)."""
-    speed = measured_body_speeds(runs)
-    yaw = measured_yaw_rates(runs)
+    speed, yaw = measured if measured is not None else (measured_body_speeds(runs), measured_yaw_rates(runs))
     slipping = with_slip(parameters)
     start = {"slip_stiffness": 100.0, "load_offset_x": 0.0, "load_offset_y": 0.0, **(initial or {})}
     start = {name: start[name] for name in free}

@@ -23,6 +23,7 @@ from __future__ import annotations
 from typing import Any
 
 from omni3_gym.params import DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
+from omni3_gym.simulator import DEFAULT_DT
 
 # shared by the surfaces: one robot, one controller
 _MOTOR = DCMotorParams(rotor_inertia=5.334e-06)
@@ -66,14 +67,20 @@ def calibrated(name: str) -> ParameterSet:
     return CALIBRATED[name]
 
 
-def simulator_kwargs(name: str) -> dict[str, Any]:
-    """The arguments of ``Simulator`` (and of the envs) for preset ``name``: robot, motor, controller,
-    the slip contact's integrator and the velocity drive the Robotino is driven with."""
+def simulator_kwargs(name: str, dt: float = DEFAULT_DT) -> dict[str, Any]:
+    """The arguments of ``Simulator`` (and of the envs) for preset ``name`` at control period ``dt`` (s):
+    robot, motor, controller, the velocity drive the Robotino is driven with, the slip contact's
+    integrator, and one substep per tick of the 1 kHz speed loop (20 at the default 20 ms)."""
     preset = calibrated(name)
+    ticks = dt / preset.controller.period
+    if round(ticks) < 1 or abs(ticks - round(ticks)) > 1e-9 * ticks:
+        raise ValueError(f"dt = {dt} s must be a whole number of the speed loop's {preset.controller.period} s")
     return {
         "robot": preset.robot,
         "motor": preset.motor,
         "controller": preset.controller,
-        "integrator": "semi_implicit_euler",
         "actuator": "wheel_velocity",
+        "integrator": "semi_implicit_euler",
+        "dt": dt,
+        "substeps": round(ticks),
     }

@@ -319,18 +319,18 @@ class RobotBatch:
         n = self.n
         pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
         columns = tuple([np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM)])
-        blocks = (pose, velocity, wheel_speed, wheel_torque, columns)
-        info_kernel(
-            self.kernel_table,
-            self.drive.kernel_code,
-            self.state,
-            self.command,
-            self.drive_state,
-            self._own_wheel_rates(),
-            self.metrics,
-            FIRST_TERM,
-            *blocks,
-        )  # type: ignore[call-arg]
+        own_rates = self._own_wheel_rates()
+
+        def block(lo: int, hi: int) -> None:  # the rows lo:hi of every array, on the simulator's threads
+            rows = slice(lo, hi)
+            table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
+            info_kernel(
+                table, self.drive.kernel_code, self.state[rows], self.command[rows], self.drive_state[rows],
+                own_rates[rows], self.metrics[rows], FIRST_TERM, pose[rows], velocity[rows], wheel_speed[rows],
+                wheel_torque[rows], tuple([column[rows] for column in columns]),
+            )  # fmt: skip
+
+        kernels.in_row_blocks(n, self.simulator.num_threads, block)
         info: dict[str, np.ndarray] = {
             "pose": pose,
             "velocity": velocity,

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any, TypeVar
 
 import numpy as np
@@ -835,7 +835,7 @@ def step_batch(
 
 
 def thread_pool(threads: int) -> ThreadPoolExecutor:
-    """The process's pool of ``threads`` threads for blocks of rows (the simulator's and the batch's)."""
+    """The process's pool of ``threads`` worker threads for blocks of rows (the simulator's and the batch's)."""
     if threads not in _POOLS:
         _POOLS[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="omni3-step")
     return _POOLS[threads]
@@ -847,11 +847,20 @@ _POOLS: dict[int, ThreadPoolExecutor] = {}
 def in_row_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[tuple[int, T]]:
     """``work(lo, hi)`` on contiguous blocks of ``n`` rows, one per thread of ``threads``, as
     ``[(lo, result)]``; a single block on this thread where fewer than ``PARALLEL_MIN_ROWS`` rows
-    would fall to each. The compiled kernels release the GIL, so the blocks run at once."""
+    would fall to each. The compiled kernels release the GIL, so the blocks run at once.
+
+    The calling thread works the first block itself while the pool's ``threads - 1`` workers take the
+    others: one hand-over fewer per call, and waking a worker costs 0.1-0.4 ms here."""
     if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
         return [(0, work(0, n))]
     bounds = [int(b) for b in np.linspace(0, n, threads + 1)]
-    return list(zip(bounds[:-1], thread_pool(threads).map(work, bounds[:-1], bounds[1:]), strict=True))
+    pool = thread_pool(threads - 1)
+    futures = [pool.submit(work, lo, hi) for lo, hi in zip(bounds[1:-1], bounds[2:], strict=True)]
+    try:
+        first = work(bounds[0], bounds[1])
+    finally:  # every block is done before this returns or raises: they all write into the caller's arrays
+        wait(futures)
+    return [(bounds[0], first)] + [(lo, future.result()) for lo, future in zip(bounds[1:-1], futures, strict=True)]
 
 
 def step_batch_threaded(

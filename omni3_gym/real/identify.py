@@ -213,7 +213,12 @@ def least_squares_on_model(
     ``residuals(values)`` maps each name to (K,) values and returns (K, M) residuals: one batch of the
     model evaluates the point and its forward-difference neighbours together (K = parameters + 1).
     """
-    from scipy.optimize import least_squares
+    try:
+        from scipy.optimize import least_squares
+    except ImportError:  # pragma: no cover - scipy is in the real and dev extras
+        raise ImportError(
+            "fitting the model needs scipy: pip install 'omni3_gym[real]' (or pip install scipy)"
+        ) from None
 
     linear = dict(linear or {})
     names = list(start)

@@ -646,12 +646,25 @@ def _make_stepper(code: int, integrator: int, drive: int):
 
 
 @_jit
-def _traction_row(lam, bound, eps_h, inv_w, g):  # pragma: no cover - compiled
+def _traction_row(lam, bound, eps_h, inv_w, w, jx, jy, xd, yd, thd, body):  # pragma: no cover - compiled
     """One wheel's traction row: the impulse ``lam`` (N·s) moved to where ``g - eps_h lam = 0`` (``g`` the
-    slip velocity, m/s, ``eps_h`` the compliance over h), projected on [-bound, bound]; returns the new
-    impulse and its change. ``inv_w`` = 1 / (D M^-1 D^T + eps_h)."""
+    slip velocity ``r w - u``, m/s, ``eps_h`` the compliance over h), projected on [-bound, bound], and
+    applied to the body along (jx, jy, -L) and to the wheel speed ``w`` as ``-r lam``. ``inv_w`` =
+    1 / (D M^-1 D^T + eps_h); ``body`` = (r, L, 1/m, 1/Iz, r/I). Returns the new impulse, the velocities
+    (xd, yd, thd), the wheel speed and |change|."""
+    r, L, inv_m, inv_iz, r_over_i = body
+    g = r * w - (jx * xd + jy * yd - L * thd)
     new = _clip(lam + (g - eps_h * lam) * inv_w, bound)
-    return new, new - lam
+    d = new - lam
+    return new, xd + jx * inv_m * d, yd + jy * inv_m * d, thd - L * inv_iz * d, w - r_over_i * d, abs(d)
+
+
+@_jit
+def _spin_row(impulse, w, spin, inv_spin, bound):  # pragma: no cover - compiled
+    """One wheel's Coulomb friction on its spin (eq. 2.13, F1): the impulse (N·m·s) that stops ``w``,
+    projected on [-bound, bound]; returns it, the wheel speed after it and |change|."""
+    new = _clip(impulse - w * spin, bound)
+    return new, w + (new - impulse) * inv_spin, abs(new - impulse)
 
 
 @_jit
@@ -688,6 +701,7 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     w3 += h * t3 * inv_i
     r_over_i = r * inv_i
     inv_eff = r * r_over_i + inv_m + L * L * inv_iz  # D_k M^-1 D_k^T, the same for the three wheels
+    body = (r, L, inv_m, inv_iz, r_over_i)
     bound = h * kp[Col.traction_limit]  # of an evenly loaded wheel
     spin_bound, move_bound, yaw_bound = h * kp[Col.wheel_friction], h * kp[Col.f2], h * kp[Col.f3]
     friction = code == IMPLICIT or code == IMPLICIT_ISO  # none: no friction anywhere
@@ -695,43 +709,23 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     s1 = s2 = s3 = 0.0  # wheel friction impulses, N·m·s
     fx = fy = ft = 0.0  # body friction impulses
     for _ in range(iterations):
-        change = 0.0
         # traction: the impulse lam acts on the body along (j_k1, j_k2, -L) and on the wheel as -r lam
-        g = r * w1 - (j11 * xd + j12 * yd - L * thd)
-        a1, d = _traction_row(a1, bound * n1, e1, 1.0 / (inv_eff + e1), g)
-        xd += j11 * inv_m * d
-        yd += j12 * inv_m * d
-        thd -= L * inv_iz * d
-        w1 -= r_over_i * d
-        change = max(change, abs(d))
-        g = r * w2 - (j21 * xd + j22 * yd - L * thd)
-        a2, d = _traction_row(a2, bound * n2, e2, 1.0 / (inv_eff + e2), g)
-        xd += j21 * inv_m * d
-        yd += j22 * inv_m * d
-        thd -= L * inv_iz * d
-        w2 -= r_over_i * d
-        change = max(change, abs(d))
-        g = r * w3 - (j31 * xd + j32 * yd - L * thd)
-        a3, d = _traction_row(a3, bound * n3, e3, 1.0 / (inv_eff + e3), g)
-        xd += j31 * inv_m * d
-        yd += j32 * inv_m * d
-        thd -= L * inv_iz * d
-        w3 -= r_over_i * d
-        change = max(change, abs(d))
+        a1, xd, yd, thd, w1, c1 = _traction_row(
+            a1, bound * n1, e1, 1.0 / (inv_eff + e1), w1, j11, j12, xd, yd, thd, body
+        )
+        a2, xd, yd, thd, w2, c2 = _traction_row(
+            a2, bound * n2, e2, 1.0 / (inv_eff + e2), w2, j21, j22, xd, yd, thd, body
+        )
+        a3, xd, yd, thd, w3, c3 = _traction_row(
+            a3, bound * n3, e3, 1.0 / (inv_eff + e3), w3, j31, j32, xd, yd, thd, body
+        )
+        change = max(c1, c2, c3)
         if friction:
             # the wheels' own Coulomb friction (eq. 2.13, F1) on their spins
-            new = _clip(s1 - w1 * spin, spin_bound)
-            w1 += (new - s1) * inv_i
-            change = max(change, abs(new - s1) / r)
-            s1 = new
-            new = _clip(s2 - w2 * spin, spin_bound)
-            w2 += (new - s2) * inv_i
-            change = max(change, abs(new - s2) / r)
-            s2 = new
-            new = _clip(s3 - w3 * spin, spin_bound)
-            w3 += (new - s3) * inv_i
-            change = max(change, abs(new - s3) / r)
-            s3 = new
+            s1, w1, c1 = _spin_row(s1, w1, spin, inv_i, spin_bound)
+            s2, w2, c2 = _spin_row(s2, w2, spin, inv_i, spin_bound)
+            s3, w3, c3 = _spin_row(s3, w3, spin, inv_i, spin_bound)
+            change = max(change, c1 / r, c2 / r, c3 / r)
             # the body's (eq. 2.13, F2 and F3)
             mass = kp[Col.mass]
             if code == IMPLICIT_ISO:

@@ -83,9 +83,9 @@ class Calibration:
     def preset(self, surface: str) -> ParameterSet:
         """The calibrated parameters of a surface: its friction law and slip, the shared controller and
         the motor's rotor inertia (the wheels' Coulomb friction, the motor's included, is in ``f1``)."""
-        calibration = self.surfaces[surface]
-        parameters = identify.with_values(calibration.slipping, {"rotor_inertia": self.motor.values["rotor_inertia"]})
-        return parameters
+        return identify.with_values(
+            self.surfaces[surface].slipping, {"rotor_inertia": self.motor.values["rotor_inertia"]}
+        )
 
 
 def _fit_friction(calibration: SurfaceCalibration, base: ParameterSet) -> None:

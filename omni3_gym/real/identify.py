@@ -111,12 +111,16 @@ def _truncated(run: RobotinoRun, duration: float) -> RobotinoRun:
     return dataclasses.replace(run, **cut)
 
 
-def _table(parameters: ParameterSet, n: int, values: Mapping[str, np.ndarray]) -> np.ndarray:
-    table = parameters.table(n, motorized=True)
-    for name, column in values.items():
-        table[:, Col[name]] = column
+def _table(parameters: ParameterSet, values: Mapping[str, np.ndarray], n: int) -> tuple[np.ndarray, int]:
+    """The parameter table of K rows of ``values`` (column name -> (K,) values replacing ``parameters``'),
+    each repeated for n runs, and K: row j * n + i is parameter row j replaying run i."""
+    columns = {name: np.atleast_1d(np.asarray(v, dtype=np.float64)) for name, v in values.items()}
+    k = max((v.shape[0] for v in columns.values()), default=1)
+    table = parameters.table(k * n, motorized=True)
+    for name, column in columns.items():
+        table[:, Col[name]] = np.repeat(np.broadcast_to(column, (k,)), n)
     derive_columns(table, motorized=True)
-    return table
+    return table, k
 
 
 @dataclass(frozen=True)
@@ -141,12 +145,9 @@ def model_steady(
 
     ``values`` maps column names to (K,) values that replace ``parameters``' (K = 1 without it).
     """
-    values = {name: np.atleast_1d(np.asarray(v, dtype=np.float64)) for name, v in (values or {}).items()}
-    k = max((v.shape[0] for v in values.values()), default=1)
     n = len(runs)
     short = [_truncated(run, SETTLE_TIME) for run in runs]
-    # robot (j, i): parameter row j replaying run i
-    table = _table(parameters, k * n, {name: np.repeat(np.broadcast_to(v, (k,)), n) for name, v in values.items()})
+    table, k = _table(parameters, values or {}, n)
     results = replay_batch(short * k, table, replay_simulator(parameters), dead_time)
     current, speed, body, yaw = np.empty((k, n, 3)), np.empty((k, n, 3)), np.empty((k, n)), np.empty((k, n))
     for index, result in enumerate(results):
@@ -462,10 +463,8 @@ def motor_test_residuals(
 ) -> np.ndarray:
     """(K, M): the weighted speed and current errors of every sample of the runs, for K parameter rows
     (``values`` as in ``model_steady_currents``)."""
-    k = max((np.atleast_1d(v).shape[0] for v in values.values()), default=1)
     n = len(runs)
-    columns = {name: np.repeat(np.broadcast_to(np.atleast_1d(v), (k,)), n) for name, v in values.items()}
-    table = _table(parameters, k * n, columns)
+    table, k = _table(parameters, values, n)
     results = replay_batch(list(runs) * k, table, replay_simulator(parameters), dead_time)
     out = []
     for j in range(k):

@@ -3,6 +3,12 @@
     python train/train.py configs/ppo_go_to_pose.yaml [--run-dir DIR] [--seed S] [--timesteps N]
                           [--set key.path=value ...] [--no-progress]
     python train/train.py --resume DIR
+    python train/train.py CONFIG --seeds 0-9 [--workers K | --ray [ADDRESS]] [--run-dir DIR]
+
+``--seeds`` trains one run per seed, in DIR/seed_<s>, as parallel worker processes (``--workers``, by
+default one per core of this machine) or as Ray tasks (``--ray``: Ray started on this machine, or
+``--ray ADDRESS`` to join a cluster whose nodes share DIR's filesystem); each writes its log to
+DIR/seed_<s>.log. ``--resume DIR`` on such a folder continues every seed that has not finished.
 
 Ctrl-C or SIGTERM saves a checkpoint before exiting (status 130 or 143); ``--resume`` continues
 from the latest checkpoint to the configured total step count, or starts a run whose start failed.
@@ -17,6 +23,7 @@ import json
 import signal
 import sys
 from pathlib import Path
+from typing import Any
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,10 +40,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timesteps", type=int, help="total environment steps (overrides the config)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--seeds", metavar="LIST", help="train one run per seed in parallel: 0-9, or 0,3,7")
+    parser.add_argument("--workers", type=int, metavar="K", help="with --seeds: processes at once (default: cores)")
+    parser.add_argument(
+        "--ray", nargs="?", const="", metavar="ADDRESS", help="with --seeds: Ray tasks, locally or on a cluster"
+    )
     parser.add_argument("--verbose", type=int, default=0)
     args = parser.parse_args(argv)
     command = [sys.executable, *sys.argv] if argv is None else ["train/train.py", *argv]
+    if (args.workers is not None or args.ray is not None) and not (args.seeds or args.resume):
+        parser.error("--workers and --ray go with --seeds")
+    if args.seeds is not None and args.seed is not None:
+        parser.error("give --seed S (one run) or --seeds LIST (one run per seed), not both")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     try:
+        if args.seeds is not None or (args.resume and (args.resume / SEEDS_FILE).exists()):
+            return _train_seeds(args, parser, config_module)
         if args.resume:
             if args.config or args.set or args.seed is not None:
                 parser.error("--resume takes the run's own config; do not pass a config, --set or --seed")
@@ -69,6 +89,60 @@ def main(argv: list[str] | None = None) -> int:
     if summary["finished"]:
         return 0
     return 128 + int(signal.Signals[summary["stopped_by"]]) if summary["stopped_by"] else 1
+
+
+SEEDS_FILE = "seeds.json"
+
+
+def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, config_module: Any) -> int:
+    """One run per seed in RUN_DIR/seed_<s>, each a ``train.py`` process (or Ray task); ``seeds.json``
+    keeps the jobs so that ``--resume RUN_DIR`` continues the unfinished ones."""
+    from omni3_gym.experiment.parallel import Job, available_cores, parse_seeds, python_command, run_jobs
+    from omni3_gym.experiment.training import new_run_dir
+
+    script = Path(__file__).resolve()
+    if args.resume:
+        if args.config or args.set or args.seeds:
+            parser.error("--resume of a multi-seed folder takes its own config and seeds")
+        run_dir = args.resume
+        plan = json.loads((run_dir / SEEDS_FILE).read_text())
+        seeds, fresh_args = plan["seeds"], plan["args"]
+    else:
+        if args.config is None:
+            parser.error("--seeds needs a config file")
+        seeds = parse_seeds(args.seeds)
+        overrides = list(args.set) + ([f"total_timesteps={args.timesteps}"] if args.timesteps is not None else [])
+        config = config_module.load(args.config, overrides)  # every seed's config checked once, before any work
+        config_module.check_runnable(config, str(args.config))
+        run_dir = args.run_dir or new_run_dir(args.config)
+        if run_dir.exists() and any(run_dir.iterdir()):
+            raise FileExistsError(f"{run_dir} exists and is not empty; continue it with --resume {run_dir}")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        fresh_args = [str(args.config.resolve()), *(a for item in args.set for a in ("--set", item))]
+        if args.timesteps is not None:
+            fresh_args += ["--timesteps", str(args.timesteps)]
+        (run_dir / SEEDS_FILE).write_text(json.dumps({"seeds": seeds, "args": fresh_args}, indent=2))
+    jobs = []
+    for seed in seeds:
+        seed_dir = (run_dir / f"seed_{seed}").resolve()
+        summary = seed_dir / "summary.json"
+        if summary.exists() and json.loads(summary.read_text()).get("finished"):
+            continue
+        if (seed_dir / "config.yaml").exists():
+            job_args = ["--resume", str(seed_dir)]
+        else:
+            job_args = [*fresh_args, "--seed", str(seed), "--run-dir", str(seed_dir)]
+        jobs.append(Job(python_command(script, *job_args, "--no-progress"), run_dir.resolve() / f"seed_{seed}.log",
+                        Path.cwd()))  # fmt: skip
+    workers = args.workers or min(len(jobs), available_cores()) or 1
+    where = f"Ray ({args.ray or 'this machine'})" if args.ray is not None else f"{workers} worker processes"
+    print(f"{len(jobs)} of {len(seeds)} seeds to train in {run_dir}, on {where}", file=sys.stderr)
+    outcomes = run_jobs(jobs, workers, ray_address=args.ray or None, use_ray=args.ray is not None)
+    failed = [o for o in outcomes if o.returncode != 0]
+    for outcome in failed:
+        print(f"error: {outcome.job.log.stem} exited with {outcome.returncode}; see {outcome.job.log}", file=sys.stderr)
+    print(json.dumps({"run_dir": str(run_dir), "seeds": seeds, "failed": [o.job.log.stem for o in failed]}, indent=2))
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

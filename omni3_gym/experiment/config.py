@@ -5,11 +5,12 @@ Schema (every key optional unless marked; defaults in ``DEFAULTS``)::
     env:                     # required
       id: Omni3GoToPose-v0   # required, a registered omni3_gym id
       kwargs: {}             # the environment's arguments
-    algo: ppo                # required: ppo or sac
+    algo: ppo                # required: ppo, sac, td3 (Stable-Baselines3) or tqc (sb3-contrib)
     policy: MlpPolicy
     algo_kwargs: {}          # keyword arguments of the SB3 algorithm, plain YAML
       # policy_kwargs.activation_fn is a name (tanh, relu, elu, leaky_relu, gelu, silu), not code
-      # replay_buffer_class is a name (her), with replay_buffer_kwargs beside it
+      # replay_buffer_class is a name (her, with an off-policy algorithm), with replay_buffer_kwargs beside it
+      # action_noise (off-policy): {type: normal or ornstein_uhlenbeck, std: 0.1}, the same on every wheel
     n_envs: 16
     total_timesteps: 1000000
     normalize: {obs: true, reward: true, clip_obs: 10.0}   # or false
@@ -63,9 +64,11 @@ def parse_yaml(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
-ALGORITHMS = ("ppo", "sac")
+ALGORITHMS = ("ppo", "sac", "td3", "tqc")
+OFF_POLICY = ("sac", "td3", "tqc")  # a replay buffer: checkpointed beside the model, HER possible
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
 REPLAY_BUFFERS = ("her",)
+ACTION_NOISES = ("normal", "ornstein_uhlenbeck")
 
 DEFAULTS: dict[str, Any] = {
     "env": {"id": None, "kwargs": {}},
@@ -162,9 +165,39 @@ def validate(raw: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
             f"got {activation!r}"
         )
     buffer = kwargs.get("replay_buffer_class")
-    if buffer is not None and (config["algo"] != "sac" or buffer not in REPLAY_BUFFERS):
-        raise ConfigError(f"{source}: 'algo_kwargs.replay_buffer_class' must be one of {list(REPLAY_BUFFERS)} with sac")
+    if buffer is not None and (config["algo"] not in OFF_POLICY or buffer not in REPLAY_BUFFERS):
+        raise ConfigError(
+            f"{source}: 'algo_kwargs.replay_buffer_class' must be one of {list(REPLAY_BUFFERS)}, "
+            f"with an off-policy algorithm ({', '.join(OFF_POLICY)})"
+        )
+    noise = kwargs.get("action_noise")
+    if noise is not None:
+        where = f"{source}: 'algo_kwargs.action_noise'"
+        if config["algo"] not in OFF_POLICY:
+            raise ConfigError(f"{where} is for the off-policy algorithms ({', '.join(OFF_POLICY)})")
+        if not isinstance(noise, dict) or set(noise) != {"type", "std"}:
+            raise ConfigError(f"{where} must be a mapping {{type: normal, std: 0.1}}, got {noise!r}")
+        if noise["type"] not in ACTION_NOISES:
+            raise ConfigError(f"{where}.type must be one of {list(ACTION_NOISES)}, got {noise['type']!r}")
+        std = noise["std"]
+        if isinstance(std, bool) or not isinstance(std, (int, float)) or not (math.isfinite(std) and std > 0):
+            raise ConfigError(f"{where}.std must be a positive number, got {std!r}")
     return config
+
+
+def algorithm_class(name: str) -> Any:
+    """The SB3 (or sb3-contrib, for TQC) class of an algorithm name of ``ALGORITHMS``."""
+    if name == "tqc":
+        try:
+            from sb3_contrib import TQC
+        except ImportError as error:
+            raise ConfigError("algo 'tqc' needs sb3-contrib: pip install sb3-contrib (in the 'train' extra)") from error
+        return TQC
+    import stable_baselines3
+
+    if name not in ALGORITHMS:
+        raise ConfigError(f"'algo' must be one of {list(ALGORITHMS)}, got {name!r}")
+    return getattr(stable_baselines3, name.upper())
 
 
 def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]:
@@ -195,9 +228,17 @@ def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]
     return validate(raw, source)
 
 
-def sb3_kwargs(config: dict[str, Any]) -> dict[str, Any]:
-    """The algorithm's keyword arguments with the names of the schema resolved to objects."""
+def sb3_kwargs(config: dict[str, Any], n_actions: int = 3) -> dict[str, Any]:
+    """The algorithm's keyword arguments with the names of the schema resolved to objects; ``n_actions``
+    sizes the action noise (3 wheels, or 3 body-velocity components, in every omni3_gym env)."""
     kwargs = copy.deepcopy(config["algo_kwargs"])
+    noise = kwargs.get("action_noise")
+    if noise is not None:
+        import numpy as np
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        noise_class = NormalActionNoise if noise["type"] == "normal" else OrnsteinUhlenbeckActionNoise
+        kwargs["action_noise"] = noise_class(mean=np.zeros(n_actions), sigma=np.full(n_actions, float(noise["std"])))
     policy_kwargs = kwargs.get("policy_kwargs")
     if policy_kwargs and "activation_fn" in policy_kwargs:
         import torch.nn as nn
@@ -264,9 +305,8 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
     type, and ``env.kwargs`` accepted by the environment, which is built once and closed. Raises
     ``ConfigError`` naming the file and the key path."""
     import gymnasium as gym
-    from stable_baselines3 import PPO, SAC
 
-    algo_class: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    algo_class = algorithm_class(config["algo"])
     policies = sorted(algo_class.policy_aliases)
     if config["policy"] not in policies:
         raise ConfigError(
@@ -288,7 +328,7 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise ConfigError(f"{source}: unknown key '{path}' for {config['algo']}{hint} (known: {known})")
         annotation = hints.get(key, signature.parameters[key].annotation)
-        if key in ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"):
+        if key in ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "action_noise"):
             continue  # names of the schema, checked by validate and resolved by sb3_kwargs
         if (
             isinstance(value, float)

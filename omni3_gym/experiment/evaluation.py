@@ -53,8 +53,6 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
     ``latest`` (the latest periodic checkpoint, e.g. of an interrupted run).
     Observations are normalised with the run's VecNormalize statistics in evaluation mode.
     """
-    from stable_baselines3 import PPO, SAC
-
     from omni3_gym.experiment import config as config_module
 
     run_dir = Path(run_dir)
@@ -77,7 +75,7 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
         )
     if path is None:
         raise FileNotFoundError(f"no trained model in {run_dir} (looked for {', '.join(str(p) for p in candidates)})")
-    algo: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    algo = config_module.algorithm_class(config["algo"])
     env = None
     if config["algo_kwargs"].get("replay_buffer_class") == "her":
         from omni3_gym.sb3 import make_sb3_vec_env

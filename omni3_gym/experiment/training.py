@@ -6,7 +6,8 @@ A run folder holds::
     versions.json      Python, omni3_gym, SB3, torch, gymnasium, numpy
     tb/                TensorBoard logs             eval/          evaluations.npz (success rate)
     best/              best_model.zip (by evaluation reward) and its vecnormalize.pkl
-    checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.pkl, model_replay_buffer_<...>.pkl
+    checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.pkl,
+                       model_replay_buffer_<...>.pkl (off-policy algorithms)
     model.zip          final model                  vecnormalize.pkl   final normalisation statistics
     summary.json       steps, wall-clock seconds, steps per second
 
@@ -68,7 +69,7 @@ class CheckpointFiles(NamedTuple):
 
     model: Path
     statistics: Path  # VecNormalize
-    replay_buffer: Path  # SAC
+    replay_buffer: Path  # off-policy algorithms
 
 
 def checkpoint_files(checkpoints: Path, steps: int) -> CheckpointFiles:
@@ -127,7 +128,7 @@ def _write_atomically(path: Path, write: Any) -> None:
 
 
 def save_checkpoint(model: Any, checkpoints: Path, steps: int, replay_buffer: bool) -> Path:
-    """Save the checkpoint of ``steps`` into ``checkpoints``: the replay buffer (SAC) and the VecNormalize
+    """Save the checkpoint of ``steps`` into ``checkpoints``: the replay buffer (off-policy) and the VecNormalize
     statistics first, the model last, each written whole (``_write_atomically``), so that a model file
     marks a complete checkpoint. Returns the model's path."""
     checkpoints.mkdir(parents=True, exist_ok=True)
@@ -250,12 +251,12 @@ def train(
     verbose: int = 0,
 ) -> dict[str, Any]:
     """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the summary."""
-    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     run_dir = Path(run_dir)
-    algo_class: Any = {"ppo": PPO, "sac": SAC}[config["algo"]]
+    algo_class = config_module.algorithm_class(config["algo"])
+    off_policy = config["algo"] in config_module.OFF_POLICY
     n_envs = config["n_envs"]
     seed = config["seed"]
     found = latest_checkpoint(run_dir) if resume else None
@@ -290,10 +291,10 @@ def train(
         model = read_or_explain(
             path, "model", lambda: algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
         )
-        if config["algo"] == "sac" and buffer.exists():
+        if off_policy and buffer.exists():
             read_or_explain(buffer, "replay buffer", lambda: model.load_replay_buffer(buffer))
     else:
-        kwargs = config_module.sb3_kwargs(config)
+        kwargs = config_module.sb3_kwargs(config, n_actions=int(venv.action_space.shape[0]))
         model = algo_class(
             config["policy"],
             venv,
@@ -337,7 +338,7 @@ def train(
             BaseCallback,
             max(1, config["checkpoint"]["freq"] // per_call),
             run_dir / "checkpoints",
-            config["algo"] == "sac",
+            off_policy,
         ),
     ])  # fmt: skip
     remaining = config["total_timesteps"] - steps_done
@@ -356,7 +357,7 @@ def train(
     interrupted = stopper.requested
     steps = int(model.num_timesteps)
     if interrupted:
-        save_checkpoint(model, run_dir / "checkpoints", steps, config["algo"] == "sac")
+        save_checkpoint(model, run_dir / "checkpoints", steps, off_policy)
     else:
         if isinstance(venv, VecNormalize):
             _write_atomically(run_dir / "vecnormalize.pkl", lambda p: venv.save(str(p)))

@@ -1,0 +1,102 @@
+"""The benchmark: algorithm x task x seed from configs, evaluated on fixed scenarios, aggregated with rliable.
+
+    python train/benchmark.py run [--plan configs/benchmark.yaml] [--out runs/benchmark] [--workers K | --ray [ADDRESS]]
+    python train/benchmark.py report [--plan ...] [--out ...] [--doc docs/benchmark.md]
+    python train/benchmark.py cell ALGORITHM TASK SEED [--plan ...] [--out ...]   (one cell; SEED none: baseline)
+
+``run`` works every cell of the plan that has no result yet: the baseline controller on each task,
+then each algorithm on each task and seed, seeds outermost, as worker processes (``--workers``, by
+default one) or Ray tasks (``--ray``). It can be stopped and started again at any time: finished cells
+are skipped and an interrupted training continues from its checkpoint. Runners on several machines
+that share OUT split its cells (each cell is claimed by one process). ``report`` writes
+docs/benchmark.md, docs/benchmark.json and the figures in docs/benchmark/ from the results found.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    from omni3_gym.experiment import benchmark
+    from omni3_gym.experiment.config import ConfigError
+    from omni3_gym.experiment.parallel import Job, python_command, run_jobs
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=["run", "report", "cell"])
+    parser.add_argument("cell", nargs="*", help="with 'cell': ALGORITHM TASK SEED")
+    parser.add_argument("--plan", type=Path, default=ROOT / "configs" / "benchmark.yaml")
+    parser.add_argument("--out", type=Path, default=Path("runs/benchmark"))
+    parser.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes at once")
+    parser.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="run the cells as Ray tasks")
+    parser.add_argument("--doc", type=Path, default=ROOT / "docs" / "benchmark.md")
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    try:
+        plan = benchmark.load_plan(args.plan)
+        out = args.out.resolve()
+        if args.command == "cell":
+            if len(args.cell) != 3:
+                parser.error("cell takes ALGORITHM TASK SEED")
+            algorithm, task, seed_text = args.cell
+            seed = None if seed_text == "none" else int(seed_text)
+            result = benchmark.run_cell(plan, out, algorithm, task, seed)
+            if result is None:
+                print(f"{algorithm} {task} {seed_text}: claimed by another process, or stopped", file=sys.stderr)
+                return 0
+            print(json.dumps({k: result[k] for k in ("algorithm", "task", "seed", "success_rate", "precision")}))
+            return 0
+        if args.command == "report":
+            from omni3_gym.experiment.benchmark_report import write_report
+
+            written = write_report(plan, out, args.doc, command=" ".join(["python train/benchmark.py", *sys.argv[1:]]))
+            for path in written:
+                print(f"wrote {path}")
+            return 0
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    cells = [(benchmark.BASELINE, task, None) for task in plan.tasks] + plan.cells()
+    todo = [c for c in cells if not (benchmark.cell_dir(out, *c) / "result.json").exists()]
+    jobs = [
+        Job(
+            python_command(
+                Path(__file__).resolve(),
+                "cell",
+                a,
+                t,
+                "none" if s is None else str(s),
+                "--plan",
+                str(args.plan.resolve()),
+                "--out",
+                str(out),
+            ),  # fmt: skip
+            benchmark.cell_dir(out, a, t, s) / "cell.log",
+            Path.cwd(),
+        )
+        for a, t, s in todo
+    ]
+    where = f"Ray ({args.ray or 'this machine'})" if args.ray is not None else f"{args.workers} worker process(es)"
+    print(f"{len(todo)} of {len(cells)} cells to run in {out}, on {where}", file=sys.stderr)
+    outcomes = run_jobs(jobs, args.workers, ray_address=args.ray or None, use_ray=args.ray is not None)
+    failed = [o for o in outcomes if o.returncode != 0]
+    for outcome in failed:
+        print(f"error: a cell exited with {outcome.returncode}; see {outcome.job.log}", file=sys.stderr)
+    done = sum((benchmark.cell_dir(out, *c) / "result.json").exists() for c in cells)
+    print(f"{done} of {len(cells)} cells have results", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted: finished cells are kept; run again to continue", file=sys.stderr)
+        sys.exit(128 + signal.SIGINT)

@@ -1,16 +1,19 @@
-"""SB3 PPO's training speed on go-to-pose with the default config, beside the same PPO on Pendulum-v1.
+"""SB3 PPO's training speed on go-to-pose and on each realistic id, beside the same PPO on Pendulum-v1.
 
-Usage: python bench/training.py [--timesteps 131072]
+Usage: python bench/training.py [--timesteps 131072] [--repeats 3]
 
-Both runs use configs/ppo_go_to_pose.yaml's algorithm settings, n_envs and normalisation; go-to-pose
-steps the batched SB3 VecEnv, Pendulum-v1 SB3's DummyVecEnv (its usual vectorisation). The figure is
-environment steps per second of ``model.learn`` (collection and gradient updates), one run each,
-the same process.
+Every run uses configs/ppo_go_to_pose.yaml's algorithm settings, n_envs and normalisation (the
+goal-conditioned id its MultiInputPolicy); the omni3_gym ids step the batched SB3 VecEnv, Pendulum-v1
+SB3's DummyVecEnv (its usual vectorisation). The figure is environment steps per second of
+``model.learn`` (collection and gradient updates), the median of ``--repeats`` runs, all in the same
+process, interleaved so that a change in the machine's load touches every id alike; the ratio is to
+Pendulum-v1's median.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -22,6 +25,7 @@ from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 from omni3_gym.experiment import config as config_module  # noqa: E402
+from omni3_gym.registration import REALISTIC_IDS  # noqa: E402
 from omni3_gym.sb3 import make_sb3_vec_env  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "ppo_go_to_pose.yaml"
@@ -31,7 +35,8 @@ def rate(venv, config: dict, timesteps: int) -> float:
     norm = config["normalize"]
     if norm:
         venv = VecNormalize(venv, norm_obs=norm["obs"], norm_reward=norm["reward"], clip_obs=norm["clip_obs"])
-    model = PPO(config["policy"], venv, seed=0, device="cpu", **config_module.sb3_kwargs(config))
+    policy = "MultiInputPolicy" if hasattr(venv.observation_space, "spaces") else config["policy"]
+    model = PPO(policy, venv, seed=0, device="cpu", **config_module.sb3_kwargs(config))
     model.learn(min(timesteps, 8192))  # warm-up: compilation, first allocations
     start = time.perf_counter()
     model.learn(timesteps, reset_num_timesteps=False)
@@ -41,17 +46,23 @@ def rate(venv, config: dict, timesteps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--timesteps", type=int, default=131_072)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     config = config_module.load(CONFIG)
     n = config["n_envs"]
-    print(f"machine: {common.machine()}; PPO settings of {CONFIG.name}, n_envs={n}")
-    ours = rate(make_sb3_vec_env(config["env"]["id"], n, seed=0, monitor=True), config, args.timesteps)
-    pendulum = rate(make_vec_env("Pendulum-v1", n_envs=n, seed=0), config, args.timesteps)
+    print(f"machine: {common.machine()}; PPO settings of {CONFIG.name}, n_envs={n}, median of {args.repeats}")
+    makers = {env_id: (lambda env_id=env_id: make_sb3_vec_env(env_id, n, seed=0, monitor=True))
+              for env_id in (config["env"]["id"], *REALISTIC_IDS)}  # fmt: skip
+    makers["Pendulum-v1 (DummyVecEnv)"] = lambda: make_vec_env("Pendulum-v1", n_envs=n, seed=0)
+    rates: dict[str, list[float]] = {name: [] for name in makers}
+    for _ in range(args.repeats):
+        for name, make in makers.items():
+            rates[name].append(rate(make(), config, args.timesteps))
+    medians = {name: statistics.median(values) for name, values in rates.items()}
+    pendulum = medians["Pendulum-v1 (DummyVecEnv)"]
     print()
-    print(common.table(["env", "PPO env-steps/s", "ratio"], [
-        [config["env"]["id"], f"{ours:,.0f}", f"{ours / pendulum:.2f}"],
-        ["Pendulum-v1 (DummyVecEnv)", f"{pendulum:,.0f}", "1.00"],
-    ]))  # fmt: skip
+    rows = [[name, f"{value:,.0f}", f"{value / pendulum:.2f}"] for name, value in medians.items()]
+    print(common.table(["env", "PPO env-steps/s (median)", "ratio to Pendulum-v1"], rows))
 
 
 if __name__ == "__main__":

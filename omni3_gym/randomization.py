@@ -48,6 +48,23 @@ PRESETS: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
         # the command path: one or two 20 ms steps (the logged sample period is 31 ms)
         "action_delay": {"range": (1, 2)},
     },
+    # A held-out test of robustness: every range lies beyond "robotino"'s, so that neither a policy
+    # trained with that preset nor one trained without randomisation has met these robots.
+    "beyond_robotino": {
+        # a payload heavier than "robotino"'s 1.5x: a second battery and a manipulator arm
+        "m2": {"scale": (1.5, 2.0)},
+        "I2": {"scale": (1.6, 2.4)},
+        # floors stickier than the logged surfaces' 2x spread: carpet with wheels worn flat
+        "f1": {"log_scale": (2.0, 3.0)},
+        "f2": {"log_scale": (2.0, 3.0)},
+        "f3": {"log_scale": (2.0, 3.0)},
+        # hotter windings than "robotino"'s +20 %: +30-35 %, about 80 K above ambient
+        "resistance": {"scale": (1.3, 1.35)},
+        # a pack below "robotino"'s 22 V: 20-22 V, deep in its discharge
+        "supply_voltage": {"range": (20.0, 22.0)},
+        # a command path slower than 1-2 steps: 3 steps of 20 ms (a congested network)
+        "action_delay": {"range": (3, 3)},
+    },
     # the perturbations of the issue that found the ideal tasks too easy: each mass, inertia and
     # friction scaled by up to 2x either way
     "wide": {name: {"log_scale": (0.5, 2.0)} for name in ("m1", "I1", "m2", "I2", "f1", "f2", "f3")},

@@ -14,7 +14,10 @@ import yaml
 from omni3_gym.experiment import config as config_module
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+# the run configs: not the benchmark's plan, nor the sweeps' search spaces beside the configs
+CONFIGS = sorted(
+    p for p in (ROOT / "configs").glob("*.yaml") if p.name != "benchmark.yaml" and not p.name.endswith(".sweep.yaml")
+)
 sys.path.insert(0, str(ROOT / "train"))
 
 import evaluate as evaluate_cli  # noqa: E402
@@ -47,15 +50,14 @@ def small_run_command(run: Path, total: int) -> list[str]:
             "--timesteps", str(total), "--no-progress", *small(config)]  # fmt: skip
 
 
-def test_there_are_the_five_documented_configs():
+def test_there_is_a_config_per_algorithm_and_task_and_the_her_config():
     names = {p.name for p in CONFIGS}
-    assert {
-        "ppo_go_to_pose.yaml",
-        "sac_go_to_pose.yaml",
-        "ppo_path_following.yaml",
-        "sac_path_following.yaml",
-        "sac_her_go_to_pose_goal.yaml",
+    tasks = ("go_to_pose", "go_to_pose_realistic", "path_following", "path_following_realistic")
+    assert {f"{a}_{t}.yaml" for a in config_module.ALGORITHMS for t in tasks} | {
+        "sac_her_go_to_pose_goal.yaml"
     } <= names
+    for path in CONFIGS:
+        assert config_module.load(path)["algo"] == path.name.split("_")[0], path.name
 
 
 @pytest.mark.slow
@@ -105,11 +107,15 @@ def result_algo(run: Path) -> str:
         ({"n_env": 4}, "unknown key 'n_env'"),
         ({"eval": {"frequency": 4}}, "unknown key 'eval.frequency'"),
         ({"n_envs": "four"}, "'n_envs' must be an integer"),
-        ({"algo": "dqn"}, "'algo' must be one of \\['ppo', 'sac'\\]"),
+        ({"algo": "dqn"}, "'algo' must be one of \\['ppo', 'sac', 'td3', 'tqc'\\]"),
         ({"env": {"id": "CartPole-v1"}}, "'env.id' must be one of"),
         ({"total_timesteps": 0}, "'total_timesteps' must be >= 1"),
         ({"algo_kwargs": {"policy_kwargs": {"activation_fn": "nn.Tanh"}}}, "activation_fn' must be one of"),
         ({"normalize": {"obs": "yes"}}, "'normalize.obs' must be a boolean"),
+        ({"algo_kwargs": {"action_noise": {"type": "normal", "std": 0.1}}}, "is for the off-policy algorithms"),
+        ({"algo": "td3", "algo_kwargs": {"action_noise": {"type": "pink", "std": 0.1}}}, r"action_noise'.type must be"),
+        ({"algo": "td3", "algo_kwargs": {"action_noise": {"type": "normal", "std": -1}}}, "std must be a positive"),
+        ({"algo": "td3", "algo_kwargs": {"action_noise": 0.1}}, r"must be a mapping \{type: normal"),
     ],
 )
 def test_bad_configs_fail_naming_the_key_and_file(tmp_path, change, message):
@@ -124,6 +130,15 @@ def test_bad_configs_fail_naming_the_key_and_file(tmp_path, change, message):
     with pytest.raises(config_module.ConfigError, match=message) as info:
         config_module.load(path)
     assert str(path) in str(info.value)
+
+
+def test_td3_action_noise_is_built_from_yaml():
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    config = config_module.load(ROOT / "configs" / "td3_go_to_pose.yaml")
+    noise = config_module.sb3_kwargs(config)["action_noise"]
+    assert isinstance(noise, NormalActionNoise)
+    assert noise._sigma.tolist() == [0.1, 0.1, 0.1] and noise._mu.tolist() == [0.0, 0.0, 0.0]
 
 
 def test_the_cli_reports_a_bad_config_and_exits_2(tmp_path, capsys):

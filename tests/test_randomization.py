@@ -63,12 +63,25 @@ def test_drawn_values_stay_inside_their_ranges_and_derived_columns_follow(preset
         values = table[:, Col[name]]
         lo, hi = (low, high) if kind == "range" else (nominal.value(name) * low, nominal.value(name) * high)
         assert values.min() >= lo and values.max() <= hi, name
-        assert values.max() - values.min() > 0.5 * (hi - lo), name  # the range is used
+        assert values.max() - values.min() >= 0.5 * (hi - lo), name  # the range is used
     expected = table.copy()
     from omni3_gym.params import derive_columns
 
     derive_columns(expected, motorized=True)
     np.testing.assert_array_equal(table, expected)
+
+
+def test_the_held_out_preset_lies_beyond_the_training_preset_in_every_shared_parameter():
+    beyond, training = PRESETS["beyond_robotino"], PRESETS["robotino"]
+    assert set(beyond) <= set(training)
+    for name in beyond:
+        ((kind, (low, _)),) = beyond[name].items()
+        ((kind_t, (_, high_t)),) = training[name].items()
+        assert kind == kind_t or {kind, kind_t} <= {"scale", "log_scale"}, name
+        if name == "supply_voltage":  # lower is the harder direction for a battery
+            assert beyond[name]["range"][1] <= training[name]["range"][0], name
+        else:
+            assert low >= high_t, name
 
 
 def test_log_uniform_scale_is_uniform_in_the_logarithm():

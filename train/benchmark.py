@@ -36,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes at once")
     parser.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="run the cells as Ray tasks")
     parser.add_argument("--doc", type=Path, default=ROOT / "docs" / "benchmark.md")
+    parser.add_argument("--note", default="", help="with 'report': how the runs shared the machine, for the report")
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
@@ -56,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "report":
             from omni3_gym.experiment.benchmark_report import write_report
 
-            written = write_report(plan, out, args.doc, command=" ".join(["python train/benchmark.py", *sys.argv[1:]]))
+            command = " ".join(["python train/benchmark.py", *(sys.argv[1:] if argv is None else argv)])
+            written = write_report(plan, out, args.doc, command=command, note=args.note)
             for path in written:
                 print(f"wrote {path}")
             return 0

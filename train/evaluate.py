@@ -6,6 +6,8 @@
     options: --path FAMILY --speed V   fix the path family and reference speed (path following)
              --env ID                  evaluate a run's policy on another id (same observation and action spaces)
              --set KEY=VALUE           override an env keyword argument (the value is read as YAML)
+             --randomize PRESET        randomised robots (omni3_gym.randomization.PRESETS, or 'none'): each
+                                       scenario's robot is drawn from its seed, so every policy meets the same ones
 
 Prints a table and writes eval.json into the run folder evaluated, or to --out (the baseline alone:
 only to --out). Each result is labelled with the model file it came from.
@@ -43,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--path", help="path family for every scenario (path following)")
     parser.add_argument("--speed", type=float, help="reference speed in m/s for every scenario (path following)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env keyword argument")
+    parser.add_argument("--randomize", metavar="PRESET", help="evaluate on robots randomised by PRESET (or 'none')")
     args = parser.parse_args(argv)
     overrides: dict[str, Any] = {}
     for item in args.set:
@@ -50,6 +53,12 @@ def main(argv: list[str] | None = None) -> int:
         if not sep or not key:
             parser.error(f"--set takes KEY=VALUE, got {item!r}")
         overrides[key] = parse_yaml(value)  # YAML 1.2 numbers, as in the configs (1e-3 is a float)
+    if args.randomize is not None:
+        from omni3_gym.randomization import PRESETS
+
+        if args.randomize != "none" and args.randomize not in PRESETS:
+            parser.error(f"--randomize must be one of {sorted(PRESETS)} or 'none', got {args.randomize!r}")
+        overrides["randomize"] = None if args.randomize == "none" else args.randomize
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
     options: dict[str, Any] = {}

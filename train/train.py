@@ -110,7 +110,10 @@ def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, conf
     else:
         if args.config is None:
             parser.error("--seeds needs a config file")
-        seeds = parse_seeds(args.seeds)
+        try:
+            seeds = parse_seeds(args.seeds)
+        except ValueError as error:
+            raise config_module.ConfigError(str(error)) from None
         overrides = list(args.set) + ([f"total_timesteps={args.timesteps}"] if args.timesteps is not None else [])
         config = config_module.load(args.config, overrides)  # every seed's config checked once, before any work
         config_module.check_runnable(config, str(args.config))
@@ -135,7 +138,7 @@ def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, conf
         jobs.append(Job(python_command(script, *job_args, "--no-progress"), run_dir.resolve() / f"seed_{seed}.log",
                         Path.cwd()))  # fmt: skip
     workers = args.workers or min(len(jobs), available_cores()) or 1
-    where = f"Ray ({args.ray or 'this machine'})" if args.ray is not None else f"{workers} worker processes"
+    where = f"Ray ({args.ray or 'this machine'})" if args.ray is not None else f"{workers} worker process(es)"
     print(f"{len(jobs)} of {len(seeds)} seeds to train in {run_dir}, on {where}", file=sys.stderr)
     outcomes = run_jobs(jobs, workers, ray_address=args.ray or None, use_ray=args.ray is not None)
     failed = [o for o in outcomes if o.returncode != 0]

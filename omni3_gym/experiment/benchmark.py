@@ -200,6 +200,7 @@ def run_cell(plan: Plan, out: Path, algorithm: str, task: str, seed: int | None)
         if not mine:
             return None
         started = time.perf_counter()
+        make_act: Any
         if algorithm == BASELINE:
             any_algorithm = next(iter(plan.budgets))
             env_config = run_config(plan, any_algorithm, task, plan.seeds[0])["env"]

@@ -12,7 +12,7 @@ import pickle
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -46,12 +46,21 @@ def read_or_explain(path: Path, what: str, read: Callable[[], Any]) -> Any:
         ) from error
 
 
-def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any], Path]:
-    """A factory ``make_act(venv) -> act(obs)`` for a trained run, the run's config, and the model file used.
+class TrainedRun(NamedTuple):
+    """A trained run's policy as saved: the SB3 model, its VecNormalize statistics in evaluation mode
+    (None without normalisation), the run's config and the model file."""
+
+    model: Any
+    normalizer: Any
+    config: dict[str, Any]
+    path: Path
+
+
+def load_run(run_dir: str | Path, which: str = "best") -> TrainedRun:
+    """Load a trained run's model and statistics.
 
     ``which``: ``best`` (the best evaluation checkpoint, falling back to ``final``), ``final``, or
     ``latest`` (the latest periodic checkpoint, e.g. of an interrupted run).
-    Observations are normalised with the run's VecNormalize statistics in evaluation mode.
     """
     from omni3_gym.experiment import config as config_module
 
@@ -93,6 +102,13 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
         normalizer = read_or_explain(stats, "VecNormalize statistics", lambda: pickle.loads(stats.read_bytes()))
         normalizer.training = False
         normalizer.norm_reward = False
+    return TrainedRun(model, normalizer, config, path)
+
+
+def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any], Path]:
+    """A factory ``make_act(venv) -> act(obs)`` for a trained run (``load_run``), the run's config, and
+    the model file used. Observations are normalised with the run's VecNormalize statistics."""
+    model, normalizer, config, path = load_run(run_dir, which)
 
     def make_act(_venv: Any) -> Act:
         def act(obs: Any) -> np.ndarray:

@@ -249,8 +249,13 @@ def train(
     resume: bool = False,
     progress_bar: bool = True,
     verbose: int = 0,
+    after_eval: Any = None,
 ) -> dict[str, Any]:
-    """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the summary."""
+    """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the summary.
+
+    ``after_eval(steps, mean_reward, success_rate)`` is called after each periodic evaluation (the
+    success rate None when the env reports none); when it returns False, training stops there with a
+    checkpoint, and the summary says ``stopped_by: "after_eval"`` (a sweep's pruned trial)."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -320,6 +325,17 @@ def train(
                 venv.save(str(run_dir / "best" / "vecnormalize.pkl"))
             return True
 
+    class AfterEvaluation(BaseCallback):
+        """Hands each evaluation to ``after_eval``; its parent is the EvalCallback."""
+
+        def _on_step(self) -> bool:
+            parent: Any = self.parent
+            successes = parent.evaluations_successes
+            rate = float(np.mean(successes[-1])) if successes else None
+            self.stopped = not after_eval(self.num_timesteps, float(parent.last_mean_reward), rate)
+            return not self.stopped
+
+    after_evaluation = AfterEvaluation() if after_eval is not None else None
     per_call = max(1, n_envs)
     callbacks = CallbackList([
         StopWhenAsked(),
@@ -327,6 +343,7 @@ def train(
             eval_env,
             resumed_at=steps_done,
             callback_on_new_best=SaveNormalizationWithBest(),
+            callback_after_eval=after_evaluation,
             n_eval_episodes=config["eval"]["episodes"],
             eval_freq=max(1, config["eval"]["freq"] // per_call),
             best_model_save_path=str(run_dir / "best"),
@@ -354,7 +371,8 @@ def train(
                 tb_log_name=config["algo"],
             )
     elapsed = time.perf_counter() - start
-    interrupted = stopper.requested
+    stopped_after_eval = after_evaluation is not None and getattr(after_evaluation, "stopped", False)
+    interrupted = stopper.requested or stopped_after_eval
     steps = int(model.num_timesteps)
     if interrupted:
         save_checkpoint(model, run_dir / "checkpoints", steps, off_policy)
@@ -368,7 +386,11 @@ def train(
         "env_id": config["env"]["id"],
         "timesteps": steps,
         "finished": not interrupted,
-        "stopped_by": signal.Signals(stopper.signum).name if stopper.signum is not None else None,
+        "stopped_by": (
+            signal.Signals(stopper.signum).name
+            if stopper.signum is not None
+            else ("after_eval" if stopped_after_eval else None)
+        ),
         "wall_clock_seconds": previous.get("wall_clock_seconds", 0.0) + elapsed,
         "steps_per_second_this_session": (steps - steps_done) / elapsed if elapsed > 0 else None,
     }

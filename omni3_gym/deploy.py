@@ -1,0 +1,87 @@
+"""Observations from a real robot's measurements, for a policy exported by ``train/export.py``.
+
+``Observer`` computes, with the task's own compiled code, the observation the env would give for a
+measured state, so that an exported policy sees on the robot what it saw in training::
+
+    observer = Observer("Omni3GoToPoseRealistic-v0")
+    observer.reset(goal=[1.0, 0.5, 0.0])            # the task's reset options: goal (and start pose)
+    obs = observer(pose, velocity, wheel_speeds)     # (D,) float32, or the dict of the goal-conditioned env
+
+``pose`` is (x m, y m, theta rad) in the task's world frame, ``velocity`` the world-frame
+(x_dot, y_dot m/s, theta_dot rad/s), ``wheel_speeds`` the three wheels' speeds psi_dot in rad/s at the
+wheel (eq. 2.7's sign and numbering). The env's noise, delay and randomisation are not applied:
+the measurements are the robot's own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, cast
+
+import numpy as np
+
+from omni3_gym.sensing import MEASUREMENT_SIZE
+from omni3_gym.tasks.base import RESET, STEP
+
+_GOAL_TASKS = ("go_to_pose", "go_to_pose_goal")
+
+
+def _finite_vector(name: str, value: Any) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (3,):
+        raise ValueError(f"{name} must have 3 entries, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+class Observer:
+    """The observation of env ``env_id`` (with ``env_kwargs``, e.g. a run's config's ``env.kwargs``)
+    for measured states of a real robot; see the module docstring."""
+
+    def __init__(self, env_id: str, **env_kwargs: Any) -> None:
+        import gymnasium as gym
+
+        self._env: Any = cast(Any, gym.make(env_id, **env_kwargs).unwrapped)  # the package's own env class
+        self.task = self._env.task
+        if self.task.name not in _GOAL_TASKS:
+            raise ValueError(
+                f"Observer builds go-to-pose observations ({', '.join(_GOAL_TASKS)}); {env_id} is a "
+                f"{self.task.name} task, whose observation follows a path the env keeps"
+            )
+        self.env_id = env_id
+        batch = self._env._batch
+        self._table = batch.nominal_row.reshape(1, -1)  # the nominal robot: no randomisation on a real one
+        self._radius = float(self._env.params.r)
+        self._buffers: dict[str, np.ndarray] | None = None
+        self._obs = self.task.new_observation(1)
+        self._metrics = np.zeros((1, self.task.metric_size))
+        self._measured = np.zeros((1, MEASUREMENT_SIZE))
+        self._action = np.zeros((1, 3))
+        self._first = True
+
+    def reset(self, goal: Any, pose: Any = (0.0, 0.0, 0.0), **options: Any) -> None:
+        """Start an episode towards ``goal`` (x, y, theta) from ``pose``: the env's reset options."""
+        given: Mapping[str, Any] = {"goal": list(_finite_vector("goal", goal)),
+                                    "pose": list(_finite_vector("pose", pose)), **options}  # fmt: skip
+        self._env.reset(seed=0, options=dict(given))
+        self._buffers = {key: value.copy() for key, value in self._env._batch.buffers.items()}
+        self._first = True
+
+    def __call__(self, pose: Any, velocity: Any, wheel_speeds: Any) -> Any:
+        if self._buffers is None:
+            raise RuntimeError("call reset(goal=...) first: the observation is relative to the goal")
+        measured = self._measured
+        measured[0, 0:3] = _finite_vector("pose", pose)
+        measured[0, 3:6] = _finite_vector("velocity", velocity)
+        measured[0, 6:9] = self._radius * _finite_vector("wheel_speeds", wheel_speeds)  # rim speeds, m/s
+        state = measured.copy()  # scored only; the observation reads ``measured``
+        mode = np.array([RESET if self._first else STEP], dtype=np.int8)
+        self.task.evaluate(state, measured, self._action, self._table, self._buffers, mode, self._obs, self._metrics)
+        self._first = False
+        if isinstance(self._obs, dict):
+            return {key: value[0].copy() for key, value in self._obs.items()}
+        return self._obs[0].copy()
+
+    def close(self) -> None:
+        self._env.close()

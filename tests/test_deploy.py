@@ -1,0 +1,44 @@
+"""deploy.Observer: the env's observation, from a robot's measurements, by the task's own code."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import omni3_gym  # noqa: F401
+from omni3_gym.deploy import Observer
+
+
+@pytest.mark.parametrize("env_id", ["Omni3GoToPose-v0", "Omni3GoToPoseGoal-v0"])
+def test_the_observer_gives_the_envs_observation_exactly(env_id):
+    env, observer = gym.make(env_id), Observer(env_id)
+    goal, start = [1.0, 0.5, 0.3], [0.1, -0.2, 0.5]
+    obs, _ = env.reset(seed=3, options={"goal": goal, "pose": start})
+    observer.reset(goal=goal, pose=start)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        obs, _, _, _, info = env.step(rng.uniform(-1, 1, 3))
+        state = env.unwrapped._batch.state[0]
+        mine = observer(state[:3], state[3:6], info["wheel_speed"])
+        if isinstance(obs, dict):
+            for key in obs:
+                np.testing.assert_array_equal(mine[key], obs[key])
+        else:
+            np.testing.assert_array_equal(mine, obs)
+    assert np.abs(state[3:6]).max() > 0.05  # the robot moved: velocities and wheel speeds were compared
+
+
+def test_the_observer_names_what_is_wrong():
+    with pytest.raises(ValueError, match="path_following task"):
+        Observer("Omni3PathFollowing-v0")
+    observer = Observer("Omni3GoToPoseRealistic-v0")
+    with pytest.raises(RuntimeError, match="reset"):
+        observer([0, 0, 0], [0, 0, 0], [0, 0, 0])
+    observer.reset(goal=[1, 0, 0])
+    with pytest.raises(ValueError, match="wheel_speeds must have 3 entries"):
+        observer([0, 0, 0], [0, 0, 0], [0, 0])
+    with pytest.raises(ValueError, match="velocity must be finite"):
+        observer([0, 0, 0], [np.nan, 0, 0], [0, 0, 0])
+    with pytest.raises(ValueError, match="goal must be finite"):
+        observer.reset(goal=[np.inf, 0, 0])
+    obs = observer([0, 0, 0], [0, 0, 0], [0, 0, 0])
+    assert obs.shape == (12,) and obs.dtype == np.float32 and obs[0] == pytest.approx(1.0)  # goal 1 m ahead

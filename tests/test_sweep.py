@@ -1,0 +1,92 @@
+"""Sweeps: search spaces checked, two workers sharing one Optuna study, the best trial as a config."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from omni3_gym.experiment import config as config_module
+from omni3_gym.experiment import sweep
+
+optuna = pytest.importorskip("optuna")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "train"))
+
+import sweep as sweep_cli  # noqa: E402
+
+CONFIG = ROOT / "configs" / "ppo_go_to_pose.yaml"
+SPACE = """
+metric: mean_reward
+timesteps: 512
+fixed: {n_envs: 4, eval.freq: 256, eval.episodes: 2, checkpoint.freq: 512, algo_kwargs.n_steps: 64,
+        algo_kwargs.batch_size: 64, env.kwargs.max_episode_steps: 60}
+pruner: {n_startup_trials: 1, n_warmup_evaluations: 0}
+params:
+  algo_kwargs.learning_rate: {type: float, low: 1.0e-4, high: 3.0e-3, log: true}
+  algo_kwargs.n_epochs: {type: int, low: 1, high: 3}
+  algo_kwargs.gamma: {type: categorical, choices: [0.98, 0.99]}
+"""
+
+
+def test_the_shipped_search_space_is_valid():
+    space = sweep.load_space(sweep.space_path(CONFIG))
+    sweep.check_space(config_module.load(CONFIG), space, str(CONFIG))
+    assert "algo_kwargs.learning_rate" in space.params
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("params: {}", "'params' must map"),
+        ("colour: red\nparams: {gamma: {type: float, low: 0.9, high: 0.99}}", "unknown key"),
+        ("params: {algo_kwargs.gamma: {type: float, low: 0.99, high: 0.9}}", "low must be below high"),
+        ("params: {algo_kwargs.learning_rate: {type: float, low: 0, high: 1, log: true}}", "log-scale"),
+        ("params: {algo_kwargs.n_epochs: {type: int, low: 1.5, high: 3}}", "finite integer"),
+        ("params: {algo_kwargs.gamma: {type: normal}}", "float, int or categorical"),
+        ("metric: loss\nparams: {algo_kwargs.gamma: {type: categorical, choices: [0.9]}}", "'metric' must be one of"),
+    ],
+)
+def test_bad_search_spaces_name_the_key(tmp_path, text, message):
+    path = tmp_path / "s.sweep.yaml"
+    path.write_text(text)
+    with pytest.raises(config_module.ConfigError, match=message):
+        sweep.load_space(path)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("timesteps: 100\nparams: {algo_kwargs.n_epochs: {type: int, low: 1, high: 3}}", "eval.freq"),
+        ("params: {algo_kwargs.n_epochz: {type: int, low: 1, high: 3}}", "unknown key 'algo_kwargs.n_epochz'"),
+    ],
+)
+def test_a_space_that_cannot_run_fails_before_any_trial(tmp_path, capsys, text, message):
+    path = tmp_path / "s.sweep.yaml"
+    path.write_text(text)
+    assert sweep_cli.main([str(CONFIG), "--trials", "2", "--space", str(path), "--dir", str(tmp_path / "d")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.slow
+def test_two_workers_share_one_study_and_every_trial_runs_once(tmp_path, capsys):
+    space, folder = tmp_path / "space.yaml", tmp_path / "sweep"
+    space.write_text(SPACE)
+    code = sweep_cli.main([str(CONFIG), "--trials", "5", "--workers", "2", "--space", str(space), "--dir",
+                           str(folder), "--seed", "0"])  # fmt: skip
+    assert code == 0, [p.read_text()[-2000:] for p in folder.glob("worker_*.log")]
+    study = optuna.load_study(study_name=CONFIG.stem, storage=sweep.storage(folder, None))
+    trials = study.get_trials()
+    assert sorted(t.number for t in trials) == [0, 1, 2, 3, 4]  # five trials, each once
+    assert all(t.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED) for t in trials)
+    assert sorted(p.name for p in folder.glob("trial_*")) == [f"trial_{n}" for n in range(5)]
+    assert len({t.user_attrs["worker"] for t in trials}) == 2  # both workers took trials
+    # the best trial as a config that train.py takes as it is, with the config's own budget
+    best = config_module.load(folder / "best.yaml")
+    config_module.check_runnable(best, "best.yaml")
+    winner = max((t for t in trials if t.state == optuna.trial.TrialState.COMPLETE), key=lambda t: t.value)
+    assert best["algo_kwargs"]["learning_rate"] == winner.params["algo_kwargs.learning_rate"]
+    assert best["total_timesteps"] == config_module.load(CONFIG)["total_timesteps"]
+    # run again: the study is full, nothing more is trained
+    assert sweep_cli.main([str(CONFIG), "--trials", "5", "--space", str(space), "--dir", str(folder)]) == 0
+    assert len(optuna.load_study(study_name=CONFIG.stem, storage=sweep.storage(folder, None)).trials) == 5

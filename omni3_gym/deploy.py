@@ -6,6 +6,7 @@ measured state, so that an exported policy sees on the robot what it saw in trai
     observer = Observer("Omni3GoToPoseRealistic-v0")
     observer.reset(goal=[1.0, 0.5, 0.0])            # the task's reset options: goal (and start pose)
     obs = observer(pose, velocity, wheel_speeds)     # (D,) float32, or the dict of the goal-conditioned env
+    twist = observer.twist(action)                   # body_velocity drive: (vx, vy, omega) to send
 
 ``pose`` is (x m, y m, theta rad) in the task's world frame, ``velocity`` the world-frame
 (x_dot, y_dot m/s, theta_dot rad/s), ``wheel_speeds`` the three wheels' speeds psi_dot in rad/s at the
@@ -82,6 +83,30 @@ class Observer:
         if isinstance(self._obs, dict):
             return {key: value[0].copy() for key, value in self._obs.items()}
         return self._obs[0].copy()
+
+    def command(self, action: Any) -> np.ndarray:
+        """The drive's wheel commands (3,) for ``action`` (3,), clipped to [-1, 1] as the env clips it, by
+        the env's own kernel: N·m (``ideal``), V (``dc_motor``), rad/s at the wheel (``wheel_velocity``;
+        ``body_velocity``: the twist's wheel speeds by eq. 2.4)."""
+        from omni3_gym.drives import action_to_command
+
+        a = _finite_vector("action", action).reshape(1, 3)
+        clipped, command = np.zeros((1, 3)), np.zeros((1, 3))
+        action_to_command(a, self._table, self._env._batch.drive.scaling, clipped, command)
+        return command[0]
+
+    def twist(self, action: Any) -> np.ndarray:
+        """The body-velocity drive's setpoint (vx m/s, vy m/s, omega rad/s) in the robot frame for ``action``
+        (3,), clipped to [-1, 1]: what a Robotino's omnidrive takes."""
+        from omni3_gym.params import Col
+
+        if self._env._batch.drive.name != "body_velocity":
+            raise ValueError(
+                f"twist() is for the body_velocity drive; {self.env_id} drives {self._env._batch.drive.name}"
+            )
+        a = np.clip(_finite_vector("action", action), -1.0, 1.0)
+        row = self._table[0]
+        return a * np.array([row[Col.max_body_speed], row[Col.max_body_speed], row[Col.max_yaw_rate]])
 
     def close(self) -> None:
         self._env.close()

@@ -42,3 +42,26 @@ def test_the_observer_names_what_is_wrong():
         observer.reset(goal=[np.inf, 0, 0])
     obs = observer([0, 0, 0], [0, 0, 0], [0, 0, 0])
     assert obs.shape == (12,) and obs.dtype == np.float32 and obs[0] == pytest.approx(1.0)  # goal 1 m ahead
+
+
+def test_commands_and_twists_are_the_envs():
+    env = gym.make("Omni3GoToPoseRealistic-v0", randomize=None, action_delay=0)
+    observer = Observer("Omni3GoToPoseRealistic-v0", randomize=None, action_delay=0)
+    env.reset(seed=0)
+    batch = env.unwrapped._batch
+    for action in ([0.3, -0.2, 0.5], [2.0, 0.0, -3.0]):  # the second beyond [-1, 1]: clipped alike
+        env.step(np.array(action))
+        np.testing.assert_array_equal(observer.command(action), batch.command[0])
+    twist = observer.twist([0.5, -1.0, 2.0])
+    from omni3_gym.params import Col
+
+    row = batch.nominal_row
+    np.testing.assert_allclose(twist, [0.5 * row[Col.max_body_speed], -row[Col.max_body_speed], row[Col.max_yaw_rate]])
+    # the wheel setpoints of that twist, by eq. 2.4 (kinematics' own function)
+    from omni3_gym import kinematics
+
+    np.testing.assert_allclose(
+        observer.command([0.5, -1.0, 2.0]), kinematics.wheel_speeds_from_body(env.unwrapped.params, twist), atol=1e-12
+    )
+    with pytest.raises(ValueError, match="body_velocity drive"):
+        Observer("Omni3GoToPose-v0").twist([0, 0, 0])

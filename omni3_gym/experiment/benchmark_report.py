@@ -18,10 +18,6 @@ from omni3_gym.experiment.benchmark import BASELINE, PRECISION, Plan, task_famil
 TITLES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", BASELINE: "baseline"}
 
 
-def _percent(x: float) -> str:
-    return f"{100 * x:.0f}"
-
-
 def _interval(point: float, ci: list[float], scale: float = 100.0, digits: int = 0) -> str:
     return f"{point * scale:.{digits}f} [{ci[0] * scale:.{digits}f}, {ci[1] * scale:.{digits}f}]"
 
@@ -40,6 +36,22 @@ def _machine() -> str:
     return f"{os.cpu_count()} cores ({cpu}), {memory:.0f} GiB, Python {platform.python_version()}"
 
 
+def _interval_bar(ax: Any, row: int, interval: list[float], point: float, color: Any, scale: float = 1.0) -> None:
+    """One row of an interval plot: the interval [low, high] as a bar, the point estimate as a tick."""
+    low, high = interval
+    ax.barh(row, scale * (high - low), left=scale * low, height=0.6, color=color, alpha=0.75)
+    ax.plot([scale * point] * 2, [row - 0.3, row + 0.3], color="k", lw=1.5)
+
+
+def _save(fig: Any, path: Path, written: list[Path]) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    written.append(path)
+
+
 def _figures(plan: Plan, matrices: dict[str, np.ndarray], points: Any, intervals: Any, improvement: Any,
              folder: Path) -> list[Path]:  # fmt: skip
     import matplotlib
@@ -48,26 +60,20 @@ def _figures(plan: Plan, matrices: dict[str, np.ndarray], points: Any, intervals
     import matplotlib.pyplot as plt
 
     folder.mkdir(parents=True, exist_ok=True)
-    written = []
+    written: list[Path] = []
     names = [a for a in [*plan.budgets, BASELINE] if a in matrices]
     colors = {name: plt.get_cmap("tab10")(k) for k, name in enumerate(names)}
     # interval estimates: IQM and mean of the success rate
     fig, axes = plt.subplots(1, 2, figsize=(9, 1.4 + 0.45 * len(names)), sharey=True)
     for ax, metric in zip(axes, ("iqm", "mean"), strict=True):
         for row, name in enumerate(names):
-            low, high = intervals[name][metric]
-            ax.barh(row, 100 * (high - low), left=100 * low, height=0.6, color=colors[name], alpha=0.75)
-            ax.plot([100 * points[name][metric]] * 2, [row - 0.3, row + 0.3], color="k", lw=1.5)
+            _interval_bar(ax, row, intervals[name][metric], points[name][metric], colors[name], scale=100.0)
         ax.set_yticks(range(len(names)), [TITLES.get(n, n) for n in names])
         ax.set_xlim(-2, 102)
         ax.set_xlabel(f"success rate, {'IQM' if metric == 'iqm' else 'mean'} (%)")
         ax.grid(axis="x", alpha=0.3)
     fig.suptitle("Success rate over all tasks and seeds, 95 % stratified-bootstrap intervals", fontsize=10)
-    fig.tight_layout()
-    path = folder / "interval_estimates.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    _save(fig, folder / "interval_estimates.png", written)
     # performance profiles
     thresholds = np.linspace(0.0, 1.0, 101)
     profiles, profile_cis = benchmark.performance_profiles(matrices, thresholds)
@@ -81,27 +87,17 @@ def _figures(plan: Plan, matrices: dict[str, np.ndarray], points: Any, intervals
     ax.grid(alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
     ax.set_title("Performance profiles (all tasks), 95 % intervals", fontsize=10)
-    fig.tight_layout()
-    path = folder / "performance_profiles.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    _save(fig, folder / "performance_profiles.png", written)
     if improvement:
         fig, ax = plt.subplots(figsize=(6, 1.4 + 0.45 * len(improvement)))
         for row, (name, value) in enumerate(improvement.items()):
-            low, high = value["ci"]
-            ax.barh(row, high - low, left=low, height=0.6, color=colors[name], alpha=0.75)
-            ax.plot([value["probability"]] * 2, [row - 0.3, row + 0.3], color="k", lw=1.5)
+            _interval_bar(ax, row, value["ci"], value["probability"], colors[name])
         ax.axvline(0.5, color="grey", ls="--", lw=1)
         ax.set_yticks(range(len(improvement)), [f"{TITLES.get(n, n)} > baseline" for n in improvement])
         ax.set_xlim(-0.02, 1.02)
         ax.set_xlabel("P(algorithm's success rate > the baseline's), averaged over tasks")
         ax.grid(axis="x", alpha=0.3)
-        fig.tight_layout()
-        path = folder / "probability_of_improvement.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        _save(fig, folder / "probability_of_improvement.png", written)
     return written
 
 
@@ -229,32 +225,27 @@ def write_report(
     ]
     header = "| task | " + " | ".join(TITLES[a] for a in [*algorithms, BASELINE]) + " |"
     rule = "|---|" + "---:|" * (len(algorithms) + 1)
-    lines += ["**Success rate (%)**", "", header, rule]
-    for task in plan.tasks:
-        cells = []
-        for a in [*algorithms, BASELINE]:
-            entry = successes.get(a, {}).get(task)
-            if entry is None:
-                cells.append("–")
-            elif a == BASELINE:
-                cells.append(_percent(entry["mean"]))
-            else:
-                cells.append(f"{_interval(entry['mean'], entry['ci'])} (n={entry['runs']})")
-        lines.append(f"| `{task}` | " + " | ".join(cells) + " |")
+
+    def task_rows(entries: dict[str, dict[str, Any]], scale: Any, digits: int) -> list[str]:
+        rows = []
+        for task in plan.tasks:
+            factor = scale(task)
+            cells = []
+            for a in [*algorithms, BASELINE]:
+                entry = entries.get(a, {}).get(task)
+                if entry is None:
+                    cells.append("–")
+                elif a == BASELINE:  # one deterministic evaluation: no interval
+                    cells.append(f"{entry['mean'] * factor:.{digits}f}")
+                else:
+                    cells.append(f"{_interval(entry['mean'], entry['ci'], factor, digits)} (n={entry['runs']})")
+            rows.append(f"| `{task}` | " + " | ".join(cells) + " |")
+        return rows
+
+    lines += ["**Success rate (%)**", "", header, rule, *task_rows(successes, lambda _task: 100.0, 0)]
     lines += ["", "**Precision**: " + "; ".join(f"{f.replace('_', '-')}: {PRECISION[f][3]}" for f in PRECISION)
               + ", mean over the scenarios (all of them, reached or not).", "", header, rule]  # fmt: skip
-    for task in plan.tasks:
-        scale = PRECISION[task_family(task)][2]
-        cells = []
-        for a in [*algorithms, BASELINE]:
-            entry = precision.get(a, {}).get(task)
-            if entry is None:
-                cells.append("–")
-            elif a == BASELINE:
-                cells.append(f"{entry['mean'] * scale:.2f}")
-            else:
-                cells.append(f"{_interval(entry['mean'], entry['ci'], scale, 2)} (n={entry['runs']})")
-        lines.append(f"| `{task}` | " + " | ".join(cells) + " |")
+    lines += task_rows(precision, lambda task: PRECISION[task_family(task)][2], 2)
     missing = [
         f"{TITLES[a]} on `{t}`: seeds {', '.join(str(s) for s in plan.seeds if s not in seeds_done[a][t])}"
         for a in algorithms

@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
-from omni3_gym.experiment.evaluation import load_run_policy, run_scenarios, summarize  # noqa: E402
+from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_scenarios, summarize  # noqa: E402
 
 CONDITIONS = {"nominal robot": None, "training preset (robotino)": "robotino", "held out (beyond_robotino)":
               "beyond_robotino"}  # fmt: skip
@@ -72,6 +72,14 @@ def main() -> None:
                     path.write_text(json.dumps({"run": str(run), "preset": preset, "summary": summary}, indent=2))
                 summary = json.loads(path.read_text())["summary"]
                 results.setdefault(group, {}).setdefault(condition, []).append(summary)
+    env_id, env_kwargs = "Omni3GoToPoseRealistic-v0", {}  # the policies' env, its robots set by the condition
+    baseline_group = "baseline controller (nominal model)"
+    for condition, preset in CONDITIONS.items():
+        path = cache / f"baseline-{preset or 'none'}.json"
+        if not path.exists():
+            summary = summarize(run_scenarios(env_id, baseline_act, args.episodes, {**env_kwargs, "randomize": preset}))
+            path.write_text(json.dumps({"run": "baseline", "preset": preset, "summary": summary}, indent=2))
+        results.setdefault(baseline_group, {}).setdefault(condition, []).append(json.loads(path.read_text())["summary"])
     lines = [
         "# Robustness: trained with randomisation, or without",
         "",
@@ -82,13 +90,14 @@ def main() -> None:
         "(`train/evaluate.py`), whose robots are drawn from the scenario's seed. The held-out preset "
         "`beyond_robotino` lies beyond the training preset in every parameter (heavier payload, stickier floor, "
         "hotter windings, a flatter battery, 60 ms of command delay): neither group met those robots. "
-        "Mean over the seeds with a 95 % bootstrap interval over them (20,000 resamples).",
+        "Mean over the seeds with a 95 % bootstrap interval over them (20,000 resamples); the baseline "
+        "controller, deterministic, is one evaluation.",
         "",
         "| evaluated on | policies | seeds | success (%) | final position error (cm) | time to goal, median (s) |",
         "|---|---|---:|---:|---:|---:|",
     ]
     for condition in CONDITIONS:
-        for group in groups:
+        for group in [*groups, baseline_group]:
             rows = results.get(group, {}).get(condition, [])
             if not rows:
                 continue

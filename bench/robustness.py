@@ -9,8 +9,8 @@ The randomised policies are the benchmark's PPO runs on ``Omni3GoToPoseRealistic
 trained with ``train.py --seeds 0-4`` (the same env with one robot): same algorithm, settings and
 budget. Each final model is evaluated with ``train/evaluate.py``'s scenarios (seeded, so every policy
 meets the same robots) on the nominal robot, on the training preset, and on the held-out preset
-``beyond_robotino``; every evaluation is kept in ``<out>.d/`` and skipped when found, so the job
-resumes where it stopped.
+``beyond_robotino``; every evaluation is kept in ``runs/robustness/evaluations/`` (``--cache``) and
+skipped when found, so the job resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -53,8 +53,9 @@ def main() -> None:
     parser.add_argument("--nominal", type=Path, default=Path("runs/robustness/nominal"))
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "robustness.md")
+    parser.add_argument("--cache", type=Path, default=Path("runs/robustness/evaluations"))
     args = parser.parse_args()
-    cache = args.out.with_suffix(".d")
+    cache = args.cache
     cache.mkdir(parents=True, exist_ok=True)
     groups = {"trained with randomisation (robotino)": run_dirs(args.randomized),
               "trained without (one nominal robot)": run_dirs(args.nominal)}  # fmt: skip

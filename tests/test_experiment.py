@@ -60,8 +60,19 @@ def test_there_is_a_config_per_algorithm_and_task_and_the_her_config():
         assert config_module.load(path)["algo"] == path.name.split("_")[0], path.name
 
 
+# trained end to end: every algorithm on every ideal task, and one realistic config of each drive path
+# (the realistic variants of the other algorithms differ from these only by the env id, which
+# test_every_config_is_runnable builds)
+TRAINED = [p for p in CONFIGS if "realistic" not in p.stem or p.stem == "ppo_go_to_pose_realistic"]
+
+
+def test_every_config_is_runnable():
+    for path in CONFIGS:
+        config_module.check_runnable(config_module.load(path), str(path))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("config_path", CONFIGS, ids=[p.stem for p in CONFIGS])
+@pytest.mark.parametrize("config_path", TRAINED, ids=[p.stem for p in TRAINED])
 def test_every_config_trains_evaluates_and_records(config_path, tmp_path, capsys):
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     run = tmp_path / "run"

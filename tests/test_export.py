@@ -54,9 +54,12 @@ def test_onnx_and_torchscript_match_sb3_to_1e5_on_1000_observations(ppo_run, tmp
         assert actions.shape == (len(batch), 3) and actions.dtype == np.float32
         np.testing.assert_allclose(actions, reference[: len(batch)], atol=1e-5, rtol=0)
     assert np.all(np.abs(reference) <= 1.0) and np.abs(reference).max() > 0.05  # a policy that acts
+    import warnings
+
     import torch
 
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # torch.jit.load: TorchScript is asked for regardless
         np.testing.assert_allclose(torch.jit.load(str(scripted))(torch.as_tensor(flat)).numpy(), reference, atol=1e-5)
 
 

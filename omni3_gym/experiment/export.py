@@ -117,7 +117,9 @@ def export_onnx(module: Any, observation_size: int, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     example = torch.zeros((2, observation_size), dtype=torch.float32)
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        # torch's exporter uses its own deprecated pytree API internally (torch 2.13); nothing of ours
+        warnings.filterwarnings("ignore", message=r".*treespec, LeafSpec", category=FutureWarning)
         torch.onnx.export(
             module,
             (example,),

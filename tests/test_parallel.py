@@ -23,7 +23,9 @@ def test_seed_lists_and_ranges():
     assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
     assert parse_seeds("3,0,7") == [3, 0, 7]
     assert parse_seeds("0-2,10,1") == [0, 1, 2, 10]
-    for bad, message in (("a", "'a' is not a seed"), ("4-2", "is empty"), ("1,,2", "'' is not a seed"), ("-1", "")):
+    cases = [("a", "'a' is not a seed"), ("4-2", "is empty"), ("1,,2", "'' is not a seed")]
+    cases.append(("-1", "'-1' is not a seed"))
+    for bad, message in cases:
         with pytest.raises(ValueError, match=message):
             parse_seeds(bad)
 

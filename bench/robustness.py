@@ -16,9 +16,12 @@ skipped when found, so the job resumes where it stopped.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +30,7 @@ import common  # noqa: E402
 
 from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_scenarios, summarize  # noqa: E402
 
+ENV_ID = "Omni3GoToPoseRealistic-v0"
 CONDITIONS = {"nominal robot": None, "training preset (robotino)": "robotino", "held out (beyond_robotino)":
               "beyond_robotino"}  # fmt: skip
 
@@ -57,30 +61,41 @@ def main() -> None:
     args = parser.parse_args()
     cache = args.cache
     cache.mkdir(parents=True, exist_ok=True)
-    groups = {"trained with randomisation (robotino)": run_dirs(args.randomized),
-              "trained without (one nominal robot)": run_dirs(args.nominal)}  # fmt: skip
-    results: dict[str, dict[str, list[dict]]] = {}
-    for group, runs in groups.items():
-        for run in runs:
-            make_act, config, _ = load_run_policy(run, "final")
-            for condition, preset in CONDITIONS.items():
-                seed_name = run.parent.name if run.name == "run" else run.name
-                key = f"{'randomized' if 'with ' in group else 'nominal'}-{seed_name}"
-                path = cache / f"{key}-{preset or 'none'}.json"
-                if not path.exists():
-                    kwargs = {**config["env"]["kwargs"], "randomize": preset}
-                    summary = summarize(run_scenarios(config["env"]["id"], make_act, args.episodes, kwargs))
-                    path.write_text(json.dumps({"run": str(run), "preset": preset, "summary": summary}, indent=2))
-                summary = json.loads(path.read_text())["summary"]
-                results.setdefault(group, {}).setdefault(condition, []).append(summary)
-    env_id, env_kwargs = "Omni3GoToPoseRealistic-v0", {}  # the policies' env, its robots set by the condition
+    # label -> (the cache files' prefix, the runs)
+    groups = {"trained with randomisation (robotino)": ("randomized", run_dirs(args.randomized)),
+              "trained without (one nominal robot)": ("nominal", run_dirs(args.nominal))}  # fmt: skip
     baseline_group = "baseline controller (nominal model)"
-    for condition, preset in CONDITIONS.items():
-        path = cache / f"baseline-{preset or 'none'}.json"
+    results: dict[str, dict[str, list[dict]]] = {}
+
+    @functools.cache
+    def policy(run: Path) -> tuple[Any, dict]:
+        """A run's policy and config, loaded once, and only for an evaluation not yet cached."""
+        make_act, config, _ = load_run_policy(run, "final")
+        return make_act, config
+
+    def evaluate_policy(run: Path, preset: str | None) -> dict:
+        make_act, config = policy(run)
+        kwargs = {**config["env"]["kwargs"], "randomize": preset}
+        return summarize(run_scenarios(config["env"]["id"], make_act, args.episodes, kwargs))
+
+    def evaluate_baseline(preset: str | None) -> dict:  # on the policies' env, with the condition's robots
+        return summarize(run_scenarios(ENV_ID, baseline_act, args.episodes, {"randomize": preset}))
+
+    def cached(label: str, condition: str, path: Path, evaluate: Callable[..., dict], *evaluate_args: Any) -> None:
+        """The evaluation's summary from ``path``, or ``evaluate(*evaluate_args)`` written there first."""
         if not path.exists():
-            summary = summarize(run_scenarios(env_id, baseline_act, args.episodes, {**env_kwargs, "randomize": preset}))
-            path.write_text(json.dumps({"run": "baseline", "preset": preset, "summary": summary}, indent=2))
-        results.setdefault(baseline_group, {}).setdefault(condition, []).append(json.loads(path.read_text())["summary"])
+            summary = evaluate(*evaluate_args)
+            path.write_text(json.dumps({"preset": CONDITIONS[condition], "summary": summary}, indent=2))
+        results.setdefault(label, {}).setdefault(condition, []).append(json.loads(path.read_text())["summary"])
+
+    for label, (prefix, runs) in groups.items():
+        for run in runs:
+            seed_name = run.parent.name if run.name == "run" else run.name
+            for condition, preset in CONDITIONS.items():
+                path = cache / f"{prefix}-{seed_name}-{preset or 'none'}.json"
+                cached(label, condition, path, evaluate_policy, run, preset)
+    for condition, preset in CONDITIONS.items():
+        cached(baseline_group, condition, cache / f"baseline-{preset or 'none'}.json", evaluate_baseline, preset)
     lines = [
         "# Robustness: trained with randomisation, or without",
         "",

@@ -127,7 +127,7 @@ def test_a_damaged_checkpoint_is_a_named_error(tmp_path, algo, damaged, message)
 def test_a_full_disk_fails_the_run_and_leaves_the_earlier_checkpoints_whole(tmp_path, monkeypatch):
     run = tmp_path / "run"
     writes = {"n": 0}
-    real = training._write_atomically
+    real = training.write_atomically
 
     def fill_the_disk_at_the_fifth_write(path, write):
         writes["n"] += 1
@@ -140,7 +140,7 @@ def test_a_full_disk_fails_the_run_and_leaves_the_earlier_checkpoints_whole(tmp_
             return real(path, partial)
         return real(path, write)
 
-    monkeypatch.setattr(training, "_write_atomically", fill_the_disk_at_the_fifth_write)
+    monkeypatch.setattr(training, "write_atomically", fill_the_disk_at_the_fifth_write)
     with pytest.raises(OSError, match="No space left on device"):
         training.train(ppo_config(4096), run, ["test"], progress_bar=False)
     assert not list((run / "checkpoints").glob(".tmp-*"))  # no half-written file stays
@@ -151,6 +151,6 @@ def test_a_full_disk_fails_the_run_and_leaves_the_earlier_checkpoints_whole(tmp_
         with zipfile.ZipFile(files.model) as archive:
             assert archive.testzip() is None
         assert files.statistics.exists()
-    monkeypatch.setattr(training, "_write_atomically", real)
+    monkeypatch.setattr(training, "write_atomically", real)
     resumed = training.train(ppo_config(1024), run, ["test"], resume=True, progress_bar=False)
     assert resumed["finished"] and json.loads((run / "summary.json").read_text())["finished"]

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import benchmark
     from omni3_gym.experiment.config import ConfigError
-    from omni3_gym.experiment.parallel import Job, python_command, run_jobs
+    from omni3_gym.experiment.parallel import Job, python_command, report_failures, run_jobs
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("command", choices=["run", "report", "cell"])
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     cells = [(benchmark.BASELINE, task, None) for task in plan.tasks] + plan.cells()
-    todo = [c for c in cells if not (benchmark.cell_dir(out, *c) / "result.json").exists()]
+    todo = [c for c in cells if not benchmark.result_path(out, *c).exists()]
     jobs = [
         Job(
             python_command(
@@ -79,19 +79,18 @@ def main(argv: list[str] | None = None) -> int:
                 str(args.plan.resolve()),
                 "--out",
                 str(out),
-            ),  # fmt: skip
+            ),
             benchmark.cell_dir(out, a, t, s) / "cell.log",
             Path.cwd(),
+            f"{a} {t} {'' if s is None else s}".strip(),
         )
         for a, t, s in todo
     ]
     where = f"Ray ({args.ray or 'this machine'})" if args.ray is not None else f"{args.workers} worker process(es)"
     print(f"{len(todo)} of {len(cells)} cells to run in {out}, on {where}", file=sys.stderr)
     outcomes = run_jobs(jobs, args.workers, ray_address=args.ray or None, use_ray=args.ray is not None)
-    failed = [o for o in outcomes if o.returncode != 0]
-    for outcome in failed:
-        print(f"error: a cell exited with {outcome.returncode}; see {outcome.job.log}", file=sys.stderr)
-    done = sum((benchmark.cell_dir(out, *c) / "result.json").exists() for c in cells)
+    failed = report_failures(outcomes)
+    done = sum(benchmark.result_path(out, *c).exists() for c in cells)
     print(f"{done} of {len(cells)} cells have results", file=sys.stderr)
     return 1 if failed else 0
 

@@ -24,7 +24,7 @@ from pathlib import Path
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import config as config_module
     from omni3_gym.experiment import sweep
-    from omni3_gym.experiment.parallel import Job, python_command, run_jobs
+    from omni3_gym.experiment.parallel import Job, python_command, report_failures, run_jobs
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("config", type=Path)
@@ -65,20 +65,18 @@ def main(argv: list[str] | None = None) -> int:
                         *shared,
                         "--worker",
                         *(["--seed", str(args.seed + k)] if args.seed is not None else []),
-                    ),  # fmt: skip
+                    ),
                     sweep_dir / f"worker_{k}.log",
                     Path.cwd(),
+                    f"worker {k}",
                 )
                 for k in range(args.workers)
             ]
-            failed = [o for o in run_jobs(jobs, args.workers) if o.returncode != 0]
-            for outcome in failed:
-                print(f"error: a worker exited with {outcome.returncode}; see {outcome.job.log}", file=sys.stderr)
-            if failed:
+            if report_failures(run_jobs(jobs, args.workers)):
                 return 1
-        study = sweep.create_study(args.study or args.config.stem, sweep_dir, space, args.storage)
         if args.worker:
             return 0
+        study = sweep.create_study(args.study or args.config.stem, sweep_dir, space, args.storage)
         best = sweep.export_best(args.config, study, sweep_dir / "best.yaml")
     except config_module.ConfigError as error:
         print(f"error: {error}", file=sys.stderr)

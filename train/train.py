@@ -97,8 +97,15 @@ SEEDS_FILE = "seeds.json"
 def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, config_module: Any) -> int:
     """One run per seed in RUN_DIR/seed_<s>, each a ``train.py`` process (or Ray task); ``seeds.json``
     keeps the jobs so that ``--resume RUN_DIR`` continues the unfinished ones."""
-    from omni3_gym.experiment.parallel import Job, available_cores, parse_seeds, python_command, run_jobs
-    from omni3_gym.experiment.training import new_run_dir
+    from omni3_gym.experiment.parallel import (
+        Job,
+        available_cores,
+        parse_seeds,
+        python_command,
+        report_failures,
+        run_jobs,
+    )
+    from omni3_gym.experiment.training import new_run_dir, run_finished
 
     script = Path(__file__).resolve()
     if args.resume:
@@ -128,23 +135,20 @@ def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, conf
     jobs = []
     for seed in seeds:
         seed_dir = (run_dir / f"seed_{seed}").resolve()
-        summary = seed_dir / "summary.json"
-        if summary.exists() and json.loads(summary.read_text()).get("finished"):
+        if run_finished(seed_dir):
             continue
         if (seed_dir / "config.yaml").exists():
             job_args = ["--resume", str(seed_dir)]
         else:
             job_args = [*fresh_args, "--seed", str(seed), "--run-dir", str(seed_dir)]
-        jobs.append(Job(python_command(script, *job_args, "--no-progress"), run_dir.resolve() / f"seed_{seed}.log",
-                        Path.cwd()))  # fmt: skip
+        log = run_dir.resolve() / f"seed_{seed}.log"
+        jobs.append(Job(python_command(script, *job_args, "--no-progress"), log, Path.cwd(), f"seed_{seed}"))
     workers = args.workers or min(len(jobs), available_cores()) or 1
     where = f"Ray ({args.ray or 'this machine'})" if args.ray is not None else f"{workers} worker process(es)"
     print(f"{len(jobs)} of {len(seeds)} seeds to train in {run_dir}, on {where}", file=sys.stderr)
     outcomes = run_jobs(jobs, workers, ray_address=args.ray or None, use_ray=args.ray is not None)
-    failed = [o for o in outcomes if o.returncode != 0]
-    for outcome in failed:
-        print(f"error: {outcome.job.log.stem} exited with {outcome.returncode}; see {outcome.job.log}", file=sys.stderr)
-    print(json.dumps({"run_dir": str(run_dir), "seeds": seeds, "failed": [o.job.log.stem for o in failed]}, indent=2))
+    failed = report_failures(outcomes)
+    print(json.dumps({"run_dir": str(run_dir), "seeds": seeds, "failed": [o.job.name for o in failed]}, indent=2))
     return 1 if failed else 0
 
 

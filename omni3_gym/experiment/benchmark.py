@@ -139,6 +139,11 @@ def cell_dir(out: Path, algorithm: str, task: str, seed: int | None) -> Path:
     return out / algorithm / task if seed is None else out / algorithm / task / f"seed_{seed}"
 
 
+def result_path(out: Path, algorithm: str, task: str, seed: int | None) -> Path:
+    """Where a cell's result is: its presence marks the cell done."""
+    return cell_dir(out, algorithm, task, seed) / "result.json"
+
+
 def _process_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -190,12 +195,12 @@ def run_cell(plan: Plan, out: Path, algorithm: str, task: str, seed: int | None)
     """Train (or continue) and evaluate one run, or (``algorithm == BASELINE``, ``seed`` None) the
     baseline on one task. Returns its result, or None when another process holds the cell."""
     from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, run_scenarios, summarize
-    from omni3_gym.experiment.training import train
+    from omni3_gym.experiment.training import run_finished, train, write_atomically
 
     folder = cell_dir(out, algorithm, task, seed)
-    result_path = folder / "result.json"
-    if result_path.exists():
-        return json.loads(result_path.read_text())
+    result_file = result_path(out, algorithm, task, seed)
+    if result_file.exists():
+        return json.loads(result_file.read_text())
     with claim(folder) as mine:
         if not mine:
             return None
@@ -210,16 +215,14 @@ def run_cell(plan: Plan, out: Path, algorithm: str, task: str, seed: int | None)
             config = run_config(plan, algorithm, task, seed)
             env_config = config["env"]
             run_dir = folder / "run"
-            summary_path = run_dir / "summary.json"
-            finished = summary_path.exists() and json.loads(summary_path.read_text()).get("finished")
-            if not finished:
+            if not run_finished(run_dir):
                 config_module.check_runnable(config, str(plan.config_path(algorithm, task)))
                 resume = (run_dir / "config.yaml").exists()
                 command = ["train/benchmark.py", "cell", algorithm, task, str(seed)]
                 train(config, run_dir, command, resume=resume, progress_bar=False)
-            training = json.loads(summary_path.read_text())
-            if not training.get("finished"):
+            if not run_finished(run_dir):
                 return None  # stopped by a signal: its checkpoint continues the cell next time
+            training = json.loads((run_dir / "summary.json").read_text())
             make_act = load_run_policy(run_dir, "final")[0]
         eval_start = time.perf_counter()
         episodes = run_scenarios(env_config["id"], make_act, plan.episodes, env_config["kwargs"])
@@ -237,9 +240,7 @@ def run_cell(plan: Plan, out: Path, algorithm: str, task: str, seed: int | None)
             "precision": _precision(task, summary),
             "summary": summary,
         }
-        temporary = folder / ".result.json"
-        temporary.write_text(json.dumps(result, indent=2))
-        os.replace(temporary, result_path)
+        write_atomically(result_file, lambda p: p.write_text(json.dumps(result, indent=2)))
         return result
 
 
@@ -251,7 +252,7 @@ def collect(plan: Plan, out: Path) -> dict[str, Any]:
         for task in plan.tasks:
             seeds: list[int | None] = [None] if algorithm == BASELINE else list(plan.seeds)
             for seed in seeds:
-                path = cell_dir(out, algorithm, task, seed) / "result.json"
+                path = result_path(out, algorithm, task, seed)
                 if path.exists():
                     found.setdefault(algorithm, {}).setdefault(task, []).append(json.loads(path.read_text()))
     return found

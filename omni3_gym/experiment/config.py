@@ -218,14 +218,20 @@ def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]
         if "=" not in item:
             raise ConfigError(f"--set {item!r}: expected key.path=value")
         key, value = item.split("=", 1)
-        node = raw
-        parts = key.split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"--set {item!r}: '{part}' is not a mapping")
-        node[parts[-1]] = parse_yaml(value)
+        set_path(raw, key, parse_yaml(value), f"--set {item!r}")
     return validate(raw, source)
+
+
+def set_path(raw: dict[str, Any], key: str, value: Any, where: str) -> None:
+    """Put ``value`` at the dotted key path ``key`` of the raw config ``raw``, creating the mappings on the
+    way; ``ConfigError`` (prefixed with ``where``) when a part of the path holds something else."""
+    node = raw
+    parts = key.split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"{where}: '{part}' is not a mapping")
+    node[parts[-1]] = value
 
 
 def sb3_kwargs(config: dict[str, Any], n_actions: int = 3) -> dict[str, Any]:

@@ -18,6 +18,31 @@ from typing import Any
 import numpy as np
 
 
+def observation_keys(space: Any) -> tuple[str, ...] | None:
+    """A Dict space's keys, in its order (the exported input's layout); None for a Box."""
+    return tuple(space.spaces) if hasattr(space, "spaces") else None
+
+
+def flat_size(space: Any) -> int:
+    """The number of floats of one observation of ``space`` (a Box, or a Dict of them)."""
+    if hasattr(space, "spaces"):
+        return sum(flat_size(s) for s in space.spaces.values())
+    return int(np.prod(space.shape))
+
+
+def split_observation(flat: Any, space: Any) -> Any:
+    """The inverse of ``flat_observation``: ``flat`` (B, D), a numpy array or a torch tensor, itself for a
+    Box space, or for a Dict space the dict of its column blocks in the space's key order."""
+    if not hasattr(space, "spaces"):
+        return flat
+    parts, start = {}, 0
+    for key, sub in space.spaces.items():
+        size = flat_size(sub)
+        parts[key] = flat[:, start : start + size]
+        start += size
+    return parts
+
+
 def flat_observation(obs: Any, keys: tuple[str, ...] | None = None) -> np.ndarray:
     """An observation as the exported model's input: float32 (batch, D); a dict's entries are
     concatenated in the order of ``keys`` (the observation space's)."""
@@ -49,11 +74,9 @@ def deterministic_action(policy: Any, obs: Any) -> Any:
 def policy_module(model: Any, normalizer: Any | None) -> Any:
     """A ``torch.nn.Module`` from the raw flat observation (B, D) to the deterministic action (B, A)."""
     import torch
-    from gymnasium import spaces
 
     observation_space = model.observation_space
-    keys = tuple(observation_space.spaces) if isinstance(observation_space, spaces.Dict) else None
-    sizes = [flat_size(observation_space.spaces[k]) for k in keys] if keys else None
+    keys = observation_keys(observation_space)
     low = torch.as_tensor(model.action_space.low, dtype=torch.float32)
     high = torch.as_tensor(model.action_space.high, dtype=torch.float32)
     squashed = bool(model.policy.squash_output)
@@ -92,13 +115,11 @@ def policy_module(model: Any, normalizer: Any | None) -> Any:
             return torch.clamp((x - mean) * scale, -clip, clip)
 
         def forward(self, observation: torch.Tensor) -> torch.Tensor:
+            parts = split_observation(observation, observation_space)
             if keys is None:
-                obs: Any = self._normalize(observation, 0)
+                obs: Any = self._normalize(parts, 0)
             else:
-                obs, start = {}, 0
-                for k, (key, size) in enumerate(zip(keys, sizes or [], strict=True)):
-                    obs[key] = self._normalize(observation[:, start : start + size], k)
-                    start += size
+                obs = {key: self._normalize(parts[key], k) for k, key in enumerate(keys)}
             action = deterministic_action(self.policy, obs)
             if squashed:  # SB3's unscale_action: from [-1, 1] to the space's bounds
                 return self.low + 0.5 * (action + 1.0) * (self.high - self.low)
@@ -149,29 +170,9 @@ def export_torchscript(module: Any, observation_size: int, path: str | Path) -> 
     return path
 
 
-def flat_size(space: Any) -> int:
-    """The number of floats of one observation of ``space`` (a Box, or a Dict of them)."""
-    if hasattr(space, "spaces"):
-        return sum(flat_size(s) for s in space.spaces.values())
-    return int(np.prod(space.shape))
-
-
-def observation_size(model: Any) -> int:
-    return flat_size(model.observation_space)
-
-
 def sb3_actions(model: Any, normalizer: Any | None, flat: np.ndarray) -> np.ndarray:
     """What SB3 does with the same flat observations: the reference an export is checked against."""
-    from gymnasium import spaces
-
-    space = model.observation_space
-    obs: Any = flat
-    if isinstance(space, spaces.Dict):
-        obs, start = {}, 0
-        for key, sub in space.spaces.items():
-            size = flat_size(sub)
-            obs[key] = flat[:, start : start + size]
-            start += size
+    obs = split_observation(flat, model.observation_space)
     if normalizer is not None:
         obs = normalizer.normalize_obs(obs)
     actions, _ = model.predict(obs, deterministic=True)
@@ -184,7 +185,7 @@ def sample_observations(config: dict[str, Any], act: Any, count: int = 1000, see
     from omni3_gym.vector import make_vector_env
 
     venv = make_vector_env(config["env"]["id"], 100, **config["env"]["kwargs"])
-    keys = tuple(venv.single_observation_space.spaces) if hasattr(venv.single_observation_space, "spaces") else None
+    keys = observation_keys(venv.single_observation_space)
     obs, _ = venv.reset(seed=seed)
     gathered = [flat_observation(obs, keys)]
     while sum(len(g) for g in gathered) < count:
@@ -213,13 +214,13 @@ def export_run(
     trained = load_run(run_dir, which)
     model, normalizer, config = trained.model, trained.normalizer, trained.config
     module = policy_module(model, normalizer)
-    size = observation_size(model)
+    size = flat_size(model.observation_space)
+    keys = observation_keys(model.observation_space)
     out = Path(out)
     export_onnx(module, size, out)
     session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
 
     def reference_act(obs: Any) -> np.ndarray:
-        keys = tuple(model.observation_space.spaces) if hasattr(model.observation_space, "spaces") else None
         return sb3_actions(model, normalizer, flat_observation(obs, keys))
 
     flat = sample_observations(config, reference_act, samples)
@@ -241,7 +242,6 @@ def export_run(
             f"the export differs from SB3's policy by {worst:.3g} (> {tolerance:g}) on {samples} observations "
             f"({differences}); nothing was kept"
         )
-    space = model.observation_space
     report = {
         "run_dir": str(run_dir),
         "model": str(trained.path),
@@ -252,8 +252,8 @@ def export_run(
             "name": "observation",
             "shape": ["batch", size],
             "dtype": "float32",
-            "layout": list(space.spaces) if hasattr(space, "spaces") else "the env's observation",
-        },  # fmt: skip
+            "layout": list(keys) if keys else "the env's observation",
+        },
         "output": {"name": "action", "shape": ["batch", 3], "range": [-1.0, 1.0]},
         "vecnormalize_folded_in": normalizer is not None and bool(normalizer.norm_obs),
         "checked_observations": samples,

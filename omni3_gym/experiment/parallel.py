@@ -24,11 +24,13 @@ ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THRE
 
 @dataclass(frozen=True)
 class Job:
-    """One command line, run in ``cwd`` with its output (stdout and stderr) appended to ``log``."""
+    """One command line, run in ``cwd`` with its output (stdout and stderr) appended to ``log``;
+    ``name`` says which in messages (``seed_3``, ``ppo go_to_pose 0``)."""
 
     command: tuple[str, ...]
     log: Path
     cwd: Path
+    name: str
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,14 @@ def run_jobs(jobs: Sequence[Job], workers: int, ray_address: str | None = None, 
         if started_here:
             ray.shutdown()
     return [Outcome(job, int(code)) for job, code in zip(jobs, codes, strict=True)]
+
+
+def report_failures(outcomes: Sequence[Outcome]) -> list[Outcome]:
+    """The outcomes whose job failed, each named on stderr with its status and its log."""
+    failed = [o for o in outcomes if o.returncode != 0]
+    for outcome in failed:
+        print(f"error: {outcome.job.name} exited with {outcome.returncode}; see {outcome.job.log}", file=sys.stderr)
+    return failed
 
 
 def python_command(script: Path, *args: str) -> tuple[str, ...]:

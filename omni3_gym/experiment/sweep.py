@@ -133,20 +133,12 @@ def load_space(path: str | Path) -> SearchSpace:
     )  # fmt: skip
 
 
-def _set(config: dict[str, Any], key: str, value: Any) -> None:
-    node = config
-    parts = key.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
-
-
 def trial_config(base: dict[str, Any], space: SearchSpace, values: dict[str, Any], source: str) -> dict[str, Any]:
     """The base config with the space's fixed values and the trial's ``values`` at their key paths and
     the trial budget, validated as a config is."""
     raw = copy.deepcopy(base)
     for key, value in {**space.fixed, **values}.items():
-        _set(raw, key, value)
+        config_module.set_path(raw, key, value, source)
     if space.timesteps is not None:
         raw["total_timesteps"] = space.timesteps
     config = config_module.validate(raw, source)
@@ -177,21 +169,27 @@ def storage(sweep_dir: Path, url: str | None) -> Any:
     import optuna
     from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock
 
-    if url and url.startswith(DATABASE_SCHEMES):
-        return optuna.storages.RDBStorage(url)
-    path = Path(url) if url else sweep_dir / "journal.log"
+    path = _journal_path(sweep_dir, url)
+    if path is None:
+        return optuna.storages.RDBStorage(str(url))  # a database URL: _journal_path says so
     path.parent.mkdir(parents=True, exist_ok=True)
     return optuna.storages.JournalStorage(JournalFileBackend(str(path), JournalFileOpenLock(str(path))))
+
+
+def _journal_path(sweep_dir: Path, url: str | None) -> Path | None:
+    """The journal file of the study (the default ``sweep_dir/journal.log``, or the path ``url``); None
+    when ``url`` names a database."""
+    if url and url.startswith(DATABASE_SCHEMES):
+        return None
+    return Path(url) if url else sweep_dir / "journal.log"
 
 
 def _ask_lock(sweep_dir: Path, url: str | None) -> Any:
     """A lock around "count, then ask" for journal storage (a file beside the journal); None for a database."""
     from optuna.storages.journal import JournalFileOpenLock
 
-    if url and url.startswith(DATABASE_SCHEMES):
-        return None
-    path = Path(url) if url else sweep_dir / "journal.log"
-    return JournalFileOpenLock(f"{path}.ask")
+    path = _journal_path(sweep_dir, url)
+    return None if path is None else JournalFileOpenLock(f"{path}.ask")
 
 
 def _suggest(trial: Any, key: str, spec: dict[str, Any]) -> Any:
@@ -310,7 +308,7 @@ def export_best(config_path: Path, study: Any, out: Path) -> dict[str, Any] | No
     best = max(complete, key=lambda t: t.value)
     raw = config_module.parse_yaml(config_path.read_text())
     for key, value in best.params.items():  # the searched values; the fixed ones were the trials' settings
-        _set(raw, key, value)
+        config_module.set_path(raw, key, value, str(config_path))
     config = config_module.validate(raw, str(config_path))
     header = (
         f"# {config_path.name} with the best trial ({best.number}, {best.value:.6g}) of the sweep in {out.parent}\n"

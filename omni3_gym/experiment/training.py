@@ -116,7 +116,7 @@ class _StopOnSignal:
             signal.signal(sig, handler)
 
 
-def _write_atomically(path: Path, write: Any) -> None:
+def write_atomically(path: Path, write: Any) -> None:
     """``write(temporary_path)``, then rename it to ``path``: a file of the run is whole or absent, even
     when the disk fills or the process is killed while it is written."""
     temporary = path.with_name(f".tmp-{path.name}")
@@ -127,19 +127,25 @@ def _write_atomically(path: Path, write: Any) -> None:
         temporary.unlink(missing_ok=True)
 
 
+def run_finished(run_dir: Path) -> bool:
+    """Whether the run in ``run_dir`` trained to its end (its ``summary.json`` says so)."""
+    summary = Path(run_dir) / "summary.json"
+    return summary.exists() and bool(json.loads(summary.read_text()).get("finished"))
+
+
 def save_checkpoint(model: Any, checkpoints: Path, steps: int, replay_buffer: bool) -> Path:
     """Save the checkpoint of ``steps`` into ``checkpoints``: the replay buffer (off-policy) and the VecNormalize
-    statistics first, the model last, each written whole (``_write_atomically``), so that a model file
+    statistics first, the model last, each written whole (``write_atomically``), so that a model file
     marks a complete checkpoint. Returns the model's path."""
     checkpoints.mkdir(parents=True, exist_ok=True)
     files = checkpoint_files(checkpoints, steps)
     if replay_buffer and getattr(model, "replay_buffer", None) is not None:
-        _write_atomically(files.replay_buffer, lambda p: model.save_replay_buffer(str(p)))
+        write_atomically(files.replay_buffer, lambda p: model.save_replay_buffer(str(p)))
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        _write_atomically(files.statistics, lambda p: normalizer.save(str(p)))
+        write_atomically(files.statistics, lambda p: normalizer.save(str(p)))
     # SB3 adds ".zip" to a name without it: the temporary name keeps the suffix
-    _write_atomically(files.model, lambda p: model.save(str(p)))
+    write_atomically(files.model, lambda p: model.save(str(p)))
     return files.model
 
 
@@ -328,6 +334,8 @@ def train(
     class AfterEvaluation(BaseCallback):
         """Hands each evaluation to ``after_eval``; its parent is the EvalCallback."""
 
+        stopped = False
+
         def _on_step(self) -> bool:
             parent: Any = self.parent
             successes = parent.evaluations_successes
@@ -371,15 +379,15 @@ def train(
                 tb_log_name=config["algo"],
             )
     elapsed = time.perf_counter() - start
-    stopped_after_eval = after_evaluation is not None and getattr(after_evaluation, "stopped", False)
+    stopped_after_eval = after_evaluation is not None and after_evaluation.stopped
     interrupted = stopper.requested or stopped_after_eval
     steps = int(model.num_timesteps)
     if interrupted:
         save_checkpoint(model, run_dir / "checkpoints", steps, off_policy)
     else:
         if isinstance(venv, VecNormalize):
-            _write_atomically(run_dir / "vecnormalize.pkl", lambda p: venv.save(str(p)))
-        _write_atomically(run_dir / "model.zip", lambda p: model.save(str(p)))
+            write_atomically(run_dir / "vecnormalize.pkl", lambda p: venv.save(str(p)))
+        write_atomically(run_dir / "model.zip", lambda p: model.save(str(p)))
     previous = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
     summary = {
         "algo": config["algo"],

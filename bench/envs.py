@@ -1,6 +1,6 @@
 """Environment stepping throughput on one core.
 
-Usage: python bench/envs.py [--quick] [--ids ID ...]
+Usage: python bench/envs.py [--quick] [--ids ID ...] [--single-only | --navigation-only]
 
 1. ``gym.make(id)`` single-env ``step`` for each id beside ``Pendulum-v1`` (the same loop:
    pre-drawn random actions, reset when an episode ends), and the ratio.
@@ -8,6 +8,8 @@ Usage: python bench/envs.py [--quick] [--ids ID ...]
    4,096 beside Gymnasium's ``SyncVectorEnv`` of single envs at the same N (observations,
    rewards and autoreset included), and the ratio.
 3. The SB3 VecEnv (``omni3_gym.sb3.make_sb3_vec_env``) beside SB3's ``DummyVecEnv``.
+4. Navigation at its target's setting: the native vector env with 32 beams and exactly 10 obstacles at
+   N = 4,096 (``--navigation-only`` runs this alone).
 
 Every figure is the median of repeated timings in this one run.
 """
@@ -82,10 +84,14 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="short runs (for tests)")
     parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
     parser.add_argument("--single-only", action="store_true", help="only the single-env comparison")
+    parser.add_argument("--navigation-only", action="store_true", help="only the navigation target (part 4)")
     args = parser.parse_args()
     repeats = 3 if args.quick else 5
     single_steps = 5_000 if args.quick else 40_000
     print(f"machine: {common.machine()}; one core")
+    if args.navigation_only:
+        navigation(args.quick, repeats)
+        return
 
     rates = single_env_rates(["Pendulum-v1", *args.ids], single_steps // 4, repeats * 4)
     pendulum = np.array(rates["Pendulum-v1"])
@@ -128,6 +134,28 @@ def main() -> None:
         print(common.table(headers, rows))
     print("\ntargets: single-env step ratio >= 1.0; native vector >= 1,000,000 env-steps/s at N = 4,096")
     print("and >= 30x SyncVectorEnv there")
+    navigation(args.quick, repeats)
+    sys.stdout.flush()
+
+
+NAVIGATION_SETTING = {"num_obstacles": 10, "range_sensor": {"beams": 32}}
+
+
+def navigation(quick: bool, repeats: int) -> None:
+    """The native navigation vector envs at N = 4,096 with 32 beams and 10 obstacles, random actions."""
+    n = 4096
+    steps = 20 if quick else 100
+    rows = []
+    for env_id in ("Omni3Navigation-v0", "Omni3NavigationRealistic-v0", "Omni3NavigationGoal-v0"):
+
+        def make(k: int, i: str = env_id) -> gym.vector.VectorEnv:
+            return gym.make_vec(i, num_envs=k, vectorization_mode="vector_entry_point", **NAVIGATION_SETTING)
+
+        rate = vector_rate(make, n, steps, repeats, False)
+        rows.append([env_id, f"{rate:,.0f}", f"{1e9 / rate:,.0f}"])
+    print("\n## navigation, 32 beams, 10 obstacles, N = 4,096, native vector env\n")
+    print(common.table(["env", "env-steps/s (median)", "ns per env-step"], rows))
+    print("\ntarget: >= 500,000 env-steps/s on one core for Omni3Navigation-v0")
     sys.stdout.flush()
 
 

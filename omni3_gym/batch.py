@@ -211,6 +211,8 @@ class RobotBatch:
         the same computation on views of every array (a shared one-row table is passed whole)."""
         table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
         state, mode_rows = self.state[rows], mode[rows]
+        buffers = {key: value[rows] for key, value in self.buffers.items()}
+        self.task.constrain(state, buffers, mode_rows)
         if self.sensing:
             sense(
                 table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
@@ -226,7 +228,6 @@ class RobotBatch:
         obs: Any = (
             {key: value[rows] for key, value in self.obs.items()} if isinstance(self.obs, dict) else self.obs[rows]
         )
-        buffers = {key: value[rows] for key, value in self.buffers.items()}
         self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, self.metrics[rows])
 
     def reset_rows(

@@ -12,7 +12,8 @@ through the same action interface as a trained policy (``predict``), for every d
 torques for ``ideal``; for ``dc_motor`` the voltages that give those torques through the
 motor model at the measured wheel speeds; for the velocity drives the reference velocity
 itself (body twist, or its wheel speeds by eq. 2.4), which the drive's own PI loops track.
-It uses the nominal model, not each robot's randomised parameters, unless
+In navigation the pose to reach is the next waypoint of a grid planner (``planner``) at the robot's
+own heading. It uses the nominal model, not each robot's randomised parameters, unless
 ``model="robot"`` asks for each robot's own row.
 """
 
@@ -217,6 +218,8 @@ class BaselinePolicy:
         pose_gains, path_gains, path_velocity_gains: the control laws' gains.
         model: ``"nominal"`` (default) controls with the nominal parameters; ``"robot"`` with each
             robot's own (randomised) row.
+        planner: navigation only: ``"potential_field"`` (default: on the range scan, what a policy sees)
+            or ``"grid"`` (on the map: a privileged reference); see ``omni3_gym.planner``.
     """
 
     def __init__(
@@ -226,14 +229,24 @@ class BaselinePolicy:
         path_gains: PathGains = PathGains(),
         path_velocity_gains: PathVelocityGains = PathVelocityGains(),
         model: str = "nominal",
+        planner: str = "potential_field",
     ) -> None:
         self.env = env.unwrapped
         self.pose_gains = pose_gains
         self.path_gains = path_gains
         self.path_velocity_gains = path_velocity_gains
         task = self.env.task.name
-        if task not in ("go_to_pose", "go_to_pose_goal", "path_following"):
+        if task not in ("go_to_pose", "go_to_pose_goal", "path_following", "navigation", "navigation_goal"):
             raise ValueError(f"no baseline for task {task!r}")
+        from omni3_gym.planner import PLANNERS, GridPlanner, PotentialField
+
+        if planner not in PLANNERS:
+            raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+        self.planner: GridPlanner | PotentialField | None = None
+        if task.startswith("navigation"):
+            self.planner = (
+                GridPlanner(self.env.task, self.env.batch.n) if planner == "grid" else PotentialField(self.env.task)
+            )
         if model not in ("nominal", "robot"):
             raise ValueError(f"model must be 'nominal' or 'robot', got {model!r}")
         self.task = task
@@ -267,6 +280,9 @@ class BaselinePolicy:
         drive = batch.drive.name
         measured = batch.measurement
         b = batch.buffers
+        goals = b.get("goal")
+        if self.planner is not None:  # a pose on the way, at the robot's own heading
+            goals = np.concatenate([self.planner.waypoints(b, measured), measured[:, 2:3]], axis=1)
         out = np.empty((batch.n, 3))
         for rows, robot, motor, controller in self._models():
             state = measured[rows]
@@ -277,7 +293,7 @@ class BaselinePolicy:
                         model, state, b["path"][rows], b["index"][rows], b["speed_ref"][rows], self.path_gains
                     )
                 else:
-                    torque = go_to_pose_torque(model, state, b["goal"][rows], self.pose_gains)
+                    torque = go_to_pose_torque(model, state, goals[rows], self.pose_gains)
                 if drive == "ideal":
                     out[rows] = torque / robot.tau_max
                 else:
@@ -290,7 +306,7 @@ class BaselinePolicy:
                     self.path_velocity_gains,
                 )  # fmt: skip
             else:
-                velocity = go_to_pose_reference(state, b["goal"][rows], self.pose_gains)
+                velocity = go_to_pose_reference(state, goals[rows], self.pose_gains)
             body = world_to_body(state[:, 2], velocity)
             if drive == "body_velocity":
                 scale = np.array([controller.max_body_speed, controller.max_body_speed, controller.max_yaw_rate])

@@ -17,6 +17,8 @@ _TASKS: dict[str, tuple[str, str]] = {
     "Omni3GoToPose": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.vector:GoToPoseVectorEnv"),
     "Omni3PathFollowing": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.vector:PathFollowingVectorEnv"),
     "Omni3GoToPoseGoal": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.vector:GoToPoseGoalVectorEnv"),
+    "Omni3Navigation": ("omni3_gym.envs:NavigationEnv", "omni3_gym.vector:NavigationVectorEnv"),
+    "Omni3NavigationGoal": ("omni3_gym.envs:NavigationGoalEnv", "omni3_gym.vector:NavigationGoalVectorEnv"),
 }
 
 REALISTIC_NOISE: dict[str, float] = {
@@ -44,10 +46,22 @@ REALISTIC: dict[str, Any] = {
 }
 """The keyword arguments of every ``...Realistic-v0`` id (each can be overridden in ``gym.make``)."""
 
+REALISTIC_RANGE_SENSOR: dict[str, float] = {
+    # a low-cost planar lidar of the RPLIDAR A1 class: about 1 % of range at 1 m, and a few beams without
+    # an echo on dark or glancing surfaces
+    "noise_std": 0.01,
+    "dropout": 0.02,
+}
+TASK_REALISTIC: dict[str, dict[str, Any]] = {
+    "Omni3Navigation": {"range_sensor": REALISTIC_RANGE_SENSOR},
+    "Omni3NavigationGoal": {"range_sensor": REALISTIC_RANGE_SENSOR},
+}
+"""What a task's realistic id adds to ``REALISTIC``: its own sensors."""
+
 _SPECS: dict[str, tuple[str, str, dict[str, Any]]] = {}
 for _task, (_entry, _vector) in _TASKS.items():
     _SPECS[f"{_task}-v0"] = (_entry, _vector, {})
-    _SPECS[f"{_task}Realistic-v0"] = (_entry, _vector, REALISTIC)
+    _SPECS[f"{_task}Realistic-v0"] = (_entry, _vector, REALISTIC | TASK_REALISTIC.get(_task, {}))
 
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 IDEAL_IDS: tuple[str, ...] = tuple(f"{task}-v0" for task in _TASKS)

@@ -22,6 +22,12 @@ GOAL = (220, 140, 30)
 PATH = (120, 120, 120)
 TRAIL = (90, 150, 220)
 TEXT = (40, 40, 40)
+OBSTACLE = (150, 140, 130)
+OBSTACLE_EDGE = (90, 80, 70)
+WALL = (90, 80, 70)
+BEAM = (235, 120, 120)
+BEAM_HIT = (200, 30, 30)
+FOOTPRINT = (70, 110, 170)
 
 # each wheel's rolling direction in the robot frame: the (x, y) part of its row of J_R (eq. 2.4),
 # r psi_dot_k = d_k . v - L w
@@ -103,6 +109,22 @@ class Renderer:
             pts = [to_px(x, y) for x, y in targets["path"]]
             pg.draw.lines(surf, PATH, True, pts, 2)
             pg.draw.circle(surf, PATH, pts[0], max(3, size // 120))
+        if "obstacles" in targets:
+            self._draw_obstacles(targets["obstacles"], to_px, scale, half_width)
+        if "ranges" in targets:
+            x0, y0, th0 = float(state[0]), float(state[1]), float(state[2])
+            hit_px = max(2, size // 170)
+            for distance, angle in zip(targets["ranges"], targets["beam_angles"], strict=True):
+                a = th0 + float(angle)
+                end = to_px(x0 + distance * math.cos(a), y0 + distance * math.sin(a))
+                pg.draw.line(surf, BEAM, to_px(x0, y0), end, 1)
+                pg.draw.circle(surf, BEAM_HIT, end, hit_px)
+        if "goal_position" in targets:
+            gx, gy = targets["goal_position"]
+            radius_px = max(4, int(float(targets.get("robot_radius", params.L)) * scale))
+            pg.draw.circle(surf, GOAL, to_px(gx, gy), radius_px, 2)
+            pg.draw.line(surf, GOAL, to_px(gx - 0.05, gy), to_px(gx + 0.05, gy), 2)
+            pg.draw.line(surf, GOAL, to_px(gx, gy - 0.05), to_px(gx, gy + 0.05), 2)
         if "goal" in targets:
             gx, gy, gth = targets["goal"]
             radius_px = max(4, int(params.L * scale))
@@ -120,6 +142,8 @@ class Renderer:
         def body_to_px(bx: float, by: float) -> tuple[int, int]:
             return to_px(x + c * bx - s * by, y + s * bx + c * by)
 
+        if "robot_radius" in targets:  # the disc that collides
+            pg.draw.circle(surf, FOOTPRINT, to_px(x, y), max(3, int(float(targets["robot_radius"]) * scale)), 1)
         # a robot smaller than about 24 px is drawn magnified (about its centre) so its wheels stay visible
         magnify = max(1.0, 24.0 / (params.L * scale))
         body_radius = params.L * 1.15 * magnify
@@ -153,6 +177,29 @@ class Renderer:
             pg.display.flip()
             self.clock.tick(self.fps)
         return np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)).copy()
+
+    def _draw_obstacles(self, obstacles: np.ndarray, to_px, scale: float, half_width: float) -> None:  # noqa: ANN001
+        """Circles and boxes (``omni3_gym.obstacles`` rows) and the arena's walls."""
+        from omni3_gym.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
+
+        pg = self.pygame
+        surf = self.surface
+        corners_px = [to_px(-half_width, -half_width), to_px(half_width, -half_width),
+                      to_px(half_width, half_width), to_px(-half_width, half_width)]  # fmt: skip
+        pg.draw.lines(surf, WALL, True, corners_px, 4)
+        for ob in obstacles:
+            if ob[KIND] == CIRCLE:
+                centre, radius = to_px(ob[X], ob[Y]), max(2, int(ob[A] * scale))
+                pg.draw.circle(surf, OBSTACLE, centre, radius)
+                pg.draw.circle(surf, OBSTACLE_EDGE, centre, radius, 2)
+                continue
+            c, s = ob[COS], ob[SIN]
+            points = [
+                to_px(ob[X] + c * u * ob[A] - s * v * ob[B], ob[Y] + s * u * ob[A] + c * v * ob[B])
+                for u, v in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+            ]
+            pg.draw.polygon(surf, OBSTACLE, points)
+            pg.draw.polygon(surf, OBSTACLE_EDGE, points, 2)
 
     def close(self) -> None:
         if self.mode == "human":

@@ -59,7 +59,7 @@ def _next_uint(rng_state, i):  # pragma: no cover - compiled
 
 
 @inlined
-def _uniform(rng_state, i):  # pragma: no cover - compiled
+def uniform_open(rng_state, i):  # pragma: no cover - compiled
     """Uniform in (0, 1), never 0 (a log follows)."""
     return (float(_next_uint(rng_state, i) >> _S11) + 0.5) * _TO_UNIT
 
@@ -70,8 +70,8 @@ def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
     n = out.shape[0]
     k = 0
     while k < n:
-        radius = math.sqrt(-2.0 * math.log(_uniform(rng_state, i)))
-        angle = 2.0 * math.pi * _uniform(rng_state, i)
+        radius = math.sqrt(-2.0 * math.log(uniform_open(rng_state, i)))
+        angle = 2.0 * math.pi * uniform_open(rng_state, i)
         out[k] = radius * math.cos(angle)
         if k + 1 < n:
             out[k + 1] = radius * math.sin(angle)

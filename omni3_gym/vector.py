@@ -22,7 +22,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from omni3_gym.batch import RobotBatch
-from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, PathFollowingEnv
+from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, NavigationEnv, NavigationGoalEnv, PathFollowingEnv
 from omni3_gym.envs.base import TRAIL_LENGTH, Omni3Env
 
 
@@ -210,6 +210,22 @@ class GoToPoseGoalVectorEnv(Omni3VectorEnv):
 
     env_class = GoToPoseGoalEnv
     prototype: GoToPoseGoalEnv
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        return self.prototype.compute_reward(achieved_goal, desired_goal, info)
+
+
+class NavigationVectorEnv(Omni3VectorEnv):
+    """Batched ``Omni3Navigation-v0``; see ``omni3_gym.envs.NavigationEnv``."""
+
+    env_class = NavigationEnv
+
+
+class NavigationGoalVectorEnv(Omni3VectorEnv):
+    """Batched ``Omni3NavigationGoal-v0``; see ``omni3_gym.envs.NavigationGoalEnv``."""
+
+    env_class = NavigationGoalEnv
+    prototype: NavigationGoalEnv
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
         return self.prototype.compute_reward(achieved_goal, desired_goal, info)

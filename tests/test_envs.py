@@ -30,7 +30,13 @@ def random_actions(n, seed=0):
 
 
 def test_all_ids_are_registered():
-    assert set(IDEAL_IDS) == {"Omni3GoToPose-v0", "Omni3PathFollowing-v0", "Omni3GoToPoseGoal-v0"}
+    assert set(IDEAL_IDS) == {
+        "Omni3GoToPose-v0",
+        "Omni3PathFollowing-v0",
+        "Omni3GoToPoseGoal-v0",
+        "Omni3Navigation-v0",
+        "Omni3NavigationGoal-v0",
+    }
     assert set(ENV_IDS) == set(IDEAL_IDS) | {name.replace("-v0", "Realistic-v0") for name in IDEAL_IDS}
     for env_id in ENV_IDS:
         assert env_id in gym.registry

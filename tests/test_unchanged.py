@@ -7,7 +7,6 @@ same recorder on today's code and require every array to be identical.
 import numpy as np
 import pytest
 
-import omni3_gym
 from tests.fixtures import record_rollouts as recorder
 
 FIXTURE = np.load(recorder.OUT)
@@ -27,10 +26,11 @@ def assert_arrays_identical(prefix: str, arrays: dict) -> None:
 # at 561ada4 an episode's limit was counted in steps, whatever dt; it is now in seconds (10 s, 60 s, 4 s),
 # so a variant with another dt asks for the old step count explicitly
 STEPS_AT_561ADA4 = {"Omni3GoToPose-v0": 500, "Omni3PathFollowing-v0": 3000, "Omni3GoToPoseGoal-v0": 200}
+RECORDED_IDS = tuple(STEPS_AT_561ADA4)  # the ids that existed at 561ada4
 
 
 @pytest.mark.parametrize("variant", sorted(recorder.VARIANTS))
-@pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
+@pytest.mark.parametrize("env_id", RECORDED_IDS)
 def test_single_env_rollouts_are_bit_identical(env_id, variant):
     kwargs = dict(recorder.VARIANTS[variant])
     if "dt" in kwargs:
@@ -39,12 +39,12 @@ def test_single_env_rollouts_are_bit_identical(env_id, variant):
     assert_arrays_identical(f"single/{env_id}/{variant}/", arrays)
 
 
-@pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
+@pytest.mark.parametrize("env_id", RECORDED_IDS)
 def test_vector_env_rollouts_are_bit_identical(env_id):
     assert_arrays_identical(f"vector/{env_id}/", recorder.vector_rollout(env_id, seed=11))
 
 
-@pytest.mark.parametrize("env_id", omni3_gym.IDEAL_IDS)
+@pytest.mark.parametrize("env_id", RECORDED_IDS)
 def test_baseline_controller_is_bit_identical(env_id):
     assert_arrays_identical(f"baseline/{env_id}/", recorder.baseline_rollout(env_id, seed=5))
 

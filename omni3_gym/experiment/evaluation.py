@@ -161,11 +161,20 @@ def run_scenarios(
     cross_max = np.zeros(n)
     heading_sq = np.zeros(n)
     first_success = np.full(n, -1, dtype=np.int64)  # the goal-conditioned env goes on after success
+    path_length = np.zeros(n)
+    collisions = np.zeros(n, dtype=np.int64)
     results: list[dict[str, Any] | None] = [None] * n
     path_task = "cross_track_error" in info
+    obstacle_task = "collision" in info
+    position = info["pose"][:, :2].copy()
     while not finished.all():
         obs, _, terminated, truncated, info = venv.step(act(obs))
         live = ~finished
+        moved = np.hypot(*(info["pose"][:, :2] - position).T)
+        path_length[live] += moved[live]
+        position = info["pose"][:, :2].copy()
+        if obstacle_task:
+            collisions[live] += (info["collision"] > 0.0)[live]
         torque, speed = info["wheel_torque"], info["wheel_speed"]
         steps[live] += 1
         reached = live & info["is_success"] & (first_success < 0)
@@ -189,7 +198,7 @@ def run_scenarios(
                 "steps": k,
                 "time": k * dt,
                 "time_to_goal": float(first_success[i] * dt) if first_success[i] >= 0 else None,
-                "heading_error": float(info["heading_error"][i]),
+                "path_length": float(path_length[i]),
                 "control_effort": float(effort[i]),
                 "mechanical_work": float(work[i]),
                 "absolute_work": float(abs_work[i]),
@@ -204,6 +213,11 @@ def run_scenarios(
                 }
             else:
                 row["position_error"] = float(info["position_error"][i])
+            if "heading_error" in info:
+                row["heading_error"] = float(info["heading_error"][i])
+            if obstacle_task:
+                row["collided"] = bool(collisions[i] > 0)
+                row["collision_steps"] = int(collisions[i])
             results[i] = row
         finished |= terminated | truncated
     venv.close()
@@ -230,6 +244,8 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         "episodes": len(episodes),
         "success_rate": float(np.mean([e["success"] for e in episodes])),
         "time_to_goal": stats(np.array([e["time_to_goal"] for e in episodes if e["time_to_goal"] is not None])),
+        # the path to the goal: of the episodes that reached it
+        "path_length": stats(np.array([e["path_length"] for e in episodes if e["time_to_goal"] is not None])),
         "final_heading_error": stats(column("heading_error")),
         "control_effort": stats(column("control_effort")),
         "mechanical_work": stats(column("mechanical_work")),
@@ -238,6 +254,8 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     }
     if episodes and "position_error" in episodes[0]:
         out["final_position_error"] = stats(column("position_error"))
+    if episodes and "collided" in episodes[0]:
+        out["collision_rate"] = float(np.mean([e["collided"] for e in episodes]))
     if episodes and "cross_track_rms" in episodes[0]:
         out["cross_track_rms"] = stats(column("cross_track_rms"))
         out["cross_track_max"] = stats(column("cross_track_max"))
@@ -247,7 +265,9 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
 
 ROWS = [
     ("success rate", "success_rate", None, 100.0, "%"),
+    ("collision rate", "collision_rate", None, 100.0, "%"),
     ("time to first success, median", "time_to_goal", "median", 1.0, "s"),
+    ("path length to the goal, median", "path_length", "median", 1.0, "m"),
     ("final position error, mean", "final_position_error", "mean", 100.0, "cm"),
     ("final position error, p95", "final_position_error", "p95", 100.0, "cm"),
     ("final heading error, mean", "final_heading_error", "mean", 180.0 / np.pi, "°"),

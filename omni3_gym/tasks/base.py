@@ -187,6 +187,11 @@ class Task(ABC):
         """Observe ``measured`` (N, 9) and score the true ``state`` (N, 9) of every row (see the module
         docstring); ``measured is state`` when the sensing is ideal. ``table`` holds each robot's parameters."""
 
+    def constrain(self, state: np.ndarray, buffers: dict[str, np.ndarray], mode: np.ndarray) -> None:
+        """Enforce the task's contacts on the true ``state`` (N, 9) of the rows ``mode`` steps, after the
+        physics and before anything measures it (obstacles the robot cannot pass); by default there are none."""
+        return None  # noqa: PLR1711 - a hook a task may override, not an abstract method
+
     def check_options(self, options: Mapping[str, Any] | None) -> Mapping[str, Any]:
         if options is None:
             return {}

@@ -1,0 +1,24 @@
+# PPO on navigation among obstacles (medium difficulty: 8-12 obstacles, a 32-beam range sensor), dense reward.
+env:
+  id: Omni3Navigation-v0
+  kwargs: {}
+algo: ppo
+policy: MlpPolicy
+n_envs: 64
+total_timesteps: 8000000
+algo_kwargs:
+  learning_rate: 3.0e-4
+  n_steps: 256
+  batch_size: 4096
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [256, 256]
+    activation_fn: tanh
+normalize: {obs: true, reward: true, clip_obs: 10.0}
+eval: {freq: 400000, episodes: 50}
+checkpoint: {freq: 1000000}
+seed: 0

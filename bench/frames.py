@@ -1,4 +1,4 @@
-"""Render the README's example frames: a go-to-pose and a path-following episode under the baseline.
+"""Render the README's example frames: go-to-pose, path-following and navigation episodes under the baseline.
 
 Usage: python bench/frames.py [--out docs/figures]
 """
@@ -40,7 +40,8 @@ def main() -> None:
     )
     frame("Omni3PathFollowing-v0", {"path": {"family": "figure_eight", "size": 1.5}, "speed": 0.5}, 400,
           args.out / "path_following_frame.png")  # fmt: skip
-    print(f"wrote {args.out / 'go_to_pose_frame.png'} and {args.out / 'path_following_frame.png'}")
+    frame("Omni3Navigation-v0", {}, 160, args.out / "navigation_frame.png")
+    print(f"wrote go_to_pose_frame.png, path_following_frame.png and navigation_frame.png in {args.out}")
 
 
 if __name__ == "__main__":

@@ -271,7 +271,14 @@ def test_realistic_ids_with_every_option_run_a_million_random_steps_finite(env_i
 
 
 @pytest.mark.parametrize(
-    ("env_id", "seconds"), [("Omni3GoToPose-v0", 10.0), ("Omni3PathFollowing-v0", 60.0), ("Omni3GoToPoseGoal-v0", 4.0)]
+    ("env_id", "seconds"),
+    [
+        ("Omni3GoToPose-v0", 10.0),
+        ("Omni3PathFollowing-v0", 60.0),
+        ("Omni3GoToPoseGoal-v0", 4.0),
+        ("Omni3Navigation-v0", 20.0),
+        ("Omni3NavigationGoal-v0", 10.0),
+    ],
 )
 @pytest.mark.parametrize("dt", [0.02, 0.05])
 def test_time_limits_are_in_seconds_whatever_dt(env_id, seconds, dt):

@@ -1,5 +1,6 @@
 """The navigation task and its envs: scenarios, observation, collisions, contacts, goals, baselines, frames."""
 
+import functools
 import math
 import os
 
@@ -10,7 +11,7 @@ import pytest
 import omni3_gym
 from omni3_gym import obstacles as geometry
 from omni3_gym.controllers import BaselinePolicy
-from omni3_gym.experiment.evaluation import run_scenarios, summarize
+from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 ZERO = np.zeros(3, dtype=np.float32)
@@ -215,11 +216,7 @@ def test_baselines_reach_the_goal_past_an_obstacle(planner):
 
 
 def test_the_grid_planner_is_a_privileged_reference():
-    def make_act(venv):
-        policy = BaselinePolicy(venv, planner="grid")
-        return lambda _obs: policy.actions()
-
-    episodes = run_scenarios("Omni3Navigation-v0", make_act, 30)
+    episodes = run_scenarios("Omni3Navigation-v0", functools.partial(baseline_act, planner="grid"), 30)
     summary = summarize(episodes)
     assert summary["success_rate"] == 1.0 and summary["collision_rate"] == 0.0
     assert 2.0 <= summary["path_length"]["median"] < 6.0
@@ -247,3 +244,29 @@ def test_frame_shows_obstacles_beams_and_goal():
 def test_ids_are_registered_with_their_variants():
     for name in ("Omni3Navigation", "Omni3NavigationGoal"):
         assert f"{name}-v0" in omni3_gym.IDEAL_IDS and f"{name}Realistic-v0" in omni3_gym.REALISTIC_IDS
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("Omni3Navigation-v0", {}),
+        ("Omni3Navigation-v0", {"difficulty": "cluttered", "collision": "contact"}),
+        ("Omni3NavigationGoal-v0", {"difficulty": "cluttered"}),
+    ],
+)
+def test_a_million_random_steps_stay_finite(env_id, kwargs):
+    n, steps = 1000, 1000
+    envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    ends = collisions = 0
+    for t in range(steps):
+        obs, reward, terminated, truncated, info = envs.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
+        leaves = list(obs.values()) if isinstance(obs, dict) else [obs]
+        leaves += [reward] + [value for key, value in info.items() if not key.startswith("_")]
+        for leaf in leaves:
+            if not np.all(np.isfinite(leaf)):
+                raise AssertionError(f"{env_id}: non-finite output at step {t}")
+        ends += int(np.sum(terminated | truncated))
+        collisions += int(np.sum(info["collision"] > 0))
+    assert n * steps == 1_000_000 and ends > 0 and collisions > 0

@@ -8,6 +8,8 @@
              --set KEY=VALUE           override an env keyword argument (the value is read as YAML)
              --randomize PRESET        randomised robots (omni3_gym.randomization.PRESETS, or 'none'): each
                                        scenario's robot is drawn from its seed, so every policy meets the same ones
+             --planner NAME            navigation: the baseline's planner, potential_field (default: on the
+                                       range scan, as a policy sees) or grid (on the map); repeat for both
 
 Prints a table and writes eval.json into the run folder evaluated, or to --out (the baseline alone:
 only to --out). Each result is labelled with the model file it came from.
@@ -16,6 +18,7 @@ only to --out). Each result is labelled with the model file it came from.
 from __future__ import annotations
 
 import argparse
+import functools
 import signal
 import sys
 from pathlib import Path
@@ -31,6 +34,7 @@ from omni3_gym.experiment.evaluation import (
     table,
     write_json,
 )
+from omni3_gym.planner import PLANNERS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,6 +50,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speed", type=float, help="reference speed in m/s for every scenario (path following)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env keyword argument")
     parser.add_argument("--randomize", metavar="PRESET", help="evaluate on robots randomised by PRESET (or 'none')")
+    parser.add_argument(
+        "--planner",
+        action="append",
+        choices=list(PLANNERS),
+        help="navigation: the baseline's planner (default potential_field, on the scan); repeat for several",
+    )
     args = parser.parse_args(argv)
     overrides: dict[str, Any] = {}
     for item in args.set:
@@ -84,8 +94,11 @@ def main(argv: list[str] | None = None) -> int:
             episodes = run_scenarios(env_id, make_act, args.episodes, env_kwargs, options or None)
             summaries[model_label(args.run_dir, model_path, config["algo"])] = summarize(episodes)
         if args.policy == "baseline" or args.compare:
-            episodes_b = run_scenarios(env_id, baseline_act, args.episodes, env_kwargs, options or None)
-            summaries["baseline"] = summarize(episodes_b)
+            planners = args.planner or [None]
+            for planner in planners:
+                make = functools.partial(baseline_act, planner=planner)
+                episodes_b = run_scenarios(env_id, make, args.episodes, env_kwargs, options or None)
+                summaries["baseline" if planner is None else f"baseline ({planner})"] = summarize(episodes_b)
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

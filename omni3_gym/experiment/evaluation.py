@@ -131,8 +131,10 @@ def model_label(run_dir: Path, model_path: Path, algo: str) -> str:
     return f"{algo} ({shown})"
 
 
-def baseline_act(venv: Any) -> Act:
-    policy = BaselinePolicy(venv)
+def baseline_act(venv: Any, planner: str | None = None) -> Act:
+    """The baseline controller's actions on ``venv``; ``planner`` names a navigation planner (default: the
+    potential field, ``controllers.BaselinePolicy``)."""
+    policy = BaselinePolicy(venv) if planner is None else BaselinePolicy(venv, planner=planner)
     return lambda _obs: policy.actions()
 
 

@@ -80,6 +80,15 @@ def test_progress_reward_telescopes_to_the_distance_gained():
     assert total == pytest.approx(10.0 * (2.5 - info["position_error"]), rel=1e-9)
 
 
+def test_the_speed_term_is_the_speed_above_the_limit():
+    env = gym.make("Omni3Navigation-v0", collision="contact")
+    env.reset(seed=0, options={"obstacles": [], "pose": [-1.5, 0.0, 0.0], "goal": [1.5, 1.0], "velocity": [1.2, 0.5, 0]})
+    _, _, _, _, info = env.step(ZERO)
+    assert info["reward_speed"] == pytest.approx(-(math.hypot(*info["velocity"][:2]) - 0.8), rel=1e-12)
+    env.reset(seed=0, options={"obstacles": [], "pose": [-1.5, 0.0, 0.0], "goal": [1.5, 1.0], "velocity": [0.5, 0, 0]})
+    assert env.step(ZERO)[4]["reward_speed"] == 0.0
+
+
 def test_sparse_reward():
     env = gym.make("Omni3Navigation-v0", reward_type="sparse")
     env.reset(seed=0, options=corridor())
@@ -114,7 +123,8 @@ def test_difficulty_sets_the_number_of_obstacles():
         ({"collision": "bounce"}, r"collision must be one of \('terminate', 'contact'\)"),
         ({"range_sensor": {"beams": 0}}, "RangeSensorParams.beams must be an integer >= 1"),
         ({"range_sensor": {"rays": 8}}, r"unknown range_sensor field\(s\) \['rays'\]"),
-        ({"reward_weights": {"speed": 1.0}}, "unknown reward weight 'speed'"),
+        ({"reward_weights": {"velocity": 1.0}}, "unknown reward weight 'velocity'"),
+        ({"speed_limit": 0.0}, "speed_limit must be a finite number > 0"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):

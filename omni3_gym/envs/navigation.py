@@ -40,7 +40,8 @@ class NavigationEnv(Omni3Env):
     Dense (default), the sum of named terms (each in ``info`` as ``reward_<term>``), ``reward_weights``:
     ``progress`` = 10 × the distance to the goal gained; ``time`` = 0; ``effort`` = -0.01 × mean(a²);
     ``proximity`` = -0.1 × (1 - clearance / ``safety_distance``) within 0.25 m of a surface;
-    ``success`` = +10 once; ``collision`` = -30 once. ``reward_type="sparse"``: +1 on success, -1 on a
+    ``speed`` = -1 × the speed above ``speed_limit`` (0.8 m/s), m/s; ``success`` = +10 once;
+    ``collision`` = -30 once. ``reward_type="sparse"``: +1 on success, -1 on a
     collision, 0 otherwise.
 
     ## Starting State
@@ -67,7 +68,7 @@ class NavigationEnv(Omni3Env):
     tasks; ``difficulty``, ``num_obstacles`` (an integer or a range), ``circle_radius`` ((0.15, 0.35) m),
     ``box_half_size`` ((0.1, 0.4) m), ``box_fraction`` (0.5), ``arena_size``, ``robot_radius``,
     ``min_goal_distance``, ``start_clearance``, ``grid_cell`` (0.1 m), ``range_sensor``, ``collision``,
-    ``reward_type``, ``reward_weights``, ``tolerances``, ``safety_distance``, ``render_mode``,
+    ``reward_type``, ``reward_weights``, ``tolerances``, ``safety_distance``, ``speed_limit``, ``render_mode``,
     ``render_size``, ``time_limit`` (20 s).
 
     ## Drive, latency, sensing, randomisation

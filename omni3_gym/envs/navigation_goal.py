@@ -38,7 +38,8 @@ class NavigationGoalEnv(Omni3Env):
     ``collision`` (1.0 on a step in contact with a surface).
 
     ## Arguments
-    As ``Omni3Navigation-v0`` without ``collision``, ``reward_weights`` and ``safety_distance``; ``time_limit`` (10 s).
+    As ``Omni3Navigation-v0`` without ``collision``, ``reward_weights``, ``safety_distance`` and ``speed_limit``;
+    ``time_limit`` (10 s).
 
     ## Drive, latency, sensing, randomisation
     {drive_options}

@@ -39,7 +39,7 @@ from omni3_gym.tasks.base import (
     write_motion,
 )
 
-TERM_NAMES = ("progress", "time", "effort", "proximity", "success", "collision")
+TERM_NAMES = ("progress", "time", "effort", "proximity", "speed", "success", "collision")
 ERROR_NAMES = ("position_error", "clearance", "collision")
 
 DENSE_WEIGHTS = {
@@ -47,6 +47,9 @@ DENSE_WEIGHTS = {
     "time": 0.0,  # per step
     "effort": 0.01,  # per unit of mean squared action, per step
     "proximity": 0.1,  # per step, times (1 - clearance / safety_distance) within safety_distance of a surface
+    # per step, per m/s above speed_limit: the ideal drive has no top speed, and without this term PPO drove
+    # at 2 m/s and hit obstacles 1 s into the episode
+    "speed": 1.0,
     "success": 10.0,  # once, on reaching the goal
     # once per collision; three times the success bonus: with -10 PPO learnt to rush, 2 s to the goal
     # (the baseline takes 4.4 s) at 65 % success, 32 % of its episodes ending against an obstacle
@@ -96,8 +99,8 @@ def resolve_contacts(state, obstacles, counts, half_arena, radius, mode, contact
 @compiled
 def navigation_kernel(
     state, measured, exact, action, obstacles, counts, goal, last_distance, ranges, rng_state, contact, mode, table,
-    weights, tolerance, half_arena, radius, safety_distance, first, spacing, wrap, max_range, noise_std, dropout,
-    contact_mode, obs, metrics,
+    weights, tolerance, half_arena, radius, safety_distance, speed_limit, first, spacing, wrap, max_range, noise_std,
+    dropout, contact_mode, obs, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
     scratch = np.empty((beams, 3))
@@ -140,8 +143,9 @@ def navigation_kernel(
         metrics[i, t + 1] = -weights[1]
         metrics[i, t + 2] = -weights[2] * effort
         metrics[i, t + 3] = -weights[3] * max(0.0, 1.0 - max(clearance, 0.0) / safety_distance)
-        metrics[i, t + 4] = weights[4] if success else 0.0
-        metrics[i, t + 5] = -weights[5] if collided else 0.0
+        metrics[i, t + 4] = -weights[4] * max(0.0, math.hypot(state[i, 3], state[i, 4]) - speed_limit)
+        metrics[i, t + 5] = weights[5] if success else 0.0
+        metrics[i, t + 6] = -weights[6] if collided else 0.0
         total = 0.0
         for k in range(n_terms):
             total += metrics[i, t + k]
@@ -189,6 +193,8 @@ class Navigation(Task):
         reward_weights: overrides of the weights by term name (``DENSE_WEIGHTS``).
         tolerances: ``position`` (m): success is the centre within it of the goal.
         safety_distance: m, the proximity term grows as the clearance falls below it.
+        speed_limit: m/s, the speed term grows with the speed above it (the Robotino's 0.8 m/s body-velocity
+            scale); the drive itself sets no limit.
     """
 
     name = "navigation"
@@ -216,6 +222,7 @@ class Navigation(Task):
         reward_weights: Mapping[str, float] | None = None,
         tolerances: Mapping[str, float] | None = None,
         safety_distance: float = 0.25,
+        speed_limit: float = 0.8,
     ) -> None:
         super().__init__(params, dt)
         if difficulty not in DIFFICULTIES:
@@ -235,6 +242,7 @@ class Navigation(Task):
         self.robot_radius = check_positive("robot_radius", robot_radius)
         self.grid_cell = check_positive("grid_cell", grid_cell)
         self.safety_distance = check_positive("safety_distance", safety_distance)
+        self.speed_limit = check_positive("speed_limit", speed_limit)
         if not is_real_number(start_clearance) or not 0.0 <= start_clearance < math.inf:
             raise ValueError(f"start_clearance must be a finite number >= 0 (m), got {start_clearance!r}")
         self.start_clearance = float(start_clearance)
@@ -390,7 +398,7 @@ class Navigation(Task):
         navigation_kernel(
             state, measured, measured is state, action, buffers["obstacles"], buffers["n_obstacles"], buffers["goal"],
             buffers["last_distance"], buffers["ranges"], buffers["range_rng"], buffers["contact"], mode, table,
-            self._weights, self.tolerance, self.half_arena, self.robot_radius, self.safety_distance,
+            self._weights, self.tolerance, self.half_arena, self.robot_radius, self.safety_distance, self.speed_limit,
             self._beam_first, self._beam_spacing, self.sensor.full_circle, self.sensor.max_range,
             self.sensor.noise_std, self.sensor.dropout, self.collision == "contact", obs, metrics,
         )  # fmt: skip

@@ -92,7 +92,7 @@ class NavigationGoal(Navigation):
     """Navigation with a dict observation and a goal-only reward (see the module docstring).
 
     Args: as ``Navigation`` without ``collision`` (always ``"contact"``), ``reward_weights`` and
-    ``safety_distance``; ``reward_type`` ``"sparse"`` (default: -1 per step away from the goal, 0 within
+    ``safety_distance`` and ``speed_limit``; ``reward_type`` ``"sparse"`` (default: -1 per step away from the goal, 0 within
     ``tolerances["position"]`` of it) or ``"dense"`` (minus the distance to the goal).
     """
 

@@ -23,7 +23,7 @@ from gymnasium.vector.utils import batch_space
 
 from omni3_gym.batch import RobotBatch
 from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, NavigationEnv, NavigationGoalEnv, PathFollowingEnv
-from omni3_gym.envs.base import TRAIL_LENGTH, Omni3Env
+from omni3_gym.envs.base import TRAIL_LENGTH, GoalConditionedEnv, Omni3Env
 
 
 class Omni3VectorEnv(VectorEnv):
@@ -205,14 +205,19 @@ class PathFollowingVectorEnv(Omni3VectorEnv):
     env_class = PathFollowingEnv
 
 
-class GoToPoseGoalVectorEnv(Omni3VectorEnv):
-    """Batched ``Omni3GoToPoseGoal-v0``; see ``omni3_gym.envs.GoToPoseGoalEnv``."""
+class GoalConditionedVectorEnv(Omni3VectorEnv):
+    """A batched goal-conditioned env: its single env's ``compute_reward``, for HER's replay buffers."""
 
-    env_class = GoToPoseGoalEnv
-    prototype: GoToPoseGoalEnv
+    prototype: GoalConditionedEnv
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
         return self.prototype.compute_reward(achieved_goal, desired_goal, info)
+
+
+class GoToPoseGoalVectorEnv(GoalConditionedVectorEnv):
+    """Batched ``Omni3GoToPoseGoal-v0``; see ``omni3_gym.envs.GoToPoseGoalEnv``."""
+
+    env_class = GoToPoseGoalEnv
 
 
 class NavigationVectorEnv(Omni3VectorEnv):
@@ -221,11 +226,7 @@ class NavigationVectorEnv(Omni3VectorEnv):
     env_class = NavigationEnv
 
 
-class NavigationGoalVectorEnv(Omni3VectorEnv):
+class NavigationGoalVectorEnv(GoalConditionedVectorEnv):
     """Batched ``Omni3NavigationGoal-v0``; see ``omni3_gym.envs.NavigationGoalEnv``."""
 
     env_class = NavigationGoalEnv
-    prototype: NavigationGoalEnv
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.prototype.compute_reward(achieved_goal, desired_goal, info)

@@ -11,6 +11,7 @@ import pytest
 
 import omni3_gym
 from omni3_gym import ENV_IDS, IDEAL_IDS, Simulator, make_state
+from tests.rollouts import random_rollout_counts
 from tests.trees import assert_identical as assert_same
 
 
@@ -256,17 +257,7 @@ EVERY_OPTION = {
 def test_realistic_ids_with_every_option_run_a_million_random_steps_finite(env_id):
     n, steps = 1000, 1000
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **EVERY_OPTION)
-    envs.reset(seed=0)
-    rng = np.random.default_rng(0)
-    ends = 0
-    for t in range(steps):
-        obs, reward, terminated, truncated, info = envs.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
-        leaves = list(obs.values()) if isinstance(obs, dict) else [obs]
-        leaves += [reward] + [value for key, value in info.items() if not key.startswith("_")]
-        for leaf in leaves:
-            if not np.all(np.isfinite(leaf)):
-                raise AssertionError(f"{env_id}: non-finite output at step {t}")
-        ends += int(np.sum(terminated | truncated))
+    ends, _ = random_rollout_counts(envs, steps)
     assert n * steps == 1_000_000 and ends > 0
 
 

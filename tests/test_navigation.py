@@ -12,6 +12,7 @@ import omni3_gym
 from omni3_gym import obstacles as geometry
 from omni3_gym.controllers import BaselinePolicy
 from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
+from tests.rollouts import random_rollout_counts
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 ZERO = np.zeros(3, dtype=np.float32)
@@ -82,7 +83,9 @@ def test_progress_reward_telescopes_to_the_distance_gained():
 
 def test_the_speed_term_is_the_speed_above_the_limit():
     env = gym.make("Omni3Navigation-v0", collision="contact")
-    env.reset(seed=0, options={"obstacles": [], "pose": [-1.5, 0.0, 0.0], "goal": [1.5, 1.0], "velocity": [1.2, 0.5, 0]})
+    env.reset(
+        seed=0, options={"obstacles": [], "pose": [-1.5, 0.0, 0.0], "goal": [1.5, 1.0], "velocity": [1.2, 0.5, 0]}
+    )
     _, _, _, _, info = env.step(ZERO)
     assert info["reward_speed"] == pytest.approx(-(math.hypot(*info["velocity"][:2]) - 0.8), rel=1e-12)
     env.reset(seed=0, options={"obstacles": [], "pose": [-1.5, 0.0, 0.0], "goal": [1.5, 1.0], "velocity": [0.5, 0, 0]})
@@ -267,16 +270,5 @@ def test_ids_are_registered_with_their_variants():
 def test_a_million_random_steps_stay_finite(env_id, kwargs):
     n, steps = 1000, 1000
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    envs.reset(seed=0)
-    rng = np.random.default_rng(0)
-    ends = collisions = 0
-    for t in range(steps):
-        obs, reward, terminated, truncated, info = envs.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
-        leaves = list(obs.values()) if isinstance(obs, dict) else [obs]
-        leaves += [reward] + [value for key, value in info.items() if not key.startswith("_")]
-        for leaf in leaves:
-            if not np.all(np.isfinite(leaf)):
-                raise AssertionError(f"{env_id}: non-finite output at step {t}")
-        ends += int(np.sum(terminated | truncated))
-        collisions += int(np.sum(info["collision"] > 0))
+    ends, collisions = random_rollout_counts(envs, steps)
     assert n * steps == 1_000_000 and ends > 0 and collisions > 0

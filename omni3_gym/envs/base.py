@@ -263,3 +263,14 @@ class Omni3Env(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None  # a window or surface does not travel; it is made again on render()
         return state
+
+
+class GoalConditionedEnv(Omni3Env):
+    """Base of the goal-conditioned envs (dict observations for HER): the task's goal-only reward."""
+
+    task: Any  # a task with ``reward_and_success(achieved_goal, desired_goal)``
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Reward from goals (..., goal size); a float for one pair, an array for a batch. ``info`` is unused."""
+        reward, _ = self.task.reward_and_success(achieved_goal, desired_goal)
+        return float(reward) if np.ndim(reward) == 0 else reward.astype(np.float32)

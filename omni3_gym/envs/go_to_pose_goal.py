@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
-
-from omni3_gym.envs.base import Omni3Env
+from omni3_gym.envs.base import GoalConditionedEnv
 from omni3_gym.tasks.go_to_pose_goal import GoToPoseGoal
 
 
-class GoToPoseGoalEnv(Omni3Env):
+class GoToPoseGoalEnv(GoalConditionedEnv):
     """Goal-conditioned go-to-pose for hindsight experience replay (``HerReplayBuffer``).
 
     ## Description
@@ -62,8 +58,3 @@ class GoToPoseGoalEnv(Omni3Env):
     task_class = GoToPoseGoal
     default_time_limit = 4.0
     task: GoToPoseGoal
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """Reward from goals (..., 4); a float for one pair, an array for a batch. ``info`` is unused."""
-        reward, _ = self.task.reward_and_success(achieved_goal, desired_goal)
-        return float(reward) if np.ndim(reward) == 0 else reward.astype(np.float32)

@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
-
-from omni3_gym.envs.base import Omni3Env
+from omni3_gym.envs.base import GoalConditionedEnv
 from omni3_gym.tasks.navigation_goal import NavigationGoal
 
 
-class NavigationGoalEnv(Omni3Env):
+class NavigationGoalEnv(GoalConditionedEnv):
     """Navigation among obstacles with a goal-conditioned dict observation, for HER.
 
     ## Description
@@ -59,8 +55,3 @@ class NavigationGoalEnv(Omni3Env):
     task_class = NavigationGoal
     default_time_limit = 10.0
     task: NavigationGoal
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """Reward from positions (..., 2); a float for one pair, an array for a batch. ``info`` is unused."""
-        reward, _ = self.task.reward_and_success(achieved_goal, desired_goal)
-        return float(reward) if np.ndim(reward) == 0 else reward.astype(np.float32)

@@ -130,6 +130,19 @@ def start_state(pose: Any, velocity: np.ndarray | None) -> np.ndarray:
     return state
 
 
+def goal_pairs(achieved_goal: Any, desired_goal: Any, size: int) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """Goals (..., size) broadcast together and flattened: float32 (M, size) arrays of achieved and desired
+    goals and the leading shape to give the M results back; goals of another size raise a ValueError."""
+    a = np.asarray(achieved_goal)
+    g = np.asarray(desired_goal)
+    if a.shape[-1:] != (size,) or g.shape[-1:] != (size,):
+        raise ValueError(f"goals must have shape (..., {size}), got {a.shape} and {g.shape}")
+    shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
+    a2 = np.ascontiguousarray(np.broadcast_to(a, shape + (size,)).reshape(-1, size), dtype=np.float32)
+    g2 = np.ascontiguousarray(np.broadcast_to(g, shape + (size,)).reshape(-1, size), dtype=np.float32)
+    return a2, g2, shape
+
+
 class Task(ABC):
     """A task on a batch of robots. Subclasses live one per file."""
 

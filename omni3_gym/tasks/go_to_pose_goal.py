@@ -22,7 +22,17 @@ from gymnasium import spaces
 from omni3_gym.jit import compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
-from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, write_motion
+from omni3_gym.tasks.base import (
+    FIRST_TERM,
+    OBSERVATION_LIMIT,
+    RESET,
+    REWARD,
+    SKIP,
+    SUCCESS,
+    TERMINATED,
+    goal_pairs,
+    write_motion,
+)
 from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose, pose_errors
 
 OBSERVATION_SIZE = 10
@@ -167,13 +177,7 @@ class GoToPoseGoal(GoToPose):
 
     def reward_and_success(self, achieved_goal: Any, desired_goal: Any) -> tuple[np.ndarray, np.ndarray]:
         """Reward and success (shaped like the goals' leading axes) from goals (..., 4)."""
-        a = np.asarray(achieved_goal)
-        g = np.asarray(desired_goal)
-        if a.shape[-1:] != (GOAL_SIZE,) or g.shape[-1:] != (GOAL_SIZE,):
-            raise ValueError(f"goals must have shape (..., {GOAL_SIZE}), got {a.shape} and {g.shape}")
-        shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
-        a2 = np.ascontiguousarray(np.broadcast_to(a, shape + (GOAL_SIZE,)).reshape(-1, GOAL_SIZE), dtype=np.float32)
-        g2 = np.ascontiguousarray(np.broadcast_to(g, shape + (GOAL_SIZE,)).reshape(-1, GOAL_SIZE), dtype=np.float32)
+        a2, g2, shape = goal_pairs(achieved_goal, desired_goal, GOAL_SIZE)
         reward = np.empty(a2.shape[0])
         success = np.empty(a2.shape[0], dtype=np.bool_)
         goal_reward_kernel(

@@ -22,7 +22,17 @@ from omni3_gym.jit import compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.range_sensor import scan_row
-from omni3_gym.tasks.base import FIRST_TERM, OBSERVATION_LIMIT, RESET, REWARD, SKIP, SUCCESS, TERMINATED, write_motion
+from omni3_gym.tasks.base import (
+    FIRST_TERM,
+    OBSERVATION_LIMIT,
+    RESET,
+    REWARD,
+    SKIP,
+    SUCCESS,
+    TERMINATED,
+    goal_pairs,
+    write_motion,
+)
 from omni3_gym.tasks.navigation import MOTION_SIZE, Navigation
 
 GOAL_SIZE = 2
@@ -91,9 +101,9 @@ def navigation_goal_kernel(
 class NavigationGoal(Navigation):
     """Navigation with a dict observation and a goal-only reward (see the module docstring).
 
-    Args: as ``Navigation`` without ``collision`` (always ``"contact"``), ``reward_weights`` and
-    ``safety_distance`` and ``speed_limit``; ``reward_type`` ``"sparse"`` (default: -1 per step away from the goal, 0 within
-    ``tolerances["position"]`` of it) or ``"dense"`` (minus the distance to the goal).
+    Args: as ``Navigation`` without ``collision`` (always ``"contact"``), ``reward_weights``,
+    ``safety_distance`` and ``speed_limit``; ``reward_type`` ``"sparse"`` (default: -1 per step away from
+    the goal, 0 within ``tolerances["position"]`` of it) or ``"dense"`` (minus the distance to the goal).
     """
 
     name = "navigation_goal"
@@ -159,13 +169,7 @@ class NavigationGoal(Navigation):
 
     def reward_and_success(self, achieved_goal: Any, desired_goal: Any) -> tuple[np.ndarray, np.ndarray]:
         """Reward and success (shaped like the goals' leading axes) from positions (..., 2)."""
-        a = np.asarray(achieved_goal)
-        g = np.asarray(desired_goal)
-        if a.shape[-1:] != (GOAL_SIZE,) or g.shape[-1:] != (GOAL_SIZE,):
-            raise ValueError(f"goals must have shape (..., {GOAL_SIZE}), got {a.shape} and {g.shape}")
-        shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
-        a2 = np.ascontiguousarray(np.broadcast_to(a, shape + (GOAL_SIZE,)).reshape(-1, GOAL_SIZE), dtype=np.float32)
-        g2 = np.ascontiguousarray(np.broadcast_to(g, shape + (GOAL_SIZE,)).reshape(-1, GOAL_SIZE), dtype=np.float32)
+        a2, g2, shape = goal_pairs(achieved_goal, desired_goal, GOAL_SIZE)
         reward = np.empty(a2.shape[0])
         success = np.empty(a2.shape[0], dtype=np.bool_)
         position_reward_kernel(a2, g2, self.tolerance, self.reward_type == "sparse", reward, success)

@@ -7,7 +7,7 @@ env:
 algo: ppo
 policy: MlpPolicy
 n_envs: 64
-total_timesteps: 8000000
+total_timesteps: 18000000
 algo_kwargs:
   learning_rate: 3.0e-4
   n_steps: 256
@@ -21,6 +21,6 @@ algo_kwargs:
     net_arch: [256, 256]
     activation_fn: tanh
 normalize: {obs: true, reward: true, clip_obs: 10.0}
-eval: {freq: 400000, episodes: 50}
-checkpoint: {freq: 1000000}
+eval: {freq: 1000000, episodes: 50}
+checkpoint: {freq: 2000000}
 seed: 0

@@ -110,7 +110,7 @@ class Renderer:
             pg.draw.lines(surf, PATH, True, pts, 2)
             pg.draw.circle(surf, PATH, pts[0], max(3, size // 120))
         if "obstacles" in targets:
-            self._draw_obstacles(targets["obstacles"], to_px, scale, half_width)
+            self._draw_obstacles(targets["obstacles"], to_px, scale, float(targets["half_arena"]))
         if "ranges" in targets:
             x0, y0, th0 = float(state[0]), float(state[1]), float(state[2])
             hit_px = max(2, size // 170)
@@ -178,14 +178,14 @@ class Renderer:
             self.clock.tick(self.fps)
         return np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)).copy()
 
-    def _draw_obstacles(self, obstacles: np.ndarray, to_px, scale: float, half_width: float) -> None:  # noqa: ANN001
+    def _draw_obstacles(self, obstacles: np.ndarray, to_px, scale: float, half_arena: float) -> None:  # noqa: ANN001
         """Circles and boxes (``omni3_gym.obstacles`` rows) and the arena's walls."""
         from omni3_gym.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
 
         pg = self.pygame
         surf = self.surface
-        corners_px = [to_px(-half_width, -half_width), to_px(half_width, -half_width),
-                      to_px(half_width, half_width), to_px(-half_width, half_width)]  # fmt: skip
+        corners_px = [to_px(-half_arena, -half_arena), to_px(half_arena, -half_arena),
+                      to_px(half_arena, half_arena), to_px(-half_arena, half_arena)]  # fmt: skip
         pg.draw.lines(surf, WALL, True, corners_px, 4)
         for ob in obstacles:
             if ob[KIND] == CIRCLE:

@@ -85,6 +85,25 @@ def write_video(path: Path, frames: list[Any], fps: float) -> None:
         imageio.mimsave(path, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)
 
 
+def draw_obstacles(ax: Any, obstacles: np.ndarray, half_arena: float) -> None:
+    """Obstacle rows (``omni3_gym.obstacles``) and the arena's walls on a matplotlib axis, in metres."""
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    from omni3_gym.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
+
+    ax.add_patch(Rectangle((-half_arena, -half_arena), 2 * half_arena, 2 * half_arena, fill=False, lw=2, color="0.3"))
+    for ob in obstacles:
+        if ob[KIND] == CIRCLE:
+            ax.add_patch(Circle((ob[X], ob[Y]), ob[A], color="0.6"))
+            continue
+        c, s = ob[COS], ob[SIN]
+        corners = [
+            (ob[X] + c * u * ob[A] - s * v * ob[B], ob[Y] + s * u * ob[A] + c * v * ob[B])
+            for u, v in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+        ]
+        ax.add_patch(Polygon(corners, color="0.6"))
+
+
 def write_figure(path: Path, episodes: list[dict[str, Any]], labels: list[str], title: str) -> None:
     """x-y trajectories against the target, errors over time, wheel torques over time."""
     import matplotlib
@@ -110,6 +129,15 @@ def write_figure(path: Path, episodes: list[dict[str, Any]], labels: list[str], 
                         label=f"{label} position error (cm)")  # fmt: skip
             ax_err.plot(t, np.degrees([r["heading_error"] for r in rec]), "--", color=line.get_color(),
                         label=f"{label} heading error (°)")  # fmt: skip
+        if "obstacles" in targets:
+            if number == 0:
+                draw_obstacles(ax_xy, targets["obstacles"], float(targets["half_arena"]))
+                gx, gy = targets["goal_position"]
+                ax_xy.plot(gx, gy, "k*", markersize=14, label="goal")
+            ax_err.plot(t, 100 * np.array([r["position_error"] for r in rec]), color=line.get_color(),
+                        label=f"{label} distance to goal (cm)")  # fmt: skip
+            ax_err.plot(t, 100 * np.array([r["clearance"] for r in rec]), "--", color=line.get_color(),
+                        label=f"{label} clearance (cm)")  # fmt: skip
         if "path" in targets:
             if number == 0:
                 p = np.vstack([targets["path"], targets["path"][:1]])

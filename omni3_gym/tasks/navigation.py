@@ -411,6 +411,7 @@ class Navigation(Task):
             "ranges": buffers["ranges"][i].copy(),
             "beam_angles": self.sensor.beam_angles(),
             "robot_radius": np.array(self.robot_radius),
+            "half_arena": np.array(self.half_arena),
         }
 
     def view_bounds(self, buffers, i) -> float:

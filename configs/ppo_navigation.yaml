@@ -1,5 +1,5 @@
 # PPO on navigation among obstacles (medium difficulty: 8-12 obstacles, a 32-beam range sensor), dense reward.
-# 18 M steps: about 25 min on one core of this machine (12,600 steps/s with the other core busy).
+# 18 M steps: about 28 min on one core of this machine (10,600 steps/s with the other core training too).
 env:
   id: Omni3Navigation-v0
   kwargs: {}

@@ -44,7 +44,7 @@ def test_driving_into_an_obstacle_is_a_collision_that_ends_the_episode():
         if terminated:
             break
     assert terminated and not info["is_success"] and info["collision"] == 1.0
-    assert info["reward_collision"] == -30.0
+    assert info["reward_collision"] == -50.0
     assert -0.1 < info["clearance"] < 0.0  # just into the disc: the step that touched
     assert info["pose"][0] < -0.3  # stopped on the near side of the circle
 

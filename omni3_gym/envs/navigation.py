@@ -41,7 +41,7 @@ class NavigationEnv(Omni3Env):
     ``progress`` = 10 × the distance to the goal gained; ``time`` = 0; ``effort`` = -0.01 × mean(a²);
     ``proximity`` = -0.1 × (1 - clearance / ``safety_distance``) within 0.25 m of a surface;
     ``speed`` = -1 × the speed above ``speed_limit`` (0.8 m/s), m/s; ``success`` = +10 once;
-    ``collision`` = -30 once. ``reward_type="sparse"``: +1 on success, -1 on a
+    ``collision`` = -50 once. ``reward_type="sparse"``: +1 on success, -1 on a
     collision, 0 otherwise.
 
     ## Starting State

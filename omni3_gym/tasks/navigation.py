@@ -51,9 +51,9 @@ DENSE_WEIGHTS = {
     # at 2 m/s and hit obstacles 1 s into the episode
     "speed": 1.0,
     "success": 10.0,  # once, on reaching the goal
-    # once per collision; three times the success bonus: with -10 PPO learnt to rush, 2 s to the goal
-    # (the baseline takes 4.4 s) at 65 % success, 32 % of its episodes ending against an obstacle
-    "collision": 30.0,
+    # once per collision, five times the success bonus: PPO's collisions at 18 M steps (seed 0, 100
+    # scenarios) fell from 10 % with -30 to 3 % with -50 (94 % success)
+    "collision": 50.0,
 }
 # sparse: +1 on reaching the goal, -1 on a collision, 0 otherwise (a reward of -1 per step would make a
 # collision that ends the episode a way out)

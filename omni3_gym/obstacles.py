@@ -155,15 +155,6 @@ def ray_walls(px, py, dx, dy, half_arena):  # pragma: no cover - compiled
     return max(t, 0.0)
 
 
-@compiled
-def clearances(obstacles, counts, half_arena, points, out):  # pragma: no cover - compiled
-    """``out[i, k]``: distance (m) from ``points[i, k]`` (N, K, 2) to the nearest surface of row ``i``'s
-    obstacles (N, M, OBSTACLE_SIZE), of which the first ``counts[i]`` are real, and walls."""
-    for i in range(points.shape[0]):
-        for k in range(points.shape[1]):
-            out[i, k] = nearest_surface(obstacles[i], counts[i], half_arena, points[i, k, 0], points[i, k, 1])[0]
-
-
 def grid_size(half_arena: float, cell: float) -> int:
     """Cells per side of the occupancy grid."""
     return max(1, math.ceil(2.0 * half_arena / cell - 1e-9))

@@ -1,9 +1,10 @@
 """The numba decorators of every compiled function of the package, with one set of options, and
 the notice printed while they compile.
 
-``compiled`` functions are compiled once per signature and cached on disk; ``inlined`` ones are
-copied into their callers by numba itself. Inlining is kept to small helpers: numba copies an
-inlined function's whole IR at every call site, and that cost grows faster than the function.
+``compiled`` functions are compiled once per signature and cached on disk, ``helper`` ones too but
+callable from compiled code only; ``inlined`` ones are copied into their callers by numba itself.
+Inlining is kept to small functions: numba copies an inlined function's whole IR at every call site,
+and that cost grows faster than the function.
 ``error_model="numpy"``: a division by zero gives inf or nan as in NumPy rather than raising, which
 leaves out an exception path at every division (and its compile time); the simulator rejects
 non-finite results itself.
@@ -70,12 +71,21 @@ _LOCATORS = [
 _numba_name("CacheImpl")._locator_classes[:0] = _LOCATORS
 
 
-def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False) -> Any:
-    """numba's ``njit`` with the package's options."""
-    return nb.njit(cache=True, nogil=True, error_model="numpy", inline=inline, parallel=parallel)
+def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False, from_python: bool = True) -> Any:
+    """numba's ``njit`` with the package's options.
+
+    No function of the package is taken as a C callback, so none gets numba's cfunc wrapper; ``from_python``
+    False leaves out the CPython wrapper too, for a function that only compiled code calls. Each wrapper is
+    a function of its own to generate and optimise: together about 40 ms a function on first use.
+    """
+    # the wrappers' switches are numba's target options, which its type hints leave out
+    wrappers: dict[str, Any] = {"no_cfunc_wrapper": True, "no_cpython_wrapper": not from_python}
+    return nb.njit(cache=True, nogil=True, error_model="numpy", inline=inline, parallel=parallel, **wrappers)
 
 
 compiled = jit()
+helper = jit(from_python=False)
+"""For functions that only compiled code calls (calling one from Python raises numba's TypeError)."""
 inlined = jit(inline="always")
 
 

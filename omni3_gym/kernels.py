@@ -36,7 +36,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined
+from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
@@ -67,7 +67,7 @@ _jit = compiled
 _inline = inlined
 
 
-@_jit
+@helper
 def jacobian_rows(s: float, c: float):  # pragma: no cover - compiled
     """The (x, y) columns of J(theta)'s three rows, eq. 2.7, from sin and cos of theta."""
     # sin(theta ± pi/3) and cos(theta ± pi/3) by angle addition
@@ -78,7 +78,7 @@ def jacobian_rows(s: float, c: float):  # pragma: no cover - compiled
     return sp, -cp, -s, c, sm, -cm
 
 
-@_jit
+@helper
 def rim_speeds(s, c, L, xd, yd, thd):  # pragma: no cover - compiled
     """Rim speeds r psi_dot (m/s) of the three wheels, eq. 2.7, from sin and cos of the heading."""
     j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
@@ -89,14 +89,14 @@ def rim_speeds(s, c, L, xd, yd, thd):  # pragma: no cover - compiled
     )
 
 
-@_jit
+@helper
 def row_of(table, i):  # pragma: no cover - compiled
     """Robot ``i``'s parameter row: its own, or the one row of a table (1, N_COLUMNS) that all robots share
     (a batch of identical robots passes one row, and so reads no more memory per robot than a single one)."""
     return table[i] if table.shape[0] > 1 else table[0]
 
 
-@_jit
+@helper
 def _sgn(u: float) -> float:  # pragma: no cover - compiled
     if u > 0.0:
         return 1.0
@@ -105,24 +105,24 @@ def _sgn(u: float) -> float:  # pragma: no cover - compiled
     return 0.0
 
 
-@_jit
+@helper
 def _law(code: int, u: float, vs: float) -> float:  # pragma: no cover - compiled
     if code == TANH or code == TANH_ISO:
         return math.tanh(u / vs)
     return _sgn(u)
 
 
-@_jit
+@helper
 def _clip(value, bound):  # pragma: no cover - compiled
     return min(max(value, -bound), bound)
 
 
-@_jit
+@helper
 def _current(voltage, wheel_rate, emf_per_rate, inv_resistance, limit):  # pragma: no cover - compiled
     return _clip((voltage - emf_per_rate * wheel_rate) * inv_resistance, limit)
 
 
-@_jit
+@helper
 def _torque(current, wheel_rate, torque_per_amp, viscous_per_rate):  # pragma: no cover - compiled
     return torque_per_amp * current - viscous_per_rate * wheel_rate
 
@@ -139,7 +139,7 @@ def motor_torque(row, current, wheel_rate):  # pragma: no cover - compiled
     return _torque(current, wheel_rate, row[Col.torque_per_amp], row[Col.viscous_per_rate])
 
 
-@_jit
+@helper
 def motor_torque_at(row, drive_state, voltage, wheel_rate, wheel):  # pragma: no cover - compiled
     """The drive's torque on one wheel at this wheel speed: from the held current where the inductance
     is kept (the current is then state), otherwise from the voltage."""
@@ -148,7 +148,7 @@ def motor_torque_at(row, drive_state, voltage, wheel_rate, wheel):  # pragma: no
     return motor_torque(row, motor_current(row, voltage, wheel_rate), wheel_rate)
 
 
-@_jit
+@helper
 def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
     """World accelerations of one robot under wheel torques, eq. 2.15 closed form.
 
@@ -158,7 +158,7 @@ def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - c
     return _acceleration(kp, code, math.sin(th), math.cos(th), xd, yd, thd, t1, t2, t3)
 
 
-@_jit
+@helper
 def _motor_torques(
     emf, inv_resistance, limit, per_amp, viscous, inductive, v1, v2, v3, i1, i2, i3, r1, r2, r3
 ):  # pragma: no cover
@@ -197,7 +197,7 @@ def _held(drive, drive_state, t1, t2, t3):  # pragma: no cover - compiled
     )  # fmt: skip
 
 
-@_jit
+@helper
 def derivative(kp, code, drive, held, th, xd, yd, thd):  # pragma: no cover - compiled
     """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos.
 
@@ -261,7 +261,7 @@ def _friction_rows(kp, th, h):  # pragma: no cover - compiled
     return a, b, (inv_w, h * f1, h * f2, h * f3, x11, x33, inv_x, inv_th)
 
 
-@_jit
+@helper
 def _wheel_row(lam, ax, ay, bx, by, dz, bz, inv_w, bound, v0, v1, v2):  # pragma: no cover - compiled
     """One wheel's row: its impulse projected on [-bound, bound], the velocity after it, and |change|."""
     new = _clip(lam - (ax * v0 + ay * v1 + dz * v2) * inv_w, bound)
@@ -356,7 +356,7 @@ def implicit_friction_two(kp_a, kp_b, isotropic, th_a, va, th_b, vb, h, iteratio
     return (u0, u1, u2), (w0, w1, w2)
 
 
-@_jit
+@helper
 def wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
     """Wheel speeds psi_dot (rad/s) of one robot, eq. 2.7."""
     inv_r = kp[Col.inv_r]
@@ -514,7 +514,7 @@ def step_one(
     _store(state, q)
 
 
-@_jit
+@helper
 def _first_nonfinite(row):  # pragma: no cover - compiled
     for j in range(row.shape[0]):
         if not math.isfinite(row[j]):
@@ -547,7 +547,7 @@ def validate_batch(table, drive, state, command, active):  # pragma: no cover - 
     return OK, -1
 
 
-@_jit
+@helper
 def active_rows(active):  # pragma: no cover - compiled
     """Indices (M,) int64 of the True entries of ``active`` (N,) bool: ``np.flatnonzero``, whose
     compiled form costs a second more on first use."""
@@ -563,7 +563,7 @@ def active_rows(active):  # pragma: no cover - compiled
     return rows
 
 
-@_jit
+@helper
 def first_nonfinite_row(bad, rows):  # pragma: no cover - compiled
     """Flat index into the state of the first non-finite entry flagged in ``bad``, or -1."""
     for p in range(rows.shape[0]):
@@ -614,8 +614,13 @@ def _make_stepper(code: int, integrator: int, drive: int):
             for k in range(substeps):
                 tick = k % update_every
                 if drive != IDEAL:
-                    _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
-                    _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
+                    # one copy in the IR for both robots: the PI loop is not on the critical path
+                    for side in range(2):
+                        first = side == 0
+                        _drive_update(
+                            kp_a if first else kp_b, drive, h, period, tick, qa if first else qb,
+                            command_a if first else command_b, drive_a if first else drive_b,
+                        )  # fmt: skip
                 held_a = _held(drive, drive_a, command_a[0], command_a[1], command_a[2])
                 held_b = _held(drive, drive_b, command_b[0], command_b[1], command_b[2])
                 # a branch on a constant: numba drops the other before inlining, so it costs no compile time
@@ -645,7 +650,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
     return stepper
 
 
-@_jit
+@helper
 def _traction_row(lam, bound, eps_h, inv_w, w, jx, jy, xd, yd, thd, body):  # pragma: no cover - compiled
     """One wheel's traction row: the impulse ``lam`` (N·s) moved to where ``g - eps_h lam = 0`` (``g`` the
     slip velocity ``r w - u``, m/s, ``eps_h`` the compliance over h), projected on [-bound, bound], and
@@ -659,7 +664,7 @@ def _traction_row(lam, bound, eps_h, inv_w, w, jx, jy, xd, yd, thd, body):  # pr
     return new, xd + jx * inv_m * d, yd + jy * inv_m * d, thd - L * inv_iz * d, w - r_over_i * d, abs(d)
 
 
-@_jit
+@helper
 def _spin_row(impulse, w, spin, inv_spin, bound):  # pragma: no cover - compiled
     """One wheel's Coulomb friction on its spin (eq. 2.13, F1): the impulse (N·m·s) that stops ``w``,
     projected on [-bound, bound]; returns it, the wheel speed after it and |change|."""
@@ -667,7 +672,7 @@ def _spin_row(impulse, w, spin, inv_spin, bound):  # pragma: no cover - compiled
     return new, w + (new - impulse) * inv_spin, abs(new - impulse)
 
 
-@_jit
+@helper
 def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover - compiled
     """One semi-implicit Euler substep of a robot whose wheels slip (``CONTACT_MODELS['slip']``).
 
@@ -932,7 +937,7 @@ def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
         out[i, 0], out[i, 1], out[i, 2] = a, b, c
 
 
-@_jit
+@helper
 def motor_current_at(row, drive_state, wheel_rate, wheel):  # pragma: no cover - compiled
     """One wheel's armature current (A): the held current where the inductance is kept, otherwise that of
     the held voltage at this wheel speed (rad/s)."""

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined
+from omni3_gym.jit import compiled, helper, inlined
 
 KIND, X, Y, A, B, COS, SIN, BOUND = range(8)
 OBSTACLE_SIZE = 8
@@ -55,7 +55,7 @@ def box(x: float, y: float, half_length: float, half_width: float, angle: float)
     )
 
 
-@inlined
+@helper
 def shape_distance(ob, px, py):  # pragma: no cover - compiled
     """Signed distance (m) from the point (px, py) to obstacle row ``ob``'s surface (negative inside) and the
     unit normal (nx, ny) pointing from the surface to the point."""
@@ -81,7 +81,7 @@ def shape_distance(ob, px, py):  # pragma: no cover - compiled
     return d, c * nlx - s * nly, s * nlx + c * nly
 
 
-@inlined
+@compiled
 def nearest_surface(obstacles, n, half_arena, px, py):  # pragma: no cover - compiled
     """Distance (m) from (px, py) to the nearest of the first ``n`` obstacles and the four walls, and the
     unit normal (nx, ny) from that surface towards the point (into the free space)."""
@@ -166,13 +166,14 @@ def free_cells(obstacles, n, half_arena, cell, radius, grid):  # pragma: no cove
     docstring), its centre at (-half_arena + (ix + 1/2) cell, -half_arena + (iy + 1/2) cell)."""
     g = grid.shape[0]
     inflate = radius + cell * math.sqrt(0.5)
-    grid[:] = 1
-    # the walls: the rows and columns of cells whose centre lies within ``inflate`` of a side
-    for m in range(g):
-        centre = (m + 0.5) * cell
-        if min(centre, 2.0 * half_arena - centre) <= inflate:
-            grid[m, :] = 0
-            grid[:, m] = 0
+    # the walls: the rows and columns of cells whose centre lies within ``inflate`` of a side (loops rather
+    # than slice assignments, whose broadcasting numba compiles at length)
+    for ix in range(g):
+        centre_x = (ix + 0.5) * cell
+        wall_x = min(centre_x, 2.0 * half_arena - centre_x) <= inflate
+        for iy in range(g):
+            centre_y = (iy + 0.5) * cell
+            grid[ix, iy] = 0 if wall_x or min(centre_y, 2.0 * half_arena - centre_y) <= inflate else 1
     for j in range(n):
         ob = obstacles[j]
         reach = ob[BOUND] + inflate
@@ -201,14 +202,15 @@ def cell_of(px, py, half_arena, cell, g):  # pragma: no cover - compiled
     return ix * g + iy
 
 
-@compiled
+@helper
 def distance_field(grid, source, out, queue):  # pragma: no cover - compiled
     """Breadth-first distance in cells from the flat cell ``source`` over 4-neighbour moves into free cells of
     ``grid`` (G, G): ``out`` (G * G,) int32, -1 where unreachable. The source itself need not be free (a
     robot placed by hand may stand closer to an obstacle than the grid's margin). ``queue`` is (G * G,)
     int32 scratch. Returns the number of cells reached."""
     g = grid.shape[0]
-    out[:] = -1
+    for j in range(out.shape[0]):
+        out[j] = -1
     out[source] = 0
     queue[0] = source
     head, tail = 0, 1

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined
+from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.obstacles import cell_of, distance_field, free_cells, grid_size
 
 DEFAULT_LOOKAHEAD = 8  # cells: 0.8 m on the default 0.1 m grid
@@ -38,7 +38,7 @@ def centre_of(k, g, half_arena, cell):  # pragma: no cover - compiled
     return -half_arena + (k // g + 0.5) * cell, -half_arena + (k % g + 0.5) * cell
 
 
-@compiled
+@helper
 def line_of_sight(grid, half_arena, cell, x0, y0, x1, y1):  # pragma: no cover - compiled
     """Whether the segment (x0, y0) -> (x1, y1) crosses only free cells, sampled every half cell; the cell
     of its start is exempt (a robot may stand within the grid's margin of a surface)."""

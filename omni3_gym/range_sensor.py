@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined
+from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.obstacles import BOUND, NO_HIT, X, Y, ray_shape, ray_walls
 from omni3_gym.params import is_real_number
 from omni3_gym.sensing import standard_normals, uniform_open
@@ -147,15 +147,14 @@ def scan_one(
                 out[b] = t
 
 
-@inlined
+@helper
 def scan_row(
-    obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, noise_std, dropout, rng_state, i, scratch,
-    windows, out,
+    obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, noise_std, dropout, rng_state, i, directions,
+    normals, windows, out,
 ):  # pragma: no cover  # fmt: skip
     """``scan_one`` plus the sensor's noise (module docstring) from robot ``i``'s ``rng_state`` stream;
-    ``scratch`` (B, 3) and ``windows`` (>= n, 2) int64."""
-    scan_one(obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, scratch[:, :2], windows, out)
-    normals = scratch[:, 2]
+    ``directions`` (B, 2), ``normals`` (B,) and ``windows`` (>= n, 2) int64 scratch."""
+    scan_one(obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, directions, windows, out)
     if noise_std > 0.0:
         standard_normals(rng_state, i, normals)
     if noise_std > 0.0 or dropout > 0.0:
@@ -173,12 +172,12 @@ def scan(
     """Ranges (m) of every row with ``mode[i] != 0`` into ``out`` (N, B), with noise from each row's
     ``rng_state`` (N,) uint64 stream (see the module docstring). ``pose`` (N, >= 3), ``obstacles``
     (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones."""
-    scratch = np.empty((out.shape[1], 3))
+    directions, normals = np.empty((out.shape[1], 2)), np.empty(out.shape[1])
     windows = np.empty((obstacles.shape[1], 2), dtype=np.int64)
     for i in range(pose.shape[0]):
         if mode[i] != 0:
             scan_row(obstacles[i], counts[i], half_arena, pose[i, 0], pose[i, 1], pose[i, 2], first, spacing, wrap,
-                     max_range, noise_std, dropout, rng_state, i, scratch, windows, out[i])  # fmt: skip
+                     max_range, noise_std, dropout, rng_state, i, directions, normals, windows, out[i])  # fmt: skip
 
 
 def scan_rows(

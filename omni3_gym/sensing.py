@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined
+from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.kernels import jacobian_rows, rim_speeds, row_of
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
@@ -64,7 +64,7 @@ def uniform_open(rng_state, i):  # pragma: no cover - compiled
     return (float(_next_uint(rng_state, i) >> _S11) + 0.5) * _TO_UNIT
 
 
-@compiled
+@helper
 def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
     """Fill ``out`` with standard normal draws of robot ``i``'s stream (Box-Muller, both outputs used)."""
     n = out.shape[0]

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from omni3_gym.jit import compiled
+from omni3_gym.jit import compiled, helper
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import (
@@ -39,7 +39,7 @@ OBSERVATION_SIZE = 10
 GOAL_SIZE = 4
 
 
-@compiled
+@helper
 def goal_reward_one(a, g, tol_position, tol_heading, sparse):  # pragma: no cover - compiled
     """Reward and success of one (achieved, desired) pair of float32 goals (4,)."""
     dx = np.float64(a[0]) - np.float64(g[0])

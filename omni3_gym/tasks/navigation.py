@@ -103,7 +103,7 @@ def navigation_kernel(
     dropout, contact_mode, obs, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    scratch = np.empty((beams, 3))
+    directions, normals = np.empty((beams, 2)), np.empty(beams)
     windows = np.empty((obstacles.shape[1], 2), dtype=np.int64)
     n_terms = weights.shape[0]
     e0 = FIRST_TERM + n_terms
@@ -113,7 +113,7 @@ def navigation_kernel(
         L = row_of(table, i)[Col.L]
         # the scan from the true pose: the sensor's own noise is all it adds
         scan_row(obstacles[i], counts[i], half_arena, state[i, 0], state[i, 1], state[i, 2], first, spacing, wrap,
-                 max_range, noise_std, dropout, rng_state, i, scratch, windows, ranges[i])  # fmt: skip
+                 max_range, noise_std, dropout, rng_state, i, directions, normals, windows, ranges[i])  # fmt: skip
         for b in range(beams):
             obs[i, b] = ranges[i, b] / max_range
         dx, dy = goal[i, 0] - state[i, 0], goal[i, 1] - state[i, 1]

@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from omni3_gym import obstacles as geometry
-from omni3_gym.jit import compiled
+from omni3_gym.jit import compiled, helper
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.range_sensor import scan_row
@@ -39,7 +39,7 @@ GOAL_SIZE = 2
 POSE_SIZE = 4  # x, y, cos, sin
 
 
-@compiled
+@helper
 def position_reward_one(a, g, tolerance, sparse):  # pragma: no cover - compiled
     """Reward and success of one (achieved, desired) pair of float32 positions (2,)."""
     dx = np.float64(a[0]) - np.float64(g[0])
@@ -63,7 +63,7 @@ def navigation_goal_kernel(
     half_arena, radius, first, spacing, wrap, max_range, noise_std, dropout, observation, achieved, desired, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    scratch = np.empty((beams, 3))
+    directions, normals = np.empty((beams, 2)), np.empty(beams)
     windows = np.empty((obstacles.shape[1], 2), dtype=np.int64)
     k0 = POSE_SIZE + MOTION_SIZE
     for i in range(state.shape[0]):
@@ -71,7 +71,7 @@ def navigation_goal_kernel(
             continue
         L = row_of(table, i)[Col.L]
         scan_row(obstacles[i], counts[i], half_arena, state[i, 0], state[i, 1], state[i, 2], first, spacing, wrap,
-                 max_range, noise_std, dropout, rng_state, i, scratch, windows, ranges[i])  # fmt: skip
+                 max_range, noise_std, dropout, rng_state, i, directions, normals, windows, ranges[i])  # fmt: skip
         th = state[i, 2] if exact else measured[i, 2]
         c, s = math.cos(th), math.sin(th)
         observation[i, 0] = measured[i, 0]

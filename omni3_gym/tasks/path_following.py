@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled, inlined
+from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.prefetch import prefetch_point
@@ -66,7 +66,7 @@ def _segment_distance(path, i, j, k, x, y):  # pragma: no cover - compiled
     return px * px + py * py, t
 
 
-@compiled
+@helper
 def _closest(path, i, x, y, start, everywhere):  # pragma: no cover - compiled
     """Closest segment of path ``i`` to (x, y) and the position along it: everywhere (after a reset);
     otherwise walking from segment ``start`` while the distance falls (at most SEARCH_WINDOW segments),
@@ -92,7 +92,7 @@ def _closest(path, i, x, y, start, everywhere):  # pragma: no cover - compiled
     return bj, bt
 
 
-@compiled
+@helper
 def _path_frame(path, i, bj, bt, spacing, x, y, th, xd, yd):  # pragma: no cover - compiled
     """Tangent, arc length, cross-track error, heading error (sin, cos) and velocity along and across."""
     n_points = path.shape[1]

@@ -1,12 +1,13 @@
 """First use of every environment id: its first ``gym.make(id).reset(); step()`` in a fresh process.
 
-Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3]
+Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3] [--functions N]
 
 Cold: a subprocess with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), so every
 kernel the id uses compiles, as on a fresh install. Warm: the same with the cache that run left,
 the median of ``--warm-repeats`` runs. Each figure is the time from before ``gym.make`` to after the
 first ``step``; the import of the package is timed apart. Pinned to one core; the ids run one
-after the other.
+after the other. ``--functions N`` also lists, per id, the N functions whose compilation took longest
+(each one's own time, without the functions it compiled in turn), from numba's compile events.
 """
 
 from __future__ import annotations
@@ -24,7 +25,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
 PROBE = """
-import json, sys, time
+import collections, json, sys, time
+from numba.core import event
+
+own = collections.Counter()  # s of compilation per function, the functions it compiled in turn left out
+stack = []
+
+
+class Timer(event.Listener):
+    def on_start(self, ev):
+        f = ev.data["dispatcher"].py_func
+        stack.append([f.__module__ + "." + f.__qualname__, time.perf_counter(), 0.0])
+
+    def on_end(self, ev):
+        name, begun, inner = stack.pop()
+        total = time.perf_counter() - begun
+        own[name] += total - inner
+        if stack:
+            stack[-1][2] += total
+
+
+event.register("numba:compile", Timer())
 start = time.perf_counter()
 import gymnasium as gym
 import omni3_gym
@@ -33,11 +54,11 @@ env = gym.make(sys.argv[1])
 env.reset(seed=0)
 env.step(env.action_space.sample())
 done = time.perf_counter()
-print(json.dumps({"import": imported - start, "first_step": done - imported}))
+print(json.dumps({"import": imported - start, "first_step": done - imported, "functions": own.most_common()}))
 """
 
 
-def probe(env_id: str, cache_dir: str) -> dict[str, float]:
+def probe(env_id: str, cache_dir: str) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMNI3_GYM_QUIET="1")
     out = subprocess.run(
         [sys.executable, "-c", PROBE, env_id], env=env, capture_output=True, text=True, check=True
@@ -52,6 +73,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
     parser.add_argument("--warm-repeats", type=int, default=3)
+    parser.add_argument("--functions", type=int, default=0, help="list the N slowest functions to compile per id")
     args = parser.parse_args()
     print(f"machine: {common.machine()}; one core")
     print("| id | import, s | cold first step, s | warm first step, s |")
@@ -65,6 +87,12 @@ def main() -> None:
             f"| {statistics.median(w['first_step'] for w in warm):.2f} |",
             flush=True,
         )
+        if args.functions:
+            compiled = cold["functions"]
+            listed = ", ".join(
+                f"{name.removeprefix('omni3_gym.')} {seconds:.2f}" for name, seconds in compiled[: args.functions]
+            )
+            print(f"|   compiled ({len(compiled)} functions, {sum(s for _, s in compiled):.1f} s): {listed} | | | |")
 
 
 if __name__ == "__main__":

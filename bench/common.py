@@ -52,3 +52,57 @@ def table(headers: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---:" for _ in headers) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+_SPIN = """
+import os, sys, time
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {int(sys.argv[1])})
+start = time.perf_counter()
+x = 0
+for i in range(int(sys.argv[2])):
+    x += i
+print(time.perf_counter() - start)
+"""
+
+
+def _steal_ticks() -> tuple[int, int]:
+    """(steal, total) CPU ticks of the whole machine so far, from /proc/stat; (0, 0) where there is none."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def parallel_ceiling(iterations: int = 20_000_000) -> tuple[float, float]:
+    """What two cores give here: ``(ratio, steal)``.
+
+    ``ratio`` is the work two processes, one pinned to each of the first two CPUs, do per second
+    against one process alone (2.0 on two free cores); ``steal`` is the share of CPU time the
+    hypervisor gave to others while the two ran (``/proc/stat``). A thread-scaling figure can be no
+    better than ``ratio``: on a virtual machine whose two CPUs share one physical core it is near 1.
+    """
+    import subprocess
+    import sys
+
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0, 1]
+    if len(cpus) < 2:
+        return 1.0, 0.0
+
+    def start(cpu: int) -> subprocess.Popen[str]:
+        command = [sys.executable, "-c", _SPIN, str(cpu), str(iterations)]
+        return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+
+    def seconds(process: subprocess.Popen[str]) -> float:
+        out, _ = process.communicate()
+        return float(out.strip())
+
+    alone = seconds(start(cpus[0]))
+    steal0, total0 = _steal_ticks()
+    pair = [start(cpus[0]), start(cpus[1])]
+    both = max(seconds(p) for p in pair)
+    steal1, total1 = _steal_ticks()
+    steal = (steal1 - steal0) / (total1 - total0) if total1 > total0 else 0.0
+    return 2.0 * alone / both, steal

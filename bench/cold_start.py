@@ -1,13 +1,17 @@
 """First use of every environment id: its first ``gym.make(id).reset(); step()`` in a fresh process.
 
 Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3] [--functions N]
+       PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py ...   (another revision, for comparison)
 
 Cold: a subprocess with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), so every
 kernel the id uses compiles, as on a fresh install. Warm: the same with the cache that run left,
 the median of ``--warm-repeats`` runs. Each figure is the time from before ``gym.make`` to after the
 first ``step``; the import of the package is timed apart. Pinned to one core; the ids run one
-after the other. ``--functions N`` also lists, per id, the N functions whose compilation took longest
-(each one's own time, without the functions it compiled in turn), from numba's compile events.
+after the other. The machine's speed drifts by 20-40 % from minute to minute here, so each probe also
+times a fixed pure-Python loop (``reference_loop``, before and after) and the cold figure is given in
+those units too: compare revisions by that column, run alternately. ``--functions N`` also lists, per
+id, the N functions whose compilation took longest (each one's own time, without the functions it
+compiled in turn), from numba's compile events.
 """
 
 from __future__ import annotations
@@ -46,22 +50,38 @@ class Timer(event.Listener):
 
 
 event.register("numba:compile", Timer())
+
+
+def reference_loop():  # a fixed piece of pure-Python work, timed for the machine's speed of the moment
+    begun = time.perf_counter()
+    x = 0
+    for i in range(3_000_000):
+        x += i
+    return time.perf_counter() - begun
+
+
+reference = reference_loop()
 start = time.perf_counter()
 import gymnasium as gym
 import omni3_gym
-imported = time.perf_counter()
+imported, cpu = time.perf_counter(), time.process_time()
 env = gym.make(sys.argv[1])
 env.reset(seed=0)
 env.step(env.action_space.sample())
 done = time.perf_counter()
-print(json.dumps({"import": imported - start, "first_step": done - imported, "functions": own.most_common()}))
+cpu = time.process_time() - cpu
+reference = (reference + reference_loop()) / 2
+result = {"import": imported - start, "first_step": done - imported, "cpu": cpu, "reference": reference}
+print(json.dumps(result | {"functions": own.most_common()}))
 """
 
 
 def probe(env_id: str, cache_dir: str) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMNI3_GYM_QUIET="1")
+    # run from the cache folder: with ``-c`` the working directory comes first on sys.path, and a checkout
+    # there would shadow the one under test (``PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py``)
     out = subprocess.run(
-        [sys.executable, "-c", PROBE, env_id], env=env, capture_output=True, text=True, check=True
+        [sys.executable, "-c", PROBE, env_id], env=env, capture_output=True, text=True, check=True, cwd=cache_dir
     ).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -76,14 +96,15 @@ def main() -> None:
     parser.add_argument("--functions", type=int, default=0, help="list the N slowest functions to compile per id")
     args = parser.parse_args()
     print(f"machine: {common.machine()}; one core")
-    print("| id | import, s | cold first step, s | warm first step, s |")
-    print("|---|---:|---:|---:|")
+    print("| id | import, s | cold first step, s | cold, in reference loops | warm first step, s |")
+    print("|---|---:|---:|---:|---:|")
     for env_id in args.ids:
         with tempfile.TemporaryDirectory(prefix="omni3-numba-cache-") as cache_dir:
             cold = probe(env_id, cache_dir)
             warm = [probe(env_id, cache_dir) for _ in range(args.warm_repeats)]
         print(
             f"| {env_id} | {statistics.median(w['import'] for w in warm):.2f} | {cold['first_step']:.1f} "
+            f"| {cold['first_step'] / cold['reference']:.0f} "
             f"| {statistics.median(w['first_step'] for w in warm):.2f} |",
             flush=True,
         )
@@ -92,7 +113,7 @@ def main() -> None:
             listed = ", ".join(
                 f"{name.removeprefix('omni3_gym.')} {seconds:.2f}" for name, seconds in compiled[: args.functions]
             )
-            print(f"|   compiled ({len(compiled)} functions, {sum(s for _, s in compiled):.1f} s): {listed} | | | |")
+            print(f"|   compiled ({len(compiled)} functions, {sum(s for _, s in compiled):.1f} s): {listed} | | | | |")
 
 
 if __name__ == "__main__":

@@ -242,9 +242,12 @@ def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover 
     return ax, ay, ath
 
 
-@_inline
+@helper
 def _friction_rows(kp, th, h):  # pragma: no cover - compiled
-    """The six friction rows of one substep at heading ``th``, as the tuple ``_friction_sweep`` reads."""
+    """The six friction rows of one substep at heading ``th``, as the tuple ``_friction_sweep`` reads.
+
+    A compiled call rather than inlined: the paired stepper needs it twice, and one copy compiles 0.2 s
+    faster at the same speed of the step (straight-line code, which LLVM inlines itself)."""
     L, x11, x33 = kp[Col.L], kp[Col.x11], kp[Col.x33]
     f1, f2, f3 = kp[Col.wheel_friction], kp[Col.f2], kp[Col.f3]
     inv_r, inv_x, inv_th = kp[Col.inv_r], kp[Col.inv_x11], kp[Col.inv_x33]

@@ -153,6 +153,10 @@ class RobotBatch:
         names = task.term_names
         self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
         self.error_columns = {name: FIRST_TERM + len(names) + k for k, name in enumerate(task.error_names)}
+        # whether splitting the observation (of steps, of resets: a few rows) and the info over the
+        # simulator's threads pays (``in_row_blocks``)
+        self._step_observe_timing, self._reset_observe_timing = kernels.StageTiming(), kernels.StageTiming()
+        self._info_timing = kernels.StageTiming()
 
     @property
     def torque(self) -> np.ndarray:
@@ -198,12 +202,12 @@ class RobotBatch:
         self.simulator.step_inplace(
             self.state, self.command, self._all_rows if active is None else active, self.kernel_table, self.drive_state
         )
-        self._observe(mode)
+        self._observe(mode, self._step_observe_timing)
 
-    def _observe(self, mode: np.ndarray) -> None:
+    def _observe(self, mode: np.ndarray, timing: kernels.StageTiming) -> None:
         """Measure and score the rows ``mode`` names, in blocks of rows on the simulator's threads."""
         kernels.in_row_blocks(
-            self.n, self.simulator.num_threads, lambda lo, hi: self._observe_rows(slice(lo, hi), mode)
+            self.n, self.simulator.num_threads, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), timing
         )
 
     def _observe_rows(self, rows: slice, mode: np.ndarray) -> None:
@@ -261,7 +265,7 @@ class RobotBatch:
             delay_rows(
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
             )
-        self._observe(mode)
+        self._observe(mode, self._reset_observe_timing)
 
     # --- read-outs ---------------------------------------------------------------------------
     @property
@@ -331,7 +335,7 @@ class RobotBatch:
                 wheel_torque[rows], tuple([column[rows] for column in columns]),
             )  # fmt: skip
 
-        kernels.in_row_blocks(n, self.simulator.num_threads, block)
+        kernels.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
         info: dict[str, np.ndarray] = {
             "pose": pose,
             "velocity": velocity,

@@ -30,8 +30,11 @@ function's whole IR at every call site. First use of a configuration compiles in
 from __future__ import annotations
 
 import math
+import statistics
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
@@ -846,15 +849,67 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
-def in_row_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[tuple[int, T]]:
+SPLIT_MIN_HANDOVERS = 10.0
+"""A stage is split into blocks only once it takes longer on one thread than this many hand-overs to a
+worker and back (``handover_seconds``). On the 2-CPU VM of the README a hand-over takes 0.15-0.3 ms, and
+splitting the cheap stages (the info, 0.25 ms at 4,096 rows; go-to-pose's observation, 0.75 ms) made them
+2-3x slower; 0 splits every stage that has ``PARALLEL_MIN_ROWS`` rows per thread."""
+
+TIMED_RUNS = 3
+"""Runs of a stage timed on one thread before deciding (their fastest counts: the first may compile)."""
+
+
+@dataclass
+class StageTiming:
+    """How long one stage of a batch (its physics step, its observation, its info) takes on one thread,
+    for ``in_row_blocks`` to decide whether splitting it pays. Owned by whoever runs the stage."""
+
+    runs: int = 0
+    fastest: float = math.inf
+
+    def worth_splitting(self, threads: int) -> bool:
+        if SPLIT_MIN_HANDOVERS <= 0.0:
+            return True
+        return self.runs >= TIMED_RUNS and self.fastest > SPLIT_MIN_HANDOVERS * handover_seconds(threads)
+
+
+_HANDOVERS: dict[int, float] = {}
+
+
+def handover_seconds(threads: int) -> float:
+    """The median time (s) to hand a no-op to a worker of the pool of ``threads - 1`` and have it back,
+    measured once per process and pool."""
+    if threads not in _HANDOVERS:
+        pool = thread_pool(threads - 1)
+        pool.submit(int).result()  # the workers exist
+        samples = []
+        for _ in range(15):
+            begun = time.perf_counter()
+            pool.submit(int).result()
+            samples.append(time.perf_counter() - begun)
+        _HANDOVERS[threads] = statistics.median(samples)
+    return _HANDOVERS[threads]
+
+
+def in_row_blocks(
+    n: int, threads: int, work: Callable[[int, int], T], timing: StageTiming | None = None
+) -> list[tuple[int, T]]:
     """``work(lo, hi)`` on contiguous blocks of ``n`` rows, one per thread of ``threads``, as
     ``[(lo, result)]``; a single block on this thread where fewer than ``PARALLEL_MIN_ROWS`` rows
-    would fall to each. The compiled kernels release the GIL, so the blocks run at once.
+    would fall to each, or while ``timing`` says the stage is too cheap to split (``StageTiming``).
+    The compiled kernels release the GIL, so the blocks run at once. The result does not depend on
+    the split: every row is computed alike in any block.
 
     The calling thread works the first block itself while the pool's ``threads - 1`` workers take the
-    others: one hand-over fewer per call, and waking a worker costs 0.1-0.4 ms here."""
+    others: one hand-over fewer per call."""
     if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
         return [(0, work(0, n))]
+    if timing is not None and not timing.worth_splitting(threads):
+        begun = time.perf_counter()
+        result = work(0, n)
+        timing.runs += 1
+        timing.fastest = min(timing.fastest, time.perf_counter() - begun)
+        return [(0, result)]
     bounds = [int(b) for b in np.linspace(0, n, threads + 1)]
     pool = thread_pool(threads - 1)
     futures = [pool.submit(work, lo, hi) for lo, hi in zip(bounds[1:-1], bounds[2:], strict=True)]
@@ -867,10 +922,11 @@ def in_row_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[t
 
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads,
-    contact=RIGID,
+    contact=RIGID, timing=None,
 ):  # fmt: skip
     """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows (``in_row_blocks``):
     the same result, bit for bit (a robot's step does not depend on which robot it is paired with).
+    ``timing`` (``StageTiming``, the caller's) keeps the step on one thread while it is too cheap to split.
 
     Validation of the whole batch comes first, as in ``step_batch``; a non-finite result is reported at
     the first offending row.
@@ -887,7 +943,7 @@ def step_batch_threaded(
             active[lo:hi], False,
         )  # fmt: skip
 
-    for lo, (status, index) in in_row_blocks(state.shape[0], threads, block):
+    for lo, (status, index) in in_row_blocks(state.shape[0], threads, block, timing):
         if status != OK:  # NONFINITE_RESULT: a flat index into the block's state, 9 entries a row
             return status, index + lo * 9
     return OK, -1

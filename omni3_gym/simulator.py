@@ -82,7 +82,8 @@ class Simulator:
         motor: ``DCMotorParams`` or a mapping of its fields (the motor drives).
         controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
             ``period`` must be a whole number of substeps.
-        num_threads: threads that step a large batch, each a block of rows; the result does not depend on it.
+        num_threads: threads that step a large batch, each a block of rows, once the step has been timed
+            on one thread as worth splitting (``kernels.in_row_blocks``); the result does not depend on it.
 
     Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
     every robot has the nominal parameters given here.
@@ -221,9 +222,13 @@ class Simulator:
                 self._cache[key] = new_drive_state(n)
             drive_state = self._cache[key]
         if self.num_threads > 1:
+            timing_key = ("timing", n)
+            if timing_key not in self._cache:
+                self._cache[timing_key] = kernels.StageTiming()
             status, index = kernels.step_batch_threaded(
-                table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code
-            )  # type: ignore[call-arg]
+                table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code,
+                self._cache[timing_key],
+            )  # type: ignore[call-arg]  # fmt: skip
         else:
             status, index = kernels.step_batch(
                 table, *self._kernel_args, state, command, drive_state, active, self.contact_code

@@ -1,5 +1,7 @@
 """The compiled fast path against the NumPy reference."""
 
+import time
+
 import numba as nb
 import numpy as np
 import pytest
@@ -129,7 +131,8 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
 
 
 @pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
-def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator):
+def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
+    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)  # split however cheap the step
     rng = np.random.default_rng(5)
     n = 301  # odd, and above the size where the threads start: blocks of 150 and 151 rows
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
@@ -145,3 +148,34 @@ def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator):
     np.testing.assert_array_equal(results[0][0], results[1][0])
     np.testing.assert_array_equal(results[0][1], results[1][1])
     assert not np.array_equal(results[0][0], state)
+
+
+def test_a_stage_is_split_only_once_it_takes_longer_than_the_handovers_it_costs(monkeypatch):
+    """``in_row_blocks`` keeps a stage on the calling thread for its first ``TIMED_RUNS`` runs and then for
+    as long as the fastest of them was cheaper than ``SPLIT_MIN_HANDOVERS`` hand-overs to a worker."""
+    calls: list[tuple[int, int]] = []
+
+    def work(lo: int, hi: int) -> int:
+        calls.append((lo, hi))
+        return hi - lo
+
+    monkeypatch.setattr(kernels, "_HANDOVERS", {2: 1e-3})  # a hand-over of 1 ms
+    cheap = kernels.StageTiming()
+    for _ in range(5):
+        assert kernels.in_row_blocks(200, 2, work, cheap) == [(0, 200)]
+    assert cheap.runs == 5 and cheap.fastest < 10e-3
+    costly = kernels.StageTiming()
+    calls.clear()
+    for _ in range(kernels.TIMED_RUNS):
+        kernels.in_row_blocks(200, 2, lambda lo, hi: (time.sleep(0.012), work(lo, hi))[1], costly)
+    assert calls == [(0, 200)] * kernels.TIMED_RUNS and costly.fastest >= 0.012
+    calls.clear()
+    assert kernels.in_row_blocks(200, 2, work, costly) == [(0, 100), (100, 100)]
+    assert sorted(calls) == [(0, 100), (100, 200)]
+    # without a timing, or with SPLIT_MIN_HANDOVERS = 0, every call with enough rows splits
+    assert len(kernels.in_row_blocks(200, 2, work)) == 2
+    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)
+    assert len(kernels.in_row_blocks(200, 2, work, kernels.StageTiming())) == 2
+    # the hand-over is measured for real when first needed
+    monkeypatch.setattr(kernels, "_HANDOVERS", {})
+    assert 0.0 < kernels.handover_seconds(2) < 0.1

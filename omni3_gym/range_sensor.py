@@ -148,6 +148,13 @@ def scan_one(
 
 
 @helper
+def scan_scratch(beams, capacity):  # pragma: no cover - compiled
+    """The scratch ``scan_row`` takes, once per batch call: ``directions`` (B, 2), ``normals`` (B,) and
+    ``windows`` (capacity, 2) int64, ``capacity`` the obstacle rows of the layout."""
+    return np.empty((beams, 2)), np.empty(beams), np.empty((capacity, 2), dtype=np.int64)
+
+
+@helper
 def scan_row(
     obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, noise_std, dropout, rng_state, i, directions,
     normals, windows, out,
@@ -172,8 +179,7 @@ def scan(
     """Ranges (m) of every row with ``mode[i] != 0`` into ``out`` (N, B), with noise from each row's
     ``rng_state`` (N,) uint64 stream (see the module docstring). ``pose`` (N, >= 3), ``obstacles``
     (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones."""
-    directions, normals = np.empty((out.shape[1], 2)), np.empty(out.shape[1])
-    windows = np.empty((obstacles.shape[1], 2), dtype=np.int64)
+    directions, normals, windows = scan_scratch(out.shape[1], obstacles.shape[1])
     for i in range(pose.shape[0]):
         if mode[i] != 0:
             scan_row(obstacles[i], counts[i], half_arena, pose[i, 0], pose[i, 1], pose[i, 2], first, spacing, wrap,
@@ -205,4 +211,4 @@ def scan_rows(
     return out
 
 
-__all__ = ["NO_HIT", "RangeSensorParams", "scan", "scan_one", "scan_row", "scan_rows"]
+__all__ = ["NO_HIT", "RangeSensorParams", "scan", "scan_one", "scan_row", "scan_rows", "scan_scratch"]

@@ -20,7 +20,7 @@ from omni3_gym import obstacles as geometry
 from omni3_gym.jit import compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams, as_parameters, is_real_number
-from omni3_gym.range_sensor import RangeSensorParams, scan_row
+from omni3_gym.range_sensor import RangeSensorParams, scan_row, scan_scratch
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     OBSERVATION_LIMIT,
@@ -103,8 +103,7 @@ def navigation_kernel(
     dropout, contact_mode, obs, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    directions, normals = np.empty((beams, 2)), np.empty(beams)
-    windows = np.empty((obstacles.shape[1], 2), dtype=np.int64)
+    directions, normals, windows = scan_scratch(beams, obstacles.shape[1])
     n_terms = weights.shape[0]
     e0 = FIRST_TERM + n_terms
     for i in range(state.shape[0]):

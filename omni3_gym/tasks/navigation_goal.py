@@ -21,7 +21,7 @@ from omni3_gym import obstacles as geometry
 from omni3_gym.jit import compiled, helper
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
-from omni3_gym.range_sensor import scan_row
+from omni3_gym.range_sensor import scan_row, scan_scratch
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     OBSERVATION_LIMIT,
@@ -63,8 +63,7 @@ def navigation_goal_kernel(
     half_arena, radius, first, spacing, wrap, max_range, noise_std, dropout, observation, achieved, desired, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    directions, normals = np.empty((beams, 2)), np.empty(beams)
-    windows = np.empty((obstacles.shape[1], 2), dtype=np.int64)
+    directions, normals, windows = scan_scratch(beams, obstacles.shape[1])
     k0 = POSE_SIZE + MOTION_SIZE
     for i in range(state.shape[0]):
         if mode[i] == SKIP:

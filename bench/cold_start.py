@@ -8,7 +8,7 @@ kernel the id uses compiles, as on a fresh install. Warm: the same with the cach
 the median of ``--warm-repeats`` runs. Each figure is the time from before ``gym.make`` to after the
 first ``step``; the import of the package is timed apart. Pinned to one core; the ids run one
 after the other. The machine's speed drifts by 20-40 % from minute to minute here, so each probe also
-times a fixed pure-Python loop (``reference_loop``, before and after) and the cold figure is given in
+times a fixed pure-Python loop (``common.REFERENCE_LOOP``, before and after) and the cold figure is given in
 those units too: compare revisions by that column, run alternately. ``--functions N`` also lists, per
 id, the N functions whose compilation took longest (each one's own time, without the functions it
 compiled in turn), from numba's compile events.
@@ -50,16 +50,7 @@ class Timer(event.Listener):
 
 
 event.register("numba:compile", Timer())
-
-
-def reference_loop():  # a fixed piece of pure-Python work, timed for the machine's speed of the moment
-    begun = time.perf_counter()
-    x = 0
-    for i in range(3_000_000):
-        x += i
-    return time.perf_counter() - begun
-
-
+REFERENCE_LOOP
 reference = reference_loop()
 start = time.perf_counter()
 import gymnasium as gym
@@ -73,7 +64,7 @@ cpu = time.process_time() - cpu
 reference = (reference + reference_loop()) / 2
 result = {"import": imported - start, "first_step": done - imported, "cpu": cpu, "reference": reference}
 print(json.dumps(result | {"functions": own.most_common()}))
-"""
+""".replace("REFERENCE_LOOP", common.REFERENCE_LOOP)
 
 
 def probe(env_id: str, cache_dir: str) -> dict:

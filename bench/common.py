@@ -54,16 +54,28 @@ def table(headers: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-_SPIN = """
+REFERENCE_LOOP = """
+def reference_loop(iterations=3_000_000):
+    # a fixed piece of pure-Python work: its time is the machine's speed of the moment
+    begun = time.perf_counter()
+    x = 0
+    for i in range(iterations):
+        x += i
+    return time.perf_counter() - begun
+"""
+"""Source of ``reference_loop(iterations)`` for the scripts the benchmarks run in subprocesses (needs ``time``)."""
+
+_SPIN = (
+    """
 import os, sys, time
 if hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {int(sys.argv[1])})
-start = time.perf_counter()
-x = 0
-for i in range(int(sys.argv[2])):
-    x += i
-print(time.perf_counter() - start)
 """
+    + REFERENCE_LOOP
+    + """
+print(reference_loop(int(sys.argv[2])))
+"""
+)
 
 
 def _steal_ticks() -> tuple[int, int]:

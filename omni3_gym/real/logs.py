@@ -14,10 +14,13 @@ Conventions of ``RobotinoRun``:
   the tests);
 - the camera pose in m and rad, in the world frame of the run's start: its origin is the marker's mean
   position over the samples before the wheels first turn (the robot stands still there, so the mean
-  only averages the camera's noise), its x axis the robot's x axis then. The image's axes (x right,
-  y down in pixels of ``PIXEL_SIZE``) and its angle (degrees from image x towards image y) keep the
-  robot's sense of rotation, and the marker's zero points along the robot's -y axis
-  (``MARKER_HEADING_OFFSET``, measured on the direction runs by ``bench/real_robot.py``).
+  only averages the camera's noise), its x axis the robot's x axis then, its z axis up. The camera looks
+  down, so its image (x right, y down, pixels of ``PIXEL_SIZE``) is the floor seen from below: the floor's
+  frame is (image x, -image y). The marker's image angle (degrees) turns with the robot, and the robot's
+  heading is that angle plus ``MARKER_HEADING_OFFSET``. Both are the logger's own: its local displacement
+  increments (the ``dx``, ``dy`` columns, mm in the robot frame) are the image displacements in this
+  frame turned by the heading (checked by the tests). Taking the image's y as the floor's would mirror
+  the tracks: they would bend against the heading's turn.
 """
 
 from __future__ import annotations
@@ -53,8 +56,8 @@ PIXEL_SIZE = (1.8404619693756104e-3, 1.8371639251708984e-3)
 PIXEL_STD = (1.0812343098223209e-2, 1.1892857961356640e-2)
 """The camera's position noise, pixels along x and y (``camera_params.json``)."""
 
-MARKER_HEADING_OFFSET = -math.pi / 2
-"""rad: the robot's heading is the marker's image angle plus this."""
+MARKER_HEADING_OFFSET = math.pi / 2
+"""rad: the robot's heading in the floor's frame (image x, -image y) is the marker's image angle plus this."""
 
 SPEED_SAMPLE_STEP = 2.8274
 """rad/s: the logged motor speeds come in multiples of about this (their quantisation)."""
@@ -211,7 +214,7 @@ def motor_to_body(motor_speed: np.ndarray) -> np.ndarray:
 
 def _camera_pose(camera: np.ndarray, start: int) -> np.ndarray:
     x = camera[:, 0] * PIXEL_SIZE[0]
-    y = camera[:, 1] * PIXEL_SIZE[1]
+    y = -camera[:, 1] * PIXEL_SIZE[1]  # the image's y points down the floor's: the camera looks down
     heading = np.unwrap(np.radians(camera[:, 2])) + MARKER_HEADING_OFFSET
     still = slice(0, max(1, start))
     x0, y0 = float(np.mean(x[still])), float(np.mean(y[still]))

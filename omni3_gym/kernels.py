@@ -657,17 +657,25 @@ def _make_stepper(code: int, integrator: int, drive: int):
 
 
 @helper
-def _traction_row(lam, bound, eps_h, inv_w, w, jx, jy, xd, yd, thd, body):  # pragma: no cover - compiled
+def _traction_row(lam, bound, eps_h, inv_w, w, jx, jy, lever, xd, yd, thd, body):  # pragma: no cover - compiled
     """One wheel's traction row: the impulse ``lam`` (N·s) moved to where ``g - eps_h lam = 0`` (``g`` the
     slip velocity ``r w - u``, m/s, ``eps_h`` the compliance over h), projected on [-bound, bound], and
-    applied to the body along (jx, jy, -L) and to the wheel speed ``w`` as ``-r lam``. ``inv_w`` =
-    1 / (D M^-1 D^T + eps_h); ``body`` = (r, L, 1/m, 1/Iz, r/I). Returns the new impulse, the velocities
+    applied to the body along (jx, jy, -lever) and to the wheel speed ``w`` as ``-r lam``. ``inv_w`` =
+    1 / (D M^-1 D^T + eps_h); ``body`` = (r, 1/m, 1/Iz, r/I). Returns the new impulse, the velocities
     (xd, yd, thd), the wheel speed and |change|."""
-    r, L, inv_m, inv_iz, r_over_i = body
-    g = r * w - (jx * xd + jy * yd - L * thd)
+    r, inv_m, inv_iz, r_over_i = body
+    g = r * w - (jx * xd + jy * yd - lever * thd)
     new = _clip(lam + (g - eps_h * lam) * inv_w, bound)
     d = new - lam
-    return new, xd + jx * inv_m * d, yd + jy * inv_m * d, thd - L * inv_iz * d, w - r_over_i * d, abs(d)
+    return new, xd + jx * inv_m * d, yd + jy * inv_m * d, thd - lever * inv_iz * d, w - r_over_i * d, abs(d)
+
+
+@helper
+def _turned_row(kp, k, jx, jy):  # pragma: no cover - compiled
+    """Wheel k's row of eq. 2.7, (jx, jy, lever), with its drive direction turned by its misalignment:
+    the direction (jx, jy) rotated, the lever arm ``L cos d_k``; eq. 2.7's own row at zero, to the bit."""
+    c, s = kp[Col.misalignment_cos_1 + k], kp[Col.misalignment_sin_1 + k]
+    return c * jx - s * jy, s * jx + c * jy, kp[Col.L] * c
 
 
 @helper
@@ -688,10 +696,11 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
 
     The torques act first; then one projected Gauss-Seidel solve finds every impulse of the substep at
     once: per wheel, the traction (``g_k = r psi_dot_k - u_k`` the slip velocity, ``u_k`` the row of
-    eq. 2.7, the force ``C g / v_ref`` with ``v_ref = max(|r psi_dot|, |u|, v0)`` taken at the substep's
-    start, bounded by ``traction_limit``) and the wheel's Coulomb friction (bounded by ``h f1``); on the
-    body, eq. 2.13's translation and yaw friction (``implicit``/``implicit_isotropic``; ``none`` leaves
-    them out). Returns the new ``q`` and ``w``.
+    eq. 2.7 with the wheel's misalignment (``_turned_row``), the force ``C g / v_ref`` with
+    ``v_ref = max(|r psi_dot|, |v_c|, v0)`` taken at the substep's start, ``v_c`` the contact's velocity
+    over the ground, bounded by ``traction_limit``)
+    and the wheel's Coulomb friction (bounded by ``h f1``); on the body, eq. 2.13's translation and yaw
+    friction (``implicit``/``implicit_isotropic``; ``none`` leaves them out). Returns the new ``q`` and ``w``.
     """
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     w1, w2, w3 = w
@@ -699,20 +708,35 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     spin = kp[Col.spin_inertia]
     inv_m, inv_iz, inv_i = 1.0 / kp[Col.mass], 1.0 / kp[Col.yaw_inertia], 1.0 / spin
     j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
-    # compliance of each traction row over h, from the speeds at the substep's start (before the torques)
-    u1, u2, u3 = j11 * xd + j12 * yd - L * thd, j21 * xd + j22 * yd - L * thd, j31 * xd + j32 * yd - L * thd
+    # the speed of each wheel's contact over the ground, v + omega x p_k = v - omega L (eq. 2.7's direction)
+    spin_l = thd * L
+    v1 = math.hypot(xd - spin_l * j11, yd - spin_l * j12)
+    v2 = math.hypot(xd - spin_l * j21, yd - spin_l * j22)
+    v3 = math.hypot(xd - spin_l * j31, yd - spin_l * j32)
+    j11, j12, l1 = _turned_row(kp, 0, j11, j12)
+    j21, j22, l2 = _turned_row(kp, 1, j21, j22)
+    j31, j32, l3 = _turned_row(kp, 2, j31, j32)
+    # compliance of each traction row over h, from the speeds at the substep's start (before the torques):
+    # the slip is taken over the contact's speed, which a translation gives every wheel alike, not over
+    # its component along the wheel (a wheel rolling across its rollers would slip more for the same force)
     floor, stiffness = kp[Col.slip_speed_floor], kp[Col.slip_stiffness]
     # each wheel's stiffness and traction limit scale with its share of the weight
     n1, n2, n3 = kp[Col.load_share_1], kp[Col.load_share_2], kp[Col.load_share_3]
-    e1 = max(abs(r * w1), abs(u1), floor) / (stiffness * n1 * h)
-    e2 = max(abs(r * w2), abs(u2), floor) / (stiffness * n2 * h)
-    e3 = max(abs(r * w3), abs(u3), floor) / (stiffness * n3 * h)
+    e1 = max(abs(r * w1), v1, floor) / (stiffness * n1 * h)
+    e2 = max(abs(r * w2), v2, floor) / (stiffness * n2 * h)
+    e3 = max(abs(r * w3), v3, floor) / (stiffness * n3 * h)
     w1 += h * t1 * inv_i
     w2 += h * t2 * inv_i
     w3 += h * t3 * inv_i
     r_over_i = r * inv_i
-    inv_eff = r * r_over_i + inv_m + L * L * inv_iz  # D_k M^-1 D_k^T, the same for the three wheels
-    body = (r, L, inv_m, inv_iz, r_over_i)
+    spin_and_mass = r * r_over_i + inv_m
+    # D_k M^-1 D_k^T, the same for the three wheels unless they are misaligned
+    inv_eff1, inv_eff2, inv_eff3 = (
+        spin_and_mass + l1 * l1 * inv_iz,
+        spin_and_mass + l2 * l2 * inv_iz,
+        spin_and_mass + l3 * l3 * inv_iz,
+    )
+    body = (r, inv_m, inv_iz, r_over_i)
     bound = h * kp[Col.traction_limit]  # of an evenly loaded wheel
     spin_bound, move_bound, yaw_bound = h * kp[Col.wheel_friction], h * kp[Col.f2], h * kp[Col.f3]
     friction = code == IMPLICIT or code == IMPLICIT_ISO  # none: no friction anywhere
@@ -722,13 +746,13 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     for _ in range(iterations):
         # traction: the impulse lam acts on the body along (j_k1, j_k2, -L) and on the wheel as -r lam
         a1, xd, yd, thd, w1, c1 = _traction_row(
-            a1, bound * n1, e1, 1.0 / (inv_eff + e1), w1, j11, j12, xd, yd, thd, body
+            a1, bound * n1, e1, 1.0 / (inv_eff1 + e1), w1, j11, j12, l1, xd, yd, thd, body
         )
         a2, xd, yd, thd, w2, c2 = _traction_row(
-            a2, bound * n2, e2, 1.0 / (inv_eff + e2), w2, j21, j22, xd, yd, thd, body
+            a2, bound * n2, e2, 1.0 / (inv_eff2 + e2), w2, j21, j22, l2, xd, yd, thd, body
         )
         a3, xd, yd, thd, w3, c3 = _traction_row(
-            a3, bound * n3, e3, 1.0 / (inv_eff + e3), w3, j31, j32, xd, yd, thd, body
+            a3, bound * n3, e3, 1.0 / (inv_eff3 + e3), w3, j31, j32, l3, xd, yd, thd, body
         )
         change = max(c1, c2, c3)
         if friction:

@@ -84,6 +84,16 @@ _NONNEGATIVE_FIELDS = ("f1", "f2", "f3", "traction_limit")
 
 CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
 
+MISALIGNMENTS = ("misalignment_1", "misalignment_2", "misalignment_3")
+"""The slip contact's wheel misalignments, rad: each wheel's drive direction turned (anticlockwise seen
+from above) from eq. 2.7's."""
+
+SIGNED_COLUMNS = ("load_offset_x", "load_offset_y", *MISALIGNMENTS)
+"""The parameters that may be negative (offsets and angles); every other one is >= 0."""
+
+MISALIGNMENT_LIMIT = 0.5
+"""rad: the largest misalignment ``RobotParams`` accepts (about 29°)."""
+
 WHEEL_POSITIONS = ((0.5, math.sqrt(3.0) / 2.0), (-1.0, 0.0), (0.5, -math.sqrt(3.0) / 2.0))
 """Each wheel's position in the robot frame, in units of L: the wheel k whose row of eq. 2.7 it is."""
 
@@ -99,13 +109,17 @@ def wheel_load_shares(offset_x: Any, offset_y: Any, L: Any) -> tuple[Any, Any, A
 - ``rigid``: the seed's model, no slip: ``r psi_dot = J q2_dot`` holds exactly (eq. 2.7), the wheel
   speeds follow from the body's velocity.
 - ``slip``: each wheel spins on its own, and the ground pushes it along its drive direction with a
-  traction force ``F = C kappa`` of the slip ratio ``kappa = (r psi_dot - u) / max(|r psi_dot|, |u|, v0)``
-  (``u`` the ground speed of eq. 2.7's row, ``C`` = ``slip_stiffness``, ``v0`` = ``slip_speed_floor``),
+  traction force ``F = C kappa`` of the slip ratio ``kappa = (r psi_dot - u) / max(|r psi_dot|, |v_c|, v0)``
+  (``u`` the ground speed of eq. 2.7's row, ``v_c`` the wheel's contact's velocity over the ground, the
+  same for the three wheels of a translating robot, ``C`` = ``slip_stiffness``, ``v0`` = ``slip_speed_floor``),
   limited to ``traction_limit`` (``mu N``). Both are per wheel of an evenly loaded robot: each wheel's
   are scaled by its share of the weight, ``3 N_k / (m g) = 1 + 2 c . p_k / L²`` for a weight acting at
   ``c = (load_offset_x, load_offset_y)`` (statics of a tripod; ``p_k`` the wheel's position). ``rigid``
   is its limit as ``C`` and the limit grow without bound; ``traction_limit = 0`` lifts the wheels off
-  the ground.
+  the ground. A wheel may also be misaligned (``misalignment_k``, rad): its drive direction, along which
+  it rolls and pushes, is eq. 2.7's turned by that angle about the vertical, so that its row of eq. 2.7
+  becomes ``(-sin(theta + a_k + d_k), cos(theta + a_k + d_k), -L cos d_k)``. Unequal misalignments turn
+  a robot whose wheels drive a straight line, as a real robot's slightly skewed or worn wheels do.
 """
 
 
@@ -136,6 +150,9 @@ class RobotParams:
     slip_speed_floor: float = 0.01  # m/s, the speed below which the slip ratio is taken over this speed
     load_offset_x: float = 0.0  # m, robot frame: where the weight acts, which shares it among the wheels
     load_offset_y: float = 0.0  # m, robot frame
+    misalignment_1: float = 0.0  # rad, wheel 1's drive direction turned about the vertical (slip contact)
+    misalignment_2: float = 0.0  # rad, wheel 2's
+    misalignment_3: float = 0.0  # rad, wheel 3's
 
     def __post_init__(self) -> None:
         _validate_numbers(self, _POSITIVE_FIELDS, _NONNEGATIVE_FIELDS)
@@ -143,11 +160,24 @@ class RobotParams:
             raise ValueError(f"RobotParams.friction must be one of {sorted(FRICTION_MODELS)}, got {self.friction!r}")
         if self.contact not in CONTACT_MODELS:
             raise ValueError(f"RobotParams.contact must be one of {sorted(CONTACT_MODELS)}, got {self.contact!r}")
-        for name in ("load_offset_x", "load_offset_y"):
+        for name in ("load_offset_x", "load_offset_y") + MISALIGNMENTS:
             value = getattr(self, name)
+            unit = "rad" if name in MISALIGNMENTS else "m"
             if not is_real_number(value) or not math.isfinite(value):
-                raise ValueError(f"RobotParams.{name} must be a finite number (m), got {value!r}")
+                raise ValueError(f"RobotParams.{name} must be a finite number ({unit}), got {value!r}")
             object.__setattr__(self, name, float(value))
+        for name in MISALIGNMENTS:
+            value = getattr(self, name)
+            if abs(value) > MISALIGNMENT_LIMIT:
+                raise ValueError(
+                    f"RobotParams.{name} = {value} rad turns the wheel more than {MISALIGNMENT_LIMIT} rad from "
+                    "its drive direction; a misalignment is a small angle"
+                )
+            if value != 0.0 and self.contact != "slip":
+                raise ValueError(
+                    f"RobotParams.{name} = {value} rad needs contact='slip': the rigid contact keeps eq. 2.7's "
+                    "wheel directions exactly"
+                )
         shares = wheel_load_shares(self.load_offset_x, self.load_offset_y, self.L)
         if min(shares) <= 0.0:
             raise ValueError(
@@ -402,6 +432,13 @@ DERIVED_COLUMNS: tuple[str, ...] = (
     "load_share_1",
     "load_share_2",
     "load_share_3",
+    # the slip contact's wheel drive directions: cos and sin of each misalignment
+    "misalignment_cos_1",
+    "misalignment_cos_2",
+    "misalignment_cos_3",
+    "misalignment_sin_1",
+    "misalignment_sin_2",
+    "misalignment_sin_3",
 )
 """Columns computed from the others by ``derive_columns``, never drawn or set (``L``, ``f2``,
 ``f3`` and ``friction_velocity`` are base parameters kept here only for their place in memory)."""
@@ -492,6 +529,9 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
     table[:, Col.viscous_per_rate] = efficiency * gear**2 * table[:, Col.viscous_friction]  # eta G² b
     shares = wheel_load_shares(table[:, Col.load_offset_x], table[:, Col.load_offset_y], L)
     table[:, Col.load_share_1], table[:, Col.load_share_2], table[:, Col.load_share_3] = shares
+    for k, name in enumerate(MISALIGNMENTS, start=1):
+        table[:, Col[f"misalignment_cos_{k}"]] = np.cos(table[:, Col[name]])
+        table[:, Col[f"misalignment_sin_{k}"]] = np.sin(table[:, Col[name]])
 
 
 def kernel_row(params: RobotParams) -> np.ndarray:

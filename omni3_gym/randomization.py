@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, derive_columns
+from omni3_gym.params import COLUMN_GROUP, SIGNED_COLUMNS, Col, ParameterSet, derive_columns
 
 INTEGER_COLUMNS = frozenset({"action_delay", "observation_delay", "encoder_ticks"})
 KINDS = ("scale", "log_scale", "range")
@@ -127,8 +127,11 @@ class Randomization:
             raise ValueError(f"randomize[{name!r}][{kind!r}] must be finite with low <= high, got {bounds!r}")
         if kind != "range" and low <= 0.0:
             raise ValueError(f"randomize[{name!r}][{kind!r}] factors must be > 0, got {bounds!r}")
-        if kind == "range" and low < 0.0:
-            raise ValueError(f"randomize[{name!r}]['range'] must be >= 0 (every parameter is), got {bounds!r}")
+        if kind == "range" and low < 0.0 and name not in SIGNED_COLUMNS:
+            raise ValueError(
+                f"randomize[{name!r}]['range'] must be >= 0 (only {', '.join(SIGNED_COLUMNS)} may be negative), "
+                f"got {bounds!r}"
+            )
         if name in INTEGER_COLUMNS and (kind != "range" or low != int(low) or high != int(high)):
             raise ValueError(f"randomize[{name!r}] draws whole numbers: give {{'range': (lo, hi)}} with integers")
         return Distribution(name, kind, low, high)

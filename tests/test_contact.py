@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from omni3_gym import kinematics
-from omni3_gym.params import ROBOTINO, Col, DCMotorParams
+from omni3_gym.params import MISALIGNMENTS, ROBOTINO, WHEEL_POSITIONS, Col, DCMotorParams
 from omni3_gym.simulator import Simulator
 
 
@@ -75,8 +75,9 @@ def test_lifted_dc_motor_reaches_its_no_load_speed():
 
 def test_steady_slip_ratio_follows_the_traction_law():
     """Driving along +x at a held wheel speed against isotropic body friction f2 (wheel friction off):
-    wheels 1 and 3 each push f2 / sqrt(3), so the slip ratio is f2 / (sqrt(3) C) and the body moves at
-    (2 / sqrt(3)) r psi_dot_set (1 - f2 / (sqrt(3) C))."""
+    wheels 1 and 3 each push f2 / sqrt(3), so the slip ratio is kappa = f2 / (sqrt(3) C), taken over the
+    contact's speed v, the body's: r psi_dot - (sqrt(3) / 2) v = kappa v, so the body moves at
+    v = r psi_dot / (sqrt(3) / 2 + kappa), short of the no-slip (2 / sqrt(3)) r psi_dot."""
     f2, stiffness = 20.0, 150.0
     robot = ROBOTINO.replace(
         contact="slip", slip_stiffness=stiffness, traction_limit=1e3, friction="implicit_isotropic", f1=0.0, f2=f2
@@ -87,9 +88,52 @@ def test_steady_slip_ratio_follows_the_traction_law():
     state, rates = _drive(sim, 4.0, lambda k: command)
     np.testing.assert_allclose(rates, command[0], atol=1e-6)
     slip_ratio = f2 / (math.sqrt(3.0) * stiffness)
-    expected = 2.0 / math.sqrt(3.0) * robot.r * wheel_set * (1.0 - slip_ratio)
+    expected = robot.r * wheel_set / (math.sqrt(3.0) / 2.0 + slip_ratio)
     assert state[3] == pytest.approx(expected, rel=1e-6)
     assert abs(state[4]) < 1e-9 and abs(state[5]) < 1e-9
+
+
+def _misaligned_body_jacobian(robot):
+    """(3, 3): eq. 2.4's rows in the robot frame with each wheel's drive direction turned by its
+    misalignment, written out from the wheel geometry (``params.WHEEL_POSITIONS``)."""
+    rows = []
+    for (px, py), name in zip(WHEEL_POSITIONS, MISALIGNMENTS, strict=True):
+        # eq. 2.7's direction of wheel k is its position turned by -90 degrees: (py, -px)
+        angle = math.atan2(-px, py) + getattr(robot, name)
+        rows.append([math.cos(angle), math.sin(angle), -robot.L * math.cos(getattr(robot, name))])
+    return np.array(rows)
+
+
+def test_stiff_misaligned_wheels_roll_along_their_turned_directions():
+    """No friction anywhere and a stiff traction: held wheel speeds that would drive the aligned robot
+    straight along +y turn the misaligned one, whose steady twist solves the turned rows of eq. 2.4
+    (to the stiffness's slip) and differs from eq. 2.4's own solution by its yaw rate."""
+    robot = ROBOTINO.replace(
+        contact="slip", friction="none", slip_stiffness=1e6, traction_limit=1e6,
+        misalignment_1=0.05, misalignment_2=-0.02, misalignment_3=-0.03,
+    )  # fmt: skip
+    sim = _simulator(robot, 2.5e-3, actuator="wheel_velocity", motor={"coulomb_friction": 0.0})
+    command = kinematics.wheel_speeds_from_body(ROBOTINO, np.array([0.0, 0.3, 0.0]))[None]
+    state, rates = _drive(sim, 2.0, lambda k: command)
+    np.testing.assert_allclose(rates, command[0], atol=1e-6)
+    twist = kinematics.world_to_body(state[2], state[3:6])
+    expected = np.linalg.solve(_misaligned_body_jacobian(robot), robot.r * rates)
+    # m/s: a substep takes its rows at its start's heading, which turns by h omega, so O(h omega v) = 4e-5
+    np.testing.assert_allclose(twist, expected, atol=1e-4)
+    assert abs(twist[2]) > 0.05  # rad/s: it turns, where the aligned robot would not
+    aligned = ROBOTINO.replace(contact="slip", friction="none", slip_stiffness=1e6, traction_limit=1e6)
+    state, _ = _drive(_simulator(aligned, 2.5e-3, actuator="wheel_velocity", motor={"coulomb_friction": 0.0}),
+                      2.0, lambda k: command)  # fmt: skip
+    np.testing.assert_allclose(kinematics.world_to_body(state[2], state[3:6]), [0.0, 0.3, 0.0], atol=1e-5)
+
+
+def test_misalignment_errors_name_the_fix():
+    with pytest.raises(ValueError, match="misalignment_2 = 0.01 rad needs contact='slip'"):
+        ROBOTINO.replace(misalignment_2=0.01)
+    with pytest.raises(ValueError, match="misalignment_1 = 0.6 rad turns the wheel more than 0.5 rad"):
+        ROBOTINO.replace(contact="slip", misalignment_1=0.6)
+    with pytest.raises(ValueError, match=r"misalignment_3 must be a finite number \(rad\)"):
+        ROBOTINO.replace(contact="slip", misalignment_3=float("nan"))
 
 
 def test_slip_contact_errors_name_the_fix():

@@ -107,6 +107,21 @@ def test_every_parameter_name_is_accepted_and_bad_specs_are_named():
         ValueError, match=r"randomize\['m2'\] reaches 0.0, which is invalid: RobotParams.m2 must be > 0"
     ):
         gym.make("Omni3GoToPose-v0", randomize={"m2": {"range": (0.0, 5.0)}})
+    with pytest.raises(ValueError, match=r"randomize\['f2'\]\['range'\] must be >= 0"):
+        Randomization({"f2": {"range": (-1.0, 1.0)}})
+
+
+def test_signed_parameters_draw_both_signs_where_their_contact_takes_them():
+    """Offsets and misalignments are signed: a range across zero is drawn as given under the slip
+    contact, and a misalignment is refused on the rigid contact, which keeps eq. 2.7's directions."""
+    spec = {"misalignment_2": {"range": (-0.02, 0.02)}, "load_offset_y": {"range": (-0.01, 0.01)}}
+    slipping = ParameterSet(robot=ROBOTINO.replace(contact="slip"))
+    Randomization(spec).check(slipping)
+    rng = np.random.default_rng(0)
+    draws = np.array([Randomization(spec).distributions["misalignment_2"].draw(rng, 0.0) for _ in range(2000)])
+    assert draws.min() < -0.015 and draws.max() > 0.015 and np.all(np.abs(draws) <= 0.02)
+    with pytest.raises(ValueError, match=r"randomize\['misalignment_2'\] reaches -0.02.*needs contact='slip'"):
+        Randomization(spec).check(ParameterSet())
 
 
 def test_nominal_row_holds_every_group():

@@ -26,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from omni3_gym.params import MISALIGNMENTS  # noqa: E402
 from omni3_gym.real import calibrate as cal  # noqa: E402
 from omni3_gym.real import identify, validate  # noqa: E402
 from omni3_gym.real.logs import motor_to_body  # noqa: E402
@@ -191,9 +192,10 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
                 s.surface,
                 f"{len(s.fitting)} / {len(s.held)}",
                 _percent(f["current_error"]),
-                _percent(f["motor_speed_error_slip"]),
+                f"{_percent(f['motor_speed_error_slip'])} ({_percent(f['motor_speed_spread'])})",
                 f"{_percent(f['body_speed_error_slip'])} ({_percent(f['body_speed_error_rigid'])})",
                 f"{_percent(f['final_position_error_slip'])} ({_percent(f['final_position_error_rigid'])})",
+                f"{f['yaw_rate_rms_error_slip']:.3f} ({f['yaw_rate_rms_error_rigid']:.3f}; {f['yaw_rate_rms']:.3f})",
             ]
         )
     held_table = common.table(
@@ -201,9 +203,10 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             "surface",
             "runs fit / held out",
             "steady current",
-            "motor speed (RMS / setpoint RMS)",
+            "motor speed (RMS / setpoint RMS; the log's own spread)",
             "ground speed, slip (no slip)",
             "final position / distance, slip (no slip)",
+            "yaw rate RMS error, rad/s, slip (no slip; the logged RMS)",
         ],
         held_rows,
     )
@@ -215,7 +218,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         ratio = (r.f2 / math.sqrt(3)) / slip.slip_stiffness
         parameter_rows.append(
             [s.surface, LAW_LABELS[s.law], f"{r.f1:.3f}", f"{r.f2:.2f}", f"{slip.slip_stiffness:.1f}", f"{ratio:.3f}",
-             f"({1000 * slip.load_offset_x:.1f}, {1000 * slip.load_offset_y:.1f})"]
+             f"({1000 * slip.load_offset_x:.1f}, {1000 * slip.load_offset_y:.1f})",
+             ", ".join(f"{1000 * getattr(slip, name):.0f}" for name in MISALIGNMENTS), f"{slip.f3:.2f}"]
         )  # fmt: skip
     parameter_table = common.table(
         [
@@ -226,6 +230,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             "slip stiffness C (N)",
             "slip ratio at f2 / sqrt(3)",
             "load offset (mm)",
+            "wheel misalignments (mrad)",
+            "yaw friction f3 (N·m)",
         ],
         parameter_rows,
     )
@@ -247,6 +253,7 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
     speed_low, speed_high = min(a[0] for a in air), max(a[0] for a in air)
     ground_low, ground_high = np.percentile(ground, [5, 95])
     sample = float(np.median(np.diff(next(iter(result.motor_runs.values())).t)))
+    max_yaw = max(float(np.max(np.abs(identify.measured_yaw_rates(s.fitting + s.held)))) for s in surfaces.values())
     text = f"""# The model against a real Robotino
 
 Written by `python bench/real_robot.py` in {seconds:.0f} s on {common.machine()} (one core), from the logs in
@@ -263,13 +270,16 @@ differences in the same batch). The stages (`omni3_gym.real.calibrate`):
 1. friction per surface, from the steady motor currents (mean over each run's second half);
 2. the speed controller, shared by the surfaces, from the steady motor speeds;
 3. the motor, from the step tests, wheels lifted;
-4. the slip contact per surface, its stiffness and where the weight acts (which shares the traction among
-   the wheels), from the camera's speed over the ground.
+4. the slip contact per surface: its stiffness, where the weight acts (which shares the traction among
+   the wheels), the wheels' misalignment (the part that sums to zero: a turn of all three alike only
+   turns the robot's frame) and the yaw friction, from the camera's speed over the ground and its yaw rate.
 
 ## Held-out errors
 
 Medians over the held-out runs. Steady current: |i_model − i_logged| / |i_logged| over the three motors, for the
-law kept. Motor speed: RMS over the run of logged − model speed, over the RMS of the setpoints. Ground speed:
+law kept. Motor speed: RMS over the run of logged − model speed, over the RMS of the setpoints; in brackets
+the logged speeds' own RMS about their mean over the second half, on the same scale, which no model of the
+speed can remove (the sensor's 2.8 rad/s steps and ripple; at the table's 0.1 m/s it exceeds 5 %). Ground speed:
 the camera's speed over the run's second half against the model's. Final position: the distance between the
 camera's last position and the model's, over the distance the camera saw the robot travel.
 
@@ -321,8 +331,19 @@ Replayed with the wheels lifted (the slip contact with no traction), the model f
 
 ![trajectories]({figures["trajectories"]})
 
-Not modelled: the robot's yaw drift (up to 0.1 rad/s, varying with the direction of motion) and the scatter
-of its direction of travel around the command; they dominate the final-position errors.
+## Heading drift
+
+A robot driven straight turns: the camera's heading drifts at up to {max_yaw:.2f} rad/s, in proportion to the
+speed and varying with the direction of motion. On the table the drift is in the wheel speeds themselves: the
+encoders' speeds, through eq. 2.4, turn the robot as the camera does (their per-wheel errors, from the speed
+controller's proportional loop against each wheel's own friction, do not sum to zero). On the carpets more of
+it is the ground's: the slip contact's misalignment and weight offset make the model turn with it. The
+yaw-rate column of the held-out table scores that, against a model that keeps its heading (the logged RMS).
+Two conventions matter here. The slip ratio is taken over the contact's speed over the ground, which a
+translation gives the three wheels alike: taken over each wheel's own component, the slip of a wheel that
+rolls mostly across its rollers is overstated, and the model turns against the wheels. And the camera's
+image is the floor seen from below (`omni3_gym.real.logs`): read as seen from above, the tracks bend against
+the heading's turn.
 """
     (out / "real_robot_report.md").write_text(text)
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from omni3_gym import kinematics
-from omni3_gym.params import ROBOTINO, ParameterSet
+from omni3_gym.params import MISALIGNMENTS, ROBOTINO, ParameterSet
 from omni3_gym.real import (
     LogFormatError,
     RobotinoRun,
@@ -55,18 +55,41 @@ def test_camera_pose_is_metres_and_radians_in_the_start_frame():
     still = slice(0, run.start_index)
     assert run.start_index > 0 and np.all(run.motor_speed[still] == 0.0)
     np.testing.assert_allclose(run.pose[still].mean(axis=0), 0.0, atol=1e-12)
-    # the end, worked out by hand from the raw pixels: image displacement (-57.5, -460.0) px from a start
-    # marker angle of 359 degrees, i.e. a robot heading of 269 degrees in the image
+    # the end, worked out by hand from the raw pixels: the floor's frame is (image x, -image y), and a
+    # start marker angle of 359 degrees is a robot heading of 449 = 89 degrees in it
     start = run.camera[still].mean(axis=0)
     dx = (run.camera[-1, 0] - start[0]) * 1.8404619693756104e-3
-    dy = (run.camera[-1, 1] - start[1]) * 1.8371639251708984e-3
-    heading = math.radians(start[2]) - math.pi / 2
+    dy = -(run.camera[-1, 1] - start[1]) * 1.8371639251708984e-3
+    heading = math.radians(start[2]) + math.pi / 2
     forward = dx * math.cos(heading) + dy * math.sin(heading)
     left = -dx * math.sin(heading) + dy * math.cos(heading)
     np.testing.assert_allclose(run.pose[-1, :2], [forward, left], atol=1e-12)
     # commanded along +x at 0.1 m/s: it went forward about 0.85 m, much less than 1.8 m
     assert 0.7 < run.pose[-1, 0] < 1.0 and abs(run.pose[-1, 1]) < 0.2
     assert run.pose[-1, 2] == pytest.approx(math.radians(run.camera[-1, 2] + 360.0 - start[2]), abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["gray/exp100.csv", "green/exp36.csv"])
+def test_camera_pose_agrees_with_the_loggers_own_robot_frame_increments(name):
+    """The logger's ``dx``, ``dy`` columns (mm, robot frame) are its camera displacements turned by the
+    heading: the loader's pose must give them back, to the camera's noise. Taken in the image's frame
+    (y down, the floor mirrored) it would not: the tracks would bend against the heading's turn."""
+    run = load_run(DATA / name)
+    keys, data = logs._read_table(DATA / name)
+    logged = data[1:, [keys.index("dx"), keys.index("dy")]] * 1e-3
+    step = np.diff(run.pose[:, :2], axis=0)
+    c, s = np.cos(run.pose[1:, 2]), np.sin(run.pose[1:, 2])
+
+    def robot_frame(step_x: np.ndarray, step_y: np.ndarray) -> np.ndarray:
+        return np.stack([c * step_x + s * step_y, -s * step_x + c * step_y], axis=1)
+
+    def rms(error: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+
+    size = rms(logged)
+    assert rms(robot_frame(step[:, 0], step[:, 1]) - logged) < 0.25 * size
+    # mirrored, the same increments disagree
+    assert rms(robot_frame(step[:, 0], -step[:, 1]) - logged) > 0.5 * size
 
 
 @pytest.mark.parametrize(
@@ -211,7 +234,11 @@ def test_replay_with_a_calibrated_preset_slips_as_the_camera_saw():
     measured = identify.measured_body_speeds([run])[0]
     slip = replay(run, "robotino_gray")
     rigid = replay(
-        run, dataclasses.replace(presets.ROBOTINO_GRAY, robot=presets.ROBOTINO_GRAY.robot.replace(contact="rigid"))
+        run,
+        dataclasses.replace(
+            presets.ROBOTINO_GRAY,
+            robot=presets.ROBOTINO_GRAY.robot.replace(contact="rigid", **dict.fromkeys(MISALIGNMENTS, 0.0)),
+        ),
     )
     half = len(run) // 2
     for result, low, high in ((slip, 0.95, 1.05), (rigid, 1.4, 1.8)):
@@ -221,18 +248,36 @@ def test_replay_with_a_calibrated_preset_slips_as_the_camera_saw():
         presets.calibrated("robotino_ice")
 
 
-def test_slip_fit_recovers_stiffness_and_load_offset_from_the_models_own_noisy_speeds():
-    """Ground speeds simulated by the slip contact itself (C = 40 N, the weight 20 mm towards wheel 2) for
-    36 directions, with 2 mm/s of Gaussian noise: the fit finds C within 2 % and the offset within 1 mm."""
-    runs = [_commanded_run(direction, 0.2) for direction in range(0, 360, 10)]
+def test_slip_fit_recovers_stiffness_load_offset_and_skew_from_the_models_own_noisy_speeds():
+    """Ground speeds and yaw rates simulated by the slip contact itself (C = 40 N, the weight 20 mm towards
+    wheel 2, wheels skewed by (0.06, -0.04) rad, yaw friction 0.3 N·m) for 72 directions, with 0.5 mm/s
+    and 0.5 mrad/s of Gaussian noise (far above what the camera's own, 0.02 mm a sample by
+    ``logs.PIXEL_STD``, leaves in a run's means): the fit finds C, the skews and f3 within 2 % and the
+    offset within 1 mm."""
+    runs = [_commanded_run(direction, 0.2) for direction in range(0, 360, 5)]
     base = identify.with_values(
         ParameterSet(robot=ROBOTINO.replace(friction="implicit_isotropic")), {"f1": 0.15, "f2": 25.0}
     )
-    truth = identify.with_slip(base, slip_stiffness=40.0, load_offset_x=-0.02, load_offset_y=0.0)
-    clean = identify.model_steady(runs, truth).body_speed[0]
-    noisy = clean + np.random.default_rng(1).normal(0.0, 0.002, clean.shape)
-    assert 0.1 < np.ptp(clean / 0.2) < 0.3  # the offset makes the slip vary with the direction
-    fit = identify.fit_slip(runs, base, initial={"slip_stiffness": 100.0}, measured=(noisy, np.zeros(len(runs))))
+    skew = (0.06, -0.04)
+    truth = identify.with_slip(
+        base,
+        slip_stiffness=40.0,
+        load_offset_x=-0.02,
+        load_offset_y=0.0,
+        f3=0.3,
+        **identify.misalignments_of_skew(*skew),
+    )
+    assert sum(getattr(truth.robot, name) for name in MISALIGNMENTS) == pytest.approx(0.0, abs=1e-15)
+    clean = identify.model_steady(runs, truth)
+    rng = np.random.default_rng(1)
+    speeds = clean.body_speed[0] + rng.normal(0.0, 0.0005, len(runs))
+    yaw_rates = clean.yaw_rate[0] + rng.normal(0.0, 0.0005, len(runs))
+    assert 0.1 < np.ptp(clean.body_speed[0] / 0.2) < 0.3  # the offset makes the slip vary with the direction
+    assert np.ptp(clean.yaw_rate[0]) > 0.02  # and the skew turns the robot
+    fit = identify.fit_slip(runs, base, initial={"slip_stiffness": 100.0}, measured=(speeds, yaw_rates))
     assert fit.values["slip_stiffness"] == pytest.approx(40.0, rel=0.02)
     assert fit.values["load_offset_x"] == pytest.approx(-0.02, abs=1e-3)
     assert abs(fit.values["load_offset_y"]) < 1e-3
+    assert fit.values["f3"] == pytest.approx(0.3, rel=0.02)
+    for name, value in identify.misalignments_of_skew(*skew).items():
+        assert fit.values[name] == pytest.approx(value, rel=0.02, abs=1e-3), name

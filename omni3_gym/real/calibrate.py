@@ -11,9 +11,9 @@
 3. **Motor** from the step tests (``motor/``), wheels lifted: its Coulomb and viscous friction and the
    rotor's inertia under that controller, and the dead time between a logged setpoint and the motors
    (the direction runs' own is searched apart, on their fitting runs: ``_direction_run_dead_time``).
-4. **Slip** per surface: the slip contact's stiffness and the point where the weight acts (which shares
-   it, and so the traction, among the wheels) fitted to the camera's speed over the ground and yaw rate
-   on the fitting runs.
+4. **Slip** per surface: the slip contact's stiffness, the point where the weight acts (which shares
+   it, and so the traction, among the wheels), the wheels' misalignment and the yaw friction, fitted to
+   the camera's speed over the ground and yaw rate on the fitting runs (``identify.fit_slip``).
 
 The held-out runs (``identify.held_out``) score each stage (``SurfaceCalibration.held_out``).
 """
@@ -129,14 +129,19 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
     figures = calibration.held_out
     figures["current_error"] = calibration.law_held_out_error[calibration.law]
     measured_speed = identify.measured_body_speeds(held)
+    measured_yaw = identify.measured_yaw_rates(held)
     for name, parameters in (("rigid", calibration.parameters), ("slip", calibration.slipping)):
         results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
         speed = [validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(held, results, strict=True)]
         final = [validate.final_position_error(r, x) for r, x in zip(held, results, strict=True)]
-        body = identify.model_steady(held, parameters).body_speed[0]
+        steady = identify.model_steady(held, parameters)
+        body = steady.body_speed[0]
         figures[f"motor_speed_error_{name}"] = float(np.median(speed))
         figures[f"body_speed_error_{name}"] = float(np.median(np.abs(body - measured_speed) / measured_speed))
         figures[f"final_position_error_{name}"] = float(np.median(final))
+        figures[f"yaw_rate_rms_error_{name}"] = float(np.sqrt(np.mean((steady.yaw_rate[0] - measured_yaw) ** 2)))
+    figures["yaw_rate_rms"] = float(np.sqrt(np.mean(measured_yaw**2)))
+    figures["motor_speed_spread"] = float(np.median([validate.speed_spread_fraction(r) for r in held]))
 
 
 def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibration:

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, derive_columns
+from omni3_gym.params import COLUMN_GROUP, MISALIGNMENTS, WHEEL_POSITIONS, Col, ParameterSet, derive_columns
 from omni3_gym.real.logs import RobotinoRun
 from omni3_gym.real.replay import replay_batch, replay_simulator
 
@@ -376,11 +376,28 @@ def with_slip(parameters: ParameterSet, **values: float) -> ParameterSet:
     return dataclasses.replace(parameters, robot=parameters.robot.replace(contact="slip", **values))
 
 
-SLIP_FREE = ("slip_stiffness", "load_offset_x", "load_offset_y")
-"""What ``fit_slip`` fits: the stiffness of an evenly loaded wheel and where the weight acts."""
+SKEW = ("misalignment_skew_x", "misalignment_skew_y")
+"""The two misalignments a fit can see, rad: wheel k's is ``skew . p_k`` (``params.WHEEL_POSITIONS``,
+in units of L). A turn of all three wheels alike only turns the robot's frame, which the logs' setpoints
+fix, so ``fit_slip`` fits the misalignments that sum to zero; they turn a robot whose wheels drive it
+straight at a rate proportional to ``skew . v``, as the logged robots' headings drift."""
+
+SLIP_FREE = ("slip_stiffness", "load_offset_x", "load_offset_y", *SKEW, "f3")
+"""What ``fit_slip`` fits: the stiffness of an evenly loaded wheel, where the weight acts, the wheels'
+misalignment (``SKEW``) and the yaw friction ``f3``."""
+
+SLIP_START = {"slip_stiffness": 100.0, "load_offset_x": 0.0, "load_offset_y": 0.0, "f3": 0.01}
+"""Where ``fit_slip`` starts (the skews at 0). ``f3`` starts small: a Coulomb yaw friction above the
+yaw torques holds the robot's heading exactly, so that the yaw rates' gradient vanishes."""
 
 LOAD_OFFSET_BOUND = 0.05
 """m: the load offsets are fitted within this of the centre (the wheels' triangle reaches L / 2)."""
+
+MISALIGNMENT_BOUND = 0.2
+"""rad: the skews are fitted within this (11°)."""
+
+YAW_FRICTION_BOUND = 5.0
+"""N·m: ``f3`` is fitted within [0, this], as it is (zero, no yaw friction, is a value the logs may want)."""
 
 GROUND_SPEED_SCALE = 0.01
 """m/s: a ground speed residual's weight."""
@@ -389,10 +406,23 @@ YAW_RATE_SCALE = 0.02
 """rad/s: a yaw rate residual's weight."""
 
 
+def misalignments_of_skew(skew_x: Any, skew_y: Any) -> dict[str, Any]:
+    """The three wheels' misalignments (rad, column name -> value) of a skew (``SKEW``); they sum to 0."""
+    return {name: skew_x * px + skew_y * py for name, (px, py) in zip(MISALIGNMENTS, WHEEL_POSITIONS, strict=True)}
+
+
+def _with_misalignments(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` with its skews (``SKEW``) replaced by the table's misalignment columns."""
+    out = {name: value for name, value in values.items() if name not in SKEW}
+    if any(name in values for name in SKEW):
+        out.update(misalignments_of_skew(values.get(SKEW[0], 0.0), values.get(SKEW[1], 0.0)))
+    return out
+
+
 @dataclass(frozen=True)
 class SlipFit:
-    """The result of ``fit_slip``: the values (column name -> value) and, on the fitting runs, the median
-    relative ground speed error and the RMS yaw rate error (rad/s)."""
+    """The result of ``fit_slip``: the values (column name -> value; skews as the misalignment columns)
+    and, on the fitting runs, the median relative ground speed error and the RMS yaw rate error (rad/s)."""
 
     values: dict[str, float]
     speed_error: float
@@ -404,30 +434,33 @@ def fit_slip(
     parameters: ParameterSet,
     free: Sequence[str] = SLIP_FREE,
     initial: Mapping[str, float] | None = None,
-    yaw_rates: bool = False,
+    yaw_rates: bool = True,
     measured: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SlipFit:
     """Fit the slip contact (``free`` of ``SLIP_FREE``) to the runs' speeds over the ground and, with
     ``yaw_rates``, their yaw rates, both from the camera over each run's second half
     (``measured_body_speeds``, ``measured_yaw_rates``).
 
-    The yaw rates are left out by default: the weight's offset explains how the speed over the ground
-    varies with the direction of motion, but not the yaw drift of the logs, and fitting the drift as
-    well moves the speeds off (on the logs: the table's held-out speed error from 2.5 % to 15.5 %)."""
+    The weight's offset explains how the speed over the ground varies with the direction of motion; the
+    wheels' skew and the yaw friction how the heading drifts with it."""
     speed, yaw = measured if measured is not None else (measured_body_speeds(runs), measured_yaw_rates(runs))
     slipping = with_slip(parameters)
-    start = {"slip_stiffness": 100.0, "load_offset_x": 0.0, "load_offset_y": 0.0, **(initial or {})}
-    start = {name: start[name] for name in free}
+    start = {**SLIP_START, **(initial or {})}
+    start = {name: start.get(name, 0.0) for name in free}
     bounds = {name: (-LOAD_OFFSET_BOUND, LOAD_OFFSET_BOUND) for name in free if name.startswith("load_offset")}
+    bounds.update({name: (-MISALIGNMENT_BOUND, MISALIGNMENT_BOUND) for name in free if name in SKEW})
+    if "f3" in free:
+        bounds["f3"] = (0.0, YAW_FRICTION_BOUND)
 
     def residuals(values: dict[str, np.ndarray]) -> np.ndarray:
-        model = model_steady(runs, slipping, values)
+        model = model_steady(runs, slipping, _with_misalignments(values))
         parts = [(model.body_speed - speed[None]) / GROUND_SPEED_SCALE]
         if yaw_rates:
             parts.append((model.yaw_rate - yaw[None]) / YAW_RATE_SCALE)
         return np.concatenate(parts, axis=1)
 
-    values, _ = least_squares_on_model(residuals, start, linear=bounds)
+    found, _ = least_squares_on_model(residuals, start, linear=bounds)
+    values = {name: float(value) for name, value in _with_misalignments(found).items()}
     model = model_steady(runs, with_slip(parameters, **values))
     return SlipFit(
         values,

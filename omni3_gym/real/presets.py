@@ -7,12 +7,13 @@ shows the fits and their held-out errors, and a test keeps these values equal to
 
 What the logs fix (``omni3_gym.real.calibrate``): the friction law and its constants per surface (from
 the steady motor currents), the speed controller (from the steady motor speeds, all surfaces), the rotor
-inertia (from the motor step tests, wheels lifted) and the slip contact per surface (from the camera's
-speed over the ground). What they do not fix is left at the ``robotino`` defaults: the mass and inertias
-(the runs are steady, and their starts too short and coarsely sampled to weigh the robot), the yaw
-friction ``f3`` (no run turns the robot), the gear efficiency (a current fixes only friction over it)
-and the supply voltage. The logs' dead time of 0.12 s between a setpoint and the motors is the logging
-rig's and is not part of a preset (``LatencyParams`` sets a delay).
+inertia (from the motor step tests, wheels lifted) and the slip contact per surface: its stiffness and
+load offset, the wheels' misalignment and the yaw friction ``f3`` (from the camera's speed over the
+ground and the drift of its heading). What they do not fix is left at the ``robotino`` defaults: the
+mass and inertias (the runs are steady, and their starts too short and coarsely sampled to weigh the
+robot), the gear efficiency (a current fixes only friction over it) and the supply voltage. The logs'
+dead time of 0.12 s between a setpoint and the motors is the logging rig's and is not part of a preset
+(``LatencyParams`` sets a delay).
 
 The presets step with the slip contact, so a simulator needs ``integrator="semi_implicit_euler"``;
 ``simulator_kwargs(name)`` gives every argument.
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from omni3_gym.params import DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
+from omni3_gym.params import MISALIGNMENTS, DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
 from omni3_gym.simulator import DEFAULT_DT
 
 # shared by the surfaces: one robot, one controller
@@ -30,27 +31,57 @@ _MOTOR = DCMotorParams(rotor_inertia=5.334e-06)
 _CONTROLLER = SpeedControllerParams(period=0.001, proportional_gain=0.7271, integral_gain=0.0, feedforward_gain=0.04292)
 
 
-def _surface(f1: float, f2: float, slip_stiffness: float, load_offset_x: float, load_offset_y: float) -> ParameterSet:
+def _surface(
+    f1: float,
+    f2: float,
+    f3: float,
+    slip_stiffness: float,
+    load_offset: tuple[float, float],
+    misalignments: tuple[float, float, float],
+) -> ParameterSet:
     robot = RobotParams(
         friction="implicit_isotropic",
         f1=f1,
         f2=f2,
+        f3=f3,
         contact="slip",
         slip_stiffness=slip_stiffness,
-        load_offset_x=load_offset_x,
-        load_offset_y=load_offset_y,
+        load_offset_x=load_offset[0],
+        load_offset_y=load_offset[1],
+        **dict(zip(MISALIGNMENTS, misalignments, strict=True)),
     )
     return ParameterSet(robot=robot, motor=_MOTOR, controller=_CONTROLLER)
 
 
-ROBOTINO_GRAY = _surface(f1=0.1292, f2=25.07, slip_stiffness=50.37, load_offset_x=-0.0275, load_offset_y=-0.000302)
-"""The gray carpet: isotropic body friction 25 N, slip ratio about 0.29 for a wheel pushing f2 / sqrt(3)."""
+ROBOTINO_GRAY = _surface(
+    f1=0.1292,
+    f2=25.07,
+    f3=1.261,
+    slip_stiffness=56.1,
+    load_offset=(-0.03985, -0.001073),
+    misalignments=(-0.1121, 0.02014, 0.09193),
+)
+"""The gray carpet: isotropic body friction 25 N, slip ratio about 0.26 for a wheel pushing f2 / sqrt(3)."""
 
-ROBOTINO_GREEN = _surface(f1=0.1856, f2=19.36, slip_stiffness=22.91, load_offset_x=-0.0275, load_offset_y=-0.000373)
-"""The green carpet: isotropic body friction 19 N and the most slip, about 0.49 at f2 / sqrt(3)."""
+ROBOTINO_GREEN = _surface(
+    f1=0.1856,
+    f2=19.36,
+    f3=0.568,
+    slip_stiffness=24.16,
+    load_offset=(-0.02734, -0.002761),
+    misalignments=(-0.09464, 0.0813, 0.01334),
+)
+"""The green carpet: isotropic body friction 19 N and the most slip, about 0.46 at f2 / sqrt(3)."""
 
-ROBOTINO_TABLE = _surface(f1=0.1527, f2=1.535, slip_stiffness=7.381, load_offset_x=-0.005474, load_offset_y=-0.002052)
-"""The table top: little body friction (1.5 N), slip about 0.12 at f2 / sqrt(3)."""
+ROBOTINO_TABLE = _surface(
+    f1=0.1527,
+    f2=1.535,
+    f3=0.0,
+    slip_stiffness=8.638,
+    load_offset=(-0.003184, 0.0001379),
+    misalignments=(0.001898, 0.004412, -0.00631),
+)
+"""The table top: little body friction (1.5 N), slip about 0.10 at f2 / sqrt(3), no yaw friction."""
 
 CALIBRATED: dict[str, ParameterSet] = {
     "robotino_gray": ROBOTINO_GRAY,

@@ -25,6 +25,15 @@ def speed_error_fraction(run: RobotinoRun, result: ReplayResult, speed_bias: flo
     return float(np.sqrt(np.mean(error**2)) / np.sqrt(np.mean(run.motor_speed_set[moving] ** 2)))
 
 
+def speed_spread_fraction(run: RobotinoRun) -> float:
+    """The logged motor speeds' own RMS about their mean over the run's second half, over the RMS of the
+    setpoints from the first turn of a wheel: the part of ``speed_error_fraction`` that no model of the
+    mean can remove (the speed sensor's quantisation and ripple)."""
+    steady = run.motor_speed[len(run) // 2 :]
+    spread = np.sqrt(np.mean((steady - steady.mean(axis=0)) ** 2))
+    return float(spread / np.sqrt(np.mean(run.motor_speed_set[run.start_index :] ** 2)))
+
+
 def distance_travelled(run: RobotinoRun, window: int = 10) -> float:
     """m: the length of the camera's track, summed over steps of ``window`` samples (which averages out
     the camera's noise)."""

@@ -145,6 +145,31 @@ def figure_slip(result: cal.Calibration, folder: Path) -> str:
     return _save(fig, folder / "slip_by_direction.png")
 
 
+def figure_yaw(result: cal.Calibration, folder: Path) -> str:
+    """Heading drift per metre against the direction of motion: the camera's, the encoders' (eq. 2.4
+    from the logged motor speeds) and the slip model's, one panel per surface."""
+    surfaces = list(result.surfaces.values())
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(4.6 * len(surfaces), 4), squeeze=False, sharey=True)
+    for ax, calibration in zip(axes[0], surfaces, strict=True):
+        runs = sorted(calibration.fitting + calibration.held, key=lambda r: (r.direction, r.speed))
+        speed = np.array([r.speed for r in runs])
+        direction = np.degrees([r.direction for r in runs])
+        camera = identify.measured_yaw_rates(runs) / speed
+        encoders = np.array([motor_to_body(r.motor_speed[len(r) // 2 :]).mean(axis=0)[2] for r in runs]) / speed
+        model = identify.model_steady(runs, result.preset(calibration.surface)).yaw_rate[0] / speed
+        ax.plot(direction, camera, ".", color="C0", ms=4, label="camera")
+        ax.plot(direction, encoders, "x", color="C2", ms=3, label="encoders (eq. 2.4)")
+        for j, value in enumerate(sorted(set(np.round(speed, 2)))):
+            same = np.isclose(speed, value, atol=0.005)
+            ax.plot(direction[same], model[same], "-", color="C3", lw=1, alpha=1.0 - 0.3 * j,
+                    label=f"slip model, {value:.1f} m/s")  # fmt: skip
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set(title=calibration.surface, xlabel="direction of motion (degrees, robot frame)")
+    axes[0, 0].set_ylabel("yaw rate / speed (rad/m)")
+    axes[0, 0].legend(fontsize=7)
+    return _save(fig, folder / "yaw_by_direction.png")
+
+
 def _motor_test_steps(result: cal.Calibration) -> list[tuple[float, float]]:
     """(|setpoint| rad/s, mean current A over the step's second half) of every step of the motor tests."""
     steps = []
@@ -333,10 +358,14 @@ Replayed with the wheels lifted (the slip contact with no traction), the model f
 
 ## Heading drift
 
+![yaw rate against direction]({figures["yaw"]})
+
 A robot driven straight turns: the camera's heading drifts at up to {max_yaw:.2f} rad/s, in proportion to the
 speed and varying with the direction of motion. On the table the drift is in the wheel speeds themselves: the
 encoders' speeds, through eq. 2.4, turn the robot as the camera does (their per-wheel errors, from the speed
-controller's proportional loop against each wheel's own friction, do not sum to zero). On the carpets more of
+controller's proportional loop against each wheel's own friction, do not sum to zero); the model misses the
+largest, at the directions where one wheel turns at a fifth of the others' speed (10°, 70°, 130°, …), whose
+logged speed falls further behind its setpoint than the model's does. On the carpets more of
 it is the ground's: the slip contact's misalignment and weight offset make the model turn with it. The
 yaw-rate column of the held-out table scores that, against a model that keeps its heading (the logged RMS).
 Two conventions matter here. The slip ratio is taken over the contact's speed over the ground, which a
@@ -365,6 +394,7 @@ def main() -> None:
         "steps": "real_robot/" + figure_steps(result, folder),
         "trajectories": "real_robot/" + figure_trajectories(result, folder),
         "slip": "real_robot/" + figure_slip(result, folder),
+        "yaw": "real_robot/" + figure_yaw(result, folder),
     }
     presets = {f"robotino_{name}": cal.preset_values(result.preset(name)) for name in result.surfaces}
     summary = {

@@ -61,7 +61,8 @@ ROBOTINO_GRAY = _surface(
     load_offset=(-0.03985, -0.001073),
     misalignments=(-0.1121, 0.02014, 0.09193),
 )
-"""The gray carpet: isotropic body friction 25 N, slip ratio about 0.26 for a wheel pushing f2 / sqrt(3)."""
+"""The gray carpet: isotropic body friction 25 N, slip ratio about 0.26 for a wheel pushing f2 / sqrt(3);
+its heading drift is the skewed wheels' (held out: final position within 8 % of the distance)."""
 
 ROBOTINO_GREEN = _surface(
     f1=0.1856,
@@ -71,7 +72,8 @@ ROBOTINO_GREEN = _surface(
     load_offset=(-0.02734, -0.002761),
     misalignments=(-0.09464, 0.0813, 0.01334),
 )
-"""The green carpet: isotropic body friction 19 N and the most slip, about 0.46 at f2 / sqrt(3)."""
+"""The green carpet: isotropic body friction 19 N and the most slip, about 0.46 at f2 / sqrt(3); its
+heading drift is reproduced only in part (held out: final position within 23 % of the distance)."""
 
 ROBOTINO_TABLE = _surface(
     f1=0.1527,
@@ -81,7 +83,8 @@ ROBOTINO_TABLE = _surface(
     load_offset=(-0.003184, 0.0001379),
     misalignments=(0.001898, 0.004412, -0.00631),
 )
-"""The table top: little body friction (1.5 N), slip about 0.10 at f2 / sqrt(3), no yaw friction."""
+"""The table top: little body friction (1.5 N), slip about 0.10 at f2 / sqrt(3), no yaw friction: its
+heading drifts with its wheel speeds (held out: final position within 11 % of the distance)."""
 
 CALIBRATED: dict[str, ParameterSet] = {
     "robotino_gray": ROBOTINO_GRAY,

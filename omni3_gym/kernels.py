@@ -709,10 +709,10 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     inv_m, inv_iz, inv_i = 1.0 / kp[Col.mass], 1.0 / kp[Col.yaw_inertia], 1.0 / spin
     j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
     # the speed of each wheel's contact over the ground, v + omega x p_k = v - omega L (eq. 2.7's direction)
-    spin_l = thd * L
-    v1 = math.hypot(xd - spin_l * j11, yd - spin_l * j12)
-    v2 = math.hypot(xd - spin_l * j21, yd - spin_l * j22)
-    v3 = math.hypot(xd - spin_l * j31, yd - spin_l * j32)
+    turn = thd * L
+    v1 = math.hypot(xd - turn * j11, yd - turn * j12)
+    v2 = math.hypot(xd - turn * j21, yd - turn * j22)
+    v3 = math.hypot(xd - turn * j31, yd - turn * j32)
     j11, j12, l1 = _turned_row(kp, 0, j11, j12)
     j21, j22, l2 = _turned_row(kp, 1, j21, j22)
     j31, j32, l3 = _turned_row(kp, 2, j31, j32)
@@ -744,7 +744,7 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     s1 = s2 = s3 = 0.0  # wheel friction impulses, N·m·s
     fx = fy = ft = 0.0  # body friction impulses
     for _ in range(iterations):
-        # traction: the impulse lam acts on the body along (j_k1, j_k2, -L) and on the wheel as -r lam
+        # traction: the impulse lam acts on the body along (j_k1, j_k2, -l_k) and on the wheel as -r lam
         a1, xd, yd, thd, w1, c1 = _traction_row(
             a1, bound * n1, e1, 1.0 / (inv_eff1 + e1), w1, j11, j12, l1, xd, yd, thd, body
         )

@@ -386,8 +386,14 @@ SLIP_FREE = ("slip_stiffness", "load_offset_x", "load_offset_y", *SKEW, "f3")
 """What ``fit_slip`` fits: the stiffness of an evenly loaded wheel, where the weight acts, the wheels'
 misalignment (``SKEW``) and the yaw friction ``f3``."""
 
-SLIP_START = {"slip_stiffness": 100.0, "load_offset_x": 0.0, "load_offset_y": 0.0, "f3": 0.01}
-"""Where ``fit_slip`` starts (the skews at 0). ``f3`` starts small: a Coulomb yaw friction above the
+SLIP_START = {
+    "slip_stiffness": 100.0,
+    "load_offset_x": 0.0,
+    "load_offset_y": 0.0,
+    **dict.fromkeys(SKEW, 0.0),
+    "f3": 0.01,
+}
+"""Where ``fit_slip`` starts. ``f3`` starts small: a Coulomb yaw friction above the
 yaw torques holds the robot's heading exactly, so that the yaw rates' gradient vanishes."""
 
 LOAD_OFFSET_BOUND = 0.05
@@ -446,7 +452,7 @@ def fit_slip(
     speed, yaw = measured if measured is not None else (measured_body_speeds(runs), measured_yaw_rates(runs))
     slipping = with_slip(parameters)
     start = {**SLIP_START, **(initial or {})}
-    start = {name: start.get(name, 0.0) for name in free}
+    start = {name: start[name] for name in free}
     bounds = {name: (-LOAD_OFFSET_BOUND, LOAD_OFFSET_BOUND) for name in free if name.startswith("load_offset")}
     bounds.update({name: (-MISALIGNMENT_BOUND, MISALIGNMENT_BOUND) for name in free if name in SKEW})
     if "f3" in free:

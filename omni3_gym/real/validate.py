@@ -22,7 +22,7 @@ def speed_error_fraction(run: RobotinoRun, result: ReplayResult, speed_bias: flo
     the RMS of the setpoints there."""
     moving = slice(run.start_index, None)
     error = run.motor_speed[moving] - logged_speed(result, speed_bias)[moving]
-    return float(np.sqrt(np.mean(error**2)) / np.sqrt(np.mean(run.motor_speed_set[moving] ** 2)))
+    return float(np.sqrt(np.mean(error**2)) / _setpoint_rms(run))
 
 
 def speed_spread_fraction(run: RobotinoRun) -> float:
@@ -31,7 +31,13 @@ def speed_spread_fraction(run: RobotinoRun) -> float:
     mean can remove (the speed sensor's quantisation and ripple)."""
     steady = run.motor_speed[len(run) // 2 :]
     spread = np.sqrt(np.mean((steady - steady.mean(axis=0)) ** 2))
-    return float(spread / np.sqrt(np.mean(run.motor_speed_set[run.start_index :] ** 2)))
+    return float(spread / _setpoint_rms(run))
+
+
+def _setpoint_rms(run: RobotinoRun) -> float:
+    """rad/s: the RMS of the run's motor setpoints from the first turn of a wheel (the scale of the speed
+    figures)."""
+    return float(np.sqrt(np.mean(run.motor_speed_set[run.start_index :] ** 2)))
 
 
 def distance_travelled(run: RobotinoRun, window: int = 10) -> float:

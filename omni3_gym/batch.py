@@ -30,15 +30,16 @@ from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINA
 @compiled
 def info_kernel(
     table, drive, state, command, drive_state, own_rates, metrics, first_column, pose, velocity, wheel_speed,
-    wheel_torque, columns,
+    wheel_torque, motor_current, columns,
 ):  # pragma: no cover  # fmt: skip
     """The per-row info of a batch, in one pass into fresh arrays.
 
     ``pose``, ``velocity`` (world), ``wheel_speed`` (psi_dot, rad/s: eq. 2.7, or ``own_rates`` (N, 3)
     under the slip contact, empty otherwise) and
     ``wheel_torque`` (N·m: the command of the ideal drive, the motors' torque at the
-    current wheel speeds otherwise) are (N, 3); ``columns`` is a tuple of (N,) arrays that
-    receive the metrics columns from ``first_column`` on.
+    current wheel speeds otherwise) are (N, 3), and so is ``motor_current`` (A, the motors' armature
+    currents; not written for the ideal drive, which may pass an empty (0, 3) array); ``columns`` is a tuple
+    of (N,) arrays that receive the metrics columns from ``first_column`` on.
     """
     n = state.shape[0]
     for i in range(n):
@@ -57,8 +58,9 @@ def info_kernel(
         else:
             rates = (w0, w1, w2)
             for k in range(3):
-                voltage = drive_state[i, kernels.VOLTAGE + k]
-                wheel_torque[i, k] = kernels.motor_torque_at(row, drive_state[i], voltage, rates[k], k)
+                current = kernels.motor_current_at(row, drive_state[i], rates[k], k)
+                motor_current[i, k] = current
+                wheel_torque[i, k] = kernels.motor_torque(row, current, rates[k])
     for k in range(len(columns)):  # one output stream at a time: fresh memory is written in order
         column = columns[k]
         for i in range(n):
@@ -302,17 +304,6 @@ class RobotBatch:
             kernels.wheel_rates_batch(self.kernel_table, self.state, self.wheel_speed)
         return self.wheel_speed
 
-    def motor_currents(self) -> np.ndarray:
-        """(N, 3) A: the motors' armature currents now (zeros for the ideal drive)."""
-        out = np.zeros((self.n, 3))
-        if self.drive.kernel_code != kernels.IDEAL:
-            if self.slip:
-                rates = np.ascontiguousarray(self._own_wheel_rates())
-                kernels.motor_currents_at_rates(self.kernel_table, rates, self.drive_state, out)
-            else:
-                kernels.motor_currents_batch(self.kernel_table, self.state, self.drive_state, out)
-        return out
-
     def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
         """The randomised parameters of ``rows`` in this episode, by name (copies; empty without ``randomize``)."""
         return {name: self.table[rows, Col[name]].copy() for name in self.randomization.names}
@@ -323,6 +314,8 @@ class RobotBatch:
         # come from recycled heap memory, a large block costs a page fault per 4 KiB on every step
         n = self.n
         pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
+        motorized = self.drive.kernel_code != kernels.IDEAL
+        motor_current = np.empty((n, 3)) if motorized else _NO_RATES
         columns = tuple([np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM)])
         own_rates = self._own_wheel_rates()
 
@@ -332,7 +325,7 @@ class RobotBatch:
             info_kernel(
                 table, self.drive.kernel_code, self.state[rows], self.command[rows], self.drive_state[rows],
                 own_rates[rows], self.metrics[rows], FIRST_TERM, pose[rows], velocity[rows], wheel_speed[rows],
-                wheel_torque[rows], tuple([column[rows] for column in columns]),
+                wheel_torque[rows], motor_current[rows], tuple([column[rows] for column in columns]),
             )  # fmt: skip
 
         kernels.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
@@ -342,9 +335,9 @@ class RobotBatch:
             "wheel_speed": wheel_speed,
             "wheel_torque": wheel_torque,
         }
-        if self.drive.kernel_code != kernels.IDEAL:
+        if motorized:
             info["motor_voltage"] = self.drive_state[:, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
-            info["motor_current"] = self.motor_currents()
+            info["motor_current"] = motor_current
         if self.sensing or self.observation_ring is not None:
             info["measured_pose"] = self.measurement[:, :3].copy()
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0

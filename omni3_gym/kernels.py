@@ -143,15 +143,6 @@ def motor_torque(row, current, wheel_rate):  # pragma: no cover - compiled
 
 
 @helper
-def motor_torque_at(row, drive_state, voltage, wheel_rate, wheel):  # pragma: no cover - compiled
-    """The drive's torque on one wheel at this wheel speed: from the held current where the inductance
-    is kept (the current is then state), otherwise from the voltage."""
-    if row[Col.inductance] > 0.0:
-        return motor_torque(row, drive_state[CURRENT + wheel], wheel_rate)
-    return motor_torque(row, motor_current(row, voltage, wheel_rate), wheel_rate)
-
-
-@helper
 def acceleration(kp, code, th, xd, yd, thd, t1, t2, t3):  # pragma: no cover - compiled
     """World accelerations of one robot under wheel torques, eq. 2.15 closed form.
 
@@ -1027,17 +1018,6 @@ def motor_current_at(row, drive_state, wheel_rate, wheel):  # pragma: no cover -
     if row[Col.inductance] > 0.0:
         return drive_state[CURRENT + wheel]
     return motor_current(row, drive_state[VOLTAGE + wheel], wheel_rate)
-
-
-@_jit
-def motor_currents_batch(table, state, drive_state, out):  # pragma: no cover - compiled
-    """Armature currents (N, 3) A of a batch at its wheel speeds (eq. 2.7, the rigid contact) under the
-    held voltages, into ``out``."""
-    for i in range(state.shape[0]):
-        row = row_of(table, i)
-        rates = wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
-        for k in range(3):
-            out[i, k] = motor_current_at(row, drive_state[i], rates[k], k)
 
 
 @_jit

@@ -192,3 +192,25 @@ def test_drive_state_is_reset_with_the_episode():
     assert np.any(env.batch.drive_state != 0.0)
     env.reset(seed=0)
     np.testing.assert_array_equal(env.batch.drive_state, 0.0)
+
+
+def test_vector_info_currents_follow_the_motor_law_of_each_robot():
+    """The vector env's ``motor_current`` and ``wheel_torque`` come from one pass of the info kernel: they
+    must be each robot's own motor law (randomised constants) at the info's wheel speeds and voltages."""
+    n = 8
+    envs = gym.make_vec("Omni3GoToPoseRealistic-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    envs.reset(seed=3)
+    table = envs.batch.kernel_table
+    emf, inv_resistance = table[:, Col.emf_per_rate, None], table[:, Col.inv_resistance, None]
+    limit, per_amp = table[:, Col.current_limit, None], table[:, Col.torque_per_amp, None]
+    viscous = table[:, Col.viscous_per_rate, None]
+    assert np.ptp(inv_resistance) > 0.0  # the robots' motors differ
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        _, _, terminated, truncated, info = envs.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
+        assert not (terminated | truncated).any()
+        speed, voltage = info["wheel_speed"], info["motor_voltage"]
+        current = np.clip((voltage - emf * speed) * inv_resistance, -limit, limit)
+        np.testing.assert_allclose(info["motor_current"], current, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(info["wheel_torque"], per_amp * current - viscous * speed, rtol=1e-12, atol=1e-12)
+    assert np.abs(info["motor_current"]).max() > 0.1

@@ -177,16 +177,19 @@ class Omni3Env(gym.Env):
         wheel_speed = batch.update_wheel_speeds()
         state = batch.state[0].copy()
         m = batch.metrics[0]
+        motorized = batch.drive.kernel_code != kernels.IDEAL
+        # one pass of the info kernel gives the motors' torques and currents together
+        arrays = batch.info_arrays() if motorized else None
         info: dict[str, Any] = {
             "pose": state[0:3],
             "velocity": state[3:6],
             "wheel_speed": wheel_speed[0].copy(),
-            "wheel_torque": batch.torque[0].copy(),
+            "wheel_torque": arrays["wheel_torque"][0] if arrays is not None else batch.command[0].copy(),
             "is_success": bool(m[SUCCESS]),
         }
-        if batch.drive.kernel_code != kernels.IDEAL:
-            info["motor_voltage"] = batch.drive_state[0, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
-            info["motor_current"] = batch.motor_currents()[0]
+        if arrays is not None:
+            info["motor_voltage"] = arrays["motor_voltage"][0]
+            info["motor_current"] = arrays["motor_current"][0]
         if batch.measurement is not batch.state:
             info["measured_pose"] = batch.measurement[0, :3].copy()
         for key, column in self._scalar_keys:

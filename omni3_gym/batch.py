@@ -155,10 +155,9 @@ class RobotBatch:
         names = task.term_names
         self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
         self.error_columns = {name: FIRST_TERM + len(names) + k for k, name in enumerate(task.error_names)}
-        # whether splitting the observation (of steps, of resets: a few rows) and the info over the
-        # simulator's threads pays (``in_row_blocks``)
-        self._step_observe_timing, self._reset_observe_timing = kernels.StageTiming(), kernels.StageTiming()
-        self._info_timing = kernels.StageTiming()
+        # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
+        # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
+        self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
 
     @property
     def torque(self) -> np.ndarray:
@@ -201,10 +200,11 @@ class RobotBatch:
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
             )
             action_to_command(self._delayed_action, self.kernel_table, scaling, self._scratch, self.command)
+        # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
         self.simulator.step_inplace(
-            self.state, self.command, self._all_rows if active is None else active, self.kernel_table, self.drive_state
-        )
-        self._observe(mode, self._step_observe_timing)
+            self.state, self.command, self._all_rows if active is None else active, self.kernel_table,
+            self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode),
+        )  # fmt: skip
 
     def _observe(self, mode: np.ndarray, timing: kernels.StageTiming) -> None:
         """Measure and score the rows ``mode`` names, in blocks of rows on the simulator's threads."""

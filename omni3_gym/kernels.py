@@ -937,11 +937,12 @@ def in_row_blocks(
 
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads,
-    contact=RIGID, timing=None,
+    contact=RIGID, timing=None, after_block=None,
 ):  # fmt: skip
     """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows (``in_row_blocks``):
     the same result, bit for bit (a robot's step does not depend on which robot it is paired with).
     ``timing`` (``StageTiming``, the caller's) keeps the step on one thread while it is too cheap to split.
+    ``after_block(lo, hi)``, if given, runs on each block's thread once its rows stepped to finite states.
 
     Validation of the whole batch comes first, as in ``step_batch``; a non-finite result is reported at
     the first offending row.
@@ -953,10 +954,13 @@ def step_batch_threaded(
 
     def block(lo: int, hi: int) -> tuple[int, int]:
         rows = table[lo:hi] if table.shape[0] > 1 else table
-        return stepper(
+        status, index = stepper(
             rows, h, substeps, update_every, iterations, state[lo:hi], command[lo:hi], drive_state[lo:hi],
             active[lo:hi], False,
         )  # fmt: skip
+        if status == OK and after_block is not None:
+            after_block(lo, hi)
+        return status, index
 
     for lo, (status, index) in in_row_blocks(state.shape[0], threads, block, timing):
         if status != OK:  # NONFINITE_RESULT: a flat index into the block's state, 9 entries a row

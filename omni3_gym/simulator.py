@@ -17,6 +17,7 @@ is ``omni3_gym.numpy_reference``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -192,6 +193,7 @@ class Simulator:
         active: np.ndarray | None = None,
         table: np.ndarray | None = None,
         drive_state: np.ndarray | None = None,
+        after_block: Callable[[int, int], None] | None = None,
     ) -> None:
         """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``command`` (N, 3).
 
@@ -204,6 +206,11 @@ class Simulator:
         Raises ``ValueError`` naming the robot and entry for a non-finite command, a torque beyond
         ``tau_max`` or a voltage beyond the supply, a non-finite state, or a step whose result
         would not be finite (the state is then advanced: use ``step`` to keep it).
+
+        ``after_block(lo, hi)``, if given, runs on the rows lo:hi once they are stepped, on the thread that
+        stepped them (every row's step depends on its own row only): the batch measures and scores its
+        rows there, so that a step on ``num_threads`` threads hands each block over once. It runs for
+        every block whose rows all stepped to finite states, before the error of a block that did not.
         """
         n = state.shape[0]
         if active is None:
@@ -227,12 +234,14 @@ class Simulator:
                 self._cache[timing_key] = kernels.StageTiming()
             status, index = kernels.step_batch_threaded(
                 table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code,
-                self._cache[timing_key],
+                self._cache[timing_key], after_block,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
             status, index = kernels.step_batch(
                 table, *self._kernel_args, state, command, drive_state, active, self.contact_code
             )  # type: ignore[call-arg]
+            if status == kernels.OK and after_block is not None:
+                after_block(0, n)
         if status != kernels.OK:
             self._raise(status, index, state, command, table)
 

@@ -1,5 +1,6 @@
 """The compiled fast path against the NumPy reference."""
 
+import threading
 import time
 
 import numba as nb
@@ -148,6 +149,36 @@ def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
     np.testing.assert_array_equal(results[0][0], results[1][0])
     np.testing.assert_array_equal(results[0][1], results[1][1])
     assert not np.array_equal(results[0][0], state)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_failed_one(threads, monkeypatch):
+    """``Simulator.step_inplace(after_block=)``: every row is handed to ``after_block`` once, already
+    stepped, on the thread that stepped it; a block with a non-finite result is not, and the step raises."""
+    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)
+    n = 300
+    rng = np.random.default_rng(2)
+    state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
+    command = rng.uniform(-0.5, 0.5, size=(n, 3))
+    sim = Simulator(num_threads=threads)
+    expected = sim.step(state, command)
+    seen: list[tuple[int, int, bool, int]] = []
+
+    def after_block(lo: int, hi: int) -> None:  # what the rows hold when handed over, and on which thread
+        seen.append((lo, hi, bool(np.array_equal(stepped[lo:hi], expected[lo:hi])), threading.get_ident()))
+
+    stepped = state.copy()
+    sim.step_inplace(stepped, command, after_block=after_block)
+    assert sorted((lo, hi) for lo, hi, _, _ in seen) == ([(0, n)] if threads == 1 else [(0, 150), (150, n)])
+    assert all(ready for _, _, ready, _ in seen)
+    assert len({thread for *_, thread in seen}) == threads
+    # a state the integrator cannot follow in the second block: the first is handed over, the second is not
+    seen.clear()
+    stepped = state.copy()
+    stepped[200, 3:6] = 1e300  # as in test_diverging_step_raises_instead_of_returning_nan
+    with pytest.raises(ValueError, match="robot 200 produced a non-finite"):
+        sim.step_inplace(stepped, command, after_block=after_block)
+    assert [(lo, hi) for lo, hi, _, _ in seen] == ([] if threads == 1 else [(0, 150)])
 
 
 def test_a_stage_is_split_only_once_it_takes_longer_than_the_handovers_it_costs(monkeypatch):

@@ -30,6 +30,7 @@ function's whole IR at every call site. First use of a configuration compiles in
 from __future__ import annotations
 
 import math
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -862,6 +863,16 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
 
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _forget_pools() -> None:
+    """A forked child has none of its parent's worker threads: work handed to a pool it inherited would
+    wait for ever, so its pools start again on first use."""
+    _POOLS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pools)
 
 
 SPLIT_MIN_HANDOVERS = 10.0

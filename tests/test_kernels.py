@@ -1,7 +1,11 @@
 """The compiled fast path against the NumPy reference."""
 
+import os
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import numba as nb
 import numpy as np
@@ -11,6 +15,8 @@ from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, kerne
 from omni3_gym import dynamics as dyn
 from omni3_gym.numpy_reference import implicit_friction_numpy, step_numpy
 from omni3_gym.params import ParameterSet, kernel_row
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("law", ["none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic"])
@@ -179,6 +185,47 @@ def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_faile
     with pytest.raises(ValueError, match="robot 200 produced a non-finite"):
         sim.step_inplace(stepped, command, after_block=after_block)
     assert [(lo, hi) for lo, hi, _, _ in seen] == ([] if threads == 1 else [(0, 150)])
+
+
+FORKED = """
+import os, sys
+import numpy as np, gymnasium as gym
+from omni3_gym import kernels
+kernels.SPLIT_MIN_HANDOVERS = 0.0  # split every stage: the pool's workers exist before the fork
+envs = gym.make_vec("Omni3GoToPose-v0", num_envs=300, vectorization_mode="vector_entry_point", num_threads=2)
+envs.reset(seed=0)
+action = np.full((300, 3), 0.5, dtype=np.float32)
+for _ in range(3):
+    envs.step(action)
+assert kernels._POOLS, "the two-thread step used no worker"
+read, write = os.pipe()
+child = os.fork()
+if child == 0:  # steps on both threads again, then hands its state to the parent
+    for _ in range(3):
+        envs.step(action)
+    os.write(write, envs.batch.state.tobytes())
+    os._exit(0)
+for _ in range(3):
+    envs.step(action)
+expected = envs.batch.state.tobytes()
+received = b""
+while len(received) < len(expected):
+    received += os.read(read, len(expected))
+_, status = os.waitpid(child, 0)
+print("same" if status == 0 and received == expected else f"differ (status {status})")
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_steps_on_two_threads_as_its_parent():
+    """The thread pool of a parent does not survive a fork: the child starts its own, rather than handing
+    its blocks to a worker that does not exist in it and waiting for ever."""
+    env = dict(os.environ, OMNI3_GYM_QUIET="1")
+    done = subprocess.run(
+        [sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=300, env=env, cwd=ROOT
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().splitlines()[-1] == "same"
 
 
 def test_a_stage_is_split_only_once_it_takes_longer_than_the_handovers_it_costs(monkeypatch):

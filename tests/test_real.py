@@ -209,6 +209,18 @@ def test_replay_predicts_the_run_on_its_time_base():
         replay(run, dead_time=-1.0)
 
 
+def test_replay_names_what_is_wrong_with_its_arguments():
+    run = load_run(DATA / "gray" / "exp100.csv")
+    with pytest.raises(TypeError, match=r"RobotinoRun from omni3_gym.real.load_run, got str \(a path: load it first"):
+        replay(str(DATA / "gray" / "exp100.csv"))
+    with pytest.raises(TypeError, match="got NoneType"):
+        replay(None)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"unknown robot 'robotino_grey'; calibrated presets: \['robotino_gray'"):
+        replay(run, robot="robotino_grey")
+    with pytest.raises(ValueError, match="dead_time must be a number of seconds"):
+        replay(run, dead_time="60 ms")  # type: ignore[arg-type]
+
+
 CALIBRATION = Path(__file__).parents[1] / "docs" / "real_robot" / "calibration.json"
 
 

@@ -16,12 +16,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from os import PathLike
 
 import numpy as np
 
 from omni3_gym import kernels, kinematics
 from omni3_gym.drives import new_drive_state
-from omni3_gym.params import ParameterSet, as_robot_params
+from omni3_gym.params import PRESETS, ParameterSet, as_robot_params
 from omni3_gym.real.logs import GEAR_RATIO, MOTOR_SIGN, RobotinoRun
 from omni3_gym.simulator import STATE_SIZE, Simulator
 
@@ -68,6 +69,13 @@ def _at(times: np.ndarray, grid: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(times, grid, values[:, j]) for j in range(values.shape[1])], axis=1)
 
 
+def _check_run(run: object) -> None:
+    """A clear error for anything but a loaded run (a path is the usual mistake)."""
+    if not isinstance(run, RobotinoRun):
+        hint = " (a path: load it first, replay(load_run(path)))" if isinstance(run, (str, PathLike)) else ""
+        raise TypeError(f"run must be a RobotinoRun from omni3_gym.real.load_run, got {type(run).__name__}{hint}")
+
+
 def replay_batch(
     runs: Sequence[RobotinoRun],
     table: np.ndarray,
@@ -83,9 +91,14 @@ def replay_batch(
     if simulator.drive.name != "wheel_velocity":
         raise ValueError(f"replay needs the wheel_velocity drive, got {simulator.drive.name!r}")
     n = len(runs)
+    for run in runs:
+        _check_run(run)
     if table.ndim != 2 or table.shape[0] not in (1, n):
         raise ValueError(f"table must have 1 or {n} rows (one per run), got shape {table.shape}")
-    delays = np.broadcast_to(np.asarray(dead_time, dtype=np.float64), (n,))
+    try:
+        delays = np.broadcast_to(np.asarray(dead_time, dtype=np.float64), (n,))
+    except (TypeError, ValueError):
+        raise ValueError(f"dead_time must be a number of seconds (or one per run), got {dead_time!r}") from None
     if not np.all(np.isfinite(delays)) or np.any(delays < 0.0):
         raise ValueError(f"dead_time must be finite and >= 0 s, got {dead_time!r}")
     duration = max(float(run.t[-1]) for run in runs)
@@ -139,10 +152,15 @@ def replay(
     with the default motor and controller (``None``: the ``robotino`` preset)."""
     from omni3_gym.real.presets import CALIBRATED
 
+    _check_run(run)
     if isinstance(robot, ParameterSet):
         parameters = robot
     elif isinstance(robot, str) and robot in CALIBRATED:
         parameters = CALIBRATED[robot]
+    elif isinstance(robot, str) and robot not in PRESETS:
+        raise ValueError(
+            f"unknown robot {robot!r}; calibrated presets: {sorted(CALIBRATED)}, robot presets: {sorted(PRESETS)}"
+        )
     else:
         parameters = ParameterSet(robot=as_robot_params(robot))
     simulator = replay_simulator(parameters, friction_iterations)

@@ -366,6 +366,13 @@ class LatencyParams:
     observation_delay: float = 0.0  # steps (an integer)
 
     def __post_init__(self) -> None:
+        for name in ("action_delay", "observation_delay"):
+            value = getattr(self, name)
+            if isinstance(value, (tuple, list)):  # a range: what randomize= draws per episode
+                raise TypeError(
+                    f"LatencyParams.{name} is a whole number of steps, got {value!r}; to draw it per episode pass "
+                    f"randomize={{{name!r}: {{'range': (lo, hi)}}}}"
+                )
         _validate_numbers(self, (), ("action_delay", "observation_delay"))
         for name in ("action_delay", "observation_delay"):
             if getattr(self, name) != int(getattr(self, name)):

@@ -63,3 +63,6 @@ def test_bad_delays_are_named():
         gym.make("Omni3GoToPose-v0", observation_delay=-1)
     with pytest.raises(ValueError, match=r"randomize\['action_delay'\] draws whole numbers"):
         gym.make("Omni3GoToPose-v0", randomize={"action_delay": {"scale": (1, 2)}})
+    # a range where a number of steps belongs: the message says how to draw it per episode
+    with pytest.raises(TypeError, match=r"to draw it per episode pass randomize=\{'observation_delay': \{'range'"):
+        gym.make("Omni3GoToPose-v0", observation_delay=(1, 2))

@@ -94,19 +94,28 @@ class Omni3VectorEnv(VectorEnv):
         """Give sub-env ``rows[k]`` the generator a single env gets from ``reset(seed=seed + rows[k])``."""
         if seed is None:
             return
-        if isinstance(seed, (int, np.integer)):
+        expected = f"an int, None, or a list of {self.num_envs} ints (None keeps a sub-env's generator)"
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
             seeds: list[int | None] = [int(seed) + int(i) for i in rows]
         else:
+            if not isinstance(seed, (list, tuple, np.ndarray)):
+                raise TypeError(f"seed must be {expected}, got {type(seed).__name__} {seed!r}")
             if len(seed) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seed)} seeds")
-            seeds = [seed[int(i)] for i in rows]
+                raise ValueError(f"seed must be {expected}, got a list of {len(seed)}")
+            for k, entry in enumerate(seed):
+                if entry is not None and (
+                    not isinstance(entry, (int, np.integer)) or isinstance(entry, (bool, np.bool_))
+                ):
+                    raise TypeError(f"seed[{k}] must be an int or None, got {type(entry).__name__} {entry!r}")
+            given = [None if entry is None else int(entry) for entry in seed]
+            seeds = [given[int(i)] for i in rows]
         for i, s in zip(rows, seeds, strict=True):
             if s is not None:
                 self.rngs[int(i)] = seeding.np_random(s)[0]
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         """Reset all sub-envs, or those in ``options["reset_mask"]`` (N bools); other options go to each reset."""
-        super().reset(seed=seed if isinstance(seed, int) else None)
+        super().reset(seed=int(seed) if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) else None)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:

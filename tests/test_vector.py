@@ -65,6 +65,25 @@ def test_seed_s_plays_the_single_env_episodes_of_seed_s_plus_i():
         np.testing.assert_array_equal(obs[i], o)
 
 
+def test_seeds_are_an_int_or_one_per_sub_env_and_anything_else_is_named():
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=7)
+    np.testing.assert_array_equal(envs.reset(seed=np.int64(7))[0], obs)
+    np.testing.assert_array_equal(envs.reset(seed=[7, 8, 9])[0], obs)
+    kept = envs.reset(seed=[7, None, 9])[0]  # None: sub-env 1 draws on from its own generator
+    np.testing.assert_array_equal(kept[[0, 2]], obs[[0, 2]])
+    assert not np.array_equal(kept[1], obs[1])
+    for bad, error, message in [
+        (1.5, TypeError, r"seed must be an int, None, or a list of 3 ints .*got float 1.5"),
+        ("7", TypeError, "got str '7'"),
+        (True, TypeError, "got bool True"),
+        ([1, 2], ValueError, "got a list of 2"),
+        ([1, 2.0, 3], TypeError, r"seed\[1\] must be an int or None, got float 2.0"),
+    ]:
+        with pytest.raises(error, match=message):
+            envs.reset(seed=bad)
+
+
 def test_partial_reset_with_mask_and_options():
     envs = gym.make_vec("Omni3GoToPose-v0", num_envs=3, vectorization_mode="vector_entry_point")
     obs, _ = envs.reset(seed=0)

@@ -28,7 +28,10 @@ _GOAL_TASKS = ("go_to_pose", "go_to_pose_goal")
 
 
 def _finite_vector(name: str, value: Any) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "fiu":  # bools, complex numbers, strings, objects: nothing to convert silently
+        raise ValueError(f"{name} must hold 3 real numbers, got {value!r}")
+    array = raw.astype(np.float64)
     if array.shape != (3,):
         raise ValueError(f"{name} must have 3 entries, got shape {array.shape}")
     if not np.all(np.isfinite(array)):

@@ -196,7 +196,12 @@ def make_vector_env(env_id: str, num_envs: int, **env_kwargs: Any) -> Omni3Vecto
     """The native vector env of a registered id (``gym.make_vec`` with ``vector_entry_point``), typed."""
     import gymnasium as gym
 
-    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    from omni3_gym.registration import ENV_IDS
+
+    try:
+        envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    except gym.error.UnregisteredEnv as error:  # an unknown name or version: say which ids there are
+        raise ValueError(f"unknown environment id {env_id!r} ({error}); omni3_gym's ids: {list(ENV_IDS)}") from None
     if not isinstance(envs, Omni3VectorEnv):
         raise ValueError(f"{env_id!r} is not an omni3_gym environment")
     return envs

@@ -152,6 +152,16 @@ def test_td3_action_noise_is_built_from_yaml():
     assert noise._sigma.tolist() == [0.1, 0.1, 0.1] and noise._mu.tolist() == [0.0, 0.0, 0.0]
 
 
+def test_evaluate_and_record_name_an_unknown_env_id_and_write_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # record's default folder would be made here
+    assert evaluate_cli.main(["--policy", "baseline", "--env", "Omni3GoToPose-v7", "--episodes", "2"]) == 2
+    assert "unknown environment id 'Omni3GoToPose-v7'" in capsys.readouterr().err
+    assert record_cli.main(["--policy", "baseline", "--env", "Omni3Nope-v0"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown environment id 'Omni3Nope-v0'" in err and "'Omni3GoToPose-v0'" in err
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_the_cli_reports_a_bad_config_and_exits_2(tmp_path, capsys):
     path = tmp_path / "bad.yaml"
     path.write_text("env: {id: Omni3GoToPose-v0}\nalgo: ppo\nlearning_rate: 0.1\n")

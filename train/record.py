@@ -18,6 +18,7 @@ from typing import Any
 
 from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, model_label
 from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
+from omni3_gym.vector import make_vector_env
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             policies.append((config["algo"], model_label(args.run_dir, model_path, config["algo"]), make_act))
         if args.policy == "baseline" or args.compare:
             policies.append(("baseline", "baseline", baseline_act))
+        make_vector_env(env_id, 1, **env_kwargs).close()  # the id and its arguments, before any folder is made
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

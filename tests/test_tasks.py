@@ -146,6 +146,20 @@ def test_path_options_are_checked():
         env.reset(options={"path": {"radius": 1.0}})
     obs, info = env.reset(options={"path": {"points": [[1, 0], [0, 1], [-1, 0], [0, -1]]}})
     assert np.isfinite(obs).all()
+    # paths with no direction to follow, or out of bounds, and malformed placements: named, never a NaN
+    for path, message in [
+        ({"points": [[0, 0], [0, 0], [0, 0]]}, r"options\['path'\] is 0 m long; a path must be at least 0.01 m"),
+        ({"family": "circle", "radius": 1e-300}, "a path must be at least 0.01 m"),
+        ({"points": [[0, 0], [1e200, 0], [0, 1e200]]}, r"options\['path'\] is too long to measure"),
+        ({"family": "circle", "offset": [1e300, 0]}, r"reaches 1e\+300 m from the origin on an axis; keep it within"),
+        ({"family": "circle", "rotation": float("nan")}, r"options\['path'\]\['rotation'\] must be a finite angle"),
+        ({"family": "circle", "offset": "x"}, r"options\['path'\]\['offset'\] must be two finite numbers"),
+        ({"family": "circle", "reverse": "no"}, r"options\['path'\]\['reverse'\] must be True or False, got 'no'"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            env.reset(options={"path": path})
+    obs, _ = env.reset(options={"path": {"family": "circle", "rotation": 1.0, "offset": [1.0, -2.0], "reverse": True}})
+    assert np.isfinite(obs).all()
 
 
 def test_goal_env_reward_is_compute_reward_of_its_goals():

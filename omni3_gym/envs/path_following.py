@@ -45,7 +45,9 @@ class PathFollowingEnv(Omni3Env):
     The path's start point and tangent heading, perturbed by ``start_noise`` (2 cm, 0.05 rad),
     at rest. ``reset(options=...)`` may fix ``pose``, ``velocity``, ``speed`` (m/s) and
     ``path``: a family name, or a mapping ``{"family": ..., <family parameters>,
-    "rotation": rad, "reverse": bool, "offset": (x, y)}``, or ``{"points": (P, 2) array}``.
+    "rotation": rad, "reverse": bool, "offset": (x, y)}``, or ``{"points": (P, 2) array}`` (P >= 3, a
+    closed polyline). A path must be at least ``MIN_PATH_LENGTH`` (1 cm) long and lie within ±100 m
+    (``POSE_LIMIT``) on each axis once placed; anything else is an error that names the key.
 
     ## Episode End
     Terminates with success after ``laps`` (1) laps of progress, or when the cross-track

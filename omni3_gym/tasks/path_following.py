@@ -10,7 +10,7 @@ import numpy as np
 
 from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.kernels import row_of
-from omni3_gym.params import Col, RobotParams
+from omni3_gym.params import Col, RobotParams, is_real_number
 from omni3_gym.prefetch import prefetch_point
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
@@ -47,6 +47,8 @@ DEFAULT_WEIGHTS = {
 TRACKING_SCALE = 0.02  # m
 SEARCH_WINDOW = 16  # most path segments walked either way from the last closest one per step
 PATH_POINTS = 512
+MIN_PATH_LENGTH = 0.01
+"""m: the shortest path a reset option may give (a shorter one's points are too close for a direction)."""
 PREFETCH_DISTANCE = 4  # robots
 FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "circle": {"radius": (0.8, 1.5)},
@@ -305,9 +307,19 @@ class PathFollowing(Task):
                 f"options['path'] must be a family name or a mapping with 'family' or 'points', got {spec!r}"
             )
         spec = dict(spec)
-        rotation = float(spec.pop("rotation", 0.0))
-        reverse = bool(spec.pop("reverse", False))
+        rotation = spec.pop("rotation", 0.0)
+        if not is_real_number(rotation) or not math.isfinite(rotation) or abs(rotation) > POSE_LIMIT:
+            raise ValueError(
+                f"options['path']['rotation'] must be a finite angle within ±{POSE_LIMIT:g} rad, got {rotation!r}"
+            )
+        reverse = spec.pop("reverse", False)
+        if not isinstance(reverse, (bool, np.bool_)):
+            raise ValueError(f"options['path']['reverse'] must be True or False, got {reverse!r}")
         offset = spec.pop("offset", None)
+        if offset is not None:
+            entries = list(offset) if isinstance(offset, (list, tuple, np.ndarray)) else []
+            if len(entries) != 2 or not all(is_real_number(e) and math.isfinite(e) for e in entries):
+                raise ValueError(f"options['path']['offset'] must be two finite numbers (x, y) in m, got {offset!r}")
         if "points" in spec:
             points = np.asarray(spec.pop("points"), dtype=np.float64)
             if spec:
@@ -320,7 +332,19 @@ class PathFollowing(Task):
             if family is None:
                 raise ValueError("options['path'] needs 'family' or 'points'")
             polyline, _, length = paths.make_path(family, rng, PATH_POINTS, **spec)
-        paths.transform(polyline, rotation, offset, reverse, out=out)
+        if not math.isfinite(length):
+            raise ValueError(f"options['path'] is too long to measure ({length} m); keep it within ±{POSE_LIMIT:g} m")
+        if length < MIN_PATH_LENGTH:
+            raise ValueError(
+                f"options['path'] is {length:g} m long; a path must be at least {MIN_PATH_LENGTH:g} m (points that "
+                "nearly coincide leave no direction to follow)"
+            )
+        paths.transform(polyline, float(rotation), offset, bool(reverse), out=out)
+        reach = float(np.max(np.abs(out)))
+        if not reach <= POSE_LIMIT:
+            raise ValueError(
+                f"options['path'] reaches {reach:g} m from the origin on an axis; keep it within ±{POSE_LIMIT:g} m"
+            )
         return length
 
     def _sample_path(self, rng: np.random.Generator, out: np.ndarray) -> float:

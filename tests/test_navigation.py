@@ -128,6 +128,8 @@ def test_difficulty_sets_the_number_of_obstacles():
         ({"range_sensor": {"rays": 8}}, r"unknown range_sensor field\(s\) \['rays'\]"),
         ({"reward_weights": {"velocity": 1.0}}, "unknown reward weight 'velocity'"),
         ({"speed_limit": 0.0}, "speed_limit must be a finite number > 0"),
+        ({"arena_size": 1e6}, r"reachability grid of 10000000 cells a side, more than 2000; use a larger grid_cell"),
+        ({"grid_cell": 1e-4}, r"grid_cell \(at least 0.0025 m\)"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):

@@ -69,7 +69,8 @@ class NavigationEnv(Omni3Env):
     ``box_half_size`` ((0.1, 0.4) m), ``box_fraction`` (0.5), ``arena_size``, ``robot_radius``,
     ``min_goal_distance``, ``start_clearance``, ``grid_cell`` (0.1 m), ``range_sensor``, ``collision``,
     ``reward_type``, ``reward_weights``, ``tolerances``, ``safety_distance``, ``speed_limit``, ``render_mode``,
-    ``render_size``, ``time_limit`` (20 s).
+    ``render_size``, ``time_limit`` (20 s). ``arena_size / grid_cell`` is at most 2,000 cells a side
+    (``MAX_GRID_SIDE``: the reachability check's grid is drawn again at every reset).
 
     ## Drive, latency, sensing, randomisation
     {drive_options}

@@ -70,6 +70,9 @@ DIFFICULTIES: dict[str, dict[str, Any]] = {
 }
 UNIFORMS = 256  # uniforms drawn per reset; a scenario uses about 75 on average at "medium"
 MORE_UNIFORMS = 8192  # the rare scenario that needs more draws again, from the same generator
+MAX_GRID_SIDE = 2000
+"""Cells a side of the reachability grid at most (``arena_size / grid_cell``): its three arrays take 9 bytes
+a cell, 36 MB at this size, drawn again at every reset."""
 COLLISION_MODES = ("terminate", "contact")
 CONTACT_PASSES = 3  # a robot wedged between surfaces is pushed out of each in turn
 MOTION_SIZE = 6  # body velocity (2), yaw rate, rim speeds (3): ``write_motion``
@@ -240,6 +243,13 @@ class Navigation(Task):
         self.arena_size = check_positive("arena_size", arena_size)
         self.robot_radius = check_positive("robot_radius", robot_radius)
         self.grid_cell = check_positive("grid_cell", grid_cell)
+        cells = geometry.grid_size(self.half_arena, self.grid_cell)
+        if cells > MAX_GRID_SIDE:
+            raise ValueError(
+                f"arena_size {arena_size!r} m over grid_cell {grid_cell!r} m makes a reachability grid of {cells} "
+                f"cells a side, more than {MAX_GRID_SIDE}; use a larger grid_cell (at least "
+                f"{self.arena_size / MAX_GRID_SIDE:.3g} m) or a smaller arena"
+            )
         self.safety_distance = check_positive("safety_distance", safety_distance)
         self.speed_limit = check_positive("speed_limit", speed_limit)
         if not is_real_number(start_clearance) or not 0.0 <= start_clearance < math.inf:

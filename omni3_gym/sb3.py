@@ -99,6 +99,23 @@ class Omni3SB3VecEnv(VecEnv):
     def close(self) -> None:
         self.native.close()
 
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed sub-env ``i`` with ``seed + i`` at the next reset (SB3's protocol); ``seed`` must be an int."""
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_))):
+            raise TypeError(f"seed must be an int or None, got {type(seed).__name__} {seed!r}")
+        return super().seed(None if seed is None else int(seed))
+
+    def _get_indices(self, indices: VecEnvIndices) -> list[int]:
+        """SB3's indices (None: all, an int, or a sequence), each checked against the number of sub-envs; a
+        negative one counts from the end, as in ``DummyVecEnv``'s list of envs."""
+        chosen = [int(i) for i in super()._get_indices(indices)]
+        for i in chosen:
+            if not -self.num_envs <= i < self.num_envs:
+                raise IndexError(
+                    f"indices: {i} is not a sub-environment (there are {self.num_envs}: 0 to {self.num_envs - 1})"
+                )
+        return [i % self.num_envs for i in chosen]
+
     # --- attributes and methods of the (identical) sub-environments ----------------------------
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         value = getattr(self.prototype, attr_name)

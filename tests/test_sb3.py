@@ -98,6 +98,17 @@ def test_env_method_get_attr_and_info_keys():
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * 4
     with pytest.raises(ValueError, match=r"unknown info key\(s\) \['nope'\]"):
         Omni3SB3VecEnv(gym.make_vec("Omni3GoToPose-v0", 2, vectorization_mode="vector_entry_point"), info_keys=["nope"])
+    # indices as DummyVecEnv's list takes them (a negative one from the end), and none beyond it
+    assert venv.get_attr("render_mode", indices=[-1, 3]) == [None, None]
+    with pytest.raises(IndexError, match=r"indices: 4 is not a sub-environment \(there are 4: 0 to 3\)"):
+        venv.get_attr("render_mode", indices=[0, 4])
+    with pytest.raises(IndexError, match="indices: -5 is not a sub-environment"):
+        venv.env_is_wrapped(gym.Wrapper, indices=-5)
+    # seeds are ints: SB3 adds the sub-env's index to them
+    assert venv.seed(np.int64(3)) == [3, 4, 5, 6]
+    for bad in (1.5, "3", True):
+        with pytest.raises(TypeError, match="seed must be an int or None"):
+            venv.seed(bad)
 
 
 def test_ppo_trains_on_the_sb3_vec_env():

@@ -41,7 +41,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from omni3_gym.jit import compiled, helper, inlined
-from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, Col
+from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, N_COLUMNS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 
@@ -64,7 +64,9 @@ INTEGRAL, VOLTAGE, CURRENT, WHEEL_RATE = 0, 3, 6, 9
 DRIVE_STATE_SIZE = 12
 
 # step status codes
-OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND = 0, 1, 2, 3, 4, 5
+OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND, BAD_SHAPE = 0, 1, 2, 3, 4, 5, 6
+# which array has the wrong shape, the index of a BAD_SHAPE status (compiled code reads past no array's end)
+SHAPE_OF_STATE, SHAPE_OF_COMMAND, SHAPE_OF_ACTIVE, SHAPE_OF_TABLE, SHAPE_OF_DRIVE_STATE = 0, 1, 2, 3, 4
 
 _jit = compiled
 # the stages of a step: inlined by numba itself so that LLVM optimises each substep as one block
@@ -521,9 +523,21 @@ def _first_nonfinite(row):  # pragma: no cover - compiled
 
 
 @_jit
-def validate_batch(table, drive, state, command, active):  # pragma: no cover - compiled
-    """``(status, flat index)`` of the first bad command or state of the active rows, or ``(OK, -1)``."""
-    for i in range(state.shape[0]):
+def validate_batch(table, drive, state, command, active, drive_state):  # pragma: no cover - compiled
+    """``(status, flat index)`` of the first bad command or state of the active rows, or ``(OK, -1)``;
+    ``(BAD_SHAPE, SHAPE_OF_...)`` first if an array's shape does not fit the state's N rows."""
+    n = state.shape[0]
+    if state.shape[1] != 9:
+        return BAD_SHAPE, SHAPE_OF_STATE
+    if command.shape[0] != n or command.shape[1] != 3:
+        return BAD_SHAPE, SHAPE_OF_COMMAND
+    if active.shape[0] != n:
+        return BAD_SHAPE, SHAPE_OF_ACTIVE
+    if table.shape[1] != N_COLUMNS or (table.shape[0] != 1 and table.shape[0] != n):
+        return BAD_SHAPE, SHAPE_OF_TABLE
+    if drive_state.shape[0] != n or drive_state.shape[1] != DRIVE_STATE_SIZE:
+        return BAD_SHAPE, SHAPE_OF_DRIVE_STATE
+    for i in range(n):
         if not active[i]:
             continue
         row = row_of(table, i)
@@ -586,7 +600,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
         table, h, substeps, update_every, iterations, state, command, drive_state, active, check
     ):  # pragma: no cover
         if check:  # False where the caller validated the whole batch already
-            status, index = validate_batch(table, drive, state, command, active)
+            status, index = validate_batch(table, drive, state, command, active, drive_state)
             if status != OK:
                 return status, index
         rows = active_rows(active)
@@ -790,7 +804,7 @@ def _make_slip_stepper(code: int, drive: int):
         table, h, substeps, update_every, iterations, state, command, drive_state, active, check
     ):  # pragma: no cover
         if check:
-            status, index = validate_batch(table, drive, state, command, active)
+            status, index = validate_batch(table, drive, state, command, active, drive_state)
             if status != OK:
                 return status, index
         period = h * update_every
@@ -958,7 +972,7 @@ def step_batch_threaded(
     Validation of the whole batch comes first, as in ``step_batch``; a non-finite result is reported at
     the first offending row.
     """
-    status, index = validate_batch(table, drive, state, command, active)
+    status, index = validate_batch(table, drive, state, command, active, drive_state)
     if status != OK:
         return status, index
     stepper = _stepper(code, integrator, drive, contact)

@@ -31,6 +31,7 @@ from omni3_gym.kinematics import wheel_speeds
 from omni3_gym.params import (
     CONTACT_MODELS,
     FRICTION_MODELS,
+    N_COLUMNS,
     Col,
     DCMotorParams,
     ParameterSet,
@@ -212,6 +213,11 @@ class Simulator:
         rows there, so that a step on ``num_threads`` threads hands each block over once. It runs for
         every block whose rows all stepped to finite states, before the error of a block that did not.
         """
+        for name, array in (("state", state), ("command", command)):
+            # numba would compile the step anew for any other type, and write a float state into an int array
+            if not isinstance(array, np.ndarray) or array.dtype != np.float64 or array.ndim != 2:
+                got = f"a {array.ndim}-D {array.dtype} array" if isinstance(array, np.ndarray) else type(array).__name__
+                raise ValueError(f"{name} must be a 2-D float64 array, got {got}")
         n = state.shape[0]
         if active is None:
             active = self._all_active(n)
@@ -243,7 +249,7 @@ class Simulator:
             if status == kernels.OK and after_block is not None:
                 after_block(0, n)
         if status != kernels.OK:
-            self._raise(status, index, state, command, table)
+            self._raise(status, index, state, command, table, active, drive_state)
 
     def step(
         self,
@@ -305,7 +311,27 @@ class Simulator:
         )
         return drive_state
 
-    def _raise(self, status: int, index: int, state: np.ndarray, command: np.ndarray, table: np.ndarray) -> None:
+    def _raise(
+        self,
+        status: int,
+        index: int,
+        state: np.ndarray,
+        command: np.ndarray,
+        table: np.ndarray,
+        active: np.ndarray | None = None,
+        drive_state: np.ndarray | None = None,
+    ) -> None:
+        if status == kernels.BAD_SHAPE:
+            n = state.shape[0]
+            expected = {
+                kernels.SHAPE_OF_STATE: ("state", state, f"(N, {STATE_SIZE})"),
+                kernels.SHAPE_OF_COMMAND: ("command", command, f"({n}, 3), one row per state row"),
+                kernels.SHAPE_OF_ACTIVE: ("active", active, f"({n},)"),
+                kernels.SHAPE_OF_TABLE: ("table", table, f"(1, {N_COLUMNS}) or ({n}, {N_COLUMNS})"),
+                kernels.SHAPE_OF_DRIVE_STATE: ("drive_state", drive_state, f"({n}, {DRIVE_STATE_SIZE})"),
+            }
+            name, array, shape = expected[index]
+            raise ValueError(f"{name} must have shape {shape}, got {getattr(array, 'shape', None)}")
         if status in (kernels.BAD_TORQUE, kernels.TORQUE_LIMIT, kernels.BAD_COMMAND):
             robot, wheel = divmod(index, 3)
             row = table[robot if table.shape[0] > 1 else 0]

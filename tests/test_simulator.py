@@ -261,3 +261,25 @@ def test_step_is_pure_and_batched():
     assert new.shape == (4, 5, 9)
     np.testing.assert_array_equal(new[0, 0], sim.step(state[0, 0], np.full(3, 0.2)))
     assert simmod.STATE_SIZE == 9
+
+
+def test_step_inplace_names_an_array_of_the_wrong_type_or_shape_before_compiled_code_reads_it():
+    """Compiled code checks no bounds: a command, active mask, table or drive state with fewer rows than
+    the state would be read past its end, and a state of another dtype would be written through a copy."""
+    sim, motor = Simulator(), Simulator(actuator="dc_motor")
+    state, command = np.zeros((4, 9)), np.zeros((4, 3))
+    float32, ints = np.zeros((4, 9), np.float32), np.zeros((4, 9), int)
+    for call, message in [
+        (lambda: sim.step_inplace(float32, command), "state must be a 2-D float64 array, got a 2-D float32"),
+        (lambda: sim.step_inplace(ints, command), "got a 2-D int64 array"),
+        (lambda: sim.step_inplace(np.zeros(9), np.zeros(3)), "state must be a 2-D float64 array, got a 1-D float64"),
+        (lambda: sim.step_inplace([[0.0] * 9], [[0.0] * 3]), "state must be a 2-D float64 array, got list"),
+        (lambda: sim.step_inplace(np.zeros((4, 8)), command), r"state must have shape \(N, 9\), got \(4, 8\)"),
+        (lambda: sim.step_inplace(state, np.zeros((3, 3))), r"command must have shape \(4, 3\), one row per state"),
+        (lambda: sim.step_inplace(state, command, np.ones(3, bool)), r"active must have shape \(4,\), got \(3,\)"),
+        (lambda: sim.step_inplace(state, command, None, sim.nominal_table(3)), r"table must have shape \(1, \d+\)"),
+        (lambda: motor.step_inplace(state, command, None, None, np.zeros((3, 12))), r"drive_state must have shape"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            call()
+    np.testing.assert_array_equal(state, 0.0)  # nothing was stepped

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from omni3_gym.jit import compiled, helper, inlined
-from omni3_gym.obstacles import BOUND, NO_HIT, X, Y, ray_shape, ray_walls
+from omni3_gym.obstacles import BOUND, NO_HIT, OBSTACLE_SIZE, X, Y, ray_shape, ray_walls
 from omni3_gym.params import is_real_number
 from omni3_gym.sensing import standard_normals, uniform_open
 
@@ -196,12 +196,28 @@ def scan_rows(
 ) -> np.ndarray:
     """Ranges (N, B) m of robots at ``pose`` (N, 3) among ``obstacles`` (N, M, OBSTACLE_SIZE), ``counts`` (N,)
     of them real, in the arena of half-side ``half_arena`` m. Noise needs ``rng_state`` (N,) uint64."""
+    pose = np.ascontiguousarray(pose, dtype=np.float64)
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64)
+    counts = np.asarray(counts)
+    # the compiled scan checks no bounds: every array must fit the N robots of ``pose``
+    if pose.ndim != 2 or pose.shape[1] < 3:
+        raise ValueError(f"pose must have shape (N, 3), got {pose.shape}")
     n = pose.shape[0]
+    if obstacles.ndim != 3 or obstacles.shape[0] != n or obstacles.shape[2] != OBSTACLE_SIZE:
+        raise ValueError(f"obstacles must have shape ({n}, M, {OBSTACLE_SIZE}), got {obstacles.shape}")
+    whole = counts.dtype.kind in "iuf" and bool(np.all(np.isfinite(counts) & (counts == np.round(counts))))
+    if counts.shape != (n,) or not whole or np.any((counts < 0) | (counts > obstacles.shape[1])):
+        raise ValueError(f"counts must be {n} integers in [0, {obstacles.shape[1]}] (obstacle rows), got {counts!r}")
+    if not is_real_number(half_arena) or not 0.0 < half_arena < math.inf:
+        raise ValueError(f"half_arena must be a finite number > 0 (m), got {half_arena!r}")
     first, spacing = sensor.beam_layout()
     out = np.empty((n, sensor.beams))
     noisy = sensor.noise_std > 0.0 or sensor.dropout > 0.0
     if noisy and rng_state is None:
         raise ValueError("a noisy range sensor needs rng_state (N,) uint64")
+    if rng_state is not None and (rng_state.shape != (n,) or rng_state.dtype != np.uint64):
+        got = f"{rng_state.shape} {rng_state.dtype}"
+        raise ValueError(f"rng_state must be ({n},) uint64 (a stream per robot), got {got}")
     state = rng_state if rng_state is not None else np.zeros(n, dtype=np.uint64)
     scan(
         obstacles, np.asarray(counts, dtype=np.int64), half_arena, pose, first, spacing, sensor.full_circle,

@@ -140,3 +140,25 @@ def test_noise_and_dropout():
 def test_bad_sensor_parameters_are_named(fields, message):
     with pytest.raises(ValueError, match=message):
         RangeSensorParams(**fields)
+
+
+def test_scan_rows_names_arrays_that_do_not_fit_its_robots():
+    """The compiled scan checks no bounds: counts, obstacles or streams for fewer robots than ``pose`` were
+    read past their end (a count beyond the obstacle rows too)."""
+    sensor = RangeSensorParams()
+    obstacles = np.zeros((2, 3, geometry.OBSTACLE_SIZE))
+    obstacles[:, 0] = geometry.circle(1.0, 0.0, 0.3)
+    pose = np.zeros((2, 3))
+    assert scan_rows(sensor, obstacles, [1, 1], 2.5, pose)[:, 0] == pytest.approx([0.7, 0.7])
+    for args, message in [
+        ((obstacles, [1], 2.5, pose), r"counts must be 2 integers in \[0, 3\]"),
+        ((obstacles, [5, 5], 2.5, pose), r"counts must be 2 integers in \[0, 3\]"),
+        ((obstacles, [1.5, 1], 2.5, pose), "counts must be 2 integers"),
+        ((obstacles, [1, 1], 2.5, np.zeros((2, 2))), r"pose must have shape \(N, 3\), got \(2, 2\)"),
+        ((obstacles[:1], [1, 1], 2.5, pose), r"obstacles must have shape \(2, M, 8\), got \(1, 3, 8\)"),
+        ((obstacles, [1, 1], -1.0, pose), "half_arena must be a finite number > 0"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            scan_rows(sensor, *args)
+    with pytest.raises(ValueError, match=r"rng_state must be \(2,\) uint64"):
+        scan_rows(sensor.replace(noise_std=0.01), obstacles, [1, 1], 2.5, pose, np.zeros(1, dtype=np.uint64))

@@ -1,5 +1,7 @@
 """Task quantities on analytic cases: errors, success, progress, look-ahead, goal rewards."""
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -197,3 +199,14 @@ def test_goal_env_leaving_the_arena_does_not_end_the_episode():
     for _ in range(20):
         _, reward, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.float32))
         assert not terminated and not truncated and reward == -1.0
+
+
+def test_path_transform_writes_only_into_an_out_that_fits_the_points():
+    """The compiled placement writes every point into ``out``: one of another shape would be written past."""
+    points = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    placed = paths.transform(points, math.pi / 2, offset=(1.0, 2.0))
+    np.testing.assert_allclose(placed, [[1.0, 3.0], [0.0, 2.0], [1.0, 1.0]], atol=1e-15)
+    with pytest.raises(ValueError, match=r"out must be a \(3, 2\) float64 array like the points, got \(2, 2\)"):
+        paths.transform(points, 0.0, out=np.empty((2, 2)))
+    with pytest.raises(ValueError, match=r"points must have shape \(P, 2\), got \(3,\)"):
+        paths.transform(np.zeros(3), 0.0)

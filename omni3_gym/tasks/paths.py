@@ -251,12 +251,16 @@ def transform(
 ) -> np.ndarray:
     """Rotate a polyline (P, 2) by ``angle`` rad about the origin, shift it, and optionally reverse its
     direction (the start point stays first). Writes into ``out`` (P, 2) if given, e.g. a row of a batch buffer."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"a path's points must have shape (P, 2), got {points.shape}")
     if out is None:
-        out = np.empty_like(points, dtype=np.float64)
+        out = np.empty_like(points)
+    elif out.shape != points.shape or out.dtype != np.float64:  # the compiled placement writes every point
+        raise ValueError(f"out must be a {points.shape} float64 array like the points, got {out.shape} {out.dtype}")
     shift = np.zeros(2) if offset is None else np.asarray(offset, dtype=np.float64)
     if shift.shape != (2,) or not np.all(np.isfinite(shift)):
         raise ValueError(f"a path offset must be two finite numbers (x, y) in m, got {offset!r}")
-    points = np.ascontiguousarray(points, dtype=np.float64)
     _place_kernel(points, 1.0, math.cos(angle), math.sin(angle), shift[0], shift[1], reverse, out)
     return out
 

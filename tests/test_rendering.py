@@ -88,3 +88,9 @@ def test_missing_pygame_gives_the_install_command(monkeypatch):
     env.reset(seed=0)
     with pytest.raises(DependencyNotInstalled, match=r'pip install "omni3_gym\[render\]"'):
         env.render()
+
+
+def test_render_size_is_bounded():
+    for size in (63, 4097, 100_000, 256.0, True):
+        with pytest.raises(ValueError, match=r"render_size must be an integer in \[64, 4096\] \(pixels\)"):
+            gym.make("Omni3GoToPose-v0", render_mode="rgb_array", render_size=size)

@@ -73,6 +73,9 @@ DRIVE_OPTIONS = """\
 """The section "Drive, latency, sensing, randomisation" of every env's docstring, where it says
 ``{drive_options}``: the options are the base class's, so they are written once."""
 
+MAX_RENDER_SIZE = 4096
+"""Pixels a side of a rendered frame at most: a 4096² RGB frame is 50 MB (100,000 a side ran SDL out of memory)."""
+
 
 class Omni3Env(gym.Env):
     """Base of the robot's environments; see each registered environment for its documentation."""
@@ -128,8 +131,9 @@ class Omni3Env(gym.Env):
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if isinstance(render_size, bool) or not isinstance(render_size, int) or render_size < 64:
-            raise ValueError(f"render_size must be an integer >= 64 (pixels), got {render_size!r}")
+        whole = isinstance(render_size, int) and not isinstance(render_size, bool)
+        if not whole or not 64 <= render_size <= MAX_RENDER_SIZE:
+            raise ValueError(f"render_size must be an integer in [64, {MAX_RENDER_SIZE}] (pixels), got {render_size!r}")
         self.render_mode = render_mode
         self.render_size = render_size
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.simulator.dt}

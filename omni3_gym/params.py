@@ -254,6 +254,13 @@ def as_robot_params(robot: RobotParams | Mapping[str, Any] | str | None) -> Robo
         return robot
     if isinstance(robot, str):
         if robot not in PRESETS:
+            from omni3_gym.real.presets import CALIBRATED  # here only: it builds on this module
+
+            if robot in CALIBRATED:  # a whole robot (drive, controller, slip contact), not only its body
+                raise ValueError(
+                    f"{robot!r} is a calibrated robot, which sets the drive and controller too: pass "
+                    f"**omni3_gym.real.presets.simulator_kwargs({robot!r}) to gym.make instead of robot="
+                )
             raise ValueError(f"unknown robot preset {robot!r}; presets: {sorted(PRESETS)}")
         return PRESETS[robot]
     if isinstance(robot, Mapping):

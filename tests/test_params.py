@@ -80,5 +80,8 @@ def test_mapping_and_presets():
         as_robot_params({"mass": 3.0})
     with pytest.raises(ValueError, match="unknown robot preset 'tank'"):
         as_robot_params("tank")
+    # a calibrated robot is a whole parameter set, not a body: the message says how to use it
+    with pytest.raises(ValueError, match=r"pass \*\*omni3_gym.real.presets.simulator_kwargs\('robotino_gray'\)"):
+        as_robot_params("robotino_gray")
     assert set(PRESETS) == {"robotino", "hobby"}
     assert HOBBY_BASE.tau_max == 0.2 and HOBBY_BASE.I1 == 1.3e-3

@@ -42,6 +42,17 @@ from omni3_gym.params import (
 )
 
 STATE_SIZE = 9
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _check_float_arrays(**arrays: Any) -> None:
+    """Raise naming the first of ``arrays`` that is not a 2-D float64 array (an ndarray subclass may be)."""
+    for name, array in arrays.items():
+        if not isinstance(array, np.ndarray) or array.dtype != np.float64 or array.ndim != 2:
+            got = f"a {array.ndim}-D {array.dtype} array" if isinstance(array, np.ndarray) else type(array).__name__
+            raise ValueError(f"{name} must be a 2-D float64 array, got {got}")
+
+
 POSE = slice(0, 3)
 VELOCITY = slice(3, 6)
 WHEEL_ANGLE = slice(6, 9)
@@ -213,11 +224,13 @@ class Simulator:
         rows there, so that a step on ``num_threads`` threads hands each block over once. It runs for
         every block whose rows all stepped to finite states, before the error of a block that did not.
         """
-        for name, array in (("state", state), ("command", command)):
-            # numba would compile the step anew for any other type, and write a float state into an int array
-            if not isinstance(array, np.ndarray) or array.dtype != np.float64 or array.ndim != 2:
-                got = f"a {array.ndim}-D {array.dtype} array" if isinstance(array, np.ndarray) else type(array).__name__
-                raise ValueError(f"{name} must be a 2-D float64 array, got {got}")
+        # numba would compile the step anew for any other type, and write a float state into an int array;
+        # one expression on the hot path (a microsecond as a loop), the named error off it
+        if not (
+            state.__class__ is np.ndarray and command.__class__ is np.ndarray and state.dtype is _FLOAT64
+            and command.dtype is _FLOAT64 and state.ndim == 2 and command.ndim == 2
+        ):  # fmt: skip
+            _check_float_arrays(state=state, command=command)
         n = state.shape[0]
         if active is None:
             active = self._all_active(n)

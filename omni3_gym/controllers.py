@@ -26,7 +26,16 @@ import numpy as np
 
 from omni3_gym.dynamics import inverse_dynamics
 from omni3_gym.kinematics import wheel_speeds, wheel_speeds_from_body, world_to_body
-from omni3_gym.params import COLUMN_GROUP, Col, DCMotorParams, RobotParams, SpeedControllerParams
+from omni3_gym.params import (
+    COLUMN_GROUP,
+    Col,
+    DCMotorParams,
+    RobotParams,
+    SpeedControllerParams,
+    _validate_numbers,
+    as_parameters,
+    is_real_number,
+)
 
 
 @dataclass(frozen=True)
@@ -40,6 +49,9 @@ class PoseGains:
     kd_heading: float = 10.0  # 1/s
     max_yaw_rate: float = 4.0  # rad/s
 
+    def __post_init__(self) -> None:
+        _validate_numbers(self, ("kd", "max_speed", "kd_heading", "max_yaw_rate"), ("kp", "kp_heading"))
+
 
 @dataclass(frozen=True)
 class PathGains:
@@ -50,6 +62,13 @@ class PathGains:
     kp_heading: float = 64.0  # 1/s²
     kd_heading: float = 16.0  # 1/s
     curvature_window: int = 3  # segments on either side averaged for the curvature feed-forward
+
+    def __post_init__(self) -> None:
+        _validate_numbers(self, (), ("kp", "kd", "kp_heading", "kd_heading"))
+        window = self.curvature_window
+        if not is_real_number(window) or window != int(window) or window < 0:
+            raise ValueError(f"PathGains.curvature_window must be a whole number of segments >= 0, got {window!r}")
+        object.__setattr__(self, "curvature_window", int(window))
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -148,6 +167,9 @@ class PathVelocityGains:
     k: float = 4.0  # 1/s, cross-track position
     k_heading: float = 6.0  # 1/s
 
+    def __post_init__(self) -> None:
+        _validate_numbers(self, (), ("k", "k_heading"))
+
 
 def path_following_reference(
     state: np.ndarray, path: np.ndarray, index: np.ndarray, speed: np.ndarray, gains: PathGains = PathGains(),
@@ -232,9 +254,9 @@ class BaselinePolicy:
         planner: str = "potential_field",
     ) -> None:
         self.env = env.unwrapped
-        self.pose_gains = pose_gains
-        self.path_gains = path_gains
-        self.path_velocity_gains = path_velocity_gains
+        self.pose_gains = as_parameters(PoseGains, pose_gains, "pose_gains")
+        self.path_gains = as_parameters(PathGains, path_gains, "path_gains")
+        self.path_velocity_gains = as_parameters(PathVelocityGains, path_velocity_gains, "path_velocity_gains")
         task = self.env.task.name
         if task not in ("go_to_pose", "go_to_pose_goal", "path_following", "navigation", "navigation_goal"):
             raise ValueError(f"no baseline for task {task!r}")

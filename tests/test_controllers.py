@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from omni3_gym import RobotParams
-from omni3_gym.controllers import BaselinePolicy, go_to_pose_torque, torques_for
+from omni3_gym.controllers import BaselinePolicy, PoseGains, go_to_pose_torque, torques_for
 from omni3_gym.dynamics import forward_dynamics
 from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
+from omni3_gym.vector import make_vector_env
 
 
 def test_baseline_reaches_every_goal_of_fifty_scenarios():
@@ -57,3 +58,21 @@ def test_baseline_policy_acts_like_a_policy():
     obs, _ = venv.reset(seed=0)
     actions, _ = BaselinePolicy(venv).predict(obs)
     assert actions.shape == (4, 3)
+
+
+def test_baseline_gains_are_checked_and_may_be_given_as_mappings():
+    envs = make_vector_env("Omni3GoToPose-v0", 2)
+    obs, _ = envs.reset(seed=0)
+    policy = BaselinePolicy(envs, pose_gains={"kp": 3.0})
+    assert policy.pose_gains == PoseGains(kp=3.0)
+    assert policy.predict(obs)[0].shape == (2, 3)
+    for kwargs, error, message in [
+        ({"pose_gains": "fast"}, TypeError, "pose_gains must be a PoseGains or a mapping of its fields, got str"),
+        ({"pose_gains": {"gain": 1.0}}, TypeError, r"unknown pose_gains field\(s\) \['gain'\]"),
+        ({"pose_gains": {"kd": 0.0}}, ValueError, "PoseGains.kd must be > 0"),
+        ({"path_gains": {"kp": -1.0}}, ValueError, "PathGains.kp must be >= 0"),
+        ({"path_gains": {"curvature_window": 1.5}}, ValueError, "PathGains.curvature_window must be a whole number"),
+        ({"path_velocity_gains": {"k": float("nan")}}, ValueError, "PathVelocityGains.k must be finite"),
+    ]:
+        with pytest.raises(error, match=message):
+            BaselinePolicy(envs, **kwargs)

@@ -20,7 +20,7 @@ from omni3_gym import kernels
 from omni3_gym.drives import action_to_command, new_drive_state
 from omni3_gym.jit import compiled
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, delay_rows, new_ring
-from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
+from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
 from omni3_gym.sensing import MEASUREMENT_SIZE, new_sensor_state, sense
 from omni3_gym.simulator import STATE_SIZE, Simulator
@@ -102,7 +102,7 @@ class RobotBatch:
         randomize: Randomization | Any = None,
         odometry: bool = False,
     ) -> None:
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        if not is_integer(n) or n < 1:
             raise ValueError(f"the number of environments must be an integer >= 1, got {n!r}")
         self.simulator = simulator
         self.task = task

@@ -13,7 +13,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -49,6 +49,11 @@ FRICTION_MODELS: dict[str, int] = {
 def is_real_number(value: Any) -> bool:
     """A Python or NumPy integer or float, not a bool (which Python counts as an integer)."""
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def is_integer(value: Any) -> TypeGuard[int | np.integer]:
+    """A Python or NumPy integer, not a bool (NumPy's bool is no integer type)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def _validate_numbers(spec: Any, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:

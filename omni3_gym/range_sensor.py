@@ -22,7 +22,7 @@ import numpy as np
 
 from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.obstacles import BOUND, NO_HIT, OBSTACLE_SIZE, X, Y, ray_shape, ray_walls
-from omni3_gym.params import is_real_number
+from omni3_gym.params import is_integer, is_real_number
 from omni3_gym.sensing import standard_normals, uniform_open
 
 FULL_CIRCLE = 2.0 * math.pi
@@ -39,7 +39,7 @@ class RangeSensorParams:
     dropout: float = 0.0  # probability, per beam per scan, of no echo (the beam reads max_range)
 
     def __post_init__(self) -> None:
-        if isinstance(self.beams, bool) or not isinstance(self.beams, (int, np.integer)) or self.beams < 1:
+        if not is_integer(self.beams) or self.beams < 1:
             raise ValueError(f"RangeSensorParams.beams must be an integer >= 1, got {self.beams!r}")
         object.__setattr__(self, "beams", int(self.beams))
         for name in ("fov", "max_range", "noise_std", "dropout"):

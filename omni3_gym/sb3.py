@@ -22,6 +22,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
+from omni3_gym.params import is_integer
 from omni3_gym.vector import Omni3VectorEnv, make_vector_env
 
 
@@ -101,7 +102,7 @@ class Omni3SB3VecEnv(VecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed sub-env ``i`` with ``seed + i`` at the next reset (SB3's protocol); ``seed`` must be an int."""
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_))):
+        if seed is not None and not is_integer(seed):
             raise TypeError(f"seed must be an int or None, got {type(seed).__name__} {seed!r}")
         return super().seed(None if seed is None else int(seed))
 

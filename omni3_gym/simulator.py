@@ -39,6 +39,7 @@ from omni3_gym.params import (
     SpeedControllerParams,
     as_parameters,
     as_robot_params,
+    is_integer,
 )
 
 STATE_SIZE = 9
@@ -135,7 +136,7 @@ class Simulator:
         object.__setattr__(self, "dt", float(self.dt))
         for name in ("substeps", "friction_iterations", "num_threads"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
             object.__setattr__(self, name, int(value))
         if self.integrator not in kernels.INTEGRATORS:

@@ -24,6 +24,7 @@ from gymnasium.vector.utils import batch_space
 from omni3_gym.batch import RobotBatch
 from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, NavigationEnv, NavigationGoalEnv, PathFollowingEnv
 from omni3_gym.envs.base import TRAIL_LENGTH, GoalConditionedEnv, Omni3Env
+from omni3_gym.params import is_integer
 
 
 class Omni3VectorEnv(VectorEnv):
@@ -95,7 +96,7 @@ class Omni3VectorEnv(VectorEnv):
         if seed is None:
             return
         expected = f"an int, None, or a list of {self.num_envs} ints (None keeps a sub-env's generator)"
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        if is_integer(seed):
             seeds: list[int | None] = [int(seed) + int(i) for i in rows]
         else:
             if not isinstance(seed, (list, tuple, np.ndarray)):
@@ -103,9 +104,7 @@ class Omni3VectorEnv(VectorEnv):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed must be {expected}, got a list of {len(seed)}")
             for k, entry in enumerate(seed):
-                if entry is not None and (
-                    not isinstance(entry, (int, np.integer)) or isinstance(entry, (bool, np.bool_))
-                ):
+                if entry is not None and not is_integer(entry):
                     raise TypeError(f"seed[{k}] must be an int or None, got {type(entry).__name__} {entry!r}")
             given = [None if entry is None else int(entry) for entry in seed]
             seeds = [given[int(i)] for i in rows]
@@ -115,7 +114,7 @@ class Omni3VectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         """Reset all sub-envs, or those in ``options["reset_mask"]`` (N bools); other options go to each reset."""
-        super().reset(seed=int(seed) if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) else None)
+        super().reset(seed=int(seed) if is_integer(seed) else None)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:

@@ -852,7 +852,7 @@ def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID) -> An
 
 def step_batch(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active,
-    contact=RIGID,
+    contact=RIGID, after_block=None,
 ):  # fmt: skip
     """Validate and advance a batch on one thread: ``state`` (N, 9) and ``drive_state`` (N, DRIVE_STATE_SIZE) in place.
 
@@ -862,11 +862,15 @@ def step_batch(
 
     Returns ``(status, index)``: ``OK`` or the first offending flat index into ``command``
     (BAD_TORQUE, TORQUE_LIMIT, BAD_COMMAND) or ``state`` (BAD_STATE, NONFINITE_RESULT).
-    Validation runs before any robot is stepped.
+    Validation runs before any robot is stepped. ``after_block(0, N)``, if given, runs once every row
+    stepped to a finite state (the one block of ``step_batch_threaded`` on one thread).
     """
-    return _stepper(code, integrator, drive, contact)(
+    status, index = _stepper(code, integrator, drive, contact)(
         table, h, substeps, update_every, iterations, state, command, drive_state, active, True
     )
+    if status == OK and after_block is not None:
+        after_block(0, state.shape[0])
+    return status, index
 
 
 def thread_pool(threads: int) -> ThreadPoolExecutor:

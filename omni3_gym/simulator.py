@@ -258,10 +258,8 @@ class Simulator:
             )  # type: ignore[call-arg]  # fmt: skip
         else:
             status, index = kernels.step_batch(
-                table, *self._kernel_args, state, command, drive_state, active, self.contact_code
+                table, *self._kernel_args, state, command, drive_state, active, self.contact_code, after_block
             )  # type: ignore[call-arg]
-            if status == kernels.OK and after_block is not None:
-                after_block(0, n)
         if status != kernels.OK:
             self._raise(status, index, state, command, table, active, drive_state)
 

@@ -20,8 +20,9 @@ Speed and compile time: each combination of friction law, integrator and drive g
 stepper (``_make_stepper``), compiled on first use, whose three codes are constants, so numba prunes
 every branch on them and a process compiles only what it steps. The stepper steps robots two at a
 time, so that the processor overlaps two independent dependency chains (the friction solve is a
-sequential Gauss-Seidel sweep); ``step_one`` is the one-robot reference the tests hold it to, bit
-for bit. The stages of a substep are inlined into the stepper by numba; the RK4 derivative is a
+sequential Gauss-Seidel sweep); a batch of one (the single env) gets a stepper of one robot at a time
+instead, which compiles in half the time. ``step_one`` is the one-robot reference the tests hold both
+to, bit for bit. The stages of a substep are inlined into the stepper by numba; the RK4 derivative is a
 compiled call (LLVM inlines it where the codes are constants), since numba copies an inlined
 function's whole IR at every call site. First use of a configuration compiles in seconds
 (``bench/cold_start.py``); later processes load it from numba's cache.
@@ -662,6 +663,50 @@ def _make_stepper(code: int, integrator: int, drive: int):
     return stepper
 
 
+def _make_single_stepper(code: int, integrator: int, drive: int):
+    """The batch step of ``_make_stepper`` one robot at a time, for a batch of one, which the paired
+    stepper would step alongside a copy of itself. ``step_one``'s steps, bit for bit, written out again
+    rather than inlined from a shared function: numba does not fold the branches on the codes inside an
+    inlined function, and the shared form compiled 2.6 s against 1.6 s."""
+
+    @compiled
+    def stepper(
+        table, h, substeps, update_every, iterations, state, command, drive_state, active, check
+    ):  # pragma: no cover
+        if check:
+            status, index = validate_batch(table, drive, state, command, active, drive_state)
+            if status != OK:
+                return status, index
+        implicit = code == IMPLICIT or code == IMPLICIT_ISO
+        period = h * update_every
+        for i in range(state.shape[0]):
+            if not active[i]:
+                continue
+            kp, ds, cmd = row_of(table, i), drive_state[i], command[i]
+            if drive == MOTOR:
+                for k in range(3):
+                    ds[VOLTAGE + k] = cmd[k]
+            q = _load(state[i])
+            for k in range(substeps):
+                _drive_update(kp, drive, h, period, k % update_every, q, cmd, ds)
+                held = _held(drive, ds, cmd[0], cmd[1], cmd[2])
+                if integrator == RK4:
+                    q = _rk4_smooth(kp, code, drive, held, h, q)
+                else:
+                    q = _euler_smooth(kp, code, drive, held, h, q)
+                v = (q[3], q[4], q[5])
+                if implicit:
+                    v = implicit_friction(kp, code == IMPLICIT_ISO, q[2], q[3], q[4], q[5], h, iterations)
+                q = _finish_substep(kp, integrator, implicit, h, q, v)
+            _store(state[i], q)
+            j = _first_nonfinite(state[i])
+            if j >= 0:
+                return NONFINITE_RESULT, i * 9 + j
+        return OK, -1
+
+    return stepper
+
+
 @helper
 def _traction_row(lam, bound, eps_h, inv_w, w, jx, jy, lever, xd, yd, thd, body):  # pragma: no cover - compiled
     """One wheel's traction row: the impulse ``lam`` (N·s) moved to where ``g - eps_h lam = 0`` (``g`` the
@@ -838,16 +883,28 @@ def _make_slip_stepper(code: int, drive: int):
 
 T = TypeVar("T")
 
-_STEPPERS: dict[tuple[int, int, int, int], Any] = {}
+_STEPPERS: dict[tuple[int, int, int, int, bool], Any] = {}
 
 
-def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID) -> Any:
+def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID, paired: bool = True) -> Any:
     """The batch stepper of a friction law, integrator, drive and contact (the slip contact has one
-    integrator of its own, semi-implicit Euler), made and compiled on first use."""
-    key = (int(code), int(integrator), int(drive), int(contact))
+    integrator of its own, semi-implicit Euler, and steps one robot at a time), made and compiled on
+    first use; ``paired`` False gives the rigid contact's one-robot stepper (``_make_single_stepper``)."""
+    key = (int(code), int(integrator), int(drive), int(contact), bool(paired) or contact == SLIP)
     if key not in _STEPPERS:
-        _STEPPERS[key] = _make_slip_stepper(key[0], key[2]) if contact == SLIP else _make_stepper(*key[:3])
+        if contact == SLIP:
+            _STEPPERS[key] = _make_slip_stepper(key[0], key[2])
+        elif paired:
+            _STEPPERS[key] = _make_stepper(*key[:3])
+        else:
+            _STEPPERS[key] = _make_single_stepper(*key[:3])
     return _STEPPERS[key]
+
+
+def _batch_stepper(code: int, integrator: int, drive: int, contact: int, rows: int) -> Any:
+    """The stepper for a batch of ``rows``: paired from two robots on, the one-robot stepper for one
+    (which compiles in about half the time: a single env's first step waits for no paired stepper)."""
+    return _stepper(code, integrator, drive, contact, paired=rows > 1)
 
 
 def step_batch(
@@ -865,7 +922,7 @@ def step_batch(
     Validation runs before any robot is stepped. ``after_block(0, N)``, if given, runs once every row
     stepped to a finite state (the one block of ``step_batch_threaded`` on one thread).
     """
-    status, index = _stepper(code, integrator, drive, contact)(
+    status, index = _batch_stepper(code, integrator, drive, contact, state.shape[0])(
         table, h, substeps, update_every, iterations, state, command, drive_state, active, True
     )
     if status == OK and after_block is not None:
@@ -979,7 +1036,7 @@ def step_batch_threaded(
     status, index = validate_batch(table, drive, state, command, active, drive_state)
     if status != OK:
         return status, index
-    stepper = _stepper(code, integrator, drive, contact)
+    stepper = _batch_stepper(code, integrator, drive, contact, state.shape[0])
 
     def block(lo: int, hi: int) -> tuple[int, int]:
         rows = table[lo:hi] if table.shape[0] > 1 else table

@@ -113,8 +113,9 @@ def _one_at_a_time(
     ],
 )
 def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, actuator, n):
-    # every batch stepper steps robots in pairs: the pairing, an odd last robot and inactive rows
-    # in between must not change a single bit of any robot's result, or of its drive's state
+    # a batch of two or more robots is stepped in pairs: the pairing, an odd last robot and inactive rows
+    # in between must not change a single bit of any robot's result, or of its drive's state; nor may the
+    # one-robot stepper that a batch of one gets (stepped here on every batch as well)
     sim = Simulator(robot={"friction": friction}, integrator=integrator, actuator=actuator)
     rng = np.random.default_rng(n)
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
@@ -124,15 +125,21 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
     active = rng.random(n) < 0.8 if n > 2 else np.ones(n, dtype=bool)
     table = sim.nominal_table(n)
     code, integ, drive, h, substeps, update_every, iterations = sim._kernel_args
-    paired, alone = state.copy(), state.copy()
-    drive_paired, drive_alone = np.zeros((n, kernels.DRIVE_STATE_SIZE)), np.zeros((n, kernels.DRIVE_STATE_SIZE))
+    paired, alone, single = state.copy(), state.copy(), state.copy()
+    drive_paired, drive_alone, drive_single = (np.zeros((n, kernels.DRIVE_STATE_SIZE)) for _ in range(3))
+    single_stepper = kernels._stepper(code, integ, drive, paired=False)
     for _ in range(25):
         sim.step_inplace(paired, command, active, table, drive_paired)
         _one_at_a_time(
             table, code, integ, drive, h, substeps, update_every, iterations, alone, command, drive_alone, active
         )
+        assert single_stepper(
+            table, h, substeps, update_every, iterations, single, command, drive_single, active, True
+        ) == (kernels.OK, -1)
     np.testing.assert_array_equal(paired, alone)
     np.testing.assert_array_equal(drive_paired, drive_alone)
+    np.testing.assert_array_equal(single, alone)
+    np.testing.assert_array_equal(drive_single, drive_alone)
     assert np.array_equal(paired[~active], state[~active])
     assert not np.array_equal(paired[active], state[active])
 

@@ -64,18 +64,73 @@ def uniform_open(rng_state, i):  # pragma: no cover - compiled
     return (float(_next_uint(rng_state, i) >> _S11) + 0.5) * _TO_UNIT
 
 
+def _ziggurat_tables(layers: int = 256) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ziggurat of the standard normal's density f(x) = exp(-x²/2) (Marsaglia and Tsang, J. Stat.
+    Softw. 5(8), 2000), in the 52-bit form NumPy's generator uses: ``layers`` strips of equal area ``v``
+    under f, the base strip holding the tail beyond ``ZIGGURAT_R``. Returns (k (layers,) uint64: a draw of
+    strip i whose 52-bit magnitude is below k[i] lies under f at once; w (layers,): 2^-52 times the strip's
+    right edge, the scale of a draw; f (layers,): the density at each strip's right edge)."""
+    r = ZIGGURAT_R
+    # the strips' common area: the base strip's rectangle and the tail beyond r
+    area = r * math.exp(-0.5 * r * r) + math.sqrt(0.5 * math.pi) * math.erfc(r / math.sqrt(2.0))
+    scale = 2.0**52
+    k, w, f = np.zeros(layers, dtype=np.uint64), np.zeros(layers), np.zeros(layers)
+    q = area / math.exp(-0.5 * r * r)  # the width of a rectangle of the base strip's area at height f(r)
+    k[0] = int(r / q * scale)
+    w[0], w[-1] = q / scale, r / scale
+    f[0], f[-1] = 1.0, math.exp(-0.5 * r * r)
+    edge = outer = r
+    for i in range(layers - 2, 0, -1):
+        edge = math.sqrt(-2.0 * math.log(area / edge + math.exp(-0.5 * edge * edge)))
+        k[i + 1] = int(edge / outer * scale)
+        outer = edge
+        f[i] = math.exp(-0.5 * edge * edge)
+        w[i] = edge / scale
+    return k, w, f
+
+
+ZIGGURAT_R = 3.6541528853610088
+"""Right edge of the base strip of the 256-strip ziggurat: where its tail begins."""
+_ZIG_K, _ZIG_W, _ZIG_F = _ziggurat_tables()
+_LOW8, _LOW52 = np.uint64(0xFF), np.uint64((1 << 52) - 1)
+_S1, _S8 = np.uint64(1), np.uint64(8)
+
+
+@inlined
+def _unit(rng_state, i):  # pragma: no cover - compiled
+    """Uniform in [0, 1) from robot ``i``'s stream."""
+    return float(_next_uint(rng_state, i) >> _S11) * _TO_UNIT
+
+
 @helper
 def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
-    """Fill ``out`` with standard normal draws of robot ``i``'s stream (Box-Muller, both outputs used)."""
-    n = out.shape[0]
-    k = 0
-    while k < n:
-        radius = math.sqrt(-2.0 * math.log(uniform_open(rng_state, i)))
-        angle = 2.0 * math.pi * uniform_open(rng_state, i)
-        out[k] = radius * math.cos(angle)
-        if k + 1 < n:
-            out[k + 1] = radius * math.sin(angle)
-        k += 2
+    """Fill ``out`` with standard normal draws of robot ``i``'s stream, by the ziggurat (``_ziggurat_tables``):
+    one 64-bit draw per normal 99 % of the time (its low 8 bits pick the strip, the next the sign, the
+    next 52 the magnitude), a rejection test against f in the strips' edges, and Marsaglia's exact tail
+    beyond ``ZIGGURAT_R``; 8 ns a draw on the README's machine, against 26 for the Box-Muller transform."""
+    for k in range(out.shape[0]):
+        while True:
+            bits = _next_uint(rng_state, i)
+            strip = int(bits & _LOW8)
+            bits >>= _S8
+            negative = (bits & _S1) != 0
+            magnitude = (bits >> _S1) & _LOW52
+            x = float(magnitude) * _ZIG_W[strip]
+            if negative:
+                x = -x
+            if magnitude < _ZIG_K[strip]:
+                break
+            if strip == 0:  # the tail beyond r: x = r + e1 / r, kept with probability exp(-x'^2/2) by e2
+                while True:
+                    tail = -math.log1p(-_unit(rng_state, i)) / ZIGGURAT_R
+                    if -2.0 * math.log1p(-_unit(rng_state, i)) > tail * tail:
+                        break
+                x = -(ZIGGURAT_R + tail) if negative else ZIGGURAT_R + tail
+                break
+            # the strip's part outside the rectangle under f: kept where a uniform height lies below f(x)
+            if (_ZIG_F[strip - 1] - _ZIG_F[strip]) * _unit(rng_state, i) + _ZIG_F[strip] < math.exp(-0.5 * x * x):
+                break
+        out[k] = x
 
 
 @inlined

@@ -1,10 +1,14 @@
 """Sensor noise, quantisation and odometry against their configured statistics and exact cases."""
 
+import math
+
 import gymnasium as gym
+import numba as nb
 import numpy as np
 import pytest
+from scipy import stats
 
-from omni3_gym import ROBOTINO
+from omni3_gym import ROBOTINO, sensing
 from omni3_gym.kinematics import wheel_speeds
 
 GROUPS = {  # noise field -> how to read the measured value and the true value from a step
@@ -100,3 +104,44 @@ def test_odometry_drifts_with_gyro_noise_while_reward_uses_the_truth():
     drift = info["measured_pose"] - info["pose"]
     assert 1e-4 < np.max(np.abs(drift)) < 0.5
     assert info["position_error"] == pytest.approx(np.hypot(*(env.batch.buffers["goal"][0, :2] - info["pose"][:2])))
+
+
+def test_ziggurat_strips_have_equal_areas():
+    # strip i (1..255) spans [0, x_i] across and [f(x_i), f(x_{i-1})] up, f(x_0) = f(0) = 1; every strip and
+    # the base (its rectangle up to f(r) plus the tail beyond r) has the same area
+    edges = sensing._ZIG_W * 2.0**52
+    density = np.exp(-0.5 * edges[1:] ** 2)
+    np.testing.assert_allclose(density, sensing._ZIG_F[1:], rtol=1e-15)
+    assert edges[-1] == sensing.ZIGGURAT_R
+    r = sensing.ZIGGURAT_R
+    base = r * math.exp(-0.5 * r * r) + math.sqrt(0.5 * math.pi) * math.erfc(r / math.sqrt(2.0))
+    strips = edges[1:] * (sensing._ZIG_F[:-1] - sensing._ZIG_F[1:])
+    np.testing.assert_allclose(strips, base, rtol=1e-9)
+    # the quick-accept bound of strip i is the share of its width under the strip above it
+    np.testing.assert_allclose(sensing._ZIG_K[2:] / 2.0**52, edges[1:-1] / edges[2:], rtol=1e-15, atol=2.0**-52)
+
+
+@nb.njit
+def _draws(seed, n, chunk):
+    rng_state = np.full(2, seed, dtype=np.uint64)
+    out = np.empty(n)
+    for k in range(0, n, chunk):
+        sensing.standard_normals(rng_state, 1, out[k : k + chunk])
+    return out, rng_state
+
+
+def test_standard_normals_are_standard_normal_in_the_bulk_and_the_tail():
+    draws, rng_state = _draws(np.uint64(12345), 1_000_000, 10)
+    assert rng_state[0] == 12345  # only robot 1's stream moved
+    assert stats.kstest(draws, "norm").pvalue > 1e-3
+    edges = stats.norm.ppf(np.linspace(0.0, 1.0, 101)[1:-1])
+    counts = np.bincount(np.searchsorted(edges, draws), minlength=100)
+    assert stats.chisquare(counts).pvalue > 1e-3
+    # the tail beyond the base strip's edge comes from its own sampler: as often as the normal's
+    expected = math.erfc(sensing.ZIGGURAT_R / math.sqrt(2.0)) * draws.size
+    tail = np.abs(draws) > sensing.ZIGGURAT_R
+    assert abs(tail.sum() - expected) < 5.0 * math.sqrt(expected)
+    tail_square = stats.norm.expect(lambda x: x**2, lb=sensing.ZIGGURAT_R, conditional=True)
+    assert abs(np.mean(draws[tail] ** 2) - tail_square) < 0.5
+    # the same seed, the same draws: a stream is all a robot's noise depends on
+    np.testing.assert_array_equal(_draws(np.uint64(12345), 1000, 7)[0], draws[:1000])

@@ -58,7 +58,9 @@ def info_kernel(
         else:
             rates = (w0, w1, w2)
             for k in range(3):
-                current = kernels.motor_current_at(row, drive_state[i], rates[k], k)
+                current = kernels.motor_current_at(
+                    row, drive_state[i, kernels.CURRENT + k], drive_state[i, kernels.VOLTAGE + k], rates[k]
+                )
                 motor_current[i, k] = current
                 wheel_torque[i, k] = kernels.motor_torque(row, current, rates[k])
     for k in range(len(columns)):  # one output stream at a time: fresh memory is written in order

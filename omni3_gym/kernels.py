@@ -1102,12 +1102,15 @@ def wheel_rates_batch(table, state, out):  # pragma: no cover - compiled
 
 
 @helper
-def motor_current_at(row, drive_state, wheel_rate, wheel):  # pragma: no cover - compiled
+def motor_current_at(row, held_current, voltage, wheel_rate):  # pragma: no cover - compiled
     """One wheel's armature current (A): the held current where the inductance is kept, otherwise that of
-    the held voltage at this wheel speed (rad/s)."""
+    the held voltage (V) at this wheel speed (rad/s).
+
+    Scalars from the drive state rather than its row: a row view passed into this branching function cost
+    a reference count increment and decrement per call (0.5 ms of the info's 0.65 at 4,096 robots)."""
     if row[Col.inductance] > 0.0:
-        return drive_state[CURRENT + wheel]
-    return motor_current(row, drive_state[VOLTAGE + wheel], wheel_rate)
+        return held_current
+    return motor_current(row, voltage, wheel_rate)
 
 
 @_jit
@@ -1117,4 +1120,4 @@ def motor_currents_at_rates(table, rates, drive_state, out):  # pragma: no cover
     for i in range(rates.shape[0]):
         row = row_of(table, i)
         for k in range(3):
-            out[i, k] = motor_current_at(row, drive_state[i], rates[i, k], k)
+            out[i, k] = motor_current_at(row, drive_state[i, CURRENT + k], drive_state[i, VOLTAGE + k], rates[i, k])

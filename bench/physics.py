@@ -4,7 +4,8 @@ Usage: python bench/physics.py [--quick]
 
 Prints steps/s for one robot and for batches of 1, 64, 1,024 and 4,096 robots at
 the simulation default (rk4, dt = 0.02 s, 2 substeps, implicit friction), beside
-the same step written in plain NumPy (``numpy_reference.step_numpy``), and their ratio.
+the same step written in plain NumPy (``numpy_reference.step_numpy``), and their ratio;
+then the cost of one Gaussian draw of the sensors' noise (``sensing.standard_normals``).
 """
 
 from __future__ import annotations
@@ -18,14 +19,23 @@ import common  # noqa: E402
 
 common.pin_one_core()
 
+import numba as nb  # noqa: E402
 import numpy as np  # noqa: E402
 
 from omni3_gym import (  # noqa: E402
     Simulator,
     kernels,  # noqa: E402
     make_state,
+    sensing,
 )
 from omni3_gym.numpy_reference import step_numpy  # noqa: E402
+
+
+@nb.njit(cache=True)
+def _fill_normals(rng_state, out, per_call):  # pragma: no cover - compiled
+    """``out`` filled ``per_call`` normals at a time, as the sensors draw them (ten per robot and step)."""
+    for k in range(0, out.shape[0], per_call):
+        sensing.standard_normals(rng_state, 0, out[k : k + per_call])
 
 
 def main() -> None:
@@ -84,6 +94,11 @@ def main() -> None:
     )
     print()
     print("targets: one robot's step <= 5 µs; >= 1,000,000 robot-steps/s at 4,096 robots")
+
+    draws = np.empty(400_000 if args.quick else 4_000_000)
+    rng_state = np.ones(1, dtype=np.uint64)
+    t_draws = common.median_seconds(lambda: _fill_normals(rng_state, draws, 10), 1, repeats)
+    print(f"sensor noise: {t_draws / draws.size * 1e9:.1f} ns per standard normal (ziggurat, in calls of 10)")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from omni3_gym.jit import compiled, helper, inlined
-from omni3_gym.kernels import jacobian_rows, rim_speeds, row_of
+from omni3_gym.kernels import jacobian_rows, rim_speeds
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
 
@@ -158,45 +158,48 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, o
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
-        row = row_of(table, i)
-        memory = sensor_state[i]
+        # the parameter and sensor rows by index, not as views: a view per robot cost a reference count
+        # increment and decrement each
+        p = i if table.shape[0] > 1 else 0
         stds = (
-            row[Col.position_std],
-            row[Col.position_std],
-            row[Col.heading_std],
-            row[Col.velocity_std],
-            row[Col.velocity_std],
-            row[Col.yaw_rate_std],
-            row[Col.wheel_speed_std],
-            row[Col.wheel_speed_std],
-            row[Col.wheel_speed_std],
+            table[p, Col.position_std],
+            table[p, Col.position_std],
+            table[p, Col.heading_std],
+            table[p, Col.velocity_std],
+            table[p, Col.velocity_std],
+            table[p, Col.yaw_rate_std],
+            table[p, Col.wheel_speed_std],
+            table[p, Col.wheel_speed_std],
+            table[p, Col.wheel_speed_std],
         )
         x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
         s, c = math.sin(th), math.cos(th)
-        L, r, inv_r = row[Col.L], row[Col.r], row[Col.inv_r]
-        ticks = row[Col.encoder_ticks]
+        L, r, inv_r = table[p, Col.L], table[p, Col.r], table[p, Col.inv_r]
+        ticks = table[p, Col.encoder_ticks]
         tick = 2.0 * math.pi / ticks if ticks > 0.0 else 0.0
         if mode[i] == RESET:
             biases = (
-                row[Col.position_bias],
-                row[Col.position_bias],
-                row[Col.heading_bias],
-                row[Col.velocity_bias],
-                row[Col.velocity_bias],
-                row[Col.yaw_rate_bias],
-                row[Col.wheel_speed_bias],
-                row[Col.wheel_speed_bias],
-                row[Col.wheel_speed_bias],
-                row[Col.gyro_bias],
+                table[p, Col.position_bias],
+                table[p, Col.position_bias],
+                table[p, Col.heading_bias],
+                table[p, Col.velocity_bias],
+                table[p, Col.velocity_bias],
+                table[p, Col.yaw_rate_bias],
+                table[p, Col.wheel_speed_bias],
+                table[p, Col.wheel_speed_bias],
+                table[p, Col.wheel_speed_bias],
+                table[p, Col.gyro_bias],
             )
             standard_normals(rng_state, i, normals)
             for k in range(MEASUREMENT_SIZE + 1):
-                memory[BIAS + k] = biases[k] * normals[k]
+                sensor_state[i, BIAS + k] = biases[k] * normals[k]
             for k in range(3):
                 angle = state[i, 6 + k]
-                memory[LAST_ANGLE + k] = _quantise(angle, tick) if tick > 0.0 else angle
-            memory[ODOMETRY_POSE], memory[ODOMETRY_POSE + 1], memory[ODOMETRY_POSE + 2] = x, y, th
-            memory[LAST_HEADING] = th
+                sensor_state[i, LAST_ANGLE + k] = _quantise(angle, tick) if tick > 0.0 else angle
+            sensor_state[i, ODOMETRY_POSE] = x
+            sensor_state[i, ODOMETRY_POSE + 1] = y
+            sensor_state[i, ODOMETRY_POSE + 2] = th
+            sensor_state[i, LAST_HEADING] = th
         standard_normals(rng_state, i, normals)
         # wheel speeds: true (eq. 2.7, or the slip contact's own), or tick counts over the period
         if own_rates.shape[0] > 0:
@@ -215,17 +218,18 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, o
                 if tick > 0.0:
                     increment = round(increment / tick) * tick
             else:
-                increment = angle - memory[LAST_ANGLE + k]
+                increment = angle - sensor_state[i, LAST_ANGLE + k]
             increments = _with(increments, k, increment)
-            memory[LAST_ANGLE + k] = angle
+            sensor_state[i, LAST_ANGLE + k] = angle
         for k in range(3):
             # exact (eq. 2.7's rim speed itself) when there is nothing to add
             rim = r * (increments[k] / dt) if tick > 0.0 else (u1, u2, u3)[k]
-            measured[i, 6 + k] = rim + r * (memory[BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
+            measured[i, 6 + k] = rim + r * (sensor_state[i, BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
         # pose
         if odometry:
             if mode[i] != RESET:
-                gyro = (th - memory[LAST_HEADING]) / dt + memory[BIAS + GYRO_BIAS] + row[Col.gyro_std] * normals[9]
+                gyro_noise = sensor_state[i, BIAS + GYRO_BIAS] + table[p, Col.gyro_std] * normals[9]
+                gyro = (th - sensor_state[i, LAST_HEADING]) / dt + gyro_noise
                 turn = gyro * dt
                 # body displacement of the wheel increments: J_R^-1 = diag(2/3, 2/3, 1/(3 L²)) J_R^T (eq. 2.4)
                 j11, j12, j21, j22, j31, j32 = jacobian_rows(0.0, 1.0)
@@ -237,22 +241,22 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, o
                 else:
                     a, b = 1.0 - turn * turn / 6.0, 0.5 * turn
                 ox, oy = a * bx - b * by, b * bx + a * by  # along the arc, in the frame at the period's start
-                h0 = memory[ODOMETRY_POSE + 2]
+                h0 = sensor_state[i, ODOMETRY_POSE + 2]
                 cs, sn = math.cos(h0), math.sin(h0)
-                memory[ODOMETRY_POSE] += cs * ox - sn * oy
-                memory[ODOMETRY_POSE + 1] += sn * ox + cs * oy
-                memory[ODOMETRY_POSE + 2] = h0 + turn
-            measured[i, 0] = memory[ODOMETRY_POSE]
-            measured[i, 1] = memory[ODOMETRY_POSE + 1]
-            measured[i, 2] = memory[ODOMETRY_POSE + 2]
+                sensor_state[i, ODOMETRY_POSE] += cs * ox - sn * oy
+                sensor_state[i, ODOMETRY_POSE + 1] += sn * ox + cs * oy
+                sensor_state[i, ODOMETRY_POSE + 2] = h0 + turn
+            measured[i, 0] = sensor_state[i, ODOMETRY_POSE]
+            measured[i, 1] = sensor_state[i, ODOMETRY_POSE + 1]
+            measured[i, 2] = sensor_state[i, ODOMETRY_POSE + 2]
         else:
-            measured[i, 0] = x + memory[BIAS] + stds[0] * normals[0]
-            measured[i, 1] = y + memory[BIAS + 1] + stds[1] * normals[1]
-            measured[i, 2] = th + memory[BIAS + 2] + stds[2] * normals[2]
-        memory[LAST_HEADING] = th
+            measured[i, 0] = x + sensor_state[i, BIAS] + stds[0] * normals[0]
+            measured[i, 1] = y + sensor_state[i, BIAS + 1] + stds[1] * normals[1]
+            measured[i, 2] = th + sensor_state[i, BIAS + 2] + stds[2] * normals[2]
+        sensor_state[i, LAST_HEADING] = th
         # velocity: noise in the robot frame (eq. 2.5), the result in the world with the measured heading
-        nx = memory[BIAS + 3] + stds[3] * normals[3]
-        ny = memory[BIAS + 4] + stds[4] * normals[4]
+        nx = sensor_state[i, BIAS + 3] + stds[3] * normals[3]
+        ny = sensor_state[i, BIAS + 4] + stds[4] * normals[4]
         th_m = measured[i, 2]
         sm, cm = math.sin(th_m), math.cos(th_m)
         if th_m == th:  # R(th_m) R(th)^T is the identity: the true velocity stays exact
@@ -262,7 +266,7 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, o
             vx, vy = c * xd + s * yd + nx, -s * xd + c * yd + ny
             measured[i, 3] = cm * vx - sm * vy
             measured[i, 4] = sm * vx + cm * vy
-        measured[i, 5] = thd + memory[BIAS + 5] + stds[5] * normals[5]
+        measured[i, 5] = thd + sensor_state[i, BIAS + 5] + stds[5] * normals[5]
 
 
 def new_sensor_state(n: int) -> np.ndarray:

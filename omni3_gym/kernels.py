@@ -486,6 +486,37 @@ def _store(state, q):  # pragma: no cover - compiled
         state[k] = q[k]
 
 
+@_inline
+def _load_row(state, i):  # pragma: no cover - compiled
+    """Row ``i`` of a batch state (N, 9) as a 9-tuple, read without a view of the row."""
+    return (
+        state[i, 0],
+        state[i, 1],
+        state[i, 2],
+        state[i, 3],
+        state[i, 4],
+        state[i, 5],
+        state[i, 6],
+        state[i, 7],
+        state[i, 8],
+    )
+
+
+@_inline
+def _store_row(state, i, q):  # pragma: no cover - compiled
+    for k in range(9):
+        state[i, k] = q[k]
+
+
+@_inline
+def _first_nonfinite_of(q):  # pragma: no cover - compiled
+    """The first entry of the 9-tuple ``q`` that is not finite, or -1 (``_first_nonfinite`` of the stored row)."""
+    for k in range(9):
+        if not math.isfinite(q[k]):
+            return k
+    return -1
+
+
 @_jit
 def step_one(
     kp, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state
@@ -616,14 +647,17 @@ def _make_stepper(code: int, integrator: int, drive: int):
             a = rows[2 * p]
             b = rows[2 * p + 1] if 2 * p + 1 < n_rows else a
             kp_a, kp_b = row_of(table, a), row_of(table, b)
-            state_a, command_a, command_b, drive_a = state[a], command[a], command[b], drive_state[a]
-            state_b = state[b] if b != a else state[a].copy()
+            # the states and commands as numbers, not row views: a view costs a reference count
+            # increment and decrement (atomic) per robot
+            command_a = (command[a, 0], command[a, 1], command[a, 2])
+            command_b = (command[b, 0], command[b, 1], command[b, 2])
+            drive_a = drive_state[a]
             drive_b = drive_state[b] if b != a else drive_state[a].copy()
             if drive == MOTOR:
                 for k in range(3):
                     drive_a[VOLTAGE + k] = command_a[k]
                     drive_b[VOLTAGE + k] = command_b[k]
-            qa, qb = _load(state_a), _load(state_b)
+            qa, qb = _load_row(state, a), _load_row(state, b)
             for k in range(substeps):
                 tick = k % update_every
                 if drive != IDEAL:
@@ -650,11 +684,11 @@ def _make_stepper(code: int, integrator: int, drive: int):
                     )
                 qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
                 qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
-            _store(state_a, qa)
-            bad[2 * p] = _first_nonfinite(state_a)
+            _store_row(state, a, qa)
+            bad[2 * p] = _first_nonfinite_of(qa)
             if b != a:
-                _store(state_b, qb)
-                bad[2 * p + 1] = _first_nonfinite(state_b)
+                _store_row(state, b, qb)
+                bad[2 * p + 1] = _first_nonfinite_of(qb)
         index = first_nonfinite_row(bad, rows)
         if index >= 0:
             return NONFINITE_RESULT, index

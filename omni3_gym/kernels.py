@@ -661,13 +661,10 @@ def _make_stepper(code: int, integrator: int, drive: int):
             for k in range(substeps):
                 tick = k % update_every
                 if drive != IDEAL:
-                    # one copy in the IR for both robots: the PI loop is not on the critical path
-                    for side in range(2):
-                        first = side == 0
-                        _drive_update(
-                            kp_a if first else kp_b, drive, h, period, tick, qa if first else qb,
-                            command_a if first else command_b, drive_a if first else drive_b,
-                        )  # fmt: skip
+                    # written out per robot: a loop over the pair choosing each robot's row views counted a
+                    # reference up and down for every choice
+                    _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
+                    _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
                 held_a = _held(drive, drive_a, command_a[0], command_a[1], command_a[2])
                 held_b = _held(drive, drive_b, command_b[0], command_b[1], command_b[2])
                 # a branch on a constant: numba drops the other before inlining, so it costs no compile time

@@ -100,7 +100,14 @@ def rim_speeds(s, c, L, xd, yd, thd):  # pragma: no cover - compiled
 def row_of(table, i):  # pragma: no cover - compiled
     """Robot ``i``'s parameter row: its own, or the one row of a table (1, N_COLUMNS) that all robots share
     (a batch of identical robots passes one row, and so reads no more memory per robot than a single one)."""
-    return table[i] if table.shape[0] > 1 else table[0]
+    return table[row_index(table, i)]
+
+
+@helper
+def row_index(table, i):  # pragma: no cover - compiled
+    """The index of robot ``i``'s row in ``table`` (``row_of``), for kernels that read ``table[row, column]``
+    rather than take the row as a view (a view per robot costs a reference count increment and decrement)."""
+    return i if table.shape[0] > 1 else 0
 
 
 @helper
@@ -508,15 +515,6 @@ def _store_row(state, i, q):  # pragma: no cover - compiled
         state[i, k] = q[k]
 
 
-@_inline
-def _first_nonfinite_of(q):  # pragma: no cover - compiled
-    """The first entry of the 9-tuple ``q`` that is not finite, or -1 (``_first_nonfinite`` of the stored row)."""
-    for k in range(9):
-        if not math.isfinite(q[k]):
-            return k
-    return -1
-
-
 @_jit
 def step_one(
     kp, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state
@@ -548,7 +546,9 @@ def step_one(
 
 @helper
 def _first_nonfinite(row):  # pragma: no cover - compiled
-    for j in range(row.shape[0]):
+    """The index of the first entry of ``row`` (an array, or a tuple of floats such as a state ``q``) that is
+    not finite, or -1."""
+    for j in range(len(row)):
         if not math.isfinite(row[j]):
             return j
     return -1
@@ -682,10 +682,10 @@ def _make_stepper(code: int, integrator: int, drive: int):
                 qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
                 qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
             _store_row(state, a, qa)
-            bad[2 * p] = _first_nonfinite_of(qa)
+            bad[2 * p] = _first_nonfinite(qa)
             if b != a:
                 _store_row(state, b, qb)
-                bad[2 * p + 1] = _first_nonfinite_of(qb)
+                bad[2 * p + 1] = _first_nonfinite(qb)
         index = first_nonfinite_row(bad, rows)
         if index >= 0:
             return NONFINITE_RESULT, index

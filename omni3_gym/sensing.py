@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from omni3_gym.jit import compiled, helper, inlined
-from omni3_gym.kernels import jacobian_rows, rim_speeds
+from omni3_gym.kernels import jacobian_rows, rim_speeds, row_index
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
 
@@ -64,12 +64,13 @@ def uniform_open(rng_state, i):  # pragma: no cover - compiled
     return (float(_next_uint(rng_state, i) >> _S11) + 0.5) * _TO_UNIT
 
 
-def _ziggurat_tables(layers: int = 256) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ziggurat of the standard normal's density f(x) = exp(-x²/2) (Marsaglia and Tsang, J. Stat.
-    Softw. 5(8), 2000), in the 52-bit form NumPy's generator uses: ``layers`` strips of equal area ``v``
-    under f, the base strip holding the tail beyond ``ZIGGURAT_R``. Returns (k (layers,) uint64: a draw of
-    strip i whose 52-bit magnitude is below k[i] lies under f at once; w (layers,): 2^-52 times the strip's
-    right edge, the scale of a draw; f (layers,): the density at each strip's right edge)."""
+    Softw. 5(8), 2000), in the 52-bit form NumPy's generator uses: 256 strips of equal area ``v`` under f
+    (``ZIGGURAT_R`` is the base strip's edge for 256), the base strip holding the tail beyond it. Returns
+    (k (256,) uint64: a draw of strip i whose 52-bit magnitude is below k[i] lies under f at once; w (256,):
+    2^-52 times the strip's right edge, the scale of a draw; f (256,): the density at each strip's right edge)."""
+    layers = 256
     r = ZIGGURAT_R
     # the strips' common area: the base strip's rectangle and the tail beyond r
     area = r * math.exp(-0.5 * r * r) + math.sqrt(0.5 * math.pi) * math.erfc(r / math.sqrt(2.0))
@@ -160,7 +161,7 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, o
             continue
         # the parameter and sensor rows by index, not as views: a view per robot cost a reference count
         # increment and decrement each
-        p = i if table.shape[0] > 1 else 0
+        p = row_index(table, i)
         stds = (
             table[p, Col.position_std],
             table[p, Col.position_std],

@@ -22,15 +22,14 @@ from omni3_gym.jit import compiled
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
-from omni3_gym.sensing import MEASUREMENT_SIZE, new_sensor_state, sense
+from omni3_gym.sensing import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense
 from omni3_gym.simulator import STATE_SIZE, Simulator
 from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED, Task
 
 
 @compiled
 def info_kernel(
-    table, drive, state, command, drive_state, own_rates, metrics, first_column, pose, velocity, wheel_speed,
-    wheel_torque, motor_current, columns,
+    table, drive, state, command, drive_state, own_rates, pose, velocity, wheel_speed, wheel_torque, motor_current
 ):  # pragma: no cover  # fmt: skip
     """The per-row info of a batch, in one pass into fresh arrays.
 
@@ -38,8 +37,7 @@ def info_kernel(
     under the slip contact, empty otherwise) and
     ``wheel_torque`` (N·m: the command of the ideal drive, the motors' torque at the
     current wheel speeds otherwise) are (N, 3), and so is ``motor_current`` (A, the motors' armature
-    currents; not written for the ideal drive, which may pass an empty (0, 3) array); ``columns`` is a tuple
-    of (N,) arrays that receive the metrics columns from ``first_column`` on.
+    currents; not written for the ideal drive, which may pass an empty (0, 3) array).
     """
     n = state.shape[0]
     for i in range(n):
@@ -63,10 +61,6 @@ def info_kernel(
                 )
                 motor_current[i, k] = current
                 wheel_torque[i, k] = kernels.motor_torque(row, current, rates[k])
-    for k in range(len(columns)):  # one output stream at a time: fresh memory is written in order
-        column = columns[k]
-        for i in range(n):
-            column[i] = metrics[i, first_column + k]
 
 
 _NO_RATES = np.zeros((0, 3))
@@ -224,7 +218,7 @@ class RobotBatch:
         if self.sensing:
             sense(
                 table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
-                self.sensor_state[rows], self.measured[rows], self._own_wheel_rates(rows),
+                self.sensor_state[rows], self.measured[rows], self._own_wheel_rates(rows), new_normals(),
             )  # fmt: skip
         if self.observation_ring is not None:
             delay_rows(
@@ -318,7 +312,6 @@ class RobotBatch:
         pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
         motorized = self.drive.kernel_code != kernels.IDEAL
         motor_current = np.empty((n, 3)) if motorized else _NO_RATES
-        columns = tuple([np.empty(n) for _ in range(self.metrics.shape[1] - FIRST_TERM)])
         own_rates = self._own_wheel_rates()
 
         def block(lo: int, hi: int) -> None:  # the rows lo:hi of every array, on the simulator's threads
@@ -326,8 +319,7 @@ class RobotBatch:
             table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
             info_kernel(
                 table, self.drive.kernel_code, self.state[rows], self.command[rows], self.drive_state[rows],
-                own_rates[rows], self.metrics[rows], FIRST_TERM, pose[rows], velocity[rows], wheel_speed[rows],
-                wheel_torque[rows], motor_current[rows], tuple([column[rows] for column in columns]),
+                own_rates[rows], pose[rows], velocity[rows], wheel_speed[rows], wheel_torque[rows], motor_current[rows],
             )  # fmt: skip
 
         kernels.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
@@ -343,8 +335,9 @@ class RobotBatch:
         if self.sensing or self.observation_ring is not None:
             info["measured_pose"] = self.measurement[:, :3].copy()
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0
+        # a column's copy is one strided pass over the metrics, as fast as a compiled loop
         for key, column in self.term_columns.items():
-            info[key] = columns[column - FIRST_TERM]
+            info[key] = self.metrics[:, column].copy()
         for key, column in self.error_columns.items():
-            info[key] = columns[column - FIRST_TERM]
+            info[key] = self.metrics[:, column].copy()
         return info

@@ -23,7 +23,7 @@ from typing import ClassVar
 import numpy as np
 
 from omni3_gym import kernels
-from omni3_gym.jit import compiled
+from omni3_gym.jit import compiled, larger, smaller
 from omni3_gym.kernels import jacobian_rows, row_of
 from omni3_gym.params import Col
 
@@ -42,7 +42,7 @@ def action_to_command(action, table, scaling, clipped, command):  # pragma: no c
             a = action[i, j]
             if not math.isfinite(a):
                 return i * 3 + j
-            clipped[i, j] = min(max(a, -1.0), 1.0)
+            clipped[i, j] = smaller(larger(a, -1.0), 1.0)
         row = row_of(table, i)
         a0, a1, a2 = clipped[i, 0], clipped[i, 1], clipped[i, 2]
         if scaling == SCALE_TORQUE:

@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import operator
 import os
 import sys
 from pathlib import Path
 from typing import Any, Literal
 
 import numba as nb
-from numba.core import caching, event
+from numba.core import caching, event, types
+from numba.core.typing import signature
+from numba.extending import intrinsic
 
 
 @functools.cache
@@ -113,3 +116,51 @@ class _CompileNotice(event.Listener):
 
 NOTICE = _CompileNotice()
 event.register("numba:compile", NOTICE)
+
+
+# Python's ``max``, ``min`` and ``int`` are numba overloads, each compiled as a function of its own for every
+# combination of argument types it meets (19 compilations, 0.6-0.8 s of a navigation id's first use); these
+# intrinsics emit the same instructions where they are called, with no compilation of their own.
+
+
+def _select(compare: Any) -> Any:
+    def typer(typingctx: Any, a: Any, b: Any) -> Any:
+        if not all(isinstance(t, (types.Number, types.Boolean)) for t in (a, b)):
+            return None
+        result = typingctx.unify_types(types.unliteral(a), types.unliteral(b))
+        if result is None:
+            return None
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:  # pragma: no cover - in the compiler
+            kind = sig.return_type
+            first = context.cast(builder, args[0], sig.args[0], kind)
+            second = context.cast(builder, args[1], sig.args[1], kind)
+            test = context.get_function(compare, signature(types.boolean, kind, kind))
+            # Python's rule: the second argument only if it compares strictly past the first (NaN keeps the first)
+            return builder.select(test(builder, (second, first)), second, first)
+
+        return signature(result, a, b), codegen
+
+    return typer
+
+
+larger = intrinsic(_select(operator.gt))
+"""``max(a, b)`` of two numbers in compiled code: the same value, NaNs included (compiled code only)."""
+smaller = intrinsic(_select(operator.lt))
+"""``min(a, b)`` of two numbers in compiled code: the same value, NaNs included (compiled code only)."""
+
+
+@intrinsic
+def as_int(typingctx: Any, x: Any) -> Any:
+    """``int(x)`` in compiled code: a float truncated toward zero to int64, an integer unchanged."""
+    if isinstance(x, types.Integer):
+        result = types.unliteral(x)
+    elif isinstance(x, (types.Float, types.Boolean)):
+        result = types.intp
+    else:
+        return None
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:  # pragma: no cover - in the compiler
+        return context.cast(builder, args[0], sig.args[0], sig.return_type)
+
+    return signature(result, x), codegen

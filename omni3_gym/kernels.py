@@ -41,7 +41,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from omni3_gym.jit import compiled, helper, inlined
+from omni3_gym.jit import compiled, helper, inlined, larger, smaller
 from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, N_COLUMNS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
@@ -128,7 +128,7 @@ def _law(code: int, u: float, vs: float) -> float:  # pragma: no cover - compile
 
 @helper
 def _clip(value, bound):  # pragma: no cover - compiled
-    return min(max(value, -bound), bound)
+    return smaller(larger(value, -bound), bound)
 
 
 @helper
@@ -285,7 +285,7 @@ def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pra
     l1, v0, v1, v2, c1 = _wheel_row(l1, a11, a12, b11, b12, dz, bz, inv_w, b1, v0, v1, v2)
     l2, v0, v1, v2, c2 = _wheel_row(l2, a21, a22, b21, b22, dz, bz, inv_w, b1, v0, v1, v2)
     l3, v0, v1, v2, c3 = _wheel_row(l3, a31, a32, b31, b32, dz, bz, inv_w, b1, v0, v1, v2)
-    change = max(0.0, c1, c2, c3)
+    change = larger(larger(larger(0.0, c1), c2), c3)
     # translation
     if isotropic:
         px = lx - v0 * x11
@@ -296,21 +296,21 @@ def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pra
             py *= b2 / norm
         v0 += inv_x * (px - lx)
         v1 += inv_x * (py - ly)
-        change = max(change, abs(px - lx), abs(py - ly))
+        change = larger(larger(change, abs(px - lx)), abs(py - ly))
         lx, ly = px, py
     else:
         new = _clip(lx - v0 * x11, b2)
         v0 += inv_x * (new - lx)
-        change = max(change, abs(new - lx))
+        change = larger(change, abs(new - lx))
         lx = new
         new = _clip(ly - v1 * x11, b2)
         v1 += inv_x * (new - ly)
-        change = max(change, abs(new - ly))
+        change = larger(change, abs(new - ly))
         ly = new
     # yaw
     new = _clip(lt - v2 * x33, b3)
     v2 += inv_th * (new - lt)
-    change = max(change, abs(new - lt))
+    change = larger(change, abs(new - lt))
     lt = new
     return l1, l2, l3, lx, ly, lt, v0, v1, v2, change
 
@@ -804,9 +804,9 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     floor, stiffness = kp[Col.slip_speed_floor], kp[Col.slip_stiffness]
     # each wheel's stiffness and traction limit scale with its share of the weight
     n1, n2, n3 = kp[Col.load_share_1], kp[Col.load_share_2], kp[Col.load_share_3]
-    e1 = max(abs(r * w1), v1, floor) / (stiffness * n1 * h)
-    e2 = max(abs(r * w2), v2, floor) / (stiffness * n2 * h)
-    e3 = max(abs(r * w3), v3, floor) / (stiffness * n3 * h)
+    e1 = larger(larger(abs(r * w1), v1), floor) / (stiffness * n1 * h)
+    e2 = larger(larger(abs(r * w2), v2), floor) / (stiffness * n2 * h)
+    e3 = larger(larger(abs(r * w3), v3), floor) / (stiffness * n3 * h)
     w1 += h * t1 * inv_i
     w2 += h * t2 * inv_i
     w3 += h * t3 * inv_i
@@ -836,13 +836,13 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
         a3, xd, yd, thd, w3, c3 = _traction_row(
             a3, bound * n3, e3, 1.0 / (inv_eff3 + e3), w3, j31, j32, l3, xd, yd, thd, body
         )
-        change = max(c1, c2, c3)
+        change = larger(larger(c1, c2), c3)
         if friction:
             # the wheels' own Coulomb friction (eq. 2.13, F1) on their spins
             s1, w1, c1 = _spin_row(s1, w1, spin, inv_i, spin_bound)
             s2, w2, c2 = _spin_row(s2, w2, spin, inv_i, spin_bound)
             s3, w3, c3 = _spin_row(s3, w3, spin, inv_i, spin_bound)
-            change = max(change, c1 / r, c2 / r, c3 / r)
+            change = larger(larger(larger(change, c1 / r), c2 / r), c3 / r)
             # the body's (eq. 2.13, F2 and F3)
             mass = kp[Col.mass]
             if code == IMPLICIT_ISO:
@@ -855,11 +855,11 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
                 px, py = _clip(fx - xd * mass, move_bound), _clip(fy - yd * mass, move_bound)
             xd += (px - fx) * inv_m
             yd += (py - fy) * inv_m
-            change = max(change, abs(px - fx), abs(py - fy))
+            change = larger(larger(change, abs(px - fx)), abs(py - fy))
             fx, fy = px, py
             new = _clip(ft - thd * kp[Col.yaw_inertia], yaw_bound)
             thd += (new - ft) * inv_iz
-            change = max(change, abs(new - ft) / L)
+            change = larger(change, abs(new - ft) / L)
             ft = new
         if change <= 1e-13:
             break

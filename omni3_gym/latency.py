@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from omni3_gym.jit import compiled
+from omni3_gym.jit import as_int, compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
@@ -33,7 +33,7 @@ def delay_rows(values, ring, steps, table, column, mode, out):  # pragma: no cov
                 out[i, j] = values[i, j]
             continue
         t = steps[i]
-        now, then = t % capacity, (t - int(row_of(table, i)[column])) % capacity
+        now, then = t % capacity, (t - as_int(row_of(table, i)[column])) % capacity
         for j in range(size):
             ring[i, now, j] = values[i, j]
         for j in range(size):

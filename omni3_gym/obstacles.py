@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from omni3_gym.jit import compiled, helper, inlined
+from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 
 KIND, X, Y, A, B, COS, SIN, BOUND = range(8)
 OBSTACLE_SIZE = 8
@@ -71,7 +71,7 @@ def shape_distance(ob, px, py):  # pragma: no cover - compiled
     sx = 1.0 if lx >= 0.0 else -1.0
     sy = 1.0 if ly >= 0.0 else -1.0
     if qx > 0.0 or qy > 0.0:
-        ox, oy = max(qx, 0.0), max(qy, 0.0)
+        ox, oy = larger(qx, 0.0), larger(qy, 0.0)
         d = math.sqrt(ox * ox + oy * oy)
         nlx, nly = sx * ox / d, sy * oy / d
     elif qx > qy:  # inside: out through the nearer pair of faces
@@ -133,11 +133,11 @@ def ray_shape(ob, px, py, dx, dy):  # pragma: no cover - compiled
         t2 = (half - origin) / direction
         if t1 > t2:
             t1, t2 = t2, t1
-        t_near = max(t_near, t1)
-        t_far = min(t_far, t2)
+        t_near = larger(t_near, t1)
+        t_far = smaller(t_far, t2)
     if t_near > t_far or t_far < 0.0:
         return NO_HIT
-    return max(t_near, 0.0)
+    return larger(t_near, 0.0)
 
 
 @inlined
@@ -145,19 +145,27 @@ def ray_walls(px, py, dx, dy, half_arena):  # pragma: no cover - compiled
     """Distance (m) along the unit ray from (px, py) inside the arena to its walls."""
     t = NO_HIT
     if dx > 0.0:
-        t = min(t, (half_arena - px) / dx)
+        t = smaller(t, (half_arena - px) / dx)
     elif dx < 0.0:
-        t = min(t, (-half_arena - px) / dx)
+        t = smaller(t, (-half_arena - px) / dx)
     if dy > 0.0:
-        t = min(t, (half_arena - py) / dy)
+        t = smaller(t, (half_arena - py) / dy)
     elif dy < 0.0:
-        t = min(t, (-half_arena - py) / dy)
-    return max(t, 0.0)
+        t = smaller(t, (-half_arena - py) / dy)
+    return larger(t, 0.0)
 
 
 def grid_size(half_arena: float, cell: float) -> int:
     """Cells per side of the occupancy grid."""
     return max(1, math.ceil(2.0 * half_arena / cell - 1e-9))
+
+
+def reachability_scratch(half_arena: float, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid (G, G) uint8, distance field (G * G,) int32 and queue (G * G,) int32 that ``sample_scenario``
+    works in: allocated by the caller, once, rather than at each call (whose allocations in compiled code
+    cost a compilation per array type on first use)."""
+    g = grid_size(half_arena, cell)
+    return np.empty((g, g), dtype=np.uint8), np.empty(g * g, dtype=np.int32), np.empty(g * g, dtype=np.int32)
 
 
 @compiled
@@ -170,17 +178,17 @@ def free_cells(obstacles, n, half_arena, cell, radius, grid):  # pragma: no cove
     # than slice assignments, whose broadcasting numba compiles at length)
     for ix in range(g):
         centre_x = (ix + 0.5) * cell
-        wall_x = min(centre_x, 2.0 * half_arena - centre_x) <= inflate
+        wall_x = smaller(centre_x, 2.0 * half_arena - centre_x) <= inflate
         for iy in range(g):
             centre_y = (iy + 0.5) * cell
-            grid[ix, iy] = 0 if wall_x or min(centre_y, 2.0 * half_arena - centre_y) <= inflate else 1
+            grid[ix, iy] = 0 if wall_x or smaller(centre_y, 2.0 * half_arena - centre_y) <= inflate else 1
     for j in range(n):
         ob = obstacles[j]
         reach = ob[BOUND] + inflate
-        lo_x = max(0, int(math.floor((ob[X] - reach + half_arena) / cell)))
-        hi_x = min(g - 1, int(math.floor((ob[X] + reach + half_arena) / cell)))
-        lo_y = max(0, int(math.floor((ob[Y] - reach + half_arena) / cell)))
-        hi_y = min(g - 1, int(math.floor((ob[Y] + reach + half_arena) / cell)))
+        lo_x = larger(0, as_int(math.floor((ob[X] - reach + half_arena) / cell)))
+        hi_x = smaller(g - 1, as_int(math.floor((ob[X] + reach + half_arena) / cell)))
+        lo_y = larger(0, as_int(math.floor((ob[Y] - reach + half_arena) / cell)))
+        hi_y = smaller(g - 1, as_int(math.floor((ob[Y] + reach + half_arena) / cell)))
         for ix in range(lo_x, hi_x + 1):
             cx = -half_arena + (ix + 0.5) * cell
             for iy in range(lo_y, hi_y + 1):
@@ -197,8 +205,8 @@ def free_cells(obstacles, n, half_arena, cell, radius, grid):  # pragma: no cove
 @inlined
 def cell_of(px, py, half_arena, cell, g):  # pragma: no cover - compiled
     """The flat index ix * g + iy of the cell holding (px, py), clipped to the grid."""
-    ix = min(g - 1, max(0, int(math.floor((px + half_arena) / cell))))
-    iy = min(g - 1, max(0, int(math.floor((py + half_arena) / cell))))
+    ix = smaller(g - 1, larger(0, as_int(math.floor((px + half_arena) / cell))))
+    iy = smaller(g - 1, larger(0, as_int(math.floor((py + half_arena) / cell))))
     return ix * g + iy
 
 
@@ -237,8 +245,8 @@ def reached_near(field, g, k):  # pragma: no cover - compiled
     """Whether flat cell ``k`` or one of its 8 neighbours was reached in ``field`` (a goal placed by hand may
     lie in a cell the grid's margin closes)."""
     ix, iy = k // g, k % g
-    for jx in range(max(0, ix - 1), min(g, ix + 2)):
-        for jy in range(max(0, iy - 1), min(g, iy + 2)):
+    for jx in range(larger(0, ix - 1), smaller(g, ix + 2)):
+        for jy in range(larger(0, iy - 1), smaller(g, iy + 2)):
             if field[jx * g + jy] >= 0:
                 return True
     return False
@@ -247,7 +255,7 @@ def reached_near(field, g, k):  # pragma: no cover - compiled
 @compiled
 def sample_scenario(
     u, obstacles, n_given, half_arena, count_range, box_fraction, circle_radius, box_half, radius, clearance,
-    min_goal_distance, cell, start_given, goal_given, start, goal,
+    min_goal_distance, cell, start_given, goal_given, start, goal, grid, field, queue,
 ):  # pragma: no cover  # fmt: skip
     """One navigation scenario from the uniforms ``u`` (U,) in [0, 1).
 
@@ -261,7 +269,8 @@ def sample_scenario(
     ``start_given`` (3,) and ``goal_given`` (2,) replace the draws unless their first entry is NaN; a given
     one must be at least ``radius`` from every surface, and with both given reachability is the caller's.
     Layouts, starts and goals are redrawn until all hold, at most ``MAX_LAYOUTS`` x ``MAX_STARTS`` x
-    ``MAX_GOALS`` times. Writes ``start`` and ``goal``.
+    ``MAX_GOALS`` times. Writes ``start`` and ``goal``; ``grid``, ``field`` and ``queue`` are the scratch of
+    ``reachability_scratch(half_arena, cell)``.
 
     Returns (count of obstacles, uniforms used) on success, or (status, 0) with a negative status:
     ``OUT_OF_UNIFORMS``, ``START_BLOCKED`` or ``GOAL_BLOCKED`` (a given pose inside a given layout's
@@ -269,10 +278,7 @@ def sample_scenario(
     """
     size = u.shape[0]
     capacity = obstacles.shape[0]
-    g = int(math.ceil(2.0 * half_arena / cell - 1e-9))
-    grid = np.empty((g, g), dtype=np.uint8)
-    field = np.empty(g * g, dtype=np.int32)
-    queue = np.empty(g * g, dtype=np.int32)
+    g = grid.shape[0]
     fixed_start = not math.isnan(start_given[0])
     fixed_goal = not math.isnan(goal_given[0])
     keep_out = radius + clearance
@@ -284,8 +290,8 @@ def sample_scenario(
         else:
             if k + 1 > size:
                 return OUT_OF_UNIFORMS, 0
-            lo, hi = int(count_range[0]), int(count_range[1])
-            n = min(capacity, lo + min(hi - lo, int(u[k] * (hi - lo + 1))))
+            lo, hi = as_int(count_range[0]), as_int(count_range[1])
+            n = smaller(capacity, lo + smaller(hi - lo, as_int(u[k] * (hi - lo + 1))))
             k += 1
             if k + 6 * n > size:
                 return OUT_OF_UNIFORMS, 0

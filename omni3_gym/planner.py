@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled, helper, inlined
+from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 from omni3_gym.obstacles import cell_of, distance_field, free_cells, grid_size
 
 DEFAULT_LOOKAHEAD = 8  # cells: 0.8 m on the default 0.1 m grid
@@ -45,7 +45,7 @@ def line_of_sight(grid, half_arena, cell, x0, y0, x1, y1):  # pragma: no cover -
     g = grid.shape[0]
     first = cell_of(x0, y0, half_arena, cell, g)
     length = math.hypot(x1 - x0, y1 - y0)
-    samples = int(math.ceil(length / (0.5 * cell))) + 1
+    samples = as_int(math.ceil(length / (0.5 * cell))) + 1
     for s in range(1, samples + 1):
         f = s / samples
         k = cell_of(x0 + f * (x1 - x0), y0 + f * (y1 - y0), half_arena, cell, g)
@@ -76,8 +76,8 @@ def waypoints(grids, fields, goal, position, half_arena, cell, lookahead, out): 
             best = -1
             for radius in range(1, 4):
                 ix, iy = k // g, k % g
-                for jx in range(max(0, ix - radius), min(g, ix + radius + 1)):
-                    for jy in range(max(0, iy - radius), min(g, iy + radius + 1)):
+                for jx in range(larger(0, ix - radius), smaller(g, ix + radius + 1)):
+                    for jy in range(larger(0, iy - radius), smaller(g, iy + radius + 1)):
                         j = jx * g + jy
                         if field[j] >= 0 and (best < 0 or field[j] < field[best]):
                             best = j
@@ -169,7 +169,7 @@ def field_waypoints(
         distance = math.sqrt(gx * gx + gy * gy)
         fx, fy = (gx / distance, gy / distance) if distance > 0.0 else (0.0, 0.0)
         for b in range(ranges.shape[1]):
-            clearance = max(ranges[i, b] - radius, floor)
+            clearance = larger(ranges[i, b] - radius, floor)
             if clearance >= influence:
                 continue
             push = gain * (1.0 / clearance - 1.0 / influence) / (clearance * clearance)
@@ -177,7 +177,7 @@ def field_waypoints(
             fx -= push * math.cos(a)
             fy -= push * math.sin(a)
         norm = math.sqrt(fx * fx + fy * fy)
-        reach = min(step, distance)
+        reach = smaller(step, distance)
         if norm > 0.0:
             out[i, 0] = position[i, 0] + reach * fx / norm
             out[i, 1] = position[i, 1] + reach * fy / norm

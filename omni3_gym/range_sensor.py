@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled, helper, inlined
+from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 from omni3_gym.obstacles import BOUND, NO_HIT, OBSTACLE_SIZE, X, Y, ray_shape, ray_walls
 from omni3_gym.params import is_integer, is_real_number
 from omni3_gym.sensing import standard_normals, uniform_open
@@ -112,7 +112,7 @@ def scan_one(
     dx, dy = c0, s0
     for b in range(beams):
         directions[b, 0], directions[b, 1] = dx, dy
-        out[b] = min(max_range, ray_walls(px, py, dx, dy, half_arena))
+        out[b] = smaller(max_range, ray_walls(px, py, dx, dy, half_arena))
         dx, dy = dx * cd - dy * sd, dx * sd + dy * cd
     # first every obstacle's window of beams (independent iterations the processor overlaps), then the tests
     for j in range(n):
@@ -130,10 +130,10 @@ def scan_one(
             half = bound / math.sqrt(d2 - bound * bound) + ANGLE_MARGIN
             # the obstacle's bearing from beam 0, in [-pi, pi]
             centre = fast_atan2(c0 * vy - s0 * vx, c0 * vx + s0 * vy)
-            lo = int(math.ceil((centre - half) * per_radian))
-            hi = int(math.floor((centre + half) * per_radian))
+            lo = as_int(math.ceil((centre - half) * per_radian))
+            hi = as_int(math.floor((centre + half) * per_radian))
             if not wrap:
-                lo, hi = max(lo, 0), min(hi, beams - 1)
+                lo, hi = larger(lo, 0), smaller(hi, beams - 1)
             elif hi - lo >= beams:
                 lo, hi = 0, beams - 1
         windows[j, 0], windows[j, 1] = lo, hi
@@ -147,10 +147,11 @@ def scan_one(
                 out[b] = t
 
 
-@helper
-def scan_scratch(beams, capacity):  # pragma: no cover - compiled
+def scan_scratch(beams: int, capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The scratch ``scan_row`` takes, once per batch call: ``directions`` (B, 2), ``normals`` (B,) and
-    ``windows`` (capacity, 2) int64, ``capacity`` the obstacle rows of the layout."""
+    ``windows`` (capacity, 2) int64, ``capacity`` the obstacle rows of the layout. Allocated by the Python
+    caller (a block of rows on each thread gets its own): allocations in compiled code cost a compilation
+    per array type on first use."""
     return np.empty((beams, 2)), np.empty(beams), np.empty((capacity, 2), dtype=np.int64)
 
 
@@ -169,17 +170,18 @@ def scan_row(
             if dropout > 0.0 and uniform_open(rng_state, i) < dropout:
                 out[b] = max_range
             elif noise_std > 0.0:
-                out[b] = min(max_range, max(0.0, out[b] + noise_std * normals[b]))
+                out[b] = smaller(max_range, larger(0.0, out[b] + noise_std * normals[b]))
 
 
 @compiled
 def scan(
-    obstacles, counts, half_arena, pose, first, spacing, wrap, max_range, noise_std, dropout, rng_state, mode, out
+    obstacles, counts, half_arena, pose, first, spacing, wrap, max_range, noise_std, dropout, rng_state, mode, scratch,
+    out,
 ):  # pragma: no cover  # fmt: skip
     """Ranges (m) of every row with ``mode[i] != 0`` into ``out`` (N, B), with noise from each row's
     ``rng_state`` (N,) uint64 stream (see the module docstring). ``pose`` (N, >= 3), ``obstacles``
-    (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones."""
-    directions, normals, windows = scan_scratch(out.shape[1], obstacles.shape[1])
+    (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones; ``scratch`` from ``scan_scratch(B, M)``."""
+    directions, normals, windows = scratch
     for i in range(pose.shape[0]):
         if mode[i] != 0:
             scan_row(obstacles[i], counts[i], half_arena, pose[i, 0], pose[i, 1], pose[i, 2], first, spacing, wrap,
@@ -222,7 +224,7 @@ def scan_rows(
     scan(
         obstacles, np.asarray(counts, dtype=np.int64), half_arena, pose, first, spacing, sensor.full_circle,
         sensor.max_range, sensor.noise_std if noisy else 0.0, sensor.dropout if noisy else 0.0, state,
-        np.ones(n, dtype=np.int8), out,
+        np.ones(n, dtype=np.int8), scan_scratch(sensor.beams, obstacles.shape[1]), out,
     )  # fmt: skip
     return out
 

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from omni3_gym.jit import compiled, helper, inlined
+from omni3_gym.jit import as_int, compiled, helper, inlined
 from omni3_gym.kernels import jacobian_rows, rim_speeds, row_index
 from omni3_gym.params import Col
 from omni3_gym.tasks.base import RESET, SKIP
@@ -112,7 +112,7 @@ def standard_normals(rng_state, i, out):  # pragma: no cover - compiled
     for k in range(out.shape[0]):
         while True:
             bits = _next_uint(rng_state, i)
-            strip = int(bits & _LOW8)
+            strip = as_int(bits & _LOW8)
             bits >>= _S8
             negative = (bits & _S1) != 0
             magnitude = (bits >> _S1) & _LOW52
@@ -150,12 +150,12 @@ def _with(triple, k, value):  # pragma: no cover - compiled
 
 
 @compiled
-def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, own_rates):  # pragma: no cover
+def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, own_rates, normals):  # pragma: no cover
     """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first.
 
     ``own_rates`` (N, 3) rad/s are the wheels' speeds under the slip contact; empty (0, 3) under the rigid
-    one, whose wheel speeds follow from the state by eq. 2.7."""
-    normals = np.empty(MEASUREMENT_SIZE + 1)
+    one, whose wheel speeds follow from the state by eq. 2.7. ``normals`` (MEASUREMENT_SIZE + 1,) is scratch
+    (``new_normals``): allocated by the caller, as an allocation here would cost its own compilation."""
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
@@ -272,3 +272,8 @@ def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, o
 
 def new_sensor_state(n: int) -> np.ndarray:
     return np.zeros((n, SENSOR_STATE_SIZE))
+
+
+def new_normals() -> np.ndarray:
+    """The scratch of ``sense``: one draw per measured quantity and the gyro's."""
+    return np.empty(MEASUREMENT_SIZE + 1)

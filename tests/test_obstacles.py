@@ -79,7 +79,7 @@ def sample(u, capacity=12, counts=(8.0, 12.0), min_goal=2.0, start=NAN3, goal=NA
     s, g = np.zeros(3), np.zeros(2)
     status, used = geometry.sample_scenario(
         u, rows, n_given, 2.5, np.array(counts), 0.5, np.array([0.15, 0.35]), np.array([0.1, 0.4]), 0.185, 0.1,
-        min_goal, 0.1, start, goal, s, g,
+        min_goal, 0.1, start, goal, s, g, *geometry.reachability_scratch(2.5, 0.1),
     )  # fmt: skip
     return status, used, rows, s, g
 

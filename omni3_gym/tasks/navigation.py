@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from omni3_gym import obstacles as geometry
-from omni3_gym.jit import compiled
+from omni3_gym.jit import compiled, larger
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams, as_parameters, is_real_number
 from omni3_gym.range_sensor import RangeSensorParams, scan_row, scan_scratch
@@ -72,7 +72,7 @@ UNIFORMS = 256  # uniforms drawn per reset; a scenario uses about 75 on average 
 MORE_UNIFORMS = 8192  # the rare scenario that needs more draws again, from the same generator
 MAX_GRID_SIDE = 2000
 """Cells a side of the reachability grid at most (``arena_size / grid_cell``): its three arrays take 9 bytes
-a cell, 36 MB at this size, drawn again at every reset."""
+a cell, 36 MB at this size, held by the task and filled again at every reset."""
 COLLISION_MODES = ("terminate", "contact")
 CONTACT_PASSES = 3  # a robot wedged between surfaces is pushed out of each in turn
 MOTION_SIZE = 6  # body velocity (2), yaw rate, rim speeds (3): ``write_motion``
@@ -103,10 +103,10 @@ def resolve_contacts(state, obstacles, counts, half_arena, radius, mode, contact
 def navigation_kernel(
     state, measured, exact, action, obstacles, counts, goal, last_distance, ranges, rng_state, contact, mode, table,
     weights, tolerance, half_arena, radius, safety_distance, speed_limit, first, spacing, wrap, max_range, noise_std,
-    dropout, contact_mode, obs, metrics,
+    dropout, contact_mode, scratch, obs, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    directions, normals, windows = scan_scratch(beams, obstacles.shape[1])
+    directions, normals, windows = scratch
     n_terms = weights.shape[0]
     e0 = FIRST_TERM + n_terms
     for i in range(state.shape[0]):
@@ -144,8 +144,8 @@ def navigation_kernel(
         metrics[i, t] = weights[0] * (last_distance[i] - distance)
         metrics[i, t + 1] = -weights[1]
         metrics[i, t + 2] = -weights[2] * effort
-        metrics[i, t + 3] = -weights[3] * max(0.0, 1.0 - max(clearance, 0.0) / safety_distance)
-        metrics[i, t + 4] = -weights[4] * max(0.0, math.hypot(state[i, 3], state[i, 4]) - speed_limit)
+        metrics[i, t + 3] = -weights[3] * larger(0.0, 1.0 - larger(clearance, 0.0) / safety_distance)
+        metrics[i, t + 4] = -weights[4] * larger(0.0, math.hypot(state[i, 3], state[i, 4]) - speed_limit)
         metrics[i, t + 5] = weights[5] if success else 0.0
         metrics[i, t + 6] = -weights[6] if collided else 0.0
         total = 0.0
@@ -283,6 +283,7 @@ class Navigation(Task):
         self._counts = np.array(self.num_obstacles)
         self._circle = np.array(self.circle_radius)
         self._box = np.array(self.box_half_size)
+        self._reachability = geometry.reachability_scratch(self.half_arena, self.grid_cell)
 
     @property
     def half_arena(self) -> float:
@@ -370,6 +371,7 @@ class Navigation(Task):
             obstacles, n_given, self.half_arena, self._counts, self.box_fraction, self._circle, self._box,
             self.robot_radius, self.start_clearance, self.min_goal_distance, self.grid_cell,
             np.full(3, np.nan) if pose is None else pose, np.full(2, np.nan) if goal is None else goal, start, end,
+            *self._reachability,
         )  # fmt: skip
         status, _ = geometry.sample_scenario(uniforms, *args)
         if status == geometry.OUT_OF_UNIFORMS:
@@ -409,7 +411,8 @@ class Navigation(Task):
             buffers["last_distance"], buffers["ranges"], buffers["range_rng"], buffers["contact"], mode, table,
             self._weights, self.tolerance, self.half_arena, self.robot_radius, self.safety_distance, self.speed_limit,
             self._beam_first, self._beam_spacing, self.sensor.full_circle, self.sensor.max_range,
-            self.sensor.noise_std, self.sensor.dropout, self.collision == "contact", obs, metrics,
+            self.sensor.noise_std, self.sensor.dropout, self.collision == "contact",
+            scan_scratch(self.beams, self.capacity), obs, metrics,
         )  # fmt: skip
 
     def render_targets(self, buffers, i):

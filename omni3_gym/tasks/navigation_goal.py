@@ -60,10 +60,11 @@ def position_reward_kernel(achieved, desired, tolerance, sparse, reward, success
 @compiled
 def navigation_goal_kernel(
     state, measured, exact, obstacles, counts, goal, ranges, rng_state, contact, mode, table, tolerance, sparse,
-    half_arena, radius, first, spacing, wrap, max_range, noise_std, dropout, observation, achieved, desired, metrics,
+    half_arena, radius, first, spacing, wrap, max_range, noise_std, dropout, scratch, observation, achieved, desired,
+    metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    directions, normals, windows = scan_scratch(beams, obstacles.shape[1])
+    directions, normals, windows = scratch
     k0 = POSE_SIZE + MOTION_SIZE
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
@@ -163,7 +164,8 @@ class NavigationGoal(Navigation):
             buffers["ranges"], buffers["range_rng"], buffers["contact"], mode, table, self.tolerance,
             self.reward_type == "sparse", self.half_arena, self.robot_radius, self._beam_first, self._beam_spacing,
             self.sensor.full_circle, self.sensor.max_range, self.sensor.noise_std, self.sensor.dropout,
-            obs["observation"], obs["achieved_goal"], obs["desired_goal"], metrics,
+            scan_scratch(self.beams, self.capacity), obs["observation"], obs["achieved_goal"], obs["desired_goal"],
+            metrics,
         )  # fmt: skip
 
     def reward_and_success(self, achieved_goal: Any, desired_goal: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled, helper, inlined
+from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams, is_real_number
 from omni3_gym.prefetch import prefetch_point
@@ -63,7 +63,7 @@ def _segment_distance(path, i, j, k, x, y):  # pragma: no cover - compiled
     """Squared distance from (x, y) to segment j -> k of path i, and the position along it in [0, 1]."""
     ax, ay = path[i, j, 0], path[i, j, 1]
     sx, sy = path[i, k, 0] - ax, path[i, k, 1] - ay
-    t = min(max(((x - ax) * sx + (y - ay) * sy) / (sx * sx + sy * sy), 0.0), 1.0)
+    t = smaller(larger(((x - ax) * sx + (y - ay) * sy) / (sx * sx + sy * sy), 0.0), 1.0)
     px, py = ax + t * sx - x, ay + t * sy - y
     return px * px + py * py, t
 
@@ -143,7 +143,7 @@ def path_following_kernel(
             prefetch_point(path, ahead, index[ahead])
             points_per_metre = n_points / length[ahead]
             for m in range(lookahead.shape[0]):
-                j = int((s_proj[ahead] + lookahead[m]) * points_per_metre)
+                j = as_int((s_proj[ahead] + lookahead[m]) * points_per_metre)
                 prefetch_point(path, ahead, j % n_points)
         if mode[i] == SKIP:
             continue
@@ -178,7 +178,7 @@ def path_following_kernel(
             u = (s_now + lookahead[m]) * inv_spacing
             fl = math.floor(u)
             f = u - fl
-            j = int(fl)
+            j = as_int(fl)
             while j >= n_points:
                 j -= n_points
             k = j + 1 if j + 1 < n_points else 0

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import compiled
+from omni3_gym.jit import as_int, compiled
 
 DEFAULT_POINTS = 1024
 _DENSE = 2048  # samples of a curve before resampling at equal arc length
@@ -166,7 +166,7 @@ def _star_curve(k, amplitude, phase, radius, unit_circle, out):  # pragma: no co
     step = np.empty(harmonics, dtype=np.int64)
     index = np.zeros(harmonics, dtype=np.int64)  # k_h i mod n, advanced by k_h per point
     for h in range(harmonics):
-        step[h] = int(k[h]) % n
+        step[h] = as_int(k[h]) % n
     for i in range(n):
         rho = 1.0
         for h in range(harmonics):

@@ -108,6 +108,30 @@ class Randomization:
         self.distributions: dict[str, Distribution] = {}
         for name in sorted(spec):
             self.distributions[name] = self._parse(name, spec[name])
+        self._runs = self._plan_runs()
+
+    def _plan_runs(self) -> list[tuple[bool, list[int], list[float], list[float], list[str]]]:
+        """The draws in name order, grouped into runs that take one generator call each: a run of uniforms
+        ``(False, columns, lows, spans, kinds)`` (the log of the bounds for ``log_scale``), or one whole-number
+        column ``(True, [column], [low], [high], ["range"])``. ``rng.random(k)`` consumes the generator as k
+        scalar ``rng.uniform`` calls do (one double each, turned into ``low + (high - low) u``), so the values
+        are ``Distribution.draw``'s, bit for bit; whole numbers stay alone, as numpy's bounded integers buffer
+        32-bit halves within one call."""
+        runs: list[tuple[bool, list[int], list[float], list[float], list[str]]] = []
+        for name, dist in self.distributions.items():
+            integer = dist.kind == "range" and name in INTEGER_COLUMNS
+            if dist.kind == "log_scale":
+                low, high = math.log(dist.low), math.log(dist.high)
+            else:
+                low, high = dist.low, dist.high
+            if integer or not runs or runs[-1][0]:
+                runs.append((integer, [], [], [], []))
+            run = runs[-1]
+            run[1].append(int(Col[name]))
+            run[2].append(low)
+            run[3].append(high if integer else high - low)
+            run[4].append(dist.kind)
+        return runs
 
     @staticmethod
     def _parse(name: str, value: Any) -> Distribution:
@@ -166,9 +190,22 @@ class Randomization:
         if not self.distributions:
             return
         rows = np.asarray(rows)
+        # Python floats: the same IEEE operations as numpy's, without the cost of numpy scalars
+        nominals = [[float(nominal_row[c]) for c in columns] for _, columns, _, _, _ in self._runs]
         for i, rng in zip(rows, rngs, strict=True):
-            for name, dist in self.distributions.items():
-                table[i, Col[name]] = dist.draw(rng, float(nominal_row[Col[name]]))
+            for (integer, columns, lows, spans, kinds), nominal in zip(self._runs, nominals, strict=True):
+                if integer:
+                    table[i, columns[0]] = float(rng.integers(int(lows[0]), int(spans[0]) + 1))
+                    continue
+                drawn = rng.random(len(columns)).tolist()
+                for k, kind in enumerate(kinds):
+                    value = lows[k] + spans[k] * drawn[k]
+                    if kind == "scale":
+                        value = nominal[k] * value
+                    elif kind == "log_scale":
+                        value = nominal[k] * math.exp(value)
+                    drawn[k] = value
+                table[i, columns] = drawn
         block = table[rows]
         derive_columns(block, motorized)
         table[rows] = block

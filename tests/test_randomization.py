@@ -128,3 +128,36 @@ def test_nominal_row_holds_every_group():
     row = ParameterSet().row()
     for name in COLUMN_GROUP:
         assert row[Col[name]] == ParameterSet().value(name)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "robotino",
+        {
+            "action_delay": {"range": (0, 3)},  # whole numbers between uniform runs, and side by side
+            "encoder_ticks": {"range": (500, 2000)},
+            "f1": {"log_scale": (0.5, 2.0)},
+            "m2": {"scale": (0.8, 1.5)},
+            "observation_delay": {"range": (1, 2)},
+            "supply_voltage": {"range": (22.0, 25.5)},
+        },
+    ],
+)
+def test_a_row_draws_exactly_what_one_draw_per_parameter_in_name_order_draws(spec):
+    """``draw_rows`` draws a run of uniforms in one generator call; the values must be those of one
+    ``Distribution.draw`` per name, in sorted order, from the same generator, bit for bit."""
+    randomization = Randomization(spec)
+    nominal = ParameterSet().row(True)
+    table = np.tile(nominal, (30, 1))
+    randomization.draw_rows(table, np.arange(30), [np.random.default_rng(s) for s in range(30)], nominal, True)
+    for i in range(30):
+        rng = np.random.default_rng(i)
+        for name, dist in randomization.distributions.items():
+            assert table[i, Col[name]] == dist.draw(rng, float(nominal[Col[name]])), (i, name)
+    # after the row's draws, both generators stand at the same place in their streams
+    rng_rows, rng_names = np.random.default_rng(99), np.random.default_rng(99)
+    randomization.draw_rows(table, np.arange(1), [rng_rows], nominal, True)
+    for name, dist in randomization.distributions.items():
+        dist.draw(rng_names, float(nominal[Col[name]]))
+    assert rng_rows.random() == rng_names.random()

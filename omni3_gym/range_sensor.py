@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
+from omni3_gym.jit import as_int, compiled, inlined, larger, smaller
 from omni3_gym.obstacles import BOUND, NO_HIT, OBSTACLE_SIZE, X, Y, ray_shape, ray_walls
 from omni3_gym.params import is_integer, is_real_number
 from omni3_gym.sensing import standard_normals, uniform_open
@@ -155,24 +155,6 @@ def scan_scratch(beams: int, capacity: int) -> tuple[np.ndarray, np.ndarray, np.
     return np.empty((beams, 2)), np.empty(beams), np.empty((capacity, 2), dtype=np.int64)
 
 
-@helper
-def scan_row(
-    obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, noise_std, dropout, rng_state, i, directions,
-    normals, windows, out,
-):  # pragma: no cover  # fmt: skip
-    """``scan_one`` plus the sensor's noise (module docstring) from robot ``i``'s ``rng_state`` stream;
-    ``directions`` (B, 2), ``normals`` (B,) and ``windows`` (>= n, 2) int64 scratch."""
-    scan_one(obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, directions, windows, out)
-    if noise_std > 0.0:
-        standard_normals(rng_state, i, normals)
-    if noise_std > 0.0 or dropout > 0.0:
-        for b in range(out.shape[0]):
-            if dropout > 0.0 and uniform_open(rng_state, i) < dropout:
-                out[b] = max_range
-            elif noise_std > 0.0:
-                out[b] = smaller(max_range, larger(0.0, out[b] + noise_std * normals[b]))
-
-
 @compiled
 def scan(
     obstacles, counts, half_arena, pose, first, spacing, wrap, max_range, noise_std, dropout, rng_state, mode, scratch,
@@ -180,12 +162,26 @@ def scan(
 ):  # pragma: no cover  # fmt: skip
     """Ranges (m) of every row with ``mode[i] != 0`` into ``out`` (N, B), with noise from each row's
     ``rng_state`` (N,) uint64 stream (see the module docstring). ``pose`` (N, >= 3), ``obstacles``
-    (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones; ``scratch`` from ``scan_scratch(B, M)``."""
+    (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones; ``scratch`` from ``scan_scratch(B, M)``.
+
+    The tasks call it once per batch, before their own loop over the robots: a call per robot to a function
+    taking arrays counted a reference up and down for each of them."""
     directions, normals, windows = scratch
+    beams = out.shape[1]
     for i in range(pose.shape[0]):
-        if mode[i] != 0:
-            scan_row(obstacles[i], counts[i], half_arena, pose[i, 0], pose[i, 1], pose[i, 2], first, spacing, wrap,
-                     max_range, noise_std, dropout, rng_state, i, directions, normals, windows, out[i])  # fmt: skip
+        if mode[i] == 0:
+            continue
+        ranges = out[i]
+        scan_one(obstacles[i], counts[i], half_arena, pose[i, 0], pose[i, 1], pose[i, 2], first, spacing, wrap,
+                 max_range, directions, windows, ranges)  # fmt: skip
+        if noise_std > 0.0:
+            standard_normals(rng_state, i, normals)
+        if noise_std > 0.0 or dropout > 0.0:
+            for b in range(beams):
+                if dropout > 0.0 and uniform_open(rng_state, i) < dropout:
+                    ranges[b] = max_range
+                elif noise_std > 0.0:
+                    ranges[b] = smaller(max_range, larger(0.0, ranges[b] + noise_std * normals[b]))
 
 
 def scan_rows(
@@ -229,4 +225,4 @@ def scan_rows(
     return out
 
 
-__all__ = ["NO_HIT", "RangeSensorParams", "scan", "scan_one", "scan_row", "scan_rows", "scan_scratch"]
+__all__ = ["NO_HIT", "RangeSensorParams", "scan", "scan_one", "scan_rows", "scan_scratch"]

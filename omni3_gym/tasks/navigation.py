@@ -20,7 +20,7 @@ from omni3_gym import obstacles as geometry
 from omni3_gym.jit import compiled, larger
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams, as_parameters, is_real_number
-from omni3_gym.range_sensor import RangeSensorParams, scan_row, scan_scratch
+from omni3_gym.range_sensor import RangeSensorParams, scan, scan_scratch
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     OBSERVATION_LIMIT,
@@ -106,16 +106,15 @@ def navigation_kernel(
     dropout, contact_mode, scratch, obs, metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    directions, normals, windows = scratch
+    # the scans from the true poses first, for the whole batch: the sensor's own noise is all they add
+    scan(obstacles, counts, half_arena, state, first, spacing, wrap, max_range, noise_std, dropout, rng_state, mode,
+         scratch, ranges)  # fmt: skip
     n_terms = weights.shape[0]
     e0 = FIRST_TERM + n_terms
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
         L = row_of(table, i)[Col.L]
-        # the scan from the true pose: the sensor's own noise is all it adds
-        scan_row(obstacles[i], counts[i], half_arena, state[i, 0], state[i, 1], state[i, 2], first, spacing, wrap,
-                 max_range, noise_std, dropout, rng_state, i, directions, normals, windows, ranges[i])  # fmt: skip
         for b in range(beams):
             obs[i, b] = ranges[i, b] / max_range
         dx, dy = goal[i, 0] - state[i, 0], goal[i, 1] - state[i, 1]

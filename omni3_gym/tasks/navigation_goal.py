@@ -21,7 +21,7 @@ from omni3_gym import obstacles as geometry
 from omni3_gym.jit import compiled, helper
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
-from omni3_gym.range_sensor import scan_row, scan_scratch
+from omni3_gym.range_sensor import scan, scan_scratch
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     OBSERVATION_LIMIT,
@@ -64,14 +64,14 @@ def navigation_goal_kernel(
     metrics,
 ):  # pragma: no cover  # fmt: skip
     beams = ranges.shape[1]
-    directions, normals, windows = scratch
+    # the scans from the true poses first, for the whole batch: the sensor's own noise is all they add
+    scan(obstacles, counts, half_arena, state, first, spacing, wrap, max_range, noise_std, dropout, rng_state, mode,
+         scratch, ranges)  # fmt: skip
     k0 = POSE_SIZE + MOTION_SIZE
     for i in range(state.shape[0]):
         if mode[i] == SKIP:
             continue
         L = row_of(table, i)[Col.L]
-        scan_row(obstacles[i], counts[i], half_arena, state[i, 0], state[i, 1], state[i, 2], first, spacing, wrap,
-                 max_range, noise_std, dropout, rng_state, i, directions, normals, windows, ranges[i])  # fmt: skip
         th = state[i, 2] if exact else measured[i, 2]
         c, s = math.cos(th), math.sin(th)
         observation[i, 0] = measured[i, 0]

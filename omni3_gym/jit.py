@@ -1,5 +1,6 @@
-"""The numba decorators of every compiled function of the package, with one set of options, and
-the notice printed while they compile.
+"""The numba decorators of every compiled function of the package, with one set of options, the
+notice printed while they compile, and the intrinsics that compiled code uses for ``max``, ``min`` and
+``int`` (``larger``, ``smaller``, ``as_int``: the builtins' values without a compilation of their own).
 
 ``compiled`` functions are compiled once per signature and cached on disk, ``helper`` ones too but
 callable from compiled code only; ``inlined`` ones are copied into their callers by numba itself.

@@ -112,8 +112,9 @@ class Randomization:
 
     def _plan_runs(self) -> list[tuple[bool, list[int], list[float], list[float], list[str]]]:
         """The draws in name order, grouped into runs that take one generator call each: a run of uniforms
-        ``(False, columns, lows, spans, kinds)`` (the log of the bounds for ``log_scale``), or one whole-number
-        column ``(True, [column], [low], [high], ["range"])``. ``rng.random(k)`` consumes the generator as k
+        ``(False, columns, lows, spans, kinds)`` (the log of the bounds for ``log_scale``; a span is
+        ``high - low``), or one whole-number column ``(True, [column], [low], [span], ["range"])``.
+        ``rng.random(k)`` consumes the generator as k
         scalar ``rng.uniform`` calls do (one double each, turned into ``low + (high - low) u``), so the values
         are ``Distribution.draw``'s, bit for bit; whole numbers stay alone, as numpy's bounded integers buffer
         32-bit halves within one call."""
@@ -129,7 +130,7 @@ class Randomization:
             run = runs[-1]
             run[1].append(int(Col[name]))
             run[2].append(low)
-            run[3].append(high if integer else high - low)
+            run[3].append(high - low)
             run[4].append(dist.kind)
         return runs
 
@@ -195,7 +196,8 @@ class Randomization:
         for i, rng in zip(rows, rngs, strict=True):
             for (integer, columns, lows, spans, kinds), nominal in zip(self._runs, nominals, strict=True):
                 if integer:
-                    table[i, columns[0]] = float(rng.integers(int(lows[0]), int(spans[0]) + 1))
+                    low = int(lows[0])
+                    table[i, columns[0]] = float(rng.integers(low, low + int(spans[0]) + 1))
                     continue
                 drawn = rng.random(len(columns)).tolist()
                 for k, kind in enumerate(kinds):

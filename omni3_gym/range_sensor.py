@@ -148,7 +148,7 @@ def scan_one(
 
 
 def scan_scratch(beams: int, capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The scratch ``scan_row`` takes, once per batch call: ``directions`` (B, 2), ``normals`` (B,) and
+    """The scratch ``scan`` takes, once per batch call: ``directions`` (B, 2), ``normals`` (B,) and
     ``windows`` (capacity, 2) int64, ``capacity`` the obstacle rows of the layout. Allocated by the Python
     caller (a block of rows on each thread gets its own): allocations in compiled code cost a compilation
     per array type on first use."""
@@ -164,8 +164,8 @@ def scan(
     ``rng_state`` (N,) uint64 stream (see the module docstring). ``pose`` (N, >= 3), ``obstacles``
     (N, M, OBSTACLE_SIZE) with ``counts`` (N,) real ones; ``scratch`` from ``scan_scratch(B, M)``.
 
-    The tasks call it once per batch, before their own loop over the robots: a call per robot to a function
-    taking arrays counted a reference up and down for each of them."""
+    The one scan of the package: the navigation tasks call it once per batch, before their own loop over the
+    robots, and ``scan_rows`` calls it for its callers."""
     directions, normals, windows = scratch
     beams = out.shape[1]
     for i in range(pose.shape[0]):

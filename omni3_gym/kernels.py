@@ -781,7 +781,7 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     eq. 2.7 with the wheel's misalignment (``_turned_row``), the force ``C g / v_ref`` with
     ``v_ref = max(|r psi_dot|, |v_c|, v0)`` taken at the substep's start, ``v_c`` the contact's velocity
     over the ground, bounded by ``traction_limit``)
-    and the wheel's Coulomb friction (bounded by ``h f1``); on the body, eq. 2.13's translation and yaw
+    and the wheel's Coulomb friction (bounded by ``h f1 f1_scale_k``); on the body, eq. 2.13's translation and yaw
     friction (``implicit``/``implicit_isotropic``; ``none`` leaves them out). Returns the new ``q`` and ``w``.
     """
     x, y, th, xd, yd, thd, p1, p2, p3 = q
@@ -821,6 +821,11 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     body = (r, inv_m, inv_iz, r_over_i)
     bound = h * kp[Col.traction_limit]  # of an evenly loaded wheel
     spin_bound, move_bound, yaw_bound = h * kp[Col.wheel_friction], h * kp[Col.f2], h * kp[Col.f3]
+    spin_bound1, spin_bound2, spin_bound3 = (
+        spin_bound * kp[Col.f1_scale_1],
+        spin_bound * kp[Col.f1_scale_2],
+        spin_bound * kp[Col.f1_scale_3],
+    )
     friction = code == IMPLICIT or code == IMPLICIT_ISO  # none: no friction anywhere
     a1 = a2 = a3 = 0.0  # traction impulses, N·s
     s1 = s2 = s3 = 0.0  # wheel friction impulses, N·m·s
@@ -838,10 +843,10 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
         )
         change = larger(larger(c1, c2), c3)
         if friction:
-            # the wheels' own Coulomb friction (eq. 2.13, F1) on their spins
-            s1, w1, c1 = _spin_row(s1, w1, spin, inv_i, spin_bound)
-            s2, w2, c2 = _spin_row(s2, w2, spin, inv_i, spin_bound)
-            s3, w3, c3 = _spin_row(s3, w3, spin, inv_i, spin_bound)
+            # the wheels' own Coulomb friction (eq. 2.13, F1) on their spins, each its own (f1_scale_k)
+            s1, w1, c1 = _spin_row(s1, w1, spin, inv_i, spin_bound1)
+            s2, w2, c2 = _spin_row(s2, w2, spin, inv_i, spin_bound2)
+            s3, w3, c3 = _spin_row(s3, w3, spin, inv_i, spin_bound3)
             change = larger(larger(larger(change, c1 / r), c2 / r), c3 / r)
             # the body's (eq. 2.13, F2 and F3)
             mass = kp[Col.mass]

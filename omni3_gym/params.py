@@ -85,7 +85,11 @@ _POSITIVE_FIELDS = (
     "slip_stiffness",
     "slip_speed_floor",
 )
-_NONNEGATIVE_FIELDS = ("f1", "f2", "f3", "traction_limit")
+F1_SCALES = ("f1_scale_1", "f1_scale_2", "f1_scale_3")
+"""The slip contact's per-wheel spin friction: wheel k's Coulomb friction on its spin is ``f1 * f1_scale_k``
+(with the motor's, through the gear, when motorized), as a robot's wheels and gearboxes are not alike."""
+
+_NONNEGATIVE_FIELDS = ("f1", "f2", "f3", "traction_limit", *F1_SCALES)
 
 CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
 
@@ -124,7 +128,8 @@ def wheel_load_shares(offset_x: Any, offset_y: Any, L: Any) -> tuple[Any, Any, A
   the ground. A wheel may also be misaligned (``misalignment_k``, rad): its drive direction, along which
   it rolls and pushes, is eq. 2.7's turned by that angle about the vertical, so that its row of eq. 2.7
   becomes ``(-sin(theta + a_k + d_k), cos(theta + a_k + d_k), -L cos d_k)``. Unequal misalignments turn
-  a robot whose wheels drive a straight line, as a real robot's slightly skewed or worn wheels do.
+  a robot whose wheels drive a straight line, as a real robot's slightly skewed or worn wheels do. And
+  each wheel's Coulomb spin friction may be its own, ``f1 * f1_scale_k``.
 """
 
 
@@ -158,6 +163,9 @@ class RobotParams:
     misalignment_1: float = 0.0  # rad, wheel 1's drive direction turned about the vertical (slip contact)
     misalignment_2: float = 0.0  # rad, wheel 2's
     misalignment_3: float = 0.0  # rad, wheel 3's
+    f1_scale_1: float = 1.0  # wheel 1's Coulomb spin friction over f1 (slip contact)
+    f1_scale_2: float = 1.0  # wheel 2's
+    f1_scale_3: float = 1.0  # wheel 3's
 
     def __post_init__(self) -> None:
         _validate_numbers(self, _POSITIVE_FIELDS, _NONNEGATIVE_FIELDS)
@@ -182,6 +190,13 @@ class RobotParams:
                 raise ValueError(
                     f"RobotParams.{name} = {value} rad needs contact='slip': the rigid contact keeps eq. 2.7's "
                     "wheel directions exactly"
+                )
+        for name in F1_SCALES:
+            value = getattr(self, name)
+            if value != 1.0 and self.contact != "slip":
+                raise ValueError(
+                    f"RobotParams.{name} = {value} needs contact='slip': the rigid contact's wheels share "
+                    "one spin friction f1"
                 )
         shares = wheel_load_shares(self.load_offset_x, self.load_offset_y, self.L)
         if min(shares) <= 0.0:

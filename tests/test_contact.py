@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from omni3_gym import kinematics
-from omni3_gym.params import MISALIGNMENTS, ROBOTINO, WHEEL_POSITIONS, Col, DCMotorParams
+from omni3_gym.params import MISALIGNMENTS, ROBOTINO, WHEEL_POSITIONS, Col, DCMotorParams, ParameterSet
+from omni3_gym.randomization import Randomization
 from omni3_gym.simulator import Simulator
 
 
@@ -61,6 +62,23 @@ def test_lifted_wheels_spin_freely_and_the_body_stays():
     np.testing.assert_array_equal(state[:6], 0.0)
     spin = sim.nominal_table(1)[0, Col.spin_inertia]
     np.testing.assert_allclose(rates, torque[0] * 1.0 / spin, rtol=1e-12)
+
+
+def test_each_wheel_has_its_own_spin_friction():
+    """Lifted wheels (``traction_limit = 0``) under eq. 2.13's spin friction, wheel k's ``f1 * f1_scale_k``:
+    a torque of 1.5 f1 spins wheels 1 and 2 (scales 0.5 and 1) up at (1.5 f1 - f1 s_k) / I exactly, and
+    leaves wheel 3 (scale 2, a friction above the torque) at rest."""
+    robot = ROBOTINO.replace(
+        contact="slip", traction_limit=0.0, friction="implicit_isotropic", f1_scale_1=0.5, f1_scale_3=2.0
+    )
+    sim = _simulator(robot, 1e-3)
+    torque = np.full((1, 3), 1.5 * robot.f1)
+    state, rates = _drive(sim, 1.0, lambda k: torque)
+    np.testing.assert_array_equal(state[:6], 0.0)
+    spin = sim.nominal_table(1)[0, Col.spin_inertia]
+    expected = np.array([1.0, 0.5, 0.0]) * robot.f1 * 1.0 / spin
+    np.testing.assert_allclose(rates, expected, rtol=1e-9, atol=1e-12)
+    assert abs(rates[2]) < 1e-15  # held by its friction, to round-off
 
 
 def test_lifted_dc_motor_reaches_its_no_load_speed():
@@ -134,6 +152,18 @@ def test_misalignment_errors_name_the_fix():
         ROBOTINO.replace(contact="slip", misalignment_1=0.6)
     with pytest.raises(ValueError, match=r"misalignment_3 must be a finite number \(rad\)"):
         ROBOTINO.replace(contact="slip", misalignment_3=float("nan"))
+
+
+def test_spin_friction_scale_errors_name_the_fix():
+    with pytest.raises(ValueError, match="f1_scale_2 = 0.8 needs contact='slip'"):
+        ROBOTINO.replace(f1_scale_2=0.8)
+    with pytest.raises(ValueError, match="f1_scale_1 must be >= 0"):
+        ROBOTINO.replace(contact="slip", f1_scale_1=-0.1)
+    with pytest.raises(ValueError, match="f1_scale_3 must be finite"):
+        ROBOTINO.replace(contact="slip", f1_scale_3=float("inf"))
+    with pytest.raises(ValueError, match=r"randomize\['f1_scale_2'\] reaches 0.9.*needs contact='slip'"):
+        Randomization({"f1_scale_2": {"scale": (0.9, 1.1)}}).check(ParameterSet())
+    Randomization({"f1_scale_2": {"scale": (0.9, 1.1)}}).check(ParameterSet(robot=ROBOTINO.replace(contact="slip")))
 
 
 def test_slip_contact_errors_name_the_fix():

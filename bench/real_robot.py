@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from omni3_gym.params import MISALIGNMENTS  # noqa: E402
+from omni3_gym.params import F1_SCALES, MISALIGNMENTS  # noqa: E402
 from omni3_gym.real import calibrate as cal  # noqa: E402
 from omni3_gym.real import identify, validate  # noqa: E402
 from omni3_gym.real.logs import motor_to_body  # noqa: E402
@@ -68,15 +68,18 @@ def figure_currents(result: cal.Calibration, folder: Path) -> str:
         measured = identify.measured_steady_currents(runs)
         held_mask = np.array([identify.held_out(r) for r in runs])
         model = {
-            name: identify.model_steady_currents(runs, fit.parameters)[0] for name, fit in calibration.laws.items()
+            LAW_LABELS[name] + " (no slip)": identify.model_steady_currents(runs, fit.parameters)[0]
+            for name, fit in calibration.laws.items()
         }
+        model["preset (slip, stage 5)"] = identify.model_steady_currents(runs, calibration.slipping)[0]
         closed = np.r_[angle, angle[:1] + 2 * np.pi]
         for motor in range(3):
             ax = axes[row, motor]
             ax.plot(angle[~held_mask], measured[~held_mask, motor], "k.", label="measured (fitting)")
             ax.plot(angle[held_mask], measured[held_mask, motor], "rx", label="measured (held out)")
-            for name, currents in model.items():
-                ax.plot(closed, np.r_[currents[:, motor], currents[:1, motor]], label=LAW_LABELS[name])
+            for label, currents in model.items():
+                style = {"color": "k", "lw": 1.5} if label.startswith("preset") else {"lw": 1}
+                ax.plot(closed, np.r_[currents[:, motor], currents[:1, motor]], label=label, **style)
             ax.set_title(f"{calibration.surface}, {speed} m/s: motor {motor + 1} current (A)", fontsize=9)
     axes[0, 0].legend(loc="lower left", bbox_to_anchor=(-0.35, -0.25), fontsize=7)
     return _save(fig, folder / "currents_by_direction.png")
@@ -197,6 +200,30 @@ def _driving_currents(result: cal.Calibration) -> np.ndarray:
     return np.array(out)
 
 
+def _per_motor_rows(result: cal.Calibration) -> list[list[str]]:
+    """Per surface and motor, over the runs in which the motor drives (setpoint >= 80 % of the run's
+    largest): its mean steady current, how far its logged speed falls behind the setpoint, and the mean
+    signed current error of the preset and of stage 4's fit."""
+    rows = []
+    for s in result.surfaces.values():
+        runs = s.fitting + s.held
+        measured = identify.measured_steady_currents(runs)
+        errors = {
+            name: identify.model_steady(runs, parameters).motor_current[0] - measured
+            for name, parameters in (("preset", s.slipping), ("camera", s.camera_slipping))
+        }
+        setpoints = np.stack([np.abs(r.motor_speed_set[len(r) // 2 :]).mean(axis=0) for r in runs])
+        speeds = identify.measured_steady_speeds(runs)
+        driving = setpoints >= 0.8 * setpoints.max(axis=1, keepdims=True)
+        for k in range(3):
+            on = driving[:, k]
+            rows.append(
+                [s.surface, f"{k + 1}", f"{measured[on, k].mean():.3f}", f"{(setpoints - speeds)[on, k].mean():.2f}",
+                 f"{errors['preset'][on, k].mean():+.3f}", f"{errors['camera'][on, k].mean():+.3f}"]
+            )  # fmt: skip
+    return rows
+
+
 def _percent(value: float) -> str:
     return f"{100 * value:.1f} %"
 
@@ -216,22 +243,26 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             [
                 s.surface,
                 f"{len(s.fitting)} / {len(s.held)}",
-                _percent(f["current_error"]),
+                f"{_percent(f['current_error_slip'])} ({_percent(f['current_error_camera'])}; "
+                f"{_percent(f['current_error'])})",
                 f"{_percent(f['motor_speed_error_slip'])} ({_percent(f['motor_speed_spread'])})",
-                f"{_percent(f['body_speed_error_slip'])} ({_percent(f['body_speed_error_rigid'])})",
-                f"{_percent(f['final_position_error_slip'])} ({_percent(f['final_position_error_rigid'])})",
-                f"{f['yaw_rate_rms_error_slip']:.3f} ({f['yaw_rate_rms_error_rigid']:.3f}; {f['yaw_rate_rms']:.3f})",
+                f"{_percent(f['body_speed_error_slip'])} ({_percent(f['body_speed_error_camera'])}; "
+                f"{_percent(f['body_speed_error_rigid'])})",
+                f"{_percent(f['final_position_error_slip'])} ({_percent(f['final_position_error_camera'])}; "
+                f"{_percent(f['final_position_error_rigid'])})",
+                f"{f['yaw_rate_rms_error_slip']:.3f} ({f['yaw_rate_rms_error_camera']:.3f}; "
+                f"{f['yaw_rate_rms_error_rigid']:.3f}; {f['yaw_rate_rms']:.3f})",
             ]
         )
     held_table = common.table(
         [
             "surface",
             "runs fit / held out",
-            "steady current",
+            "steady current, preset (stage 4 alone; the law, no slip)",
             "motor speed (RMS / setpoint RMS; the log's own spread)",
-            "ground speed, slip (no slip)",
-            "final position / distance, slip (no slip)",
-            "yaw rate RMS error, rad/s, slip (no slip; the logged RMS)",
+            "ground speed, preset (stage 4 alone; no slip)",
+            "final position / distance, preset (stage 4 alone; no slip)",
+            "yaw rate RMS error, rad/s, preset (stage 4 alone; no slip; the logged RMS)",
         ],
         held_rows,
     )
@@ -240,9 +271,11 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         assert s.parameters is not None
         r = s.parameters.robot
         slip = s.slipping.robot
-        ratio = (r.f2 / math.sqrt(3)) / slip.slip_stiffness
+        ratio = (slip.f2 / math.sqrt(3)) / slip.slip_stiffness
+        spins = ", ".join(f"{slip.f1 * getattr(slip, name):.3f}" for name in F1_SCALES)
         parameter_rows.append(
-            [s.surface, LAW_LABELS[s.law], f"{r.f1:.3f}", f"{r.f2:.2f}", f"{slip.slip_stiffness:.1f}", f"{ratio:.3f}",
+            [s.surface, LAW_LABELS[s.law], f"{r.f1:.3f}, {r.f2:.2f}, {r.f3:.2f}", spins, f"{slip.f2:.2f}",
+             f"{slip.slip_stiffness:.1f}", f"{ratio:.3f}",
              f"({1000 * slip.load_offset_x:.1f}, {1000 * slip.load_offset_y:.1f})",
              ", ".join(f"{1000 * getattr(slip, name):.0f}" for name in MISALIGNMENTS), f"{slip.f3:.2f}"]
         )  # fmt: skip
@@ -250,7 +283,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         [
             "surface",
             "law",
-            "f1 (N·m)",
+            "stage 1, no slip: f1 (N·m), f2 (N), f3 (N·m)",
+            "preset: wheels' spin friction (N·m)",
             "f2 (N)",
             "slip stiffness C (N)",
             "slip ratio at f2 / sqrt(3)",
@@ -272,13 +306,29 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
     )
     air = _motor_test_steps(result)
     ground = _driving_currents(result)
-    f1_values = [s.parameters.robot.f1 for s in surfaces.values() if s.parameters is not None]
+    f1_values = [s.slipping.robot.f1 for s in surfaces.values()]
     f1_range = f"{min(f1_values):.2f}–{max(f1_values):.2f} N·m on the surfaces"
     air_low, air_high = min(a[1] for a in air), max(a[1] for a in air)
     speed_low, speed_high = min(a[0] for a in air), max(a[0] for a in air)
     ground_low, ground_high = np.percentile(ground, [5, 95])
     sample = float(np.median(np.diff(next(iter(result.motor_runs.values())).t)))
     max_yaw = max(float(np.max(np.abs(identify.measured_yaw_rates(s.fitting + s.held)))) for s in surfaces.values())
+    # the f1 skews' box bounds wheel 1's and 3's scale at 1 ± bound (1/2 + sqrt(3)/2)
+    spin_spread = _percent(identify.F1_SKEW_BOUND * (0.5 + math.sqrt(3) / 2))
+    per_motor_table = common.table(
+        [
+            "surface",
+            "motor",
+            "steady current when driving (A)",
+            "speed behind setpoint (rad/s)",
+            "preset's current error (A)",
+            "stage 4's current error (A)",
+        ],
+        _per_motor_rows(result),
+    )
+    speed_per_amp = result.surfaces[next(iter(surfaces))].slipping.motor.resistance / (
+        c.values["proportional_gain"] + result.surfaces[next(iter(surfaces))].slipping.motor.back_emf_constant
+    )
     text = f"""# The model against a real Robotino
 
 Written by `python bench/real_robot.py` in {seconds:.0f} s on {common.machine()} (one core), from the logs in
@@ -297,18 +347,37 @@ differences in the same batch). The stages (`omni3_gym.real.calibrate`):
 3. the motor, from the step tests, wheels lifted;
 4. the slip contact per surface: its stiffness, where the weight acts (which shares the traction among
    the wheels), the wheels' misalignment (the part that sums to zero: a turn of all three alike only
-   turns the robot's frame) and the yaw friction, from the camera's speed over the ground and its yaw rate.
+   turns the robot's frame) and the yaw friction, from the camera's speed over the ground and its yaw rate;
+5. the same with the steady currents added, and the body's friction f2 and each wheel's spin friction freed
+   (their mean f1 and how they differ, within 1 ± {spin_spread} of it): the preset.
+   Stage 1 fits the friction under the rigid contact; under the slip contact the yaw friction and the skewed
+   wheels move the currents away from it, and a preset fitted to the camera alone (stage 4) misses the
+   currents by the figure in brackets below.
 
 ## Held-out errors
 
-Medians over the held-out runs. Steady current: |i_model − i_logged| / |i_logged| over the three motors, for the
-law kept. Motor speed: RMS over the run of logged − model speed, over the RMS of the setpoints; in brackets
+Medians over the held-out runs. Steady current: |i_model − i_logged| / |i_logged| over the three motors.
+Motor speed: RMS over the run of logged − model speed, over the RMS of the setpoints; in brackets
 the logged speeds' own RMS about their mean over the second half, on the same scale, which no model of the
 speed can remove (the sensor's 2.8 rad/s steps and ripple; at the table's 0.1 m/s it exceeds 5 %). Ground speed:
 the camera's speed over the run's second half against the model's. Final position: the distance between the
 camera's last position and the model's, over the distance the camera saw the robot travel.
 
 {held_table}
+
+Stage 5 trades a little of the motion for the currents. Fitted to the camera alone (stage 4), the slip contact
+turns the robot as the camera saw with a yaw friction whose torque the currents do not show: it adds the same
+force to the three wheels, which puts the wheel that pushes most (wheel 2, when the robot drives along its
+drive direction) above the logs and the other two below. Fitted to both, the preset's currents come within
+the figures above, and its ground speed and final position lose what the table shows. On the carpets the fit
+then leans on wheel 2's spin friction, which ends at its bound, half the wheels' mean: below that motor's own
+friction with the wheel lifted. The logs do show wheel 2 carrying less torque on gray: its motor draws less
+current when driving and falls less far behind its setpoint, by about the {speed_per_amp:.1f} rad/s per A
+that the fitted controller and the motor's resistance give (a speed error of R / (K_p + k_e) per amp of
+steady current); on green it draws more. So part of it is in the robot, and part stands in for what the model
+lacks.
+
+{per_motor_table}
 
 ## Which friction law: held-out steady-current error
 
@@ -317,7 +386,9 @@ camera's last position and the model's, over the distance the camera saw the rob
 The law kept per surface is the best fit on the fitting runs among those with a friction on the body (a law
 with friction on the wheel spins only puts no force on the ground, so under it the robot never slips). Every
 law's held-out figure is above; eq. 2.13's friction along the world axes explains the currents worse than a
-friction the same in every direction.
+friction the same in every direction. The body laws fit the yaw friction f3 too: under the rigid contact the
+robot keeps its heading, and a yaw friction then takes a share of the torque the wheels would carry (held
+at the `robotino` default of 0.27 N·m, it put the isotropic law's held-out error at 11.7 %, 8.8 % and 19.2 %).
 
 ![steady currents against direction]({figures["currents"]})
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from omni3_gym import kinematics
-from omni3_gym.params import MISALIGNMENTS, ROBOTINO, ParameterSet
+from omni3_gym.params import F1_SCALES, MISALIGNMENTS, ROBOTINO, ParameterSet
 from omni3_gym.real import (
     LogFormatError,
     RobotinoRun,
@@ -241,7 +241,8 @@ def test_calibrated_presets_are_the_reports_fit(name):
 
 def test_replay_with_a_calibrated_preset_slips_as_the_camera_saw():
     """gray/exp100.csv is held out of the fit: with the gray preset the replayed robot covers the ground
-    the camera saw within 5 %, and without slip it would cover about 60 % more."""
+    the camera saw within 8 % (the report's median over the held-out runs is 5.5 %: the preset is fitted
+    to the currents as well as to the camera), and without slip it would cover about 60 % more."""
     run = load_run(DATA / "gray" / "exp100.csv")
     measured = identify.measured_body_speeds([run])[0]
     slip = replay(run, "robotino_gray")
@@ -249,11 +250,13 @@ def test_replay_with_a_calibrated_preset_slips_as_the_camera_saw():
         run,
         dataclasses.replace(
             presets.ROBOTINO_GRAY,
-            robot=presets.ROBOTINO_GRAY.robot.replace(contact="rigid", **dict.fromkeys(MISALIGNMENTS, 0.0)),
+            robot=presets.ROBOTINO_GRAY.robot.replace(
+                contact="rigid", **dict.fromkeys(MISALIGNMENTS, 0.0), **dict.fromkeys(F1_SCALES, 1.0)
+            ),
         ),
     )
     half = len(run) // 2
-    for result, low, high in ((slip, 0.95, 1.05), (rigid, 1.4, 1.8)):
+    for result, low, high in ((slip, 0.92, 1.08), (rigid, 1.4, 1.8)):
         speed = np.hypot(result.body_velocity[half:, 0], result.body_velocity[half:, 1]).mean()
         assert low < speed / measured < high
     with pytest.raises(ValueError, match="unknown calibrated preset"):
@@ -293,3 +296,48 @@ def test_slip_fit_recovers_stiffness_load_offset_and_skew_from_the_models_own_no
     assert fit.values["f3"] == pytest.approx(0.3, rel=0.02)
     for name, value in identify.misalignments_of_skew(*skew).items():
         assert fit.values[name] == pytest.approx(value, rel=0.02, abs=1e-3), name
+
+
+def test_contact_fit_with_currents_recovers_each_wheels_spin_friction_and_the_body_friction():
+    """Stage 5 of the calibration (``fit_slip(..., currents=True)``) on data simulated by the slip contact
+    itself: each wheel's spin friction (mean 0.15 N·m, f1 skew (0.2, -0.1): 0.152, 0.120 and 0.178 N·m),
+    f2 = 25 N and the slip contact of the test above, with the noise above and 0.01 A on each steady
+    current. From f1 = 0.1 N·m, f2 = 20 N and no skew, the fit finds every wheel's spin friction and f2
+    within 2 %, and the contact's parameters as the camera-only fit does."""
+    runs = [_commanded_run(direction, 0.2) for direction in range(0, 360, 5)]
+    base = identify.with_values(
+        ParameterSet(robot=ROBOTINO.replace(friction="implicit_isotropic")), {"f1": 0.1, "f2": 20.0}
+    )
+    skew, f1_skew = (0.06, -0.04), (0.2, -0.1)
+    truth = identify.with_slip(
+        identify.with_values(base, {"f1": 0.15, "f2": 25.0}),
+        slip_stiffness=40.0,
+        load_offset_x=-0.02,
+        load_offset_y=0.0,
+        f3=0.3,
+        **identify.misalignments_of_skew(*skew),
+        **identify.f1_scales_of_skew(*f1_skew),
+    )
+    spins = [truth.robot.f1 * getattr(truth.robot, name) for name in F1_SCALES]
+    np.testing.assert_allclose(spins, [0.152010, 0.12, 0.177990], rtol=1e-5)
+    clean = identify.model_steady(runs, truth)
+    rng = np.random.default_rng(2)
+    speeds = clean.body_speed[0] + rng.normal(0.0, 0.0005, len(runs))
+    yaw_rates = clean.yaw_rate[0] + rng.normal(0.0, 0.0005, len(runs))
+    currents = clean.motor_current[0] + rng.normal(0.0, 0.01, clean.motor_current[0].shape)
+    fit = identify.fit_slip(
+        runs,
+        base,
+        free=identify.CONTACT_FREE,
+        initial={"slip_stiffness": 100.0},
+        measured=(speeds, yaw_rates),
+        currents=True,
+        measured_currents=currents,
+    )
+    found = [fit.values["f1"] * fit.values[name] for name in F1_SCALES]
+    np.testing.assert_allclose(found, spins, rtol=0.02)
+    assert fit.values["f2"] == pytest.approx(25.0, rel=0.02)
+    assert fit.values["slip_stiffness"] == pytest.approx(40.0, rel=0.02)
+    assert fit.values["load_offset_x"] == pytest.approx(-0.02, abs=1e-3)
+    assert fit.values["f3"] == pytest.approx(0.3, rel=0.02)
+    assert fit.current_error is not None and fit.current_error < 0.03

@@ -14,6 +14,12 @@
 4. **Slip** per surface: the slip contact's stiffness, the point where the weight acts (which shares
    it, and so the traction, among the wheels), the wheels' misalignment and the yaw friction, fitted to
    the camera's speed over the ground and yaw rate on the fitting runs (``identify.fit_slip``).
+5. **Contact and friction together** per surface: from stage 4's values, the same fit with the steady
+   motor currents added and the body's friction ``f2`` and each wheel's spin friction freed
+   (``identify.CONTACT_FREE``). Stage 1's friction is a fit under the rigid contact, and the slip
+   contact's yaw friction and misaligned wheels move the currents away from it (stage 4's are 10-25 %
+   off the held-out logs); stage 5 makes the preset's currents and motion agree with the logs at once,
+   at some cost to the motion (``docs/real_robot_report.md``).
 
 The held-out runs (``identify.held_out``) score each stage (``SurfaceCalibration.held_out``).
 """
@@ -60,8 +66,15 @@ class SurfaceCalibration:
     law_held_out_error: dict[str, float] = field(default_factory=dict)
     law: str = ""
     parameters: ParameterSet | None = None  # the rigid contact
-    slip: identify.SlipFit | None = None
+    camera_slip: identify.SlipFit | None = None  # stage 4: the slip contact fitted to the camera alone
+    slip: identify.SlipFit | None = None  # stage 5: with the currents
     held_out: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def camera_slipping(self) -> ParameterSet:
+        """The parameters of stage 4, the slip contact fitted to the camera alone."""
+        assert self.parameters is not None and self.camera_slip is not None
+        return identify.with_slip(self.parameters, **self.camera_slip.values)
 
     @property
     def slipping(self) -> ParameterSet:
@@ -99,6 +112,19 @@ def _fit_friction(calibration: SurfaceCalibration, base: ParameterSet) -> None:
     calibration.parameters = calibration.laws[calibration.law].parameters
 
 
+def _fit_contact(calibration: SurfaceCalibration) -> identify.SlipFit:
+    """Stage 5 (the module docstring), from stage 4's values."""
+    assert calibration.parameters is not None and calibration.camera_slip is not None
+    found = calibration.camera_slip.values
+    start = {
+        **{name: found[name] for name in identify.SLIP_FREE if name in found},
+        **identify.skew_of_misalignments(found),
+    }
+    return identify.fit_slip(
+        calibration.fitting, calibration.parameters, free=identify.CONTACT_FREE, initial=start, currents=True
+    )
+
+
 DIRECTION_RUN_DEAD_TIMES = (0.0, 0.03, 0.06, 0.09, 0.12)
 """s: the dead times searched for the direction runs (``_direction_run_dead_time``)."""
 
@@ -130,7 +156,13 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
     figures["current_error"] = calibration.law_held_out_error[calibration.law]
     measured_speed = identify.measured_body_speeds(held)
     measured_yaw = identify.measured_yaw_rates(held)
-    for name, parameters in (("rigid", calibration.parameters), ("slip", calibration.slipping)):
+    measured_current = identify.measured_steady_currents(held)
+    scored = (
+        ("rigid", calibration.parameters),
+        ("camera", calibration.camera_slipping),
+        ("slip", calibration.slipping),
+    )
+    for name, parameters in scored:
         results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
         speed = [validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(held, results, strict=True)]
         final = [validate.final_position_error(r, x) for r, x in zip(held, results, strict=True)]
@@ -138,6 +170,8 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
         body = steady.body_speed[0]
         figures[f"motor_speed_error_{name}"] = float(np.median(speed))
         figures[f"body_speed_error_{name}"] = float(np.median(np.abs(body - measured_speed) / measured_speed))
+        current = identify.relative_current_error(steady.motor_current[0], measured_current)
+        figures[f"current_error_{name}"] = float(np.median(current))
         figures[f"final_position_error_{name}"] = float(np.median(final))
         figures[f"yaw_rate_rms_error_{name}"] = float(np.sqrt(np.mean((steady.yaw_rate[0] - measured_yaw) ** 2)))
     figures["yaw_rate_rms"] = float(np.sqrt(np.mean(measured_yaw**2)))
@@ -169,7 +203,8 @@ def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibra
     for calibration in calibrations.values():
         assert calibration.parameters is not None
         calibration.parameters = identify.with_values(calibration.parameters, controller.values)
-        calibration.slip = identify.fit_slip(calibration.fitting, calibration.parameters)
+        calibration.camera_slip = identify.fit_slip(calibration.fitting, calibration.parameters)
+        calibration.slip = _fit_contact(calibration)
     dead_time = _direction_run_dead_time(calibrations, controller)
     for calibration in calibrations.values():
         _score(calibration, controller, dead_time)

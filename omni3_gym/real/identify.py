@@ -9,9 +9,10 @@ rest. Parameters are fitted in log space, so each stays positive.
 second half of a run against the model's, averaged over ``STEADY_WINDOW`` once it has settled (the model
 reaches its steady state within a second of the start; simulating only ``SETTLE_TIME`` keeps a fit to
 seconds). The friction laws compared (``FRICTION_LAWS``) each leave free the parameters that matter to
-those currents. What these runs cannot fix is held: the yaw friction ``f3`` (no run turns the robot on
-purpose), the gear efficiency (a current fixes only friction / efficiency) and the mass and inertias
-(a steady state does not depend on them).
+those currents. The yaw friction ``f3`` is one of them for the laws with a friction on the body: under
+the rigid contact the robot keeps its heading, and the yaw friction then takes a share of the torque
+the wheels would otherwise carry. What these runs cannot fix is held: the gear efficiency (a current
+fixes only friction / efficiency) and the mass and inertias (a steady state does not depend on them).
 
 Held-out runs: the direction runs are split by direction (``held_out``): directions 20°, 50°, 80°...
 (every third of the 10° steps the logs hold) are never fitted; the rest are.
@@ -27,7 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.params import COLUMN_GROUP, MISALIGNMENTS, WHEEL_POSITIONS, Col, ParameterSet, derive_columns
+from omni3_gym.params import (
+    COLUMN_GROUP,
+    F1_SCALES,
+    MISALIGNMENTS,
+    WHEEL_POSITIONS,
+    Col,
+    ParameterSet,
+    derive_columns,
+)
 from omni3_gym.real.logs import RobotinoRun
 from omni3_gym.real.replay import replay_batch, replay_simulator
 
@@ -56,13 +65,13 @@ FRICTION_LAWS: dict[str, FrictionLaw] = {
         FrictionLaw(
             "seed_eq_2_13",
             "implicit",
-            ("f1", "f2"),
+            ("f1", "f2", "f3"),
             meaning="eq. 2.13: Coulomb on each wheel spin, on world x, on world y and on yaw (heading-dependent)",
         ),
         FrictionLaw(
             "isotropic",
             "implicit_isotropic",
-            ("f1", "f2"),
+            ("f1", "f2", "f3"),
             meaning="eq. 2.13 with one Coulomb disk on the body's translation, the same in every direction",
         ),
         FrictionLaw(
@@ -270,7 +279,8 @@ def fit_steady_currents(
     """Fit ``law``'s free parameters to the runs' steady currents (``measured`` (N, 3) A, by default
     ``measured_steady_currents(runs)``) by least squares on the simulator, in log space.
 
-    ``initial`` gives starting values (default: ``parameters``' own, or 0.1 where that is zero).
+    ``initial`` gives starting values (default: ``parameters``' own, or 0.1 where that is zero). The yaw
+    friction ``f3``, which the currents may want at zero, is fitted as it is within [0, ``YAW_FRICTION_BOUND``].
     """
     law = FRICTION_LAWS[law] if isinstance(law, str) else law
     base = parameters or ParameterSet()
@@ -283,7 +293,8 @@ def fit_steady_currents(
         currents = model_steady_currents(runs, base, values)
         return (currents - target[None]).reshape(currents.shape[0], -1)
 
-    values, evaluations = least_squares_on_model(residuals, start, relative_step)
+    linear = {"f3": (0.0, YAW_FRICTION_BOUND)} if "f3" in law.free else None
+    values, evaluations = least_squares_on_model(residuals, start, relative_step, linear=linear)
     values.update({name: 0.0 for name in law.zero})
     fitted = with_values(base, values)
     predicted = model_steady_currents(runs, fitted)[0]
@@ -382,6 +393,11 @@ in units of L). A turn of all three wheels alike only turns the robot's frame, w
 fix, so ``fit_slip`` fits the misalignments that sum to zero; they turn a robot whose wheels drive it
 straight at a rate proportional to ``skew . v``, as the logged robots' headings drift."""
 
+F1_SKEW = ("f1_skew_x", "f1_skew_y")
+"""How the wheels' spin frictions differ, as a fit sees it: wheel k's is ``f1 (1 + skew . p_k)``
+(``params.F1_SCALES``; ``p_k`` of ``params.WHEEL_POSITIONS``), so that ``f1`` stays their mean and the
+two skews take the rest. A spin friction in proportion to each wheel's load is one such skew."""
+
 SLIP_FREE = ("slip_stiffness", "load_offset_x", "load_offset_y", *SKEW, "f3")
 """What ``fit_slip`` fits: the stiffness of an evenly loaded wheel, where the weight acts, the wheels'
 misalignment (``SKEW``) and the yaw friction ``f3``."""
@@ -391,6 +407,7 @@ SLIP_START = {
     "load_offset_x": 0.0,
     "load_offset_y": 0.0,
     **dict.fromkeys(SKEW, 0.0),
+    **dict.fromkeys(F1_SKEW, 0.0),
     "f3": 0.01,
 }
 """Where ``fit_slip`` starts. ``f3`` starts small: a Coulomb yaw friction above the
@@ -405,6 +422,15 @@ MISALIGNMENT_BOUND = 0.2
 YAW_FRICTION_BOUND = 5.0
 """N·m: ``f3`` is fitted within [0, this], as it is (zero, no yaw friction, is a value the logs may want)."""
 
+F1_SKEW_BOUND = 0.5
+"""The f1 skews are fitted within ±this, which keeps every wheel's spin friction within 0.32-1.68 times
+their mean (the lifted-wheel tests find the motors' alike to within about 10 %; the ground adds its own)."""
+
+CONTACT_FREE = ("f1", *F1_SKEW, "f2", *SLIP_FREE)
+"""What ``fit_slip(..., currents=True)`` fits: the slip contact (``SLIP_FREE``) with the body's friction
+``f2`` and the wheels' spin frictions (``f1`` and ``F1_SKEW``), so that the model's currents follow the
+logs as well as its motion."""
+
 GROUND_SPEED_SCALE = 0.01
 """m/s: a ground speed residual's weight."""
 
@@ -417,22 +443,41 @@ def misalignments_of_skew(skew_x: Any, skew_y: Any) -> dict[str, Any]:
     return {name: skew_x * px + skew_y * py for name, (px, py) in zip(MISALIGNMENTS, WHEEL_POSITIONS, strict=True)}
 
 
+def f1_scales_of_skew(skew_x: Any, skew_y: Any) -> dict[str, Any]:
+    """The three wheels' spin friction scales (``params.F1_SCALES`` name -> value) of an f1 skew
+    (``F1_SKEW``); their mean is 1."""
+    return {name: 1.0 + skew_x * px + skew_y * py for name, (px, py) in zip(F1_SCALES, WHEEL_POSITIONS, strict=True)}
+
+
+def skew_of_misalignments(values: Mapping[str, float]) -> dict[str, float]:
+    """The skew (``SKEW`` name -> rad) whose misalignments (``misalignments_of_skew``) are those of
+    ``values`` (the three misalignment columns) less their mean, which no skew holds."""
+    matrix = np.array(WHEEL_POSITIONS)
+    skew = np.linalg.lstsq(matrix, np.array([values[name] for name in MISALIGNMENTS]), rcond=None)[0]
+    return {name: float(value) for name, value in zip(SKEW, skew, strict=True)}
+
+
 def _with_misalignments(values: Mapping[str, Any]) -> dict[str, Any]:
-    """``values`` with its skews (``SKEW``) replaced by the table's misalignment columns."""
-    out = {name: value for name, value in values.items() if name not in SKEW}
+    """``values`` with its skews (``SKEW``, ``F1_SKEW``) replaced by the table's columns they set (the
+    misalignments, the spin friction scales)."""
+    out = {name: value for name, value in values.items() if name not in SKEW + F1_SKEW}
     if any(name in values for name in SKEW):
         out.update(misalignments_of_skew(values.get(SKEW[0], 0.0), values.get(SKEW[1], 0.0)))
+    if any(name in values for name in F1_SKEW):
+        out.update(f1_scales_of_skew(values.get(F1_SKEW[0], 0.0), values.get(F1_SKEW[1], 0.0)))
     return out
 
 
 @dataclass(frozen=True)
 class SlipFit:
     """The result of ``fit_slip``: the values (column name -> value; skews as the misalignment columns)
-    and, on the fitting runs, the median relative ground speed error and the RMS yaw rate error (rad/s)."""
+    and, on the fitting runs, the median relative ground speed error, the RMS yaw rate error (rad/s) and
+    the median relative steady current error (``relative_current_error``) if the fit used the currents."""
 
     values: dict[str, float]
     speed_error: float
     yaw_rate_rms: float
+    current_error: float | None = None
 
 
 def fit_slip(
@@ -442,19 +487,28 @@ def fit_slip(
     initial: Mapping[str, float] | None = None,
     yaw_rates: bool = True,
     measured: tuple[np.ndarray, np.ndarray] | None = None,
+    currents: bool = False,
+    measured_currents: np.ndarray | None = None,
 ) -> SlipFit:
-    """Fit the slip contact (``free`` of ``SLIP_FREE``) to the runs' speeds over the ground and, with
-    ``yaw_rates``, their yaw rates, both from the camera over each run's second half
-    (``measured_body_speeds``, ``measured_yaw_rates``).
+    """Fit the slip contact (``free`` of ``SLIP_FREE``, or of ``CONTACT_FREE`` with ``currents``) to the
+    runs' speeds over the ground and, with ``yaw_rates``, their yaw rates, both from the camera over each
+    run's second half (``measured_body_speeds``, ``measured_yaw_rates``, or ``measured``), and, with
+    ``currents``, to their steady motor currents too (``measured_steady_currents``, or
+    ``measured_currents``), each weighted by ``CURRENT_SCALE``.
 
     The weight's offset explains how the speed over the ground varies with the direction of motion; the
-    wheels' skew and the yaw friction how the heading drifts with it."""
+    wheels' skew and the yaw friction how the heading drifts with it. ``initial`` gives starting values
+    (default ``SLIP_START``; ``f1`` and ``f2`` start at ``parameters``' own, the f1 skews at 0)."""
     speed, yaw = measured if measured is not None else (measured_body_speeds(runs), measured_yaw_rates(runs))
+    current = None
+    if currents:
+        current = measured_steady_currents(runs) if measured_currents is None else np.asarray(measured_currents)
     slipping = with_slip(parameters)
-    start = {**SLIP_START, **(initial or {})}
+    start = {**SLIP_START, "f1": parameters.value("f1"), "f2": parameters.value("f2"), **(initial or {})}
     start = {name: start[name] for name in free}
     bounds = {name: (-LOAD_OFFSET_BOUND, LOAD_OFFSET_BOUND) for name in free if name.startswith("load_offset")}
     bounds.update({name: (-MISALIGNMENT_BOUND, MISALIGNMENT_BOUND) for name in free if name in SKEW})
+    bounds.update({name: (-F1_SKEW_BOUND, F1_SKEW_BOUND) for name in free if name in F1_SKEW})
     if "f3" in free:
         bounds["f3"] = (0.0, YAW_FRICTION_BOUND)
 
@@ -463,6 +517,9 @@ def fit_slip(
         parts = [(model.body_speed - speed[None]) / GROUND_SPEED_SCALE]
         if yaw_rates:
             parts.append((model.yaw_rate - yaw[None]) / YAW_RATE_SCALE)
+        if current is not None:
+            k = model.motor_current.shape[0]
+            parts.append((model.motor_current - current[None]).reshape(k, -1) / CURRENT_SCALE)
         return np.concatenate(parts, axis=1)
 
     found, _ = least_squares_on_model(residuals, start, linear=bounds)
@@ -472,6 +529,7 @@ def fit_slip(
         values,
         float(np.median(np.abs(model.body_speed[0] - speed) / speed)),
         float(np.sqrt(np.mean((model.yaw_rate[0] - yaw) ** 2))),
+        None if current is None else float(np.median(relative_current_error(model.motor_current[0], current))),
     )
 
 
@@ -564,6 +622,8 @@ __all__ = [
     "fit_controller",
     "fit_slip",
     "SlipFit",
+    "CONTACT_FREE",
+    "skew_of_misalignments",
     "measured_body_speeds",
     "measured_yaw_rates",
     "measured_steady_speeds",

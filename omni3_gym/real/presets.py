@@ -5,11 +5,12 @@ Each is a ``ParameterSet`` (robot, motor, speed controller) written out from
 ``../shared/data/robotino`` (the data set BrOleg5/research-wheel-slippage); ``docs/real_robot_report.md``
 shows the fits and their held-out errors, and a test keeps these values equal to the JSON's.
 
-What the logs fix (``omni3_gym.real.calibrate``): the friction law and its constants per surface (from
-the steady motor currents), the speed controller (from the steady motor speeds, all surfaces), the rotor
-inertia (from the motor step tests, wheels lifted) and the slip contact per surface: its stiffness and
-load offset, the wheels' misalignment and the yaw friction ``f3`` (from the camera's speed over the
-ground and the drift of its heading). What they do not fix is left at the ``robotino`` defaults: the
+What the logs fix (``omni3_gym.real.calibrate``): the friction law per surface (from the steady motor
+currents), the speed controller (from the steady motor speeds, all surfaces), the rotor inertia (from the
+motor step tests, wheels lifted) and, per surface, the slip contact with the friction: its stiffness and
+load offset, the wheels' misalignment, the yaw friction ``f3``, the body's friction ``f2`` and each
+wheel's spin friction ``f1 * f1_scale_k`` (from the camera's speed over the ground and the drift of its
+heading, and the steady motor currents, together). What they do not fix is left at the ``robotino`` defaults: the
 mass and inertias (the runs are steady, and their starts too short and coarsely sampled to weigh the
 robot), the gear efficiency (a current fixes only friction over it) and the supply voltage. The logs'
 dead time of 0.12 s between a setpoint and the motors is the logging rig's and is not part of a preset
@@ -23,12 +24,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from omni3_gym.params import MISALIGNMENTS, DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
+from omni3_gym.params import F1_SCALES, MISALIGNMENTS, DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
 from omni3_gym.simulator import DEFAULT_DT
 
 # shared by the surfaces: one robot, one controller
-_MOTOR = DCMotorParams(rotor_inertia=5.334e-06)
-_CONTROLLER = SpeedControllerParams(period=0.001, proportional_gain=0.7271, integral_gain=0.0, feedforward_gain=0.04292)
+_MOTOR = DCMotorParams(rotor_inertia=5.33e-06)
+_CONTROLLER = SpeedControllerParams(period=0.001, proportional_gain=0.7265, integral_gain=0.0, feedforward_gain=0.04298)
 
 
 def _surface(
@@ -38,6 +39,7 @@ def _surface(
     slip_stiffness: float,
     load_offset: tuple[float, float],
     misalignments: tuple[float, float, float],
+    f1_scales: tuple[float, float, float],
 ) -> ParameterSet:
     robot = RobotParams(
         friction="implicit_isotropic",
@@ -49,42 +51,50 @@ def _surface(
         load_offset_x=load_offset[0],
         load_offset_y=load_offset[1],
         **dict(zip(MISALIGNMENTS, misalignments, strict=True)),
+        **dict(zip(F1_SCALES, f1_scales, strict=True)),
     )
     return ParameterSet(robot=robot, motor=_MOTOR, controller=_CONTROLLER)
 
 
 ROBOTINO_GRAY = _surface(
-    f1=0.1292,
-    f2=25.07,
-    f3=1.261,
-    slip_stiffness=56.1,
-    load_offset=(-0.03985, -0.001073),
-    misalignments=(-0.1121, 0.02014, 0.09193),
+    f1=0.103,
+    f2=26.33,
+    f3=0.4418,
+    slip_stiffness=56.39,
+    load_offset=(-0.01652, -8.647e-05),
+    misalignments=(-0.06375, 0.009683, 0.05406),
+    f1_scales=(1.218, 0.5, 1.282),
 )
-"""The gray carpet: isotropic body friction 25 N, slip ratio about 0.26 for a wheel pushing f2 / sqrt(3);
-its heading drift is the skewed wheels' (held out: final position within 8 % of the distance)."""
+"""The gray carpet: isotropic body friction 26 N, slip ratio about 0.27 for a wheel pushing f2 / sqrt(3);
+its heading drift is the skewed wheels' and the yaw friction's. Wheel 2's spin friction sits at the fit's
+bound, half the wheels' mean (held out: steady currents within 7 %, final position within 13 % of the
+distance)."""
 
 ROBOTINO_GREEN = _surface(
-    f1=0.1856,
-    f2=19.36,
-    f3=0.568,
-    slip_stiffness=24.16,
-    load_offset=(-0.02734, -0.002761),
-    misalignments=(-0.09464, 0.0813, 0.01334),
+    f1=0.1024,
+    f2=23.44,
+    f3=0.5954,
+    slip_stiffness=29.55,
+    load_offset=(-0.02732, -0.000774),
+    misalignments=(-0.04435, 0.04193, 0.002416),
+    f1_scales=(1.327, 0.5, 1.173),
 )
-"""The green carpet: isotropic body friction 19 N and the most slip, about 0.46 at f2 / sqrt(3); its
-heading drift is reproduced only in part (held out: final position within 23 % of the distance)."""
+"""The green carpet: isotropic body friction 23 N and the most slip, about 0.46 at f2 / sqrt(3); wheel 2's
+spin friction at the fit's bound, as on gray. Its heading drift is reproduced only in part (held out:
+steady currents within 5 %, final position within 26 % of the distance)."""
 
 ROBOTINO_TABLE = _surface(
-    f1=0.1527,
-    f2=1.535,
-    f3=0.0,
-    slip_stiffness=8.638,
-    load_offset=(-0.003184, 0.0001379),
-    misalignments=(0.001898, 0.004412, -0.00631),
+    f1=0.09786,
+    f2=4.15,
+    f3=0.04542,
+    slip_stiffness=22.15,
+    load_offset=(-0.00607, -0.001549),
+    misalignments=(-0.02024, 0.01269, 0.007546),
+    f1_scales=(1.145, 0.7916, 1.063),
 )
-"""The table top: little body friction (1.5 N), slip about 0.10 at f2 / sqrt(3), no yaw friction: its
-heading drifts with its wheel speeds (held out: final position within 11 % of the distance)."""
+"""The table top: little body friction (4 N), slip about 0.11 at f2 / sqrt(3), almost no yaw friction: its
+heading drifts with its wheel speeds (held out: steady currents within 7 %, final position within 13 % of
+the distance)."""
 
 CALIBRATED: dict[str, ParameterSet] = {
     "robotino_gray": ROBOTINO_GRAY,

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 from omni3_gym.params import F1_SCALES, MISALIGNMENTS  # noqa: E402
 from omni3_gym.real import calibrate as cal  # noqa: E402
 from omni3_gym.real import identify, validate  # noqa: E402
-from omni3_gym.real.logs import motor_to_body  # noqa: E402
+from omni3_gym.real.logs import RobotinoRun, motor_to_body  # noqa: E402
 from omni3_gym.real.replay import replay_batch, replay_simulator  # noqa: E402
 
 DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "robotino"
@@ -224,6 +224,23 @@ def _per_motor_rows(result: cal.Calibration) -> list[list[str]]:
     return rows
 
 
+def _setpoint_levels(runs: list[RobotinoRun], step: float) -> list[tuple[float, float, float, int]]:
+    """Per level of motor setpoint magnitude in the runs' second halves (to 0.1 rad/s): the setpoint, the
+    mean logged speed magnitude, the setpoint truncated toward zero to whole ``step``s, and the count."""
+    levels: dict[float, list[float]] = {}
+    for run in runs:
+        half = len(run) // 2
+        setpoint = np.abs(run.motor_speed_set[half:]).mean(axis=0)
+        speed = np.abs(run.motor_speed[half:]).mean(axis=0)
+        for k in range(3):
+            if setpoint[k] > step:
+                levels.setdefault(round(float(setpoint[k]), 1), []).append(float(speed[k]))
+    return [
+        (level, float(np.mean(speeds)), math.trunc(level / step) * step, len(speeds))
+        for level, speeds in sorted(levels.items())
+    ]
+
+
 def _percent(value: float) -> str:
     return f"{100 * value:.1f} %"
 
@@ -326,6 +343,30 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         ],
         _per_motor_rows(result),
     )
+    step = result.surfaces[next(iter(surfaces))].slipping.controller.setpoint_step
+    level_rows, level_spreads = [], []
+    for s in surfaces.values():
+        levels = _setpoint_levels(s.fitting + s.held, step)
+        behind = np.array([setpoint - speed for setpoint, speed, _, _ in levels])
+        behind_steps = np.array([whole - speed for _, speed, whole, _ in levels])
+        level_spreads.append(f"{s.surface} {np.std(behind):.2f} and {np.std(behind_steps):.2f}")
+        if s.surface == "table":
+            level_rows = [
+                [f"{setpoint:.1f}", f"{whole:.2f}", f"{speed:.2f}", f"{setpoint - speed:.2f}", f"{whole - speed:.2f}",
+                 f"{count}"]
+                for setpoint, speed, whole, count in levels
+            ]  # fmt: skip
+    level_table = common.table(
+        [
+            "setpoint (rad/s)",
+            "in whole steps (rad/s)",
+            "logged speed (rad/s)",
+            "behind the setpoint",
+            "behind its whole steps",
+            "motors",
+        ],
+        level_rows,
+    )
     speed_per_amp = result.surfaces[next(iter(surfaces))].slipping.motor.resistance / (
         c.values["proportional_gain"] + result.surfaces[next(iter(surfaces))].slipping.motor.back_emf_constant
     )
@@ -378,6 +419,20 @@ steady current); on green it draws more. So part of it is in the robot, and part
 lacks.
 
 {per_motor_table}
+
+## The speed loop takes its setpoints in whole steps
+
+The logged motor speeds come in steps of {step:.4f} rad/s (motor side), and so, it turns out, do the
+setpoints the motor controllers act on: truncated toward zero. On the table, where the friction is least,
+each motor's steady logged speed falls behind its setpoint by amounts that jump by about one step between
+setpoints a fraction of a step apart (39.4 and 40.0 rad/s below), and behind the setpoint truncated to whole
+steps by amounts that grow smoothly with the speed, as a proportional loop against friction does. Across
+the setpoint levels of each surface, the standard deviation of how far the motors fall behind is (in rad/s,
+against the setpoint and against its whole steps) {"; ".join(level_spreads)}. The model's speed loop takes its
+setpoints the same way (`SpeedControllerParams.setpoint_step`); the truncation differs from wheel to wheel,
+so it also turns a robot driven straight, which is most of the table's heading drift.
+
+{level_table}
 
 ## Which friction law: held-out steady-current error
 
@@ -433,11 +488,12 @@ Replayed with the wheels lifted (the slip contact with no traction), the model f
 
 A robot driven straight turns: the camera's heading drifts at up to {max_yaw:.2f} rad/s, in proportion to the
 speed and varying with the direction of motion. On the table the drift is in the wheel speeds themselves: the
-encoders' speeds, through eq. 2.4, turn the robot as the camera does (their per-wheel errors, from the speed
-controller's proportional loop against each wheel's own friction, do not sum to zero); the model misses the
-largest, at the directions where one wheel turns at a fifth of the others' speed (10°, 70°, 130°, …), whose
-logged speed falls further behind its setpoint than the model's does. On the carpets more of
-it is the ground's: the slip contact's misalignment and weight offset make the model turn with it. The
+encoders' speeds, through eq. 2.4, turn the robot as the camera does. Their per-wheel errors do not sum to
+zero: the speed controller truncates each wheel's setpoint to whole steps by a different amount, most at
+the directions where one wheel turns at a fifth of the others' speed (10°, 70°, 130°, …), and its
+proportional loop leaves each wheel behind by its own friction; the model does both and follows the table's
+drift. On the carpets more of it is the ground's: the slip contact's misalignment and weight offset make the
+model turn with it. The
 yaw-rate column of the held-out table scores that, against a model that keeps its heading (the logged RMS).
 Two conventions matter here. The slip ratio is taken over the contact's speed over the ground, which a
 translation gives the three wheels alike: taken over each wheel's own component, the slip of a wheel that

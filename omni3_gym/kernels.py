@@ -468,11 +468,20 @@ def _drive_update_at(row, drive, h, period, substep, rates, command, drive_state
     if drive == VELOCITY and substep == 0:
         gear = row[Col.gear_ratio]
         kp, ki, kff = row[Col.proportional_gain], row[Col.integral_gain], row[Col.feedforward_gain]
+        step = row[Col.setpoint_step]
         for k in range(3):
-            error = gear * (command[k] - rates[k])  # motor side, rad/s
+            if step > 0.0:
+                # the controller's setpoint in whole steps, truncated toward zero (motor side, rad/s); the
+                # factor keeps a setpoint of whole steps whole against the division's round-off
+                setpoint = np.trunc(gear * command[k] / step * (1.0 + 1e-12)) * step
+                error = setpoint - gear * rates[k]
+                feedforward = kff * setpoint
+            else:
+                error = gear * (command[k] - rates[k])  # motor side, rad/s
+                feedforward = kff * gear * command[k]
             integral = _clip(drive_state[INTEGRAL + k] + ki * period * error, supply)
             drive_state[INTEGRAL + k] = integral
-            drive_state[VOLTAGE + k] = _clip(kp * error + integral + kff * gear * command[k], supply)
+            drive_state[VOLTAGE + k] = _clip(kp * error + integral + feedforward, supply)
     if row[Col.inductance] > 0.0:
         # L di/dt = V - R i - k_e G psi_dot: first order with the wheel speed held, integrated exactly
         decay = math.exp(-h * row[Col.resistance] / row[Col.inductance])

@@ -364,12 +364,16 @@ class SpeedControllerParams:
     Per wheel, every ``period`` s: ``e = G (psi_dot_set - psi_dot)`` (motor side, rad/s),
     ``I += k_i period e``, ``V = clip(k_p e + I + k_ff G psi_dot_set, ±V_supply)``, held until the next
     update; the integrator is clamped to ``±V_supply`` (anti-windup). ``k_ff`` feeds the setpoint
-    forward (``k_e`` cancels the back-EMF at the setpoint); 0 leaves it out.
+    forward (``k_e`` cancels the back-EMF at the setpoint); 0 leaves it out. With ``setpoint_step`` > 0
+    the controller takes its motor-side setpoint in whole steps of it, truncated toward zero, as the
+    logged Robotino's does (its speed setpoints and readings come in steps of 2.8274 rad/s); 0 takes it
+    as it is.
     """
 
     proportional_gain: float = 0.15  # V·s/rad, motor side
     integral_gain: float = 1.5  # V/rad, motor side (zero at 10 rad/s, near the motor's mechanical pole)
     feedforward_gain: float = 0.0  # V·s/rad, motor side, on the setpoint
+    setpoint_step: float = 0.0  # rad/s, motor side: the setpoint's resolution (truncated toward zero); 0 = none
     period: float = field(default=0.01, metadata={"column": False})  # s, 100 Hz; a whole number of substeps
     max_wheel_speed: float = 25.0  # rad/s, wheel side: the wheel_velocity action scale (0.86 of no-load speed)
     max_body_speed: float = 0.8  # m/s: the body_velocity action scale of vx and vy
@@ -379,7 +383,7 @@ class SpeedControllerParams:
         _validate_numbers(
             self,
             ("period", "max_wheel_speed", "max_body_speed", "max_yaw_rate"),
-            ("proportional_gain", "integral_gain", "feedforward_gain"),
+            ("proportional_gain", "integral_gain", "feedforward_gain", "setpoint_step"),
         )
 
 

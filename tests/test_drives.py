@@ -154,6 +154,30 @@ def test_pi_step_response_matches_the_discrete_closed_form():
     assert np.max(speeds[:, 0]) > 0.5 * setpoint
 
 
+@pytest.mark.parametrize("setpoint", [1.05, -1.05, 0.1, 5.0 * 2.8274 / 16.0])
+def test_a_setpoint_step_truncates_the_setpoint_toward_zero(setpoint):
+    """``setpoint_step`` = 2.8274 rad/s (motor side, the logged Robotino's): the integrator drives the wheels
+    to the setpoint truncated toward zero to whole steps, G·1.05 = 16.8 rad/s to 5 steps (14.137 rad/s), a
+    setpoint below one step to rest, and one of whole steps to itself; the same robot without a step
+    reaches the setpoint itself."""
+    step = 2.8274
+    stepped, plain = (
+        Simulator(
+            FRICTIONLESS, actuator="wheel_velocity", substeps=8,
+            motor={"supply_voltage": 1e3, "current_limit": 1e3}, controller={"period": 0.01, "setpoint_step": s},
+        )
+        for s in (step, 0.0)
+    )  # fmt: skip
+    gear = stepped.motor.gear_ratio
+    expected = math.trunc(round(gear * setpoint / step, 9)) * step / gear
+    speeds, _, _ = spin_up(stepped, 2.0, setpoint)
+    np.testing.assert_allclose(speeds[-1], expected, rtol=1e-6, atol=1e-9)
+    speeds, _, _ = spin_up(plain, 2.0, setpoint)
+    np.testing.assert_allclose(speeds[-1], setpoint, rtol=1e-6)
+    with pytest.raises(ValueError, match="setpoint_step must be >= 0"):
+        Simulator(FRICTIONLESS, actuator="wheel_velocity", controller={"setpoint_step": -1.0})
+
+
 @pytest.mark.parametrize("twist", [(0.4, 0.0, 0.0), (0.2, -0.3, 1.0), (0.0, 0.0, -2.0)])
 def test_body_velocity_commands_are_tracked(twist):
     env = gym.make("Omni3GoToPose-v0", actuator="body_velocity", arena_size=100.0).unwrapped

@@ -35,15 +35,24 @@ import numpy as np
 
 from omni3_gym.params import ParameterSet, SpeedControllerParams
 from omni3_gym.real import identify, validate
-from omni3_gym.real.logs import RobotinoRun, load_folder, load_run
+from omni3_gym.real.logs import SPEED_SAMPLE_STEP, RobotinoRun, load_folder, load_run
 from omni3_gym.real.replay import replay_batch, replay_simulator
 
 SURFACES = ("gray", "green", "table")
 """The surfaces of the logs, each a folder of direction runs."""
 
-CONTROLLER_START = SpeedControllerParams(period=0.001, proportional_gain=0.7, integral_gain=0.0, feedforward_gain=0.045)
+CONTROLLER_START = SpeedControllerParams(
+    period=0.001,
+    proportional_gain=0.7,
+    integral_gain=0.0,
+    feedforward_gain=0.045,
+    setpoint_step=SPEED_SAMPLE_STEP,
+)
 """The controller the calibration starts from: a 1 kHz loop (the logs' speed quantisation, one encoder
-tick per 1.1 ms, points to a loop of about that rate; at 100 Hz the fitted gain would make it unstable)."""
+tick per 1.1 ms, points to a loop of about that rate; at 100 Hz the fitted gain would make it unstable)
+that takes its setpoints in the logs' speed steps, truncated toward zero: the logged speeds fall behind
+the setpoints by amounts that jump by one step between setpoints a fraction of a step apart, and behind
+the truncated setpoints by amounts that grow smoothly with the speed (``docs/real_robot_report.md``)."""
 
 GROUND_LAWS = ("seed_eq_2_13", "isotropic")
 """The laws with a friction on the body, among which the calibration keeps one (see the module docstring)."""

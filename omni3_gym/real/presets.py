@@ -6,7 +6,8 @@ Each is a ``ParameterSet`` (robot, motor, speed controller) written out from
 shows the fits and their held-out errors, and a test keeps these values equal to the JSON's.
 
 What the logs fix (``omni3_gym.real.calibrate``): the friction law per surface (from the steady motor
-currents), the speed controller (from the steady motor speeds, all surfaces), the rotor inertia (from the
+currents), the speed controller (from the steady motor speeds, all surfaces; it takes its setpoints in
+the logs' speed steps of 2.8274 rad/s, truncated toward zero), the rotor inertia (from the
 motor step tests, wheels lifted) and, per surface, the slip contact with the friction: its stiffness and
 load offset, the wheels' misalignment, the yaw friction ``f3``, the body's friction ``f2`` and each
 wheel's spin friction ``f1 * f1_scale_k`` (from the camera's speed over the ground and the drift of its
@@ -28,8 +29,10 @@ from omni3_gym.params import F1_SCALES, MISALIGNMENTS, DCMotorParams, ParameterS
 from omni3_gym.simulator import DEFAULT_DT
 
 # shared by the surfaces: one robot, one controller
-_MOTOR = DCMotorParams(rotor_inertia=5.33e-06)
-_CONTROLLER = SpeedControllerParams(period=0.001, proportional_gain=0.7265, integral_gain=0.0, feedforward_gain=0.04298)
+_MOTOR = DCMotorParams(rotor_inertia=5.64e-06)
+_CONTROLLER = SpeedControllerParams(
+    period=0.001, proportional_gain=0.7525, integral_gain=0.0, feedforward_gain=0.0496, setpoint_step=2.8274
+)
 
 
 def _surface(
@@ -57,44 +60,44 @@ def _surface(
 
 
 ROBOTINO_GRAY = _surface(
-    f1=0.103,
-    f2=26.33,
-    f3=0.4418,
-    slip_stiffness=56.39,
-    load_offset=(-0.01652, -8.647e-05),
-    misalignments=(-0.06375, 0.009683, 0.05406),
-    f1_scales=(1.218, 0.5, 1.282),
+    f1=0.1012,
+    f2=26.43,
+    f3=0.4269,
+    slip_stiffness=57.43,
+    load_offset=(-0.01648, -0.0002787),
+    misalignments=(-0.06373, 0.01158, 0.05215),
+    f1_scales=(1.236, 0.5, 1.264),
 )
 """The gray carpet: isotropic body friction 26 N, slip ratio about 0.27 for a wheel pushing f2 / sqrt(3);
-its heading drift is the skewed wheels' and the yaw friction's. Wheel 2's spin friction sits at the fit's
-bound, half the wheels' mean (held out: steady currents within 7 %, final position within 13 % of the
-distance)."""
+its heading drift is the skewed wheels', the yaw friction's and the truncated setpoints'. Wheel 2's spin
+friction sits at the fit's bound, half the wheels' mean (held out: steady currents within 6 %, final
+position within 11 % of the distance)."""
 
 ROBOTINO_GREEN = _surface(
-    f1=0.1024,
-    f2=23.44,
-    f3=0.5954,
-    slip_stiffness=29.55,
-    load_offset=(-0.02732, -0.000774),
-    misalignments=(-0.04435, 0.04193, 0.002416),
-    f1_scales=(1.327, 0.5, 1.173),
+    f1=0.1179,
+    f2=22.77,
+    f3=0.5923,
+    slip_stiffness=30.59,
+    load_offset=(-0.03257, -0.0005373),
+    misalignments=(-0.04338, 0.03168, 0.0117),
+    f1_scales=(1.29, 0.5, 1.21),
 )
-"""The green carpet: isotropic body friction 23 N and the most slip, about 0.46 at f2 / sqrt(3); wheel 2's
+"""The green carpet: isotropic body friction 23 N and the most slip, about 0.43 at f2 / sqrt(3); wheel 2's
 spin friction at the fit's bound, as on gray. Its heading drift is reproduced only in part (held out:
-steady currents within 5 %, final position within 26 % of the distance)."""
+steady currents within 5 %, final position within 20 % of the distance)."""
 
 ROBOTINO_TABLE = _surface(
-    f1=0.09786,
-    f2=4.15,
-    f3=0.04542,
-    slip_stiffness=22.15,
-    load_offset=(-0.00607, -0.001549),
-    misalignments=(-0.02024, 0.01269, 0.007546),
-    f1_scales=(1.145, 0.7916, 1.063),
+    f1=0.09906,
+    f2=4.119,
+    f3=0.0,
+    slip_stiffness=28.76,
+    load_offset=(0.004031, 0.0001407),
+    misalignments=(-0.004176, 0.006131, -0.001955),
+    f1_scales=(1.129, 0.8167, 1.055),
 )
-"""The table top: little body friction (4 N), slip about 0.11 at f2 / sqrt(3), almost no yaw friction: its
-heading drifts with its wheel speeds (held out: steady currents within 7 %, final position within 13 % of
-the distance)."""
+"""The table top: little body friction (4 N), slip about 0.08 at f2 / sqrt(3), no yaw friction: its heading
+drifts with its wheel speeds, through the truncated setpoints (held out: steady currents within 6 %, final
+position within 5 % of the distance)."""
 
 CALIBRATED: dict[str, ParameterSet] = {
     "robotino_gray": ROBOTINO_GRAY,

@@ -11,6 +11,7 @@ script only runs it, writes the figures and tables, and prints the headline figu
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -241,6 +242,39 @@ def _setpoint_levels(runs: list[RobotinoRun], step: float) -> list[tuple[float, 
     ]
 
 
+MASS_FACTORS = (0.5, 1.0, 2.0)
+"""The factors on the body's mass and yaw inertia of ``_mass_rows``."""
+
+START_WINDOW = 1.5
+"""s after a run's first wheel turn over which ``_mass_rows`` scores the start."""
+
+
+def _mass_rows(result: cal.Calibration) -> list[list[str]]:
+    """Per surface: the median over the held-out runs of the motor speed error over each run's first
+    ``START_WINDOW`` s of motion (RMS of logged - model, over the setpoints' RMS there), with the preset's
+    body mass m2 and yaw inertia I2 both scaled by each of ``MASS_FACTORS``."""
+    rows = []
+    for s in result.surfaces.values():
+        preset = s.slipping
+        figures = []
+        for factor in MASS_FACTORS:
+            robot = preset.robot.replace(m2=preset.robot.m2 * factor, I2=preset.robot.I2 * factor)
+            parameters = dataclasses.replace(preset, robot=robot)
+            replays = replay_batch(
+                s.held, parameters.table(1, motorized=True), replay_simulator(parameters),
+                result.direction_run_dead_time,
+            )  # fmt: skip
+            errors = []
+            for run, replayed in zip(s.held, replays, strict=True):
+                start = run.t[run.start_index]
+                window = (run.t >= start) & (run.t < start + START_WINDOW)
+                error = run.motor_speed[window] - validate.logged_speed(replayed, result.controller.speed_bias)[window]
+                errors.append(np.sqrt(np.mean(error**2)) / np.sqrt(np.mean(run.motor_speed_set[window] ** 2)))
+            figures.append(float(np.median(errors)))
+        rows.append([s.surface] + [_percent(value) for value in figures])
+    return rows
+
+
 def _percent(value: float) -> str:
     return f"{100 * value:.1f} %"
 
@@ -367,6 +401,7 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         ],
         level_rows,
     )
+    mass_table = common.table(["surface"] + [f"m2 and I2 × {factor:g}" for factor in MASS_FACTORS], _mass_rows(result))
     speed_per_amp = result.surfaces[next(iter(surfaces))].slipping.motor.resistance / (
         c.values["proportional_gain"] + result.surfaces[next(iter(surfaces))].slipping.motor.back_emf_constant
     )
@@ -467,6 +502,16 @@ wheel-spin friction f1 fitted on the ground ({f1_range}): the ground fits' f1 is
 {motor_table}
 
 ![motor step responses]({figures["steps"]})
+
+## Mass and inertia
+
+The logs do not weigh the robot: the presets keep the `robotino` preset's body mass and yaw inertia. The
+direction runs are steady but for their first second, and a steady state does not depend on the mass; at
+the start the logged speeds come every 31 ms in 2.8 rad/s steps, and the speed loop brings the wheels to
+their setpoints within a few samples whatever the robot weighs. Held-out motor speed error over the first
+{START_WINDOW:g} s of each run's motion, with the preset's body mass and yaw inertia scaled:
+
+{mass_table}
 
 ## Were the wheels on the ground in the motor tests?
 

@@ -341,3 +341,24 @@ def test_contact_fit_with_currents_recovers_each_wheels_spin_friction_and_the_bo
     assert fit.values["load_offset_x"] == pytest.approx(-0.02, abs=1e-3)
     assert fit.values["f3"] == pytest.approx(0.3, rel=0.02)
     assert fit.current_error is not None and fit.current_error < 0.03
+
+
+@pytest.mark.parametrize("name", sorted(presets.CALIBRATED))
+def test_envs_take_a_calibrated_preset(name):
+    """``presets.simulator_kwargs(name)`` builds an env: Gymnasium's checker passes, its speed loop takes
+    setpoints in the logs' steps, and 200 steps of random wheel-speed setpoints stay finite."""
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    kwargs = presets.simulator_kwargs(name)
+    env = gym.make("Omni3GoToPose-v0", **kwargs)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.unwrapped.simulator.controller.setpoint_step == pytest.approx(logs.SPEED_SAMPLE_STEP)
+    env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+        if terminated or truncated:
+            env.reset()
+    env.close()

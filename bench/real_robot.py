@@ -264,12 +264,10 @@ def _mass_rows(result: cal.Calibration) -> list[list[str]]:
                 s.held, parameters.table(1, motorized=True), replay_simulator(parameters),
                 result.direction_run_dead_time,
             )  # fmt: skip
-            errors = []
-            for run, replayed in zip(s.held, replays, strict=True):
-                start = run.t[run.start_index]
-                window = (run.t >= start) & (run.t < start + START_WINDOW)
-                error = run.motor_speed[window] - validate.logged_speed(replayed, result.controller.speed_bias)[window]
-                errors.append(np.sqrt(np.mean(error**2)) / np.sqrt(np.mean(run.motor_speed_set[window] ** 2)))
+            errors = [
+                validate.speed_error_fraction(run, replayed, result.controller.speed_bias, START_WINDOW)
+                for run, replayed in zip(s.held, replays, strict=True)
+            ]
             figures.append(float(np.median(errors)))
         rows.append([s.surface] + [_percent(value) for value in figures])
     return rows
@@ -377,7 +375,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         ],
         _per_motor_rows(result),
     )
-    step = result.surfaces[next(iter(surfaces))].slipping.controller.setpoint_step
+    shared = next(iter(surfaces.values())).slipping  # the motor and controller every surface shares
+    step = shared.controller.setpoint_step
     level_rows, level_spreads = [], []
     for s in surfaces.values():
         levels = _setpoint_levels(s.fitting + s.held, step)
@@ -402,9 +401,7 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
         level_rows,
     )
     mass_table = common.table(["surface"] + [f"m2 and I2 × {factor:g}" for factor in MASS_FACTORS], _mass_rows(result))
-    speed_per_amp = result.surfaces[next(iter(surfaces))].slipping.motor.resistance / (
-        c.values["proportional_gain"] + result.surfaces[next(iter(surfaces))].slipping.motor.back_emf_constant
-    )
+    speed_per_amp = shared.motor.resistance / (c.values["proportional_gain"] + shared.motor.back_emf_constant)
     text = f"""# The model against a real Robotino
 
 Written by `python bench/real_robot.py` in {seconds:.0f} s on {common.machine()} (one core), from the logs in

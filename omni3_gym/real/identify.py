@@ -438,15 +438,21 @@ YAW_RATE_SCALE = 0.02
 """rad/s: a yaw rate residual's weight."""
 
 
+def _across_wheels(names: tuple[str, ...], mean: Any, skew_x: Any, skew_y: Any) -> dict[str, Any]:
+    """Wheel k's ``names[k]`` -> ``mean + skew . p_k`` (``p_k`` of ``params.WHEEL_POSITIONS``, which sum to
+    zero, so the three average ``mean``)."""
+    return {name: mean + skew_x * px + skew_y * py for name, (px, py) in zip(names, WHEEL_POSITIONS, strict=True)}
+
+
 def misalignments_of_skew(skew_x: Any, skew_y: Any) -> dict[str, Any]:
     """The three wheels' misalignments (rad, column name -> value) of a skew (``SKEW``); they sum to 0."""
-    return {name: skew_x * px + skew_y * py for name, (px, py) in zip(MISALIGNMENTS, WHEEL_POSITIONS, strict=True)}
+    return _across_wheels(MISALIGNMENTS, 0.0, skew_x, skew_y)
 
 
 def f1_scales_of_skew(skew_x: Any, skew_y: Any) -> dict[str, Any]:
     """The three wheels' spin friction scales (``params.F1_SCALES`` name -> value) of an f1 skew
     (``F1_SKEW``); their mean is 1."""
-    return {name: 1.0 + skew_x * px + skew_y * py for name, (px, py) in zip(F1_SCALES, WHEEL_POSITIONS, strict=True)}
+    return _across_wheels(F1_SCALES, 1.0, skew_x, skew_y)
 
 
 def skew_of_misalignments(values: Mapping[str, float]) -> dict[str, float]:
@@ -623,6 +629,8 @@ __all__ = [
     "fit_slip",
     "SlipFit",
     "CONTACT_FREE",
+    "F1_SKEW",
+    "f1_scales_of_skew",
     "skew_of_misalignments",
     "measured_body_speeds",
     "measured_yaw_rates",

@@ -26,12 +26,13 @@ from __future__ import annotations
 from typing import Any
 
 from omni3_gym.params import F1_SCALES, MISALIGNMENTS, DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
+from omni3_gym.real.logs import SPEED_SAMPLE_STEP
 from omni3_gym.simulator import DEFAULT_DT
 
 # shared by the surfaces: one robot, one controller
 _MOTOR = DCMotorParams(rotor_inertia=5.64e-06)
 _CONTROLLER = SpeedControllerParams(
-    period=0.001, proportional_gain=0.7525, integral_gain=0.0, feedforward_gain=0.0496, setpoint_step=2.8274
+    period=0.001, proportional_gain=0.7525, integral_gain=0.0, feedforward_gain=0.0496, setpoint_step=SPEED_SAMPLE_STEP
 )
 
 

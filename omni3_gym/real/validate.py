@@ -17,12 +17,14 @@ def logged_speed(result: ReplayResult, speed_bias: float) -> np.ndarray:
     return result.motor_speed - speed_bias * np.sign(result.motor_speed)
 
 
-def speed_error_fraction(run: RobotinoRun, result: ReplayResult, speed_bias: float = 0.0) -> float:
-    """RMS over the run's samples from the first turn of a wheel of (logged - predicted) motor speed, over
-    the RMS of the setpoints there."""
-    moving = slice(run.start_index, None)
+def speed_error_fraction(
+    run: RobotinoRun, result: ReplayResult, speed_bias: float = 0.0, duration: float | None = None
+) -> float:
+    """RMS over the run's samples from the first turn of a wheel (and, with ``duration``, for that many
+    seconds after it) of (logged - predicted) motor speed, over the RMS of the setpoints there."""
+    moving = _moving(run, duration)
     error = run.motor_speed[moving] - logged_speed(result, speed_bias)[moving]
-    return float(np.sqrt(np.mean(error**2)) / _setpoint_rms(run))
+    return float(np.sqrt(np.mean(error**2)) / _setpoint_rms(run, duration))
 
 
 def speed_spread_fraction(run: RobotinoRun) -> float:
@@ -34,10 +36,18 @@ def speed_spread_fraction(run: RobotinoRun) -> float:
     return float(spread / _setpoint_rms(run))
 
 
-def _setpoint_rms(run: RobotinoRun) -> float:
-    """rad/s: the RMS of the run's motor setpoints from the first turn of a wheel (the scale of the speed
-    figures)."""
-    return float(np.sqrt(np.mean(run.motor_speed_set[run.start_index :] ** 2)))
+def _moving(run: RobotinoRun, duration: float | None = None) -> slice:
+    """The run's samples from the first turn of a wheel, for ``duration`` s after it if given."""
+    if duration is None:
+        return slice(run.start_index, None)
+    end = int(np.searchsorted(run.t, run.t[run.start_index] + duration, side="left"))
+    return slice(run.start_index, end)
+
+
+def _setpoint_rms(run: RobotinoRun, duration: float | None = None) -> float:
+    """rad/s: the RMS of the run's motor setpoints from the first turn of a wheel (for ``duration`` s if
+    given): the scale of the speed figures."""
+    return float(np.sqrt(np.mean(run.motor_speed_set[_moving(run, duration)] ** 2)))
 
 
 def distance_travelled(run: RobotinoRun, window: int = 10) -> float:

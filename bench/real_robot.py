@@ -41,6 +41,15 @@ LAW_LABELS = {
     "wheel_coulomb_viscous": "wheel Coulomb + viscous",
 }
 
+SEPARATE_YAW_TERM = {
+    "gray": {"current": 0.063, "ground": 0.0421, "final": 0.112, "yaw": 0.0211},
+    "green": {"current": 0.0457, "ground": 0.094, "final": 0.1988, "yaw": 0.0422},
+    "table": {"current": 0.0574, "ground": 0.0068, "final": 0.0448, "yaw": 0.0028},
+}
+"""The held-out medians of the presets with the isotropic law's separate yaw term under the slip contact,
+from revision e7c382e's ``docs/real_robot/calibration.json`` (the same stages and runs): the comparison of
+the report's limit-surface section, kept rather than refitted, which would double the slip fits' time."""
+
 
 def _save(fig: Any, path: Path) -> str:
     fig.tight_layout()
@@ -294,7 +303,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
                 f"{len(s.fitting)} / {len(s.held)}",
                 f"{_percent(f['current_error_slip'])} ({_percent(f['current_error_camera'])}; "
                 f"{_percent(f['current_error'])})",
-                f"{_percent(f['motor_speed_error_slip'])} ({_percent(f['motor_speed_spread'])})",
+                f"{_percent(f['motor_speed_error_slip'])} ({_percent(f['motor_speed_spread'])}; "
+                f"{_percent(f['motor_speed_excess'])})",
                 f"{_percent(f['body_speed_error_slip'])} ({_percent(f['body_speed_error_camera'])}; "
                 f"{_percent(f['body_speed_error_rigid'])})",
                 f"{_percent(f['final_position_error_slip'])} ({_percent(f['final_position_error_camera'])}; "
@@ -308,13 +318,38 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             "surface",
             "runs fit / held out",
             "steady current, preset (stage 4 alone; the law, no slip)",
-            "motor speed (RMS / setpoint RMS; the log's own spread)",
+            "motor speed (RMS / setpoint RMS; the log's own spread; the part above it)",
             "ground speed, preset (stage 4 alone; no slip)",
             "final position / distance, preset (stage 4 alone; no slip)",
             "yaw rate RMS error, rad/s, preset (stage 4 alone; no slip; the logged RMS)",
         ],
         held_rows,
     )
+    yaw_law_rows = []
+    for s in surfaces.values():
+        f, old = s.held_out, SEPARATE_YAW_TERM.get(s.surface)
+        if old is None:
+            continue
+        yaw_law_rows.append(
+            [
+                s.surface,
+                f"{_percent(f['current_error_slip'])} ({_percent(old['current'])})",
+                f"{_percent(f['body_speed_error_slip'])} ({_percent(old['ground'])})",
+                f"{_percent(f['final_position_error_slip'])} ({_percent(old['final'])})",
+                f"{f['yaw_rate_rms_error_slip']:.3f} ({old['yaw']:.3f})",
+            ]
+        )
+    yaw_law_table = common.table(
+        [
+            "surface",
+            "steady current: limit surface (separate yaw term)",
+            "ground speed",
+            "final position / distance",
+            "yaw rate RMS error, rad/s",
+        ],
+        yaw_law_rows,
+    )
+    yaw_bound = identify.YAW_FRICTION_BOUND
     parameter_rows = []
     for s in surfaces.values():
         assert s.parameters is not None
@@ -326,7 +361,8 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             [s.surface, LAW_LABELS[s.law], f"{r.f1:.3f}, {r.f2:.2f}, {r.f3:.2f}", spins, f"{slip.f2:.2f}",
              f"{slip.slip_stiffness:.1f}", f"{ratio:.3f}",
              f"({1000 * slip.load_offset_x:.1f}, {1000 * slip.load_offset_y:.1f})",
-             ", ".join(f"{1000 * getattr(slip, name):.0f}" for name in MISALIGNMENTS), f"{slip.f3:.2f}"]
+             ", ".join(f"{1000 * getattr(slip, name):.0f}" for name in MISALIGNMENTS),
+             f"{slip.f3:.2f} ({slip.f3 / slip.f2:.3f})"]
         )  # fmt: skip
     parameter_table = common.table(
         [
@@ -339,7 +375,7 @@ def write_report(result: cal.Calibration, figures: dict[str, str], out: Path, se
             "slip ratio at f2 / sqrt(3)",
             "load offset (mm)",
             "wheel misalignments (mrad)",
-            "yaw friction f3 (N·m)",
+            "yaw friction f3 (N·m; f3 / f2, m)",
         ],
         parameter_rows,
     )
@@ -421,6 +457,8 @@ differences in the same batch). The stages (`omni3_gym.real.calibrate`):
 4. the slip contact per surface: its stiffness, where the weight acts (which shares the traction among
    the wheels), the wheels' misalignment (the part that sums to zero: a turn of all three alike only
    turns the robot's frame) and the yaw friction, from the camera's speed over the ground and its yaw rate;
+   the body's friction is now stage 1's disk with its yaw friction coupled to the slide (the limit
+   surface, below);
 5. the same with the steady currents added, and the body's friction f2 and each wheel's spin friction freed
    (their mean f1 and how they differ, within 1 ± {spin_spread} of it): the preset.
    Stage 1 fits the friction under the rigid contact; under the slip contact the yaw friction and the skewed
@@ -432,7 +470,9 @@ differences in the same batch). The stages (`omni3_gym.real.calibrate`):
 Medians over the held-out runs. Steady current: |i_model − i_logged| / |i_logged| over the three motors.
 Motor speed: RMS over the run of logged − model speed, over the RMS of the setpoints; in brackets
 the logged speeds' own RMS about their mean over the second half, on the same scale, which no model of the
-speed can remove (the sensor's 2.8 rad/s steps and ripple; at the table's 0.1 m/s it exceeds 5 %). Ground speed:
+speed can remove (the sensor's 2.8 rad/s steps and ripple; at the table's 0.1 m/s it exceeds 5 %), and the part
+of the error above it, √(RMS² − spread²) run by run (the two add so when the model's error and the
+sensor's are independent). Ground speed:
 the camera's speed over the run's second half against the model's. Final position: the distance between the
 camera's last position and the model's, over the distance the camera saw the robot travel.
 
@@ -451,6 +491,27 @@ steady current); on green it draws more. So part of it is in the robot, and part
 lacks.
 
 {per_motor_table}
+
+## A sliding robot's yaw friction
+
+Under the slip contact the body's friction is the isotropic law's disk with its yaw friction coupled to it
+through an ellipsoidal limit surface (`implicit_limit_surface`; Howe and Cutkosky, IEEE Trans. Robot.
+Autom. 12(3), 1996): the friction's force and torque lie on (|F| / f2)² + (τ / f3)² = 1 while the body
+slides, normal to it along the twist, so that a robot sliding at |v| meets a turn with the torque
+f3² ω / (f2 |v|), which grows with the turn. The isotropic law's yaw term is Coulomb's on its own: it holds
+the heading against any torque below f3, a dead band. The logs show no dead band: on green, driven at
+0.3 m/s along wheel 2's direction (80°, 90°, 100°), the camera's heading turns at 0.11, 0.06 and 0.07
+rad/s, where the same calibration with the separate yaw term (revision e7c382e, whose report is in that
+revision's `docs/`) turned the model at 0.02, 0.01 and 0.01. Its held-out figures beside this run's:
+
+{yaw_law_table}
+
+On green the coupled law halves the ground-speed error and brings the final position within 15 %; on gray
+the final position loses a little and the yaw rate follows the camera less well; the table, where the
+robot hardly slides, does not change. The fitted f3 / f2 (the radius at which the friction would act, were
+all of it at one radius; table of fitted parameters below) is beyond the wheels' 0.125 m, and on gray
+at the fit's bound of {yaw_bound:g} N·m: the ellipsoid stands in for how the friction is spread under the
+robot, which the logs do not show.
 
 ## The speed loop takes its setpoints in whole steps
 

@@ -76,7 +76,8 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 def _compensating_model(params: RobotParams) -> RobotParams:
-    isotropic = params.friction.endswith("isotropic")
+    # the limit surface's nearest smooth law: its slide, with the yaw term of a robot that does not slide
+    isotropic = params.friction.endswith("isotropic") or params.friction == "implicit_limit_surface"
     if params.friction == "none":
         return params
     return params.replace(friction="tanh_isotropic" if isotropic else "tanh")

@@ -76,6 +76,14 @@ def friction_forces(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -
         return Q
     psi_dot = wheel_rates(params, pose, velocity)
     Q[..., :3] = -params.f1 * _sign_law(params, params.r * psi_dot)  # eq. 2.13, wheels
+    if params.friction == "implicit_limit_surface":
+        # the sliding wrench, normal to the limit surface along the twist
+        f2_sq, f3_sq = params.f2**2, params.f3**2
+        scale = np.sqrt(f2_sq * (velocity[..., 0] ** 2 + velocity[..., 1] ** 2) + f3_sq * velocity[..., 2] ** 2)
+        inverse = np.where(scale > 0.0, 1.0 / np.where(scale > 0.0, scale, 1.0), 0.0)
+        Q[..., 3:5] = -f2_sq * velocity[..., :2] * inverse[..., None]
+        Q[..., 5] = -f3_sq * velocity[..., 2] * inverse
+        return Q
     if params.friction in _ISOTROPIC:
         speed = np.hypot(velocity[..., 0], velocity[..., 1])
         scale = np.tanh(speed / params.friction_velocity) if params.friction in _TANH else (speed > 0.0) * 1.0

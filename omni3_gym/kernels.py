@@ -47,9 +47,18 @@ from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, N_COLUMNS, Col
 SQRT3_2 = math.sqrt(3.0) / 2.0
 
 # friction codes, by name from params.FRICTION_MODELS
-NONE, COULOMB, COULOMB_ISO, TANH, TANH_ISO, IMPLICIT, IMPLICIT_ISO = (
+NONE, COULOMB, COULOMB_ISO, TANH, TANH_ISO, IMPLICIT, IMPLICIT_ISO, IMPLICIT_LIMIT = (
     FRICTION_MODELS[name]
-    for name in ("none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic", "implicit", "implicit_isotropic")
+    for name in (
+        "none",
+        "coulomb",
+        "coulomb_isotropic",
+        "tanh",
+        "tanh_isotropic",
+        "implicit",
+        "implicit_isotropic",
+        "implicit_limit_surface",
+    )
 )
 # integrator codes
 SEMI_IMPLICIT_EULER, RK4 = 0, 1
@@ -224,7 +233,7 @@ def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover 
     j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
     w1, w2, w3 = t1, t2, t3
     fx, fy, fth = 0.0, 0.0, 0.0
-    if code != NONE and code != IMPLICIT and code != IMPLICIT_ISO:
+    if code != NONE and code != IMPLICIT and code != IMPLICIT_ISO and code != IMPLICIT_LIMIT:
         f1, f2, f3, vs = kp[Col.wheel_friction], kp[Col.f2], kp[Col.f3], kp[Col.friction_velocity]
         u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
         w1 -= f1 * _law(code, u1, vs)  # eq. 2.13, F1
@@ -277,8 +286,58 @@ def _wheel_row(lam, ax, ay, bx, by, dz, bz, inv_w, bound, v0, v1, v2):  # pragma
     return new, v0 + bx * dl, v1 + by * dl, v2 + bz * dl, abs(dl)
 
 
+@helper
+def limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess):  # pragma: no cover - compiled
+    """The body's friction impulse (px, py, pt) over one substep under ``implicit_limit_surface``.
+
+    (u0, u1, u2) (m/s, m/s, rad/s) is the velocity the body would have without it, ``mass`` (kg) and
+    ``inertia`` (kg m²) its translational mass and yaw inertia, ``move_bound`` (N s) and ``yaw_bound``
+    (N m s) the impulses of a pure slide and a pure turn, ``h f2`` and ``h f3``. The impulses the limit
+    surface allows fill the ellipsoid ``(|p_xy| / move_bound)² + (pt / yaw_bound)² <= 1``: inside it
+    the impulse stops the body; else it lies on the surface, normal to it along the velocity it leaves
+    (maximal dissipation), ``p_i = -B_i² u_i / (kappa + B_i² / M_i)`` with the one ``kappa > 0`` that
+    puts it on the surface, found by Newton's method from a bound below (the sum is convex and falls
+    in ``kappa``, so the iterates rise to the root and never pass it), or from ``guess`` where that is
+    larger (a Gauss-Seidel sweep passes the last sweep's ``kappa``: from the right of the root the first
+    step lands on its left, and the rest rise). This is the projection of the stopping impulse on the
+    ellipsoid in the metric of the inverse mass, as projected Gauss-Seidel needs. Returns the impulse
+    and ``kappa`` (0 where the body sticks).
+    """
+    bm, bt = move_bound * move_bound, yaw_bound * yaw_bound
+    vm2, vt2 = u0 * u0 + u1 * u1, u2 * u2
+    # stick when (m |u_xy|)² / bm + (I u2)² / bt <= 1; with a bound of zero, the search below stops at
+    # kappa = 0 with that row's impulse zero and the other's the stopping one where that suffices
+    if bm > 0.0 and bt > 0.0 and mass * mass * vm2 * bt + inertia * inertia * vt2 * bm <= bm * bt:
+        return -mass * u0, -mass * u1, -inertia * u2, 0.0
+    am, at = bm / mass, bt / inertia
+    # each term alone is at most 1 at the root: a bound below it, where the sum is at least 1
+    lowest = larger(larger(0.0, math.sqrt(bm * vm2) - am), math.sqrt(bt * vt2) - at)
+    kappa = larger(lowest, guess)
+    cm, ct = bm * vm2, bt * vt2
+    im = it = 0.0  # 1 / (kappa + a) of each row with a bound; a row without one adds nothing
+    for _ in range(60):
+        if bm > 0.0:
+            im = 1.0 / (kappa + am)
+        if bt > 0.0:
+            it = 1.0 / (kappa + at)
+        gm, gt = cm * im * im, ct * it * it
+        excess = gm + gt - 1.0
+        if excess <= 0.0 and kappa == lowest:
+            break
+        step = excess / (2.0 * (gm * im + gt * it))
+        kappa = larger(kappa + step, lowest)
+        if abs(step) <= 1e-15 * kappa:
+            if bm > 0.0:
+                im = 1.0 / (kappa + am)
+            if bt > 0.0:
+                it = 1.0 / (kappa + at)
+            break
+    pm, pt = -bm * im, -bt * u2 * it
+    return pm * u0, pm * u1, pt, kappa
+
+
 @_inline
-def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pragma: no cover - compiled
+def _friction_sweep(rows, code, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pragma: no cover - compiled
     """One projected Gauss-Seidel sweep over the six rows: impulses, velocity and the largest change."""
     (a11, a12, a21, a22, a31, a32, dz), (b11, b12, b21, b22, b31, b32, bz), constants = rows
     inv_w, b1, b2, b3, x11, x33, inv_x, inv_th = constants
@@ -286,8 +345,15 @@ def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pra
     l2, v0, v1, v2, c2 = _wheel_row(l2, a21, a22, b21, b22, dz, bz, inv_w, b1, v0, v1, v2)
     l3, v0, v1, v2, c3 = _wheel_row(l3, a31, a32, b31, b32, dz, bz, inv_w, b1, v0, v1, v2)
     change = larger(larger(larger(0.0, c1), c2), c3)
+    if code == IMPLICIT_LIMIT:
+        # translation and yaw as one block (``limit_surface_impulse``)
+        u0, u1, u2 = v0 - inv_x * lx, v1 - inv_x * ly, v2 - inv_th * lt
+        px, py, pt, _ = limit_surface_impulse(u0, u1, u2, x11, x33, b2, b3, 0.0)
+        v0, v1, v2 = u0 + inv_x * px, u1 + inv_x * py, u2 + inv_th * pt
+        change = larger(larger(larger(change, abs(px - lx)), abs(py - ly)), abs(pt - lt))
+        return l1, l2, l3, px, py, pt, v0, v1, v2, change
     # translation
-    if isotropic:
+    if code == IMPLICIT_ISO:
         px = lx - v0 * x11
         py = ly - v1 * x11
         norm = math.sqrt(px * px + py * py)
@@ -316,30 +382,29 @@ def _friction_sweep(rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pra
 
 
 @_inline
-def implicit_friction(kp, isotropic, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
+def implicit_friction(kp, code, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
     """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly).
 
     Finds impulses ``lam_k`` in ``[-h f_k, h f_k]`` on the six friction rows
     (three wheel spins ``D_k = J_k / r``, then x, y, yaw) with
     ``v+ = v + X^-1 D^T lam`` such that each row either slides against its full
     bound or sticks (``D_k v+ = 0``). Projected Gauss-Seidel from zero, at most
-    ``iterations`` sweeps, stopping early once a sweep changes nothing. With
-    ``isotropic`` the x and y rows form one disk of radius ``h f2``.
+    ``iterations`` sweeps, stopping early once a sweep changes nothing. ``code`` is the friction
+    law's: under ``IMPLICIT_ISO`` the x and y rows form one disk of radius ``h f2``, under
+    ``IMPLICIT_LIMIT`` the x, y and yaw rows one ellipsoid (``limit_surface_impulse``).
     """
     rows = _friction_rows(kp, th, h)
     l1 = l2 = l3 = lx = ly = lt = 0.0
     v0, v1, v2 = xd, yd, thd
     for _ in range(iterations):
-        l1, l2, l3, lx, ly, lt, v0, v1, v2, change = _friction_sweep(
-            rows, isotropic, l1, l2, l3, lx, ly, lt, v0, v1, v2
-        )
+        l1, l2, l3, lx, ly, lt, v0, v1, v2, change = _friction_sweep(rows, code, l1, l2, l3, lx, ly, lt, v0, v1, v2)
         if change == 0.0:
             break
     return v0, v1, v2
 
 
 @_inline
-def implicit_friction_two(kp_a, kp_b, isotropic, th_a, va, th_b, vb, h, iterations):  # pragma: no cover - compiled
+def implicit_friction_two(kp_a, kp_b, code, th_a, va, th_b, vb, h, iterations):  # pragma: no cover - compiled
     """``implicit_friction`` of two robots (velocities ``va``, ``vb`` as 3-tuples), bit for bit.
 
     The two solves share one loop so that the processor overlaps their dependency chains.
@@ -353,12 +418,8 @@ def implicit_friction_two(kp_a, kp_b, isotropic, th_a, va, th_b, vb, h, iteratio
     u0, u1, u2 = va
     w0, w1, w2 = vb
     for _ in range(iterations):
-        a1, a2, a3, ax, ay, at, u0, u1, u2, change_a = _friction_sweep(
-            rows_a, isotropic, a1, a2, a3, ax, ay, at, u0, u1, u2
-        )
-        b1, b2, b3, bx, by, bt, w0, w1, w2, change_b = _friction_sweep(
-            rows_b, isotropic, b1, b2, b3, bx, by, bt, w0, w1, w2
-        )
+        a1, a2, a3, ax, ay, at, u0, u1, u2, change_a = _friction_sweep(rows_a, code, a1, a2, a3, ax, ay, at, u0, u1, u2)
+        b1, b2, b3, bx, by, bt, w0, w1, w2, change_b = _friction_sweep(rows_b, code, b1, b2, b3, bx, by, bt, w0, w1, w2)
         if change_a == 0.0 and change_b == 0.0:
             break
     return (u0, u1, u2), (w0, w1, w2)
@@ -537,7 +598,7 @@ def step_one(
     The batch steppers (``_make_stepper``) step robots two at a time; this one-robot form is the
     reference they are tested against bit for bit.
     """
-    implicit = code == IMPLICIT or code == IMPLICIT_ISO
+    implicit = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
     if drive == MOTOR:
         for k in range(3):
             drive_state[VOLTAGE + k] = command[k]
@@ -548,7 +609,7 @@ def step_one(
         q = _smooth_substep(kp, code, integrator, drive, drive_state, h, q, command[0], command[1], command[2])
         v = (q[3], q[4], q[5])
         if implicit:
-            v = implicit_friction(kp, code == IMPLICIT_ISO, q[2], q[3], q[4], q[5], h, iterations)
+            v = implicit_friction(kp, code, q[2], q[3], q[4], q[5], h, iterations)
         q = _finish_substep(kp, integrator, implicit, h, q, v)
     _store(state, q)
 
@@ -647,7 +708,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
         rows = active_rows(active)
         n_rows = rows.shape[0]
         bad = np.empty(n_rows, dtype=np.int64)
-        implicit = code == IMPLICIT or code == IMPLICIT_ISO
+        implicit = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
         period = h * update_every
         # consecutive rows two at a time, so that the processor overlaps their independent work
         # (the friction solve is a sequential sweep); an odd last row is paired with a copy of itself.
@@ -685,9 +746,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
                     qb = _euler_smooth(kp_b, code, drive, held_b, h, qb)
                 va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
                 if implicit:
-                    va, vb = implicit_friction_two(
-                        kp_a, kp_b, code == IMPLICIT_ISO, qa[2], va, qb[2], vb, h, iterations
-                    )
+                    va, vb = implicit_friction_two(kp_a, kp_b, code, qa[2], va, qb[2], vb, h, iterations)
                 qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
                 qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
             _store_row(state, a, qa)
@@ -717,7 +776,7 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
             status, index = validate_batch(table, drive, state, command, active, drive_state)
             if status != OK:
                 return status, index
-        implicit = code == IMPLICIT or code == IMPLICIT_ISO
+        implicit = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
         period = h * update_every
         for i in range(state.shape[0]):
             if not active[i]:
@@ -736,7 +795,7 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
                     q = _euler_smooth(kp, code, drive, held, h, q)
                 v = (q[3], q[4], q[5])
                 if implicit:
-                    v = implicit_friction(kp, code == IMPLICIT_ISO, q[2], q[3], q[4], q[5], h, iterations)
+                    v = implicit_friction(kp, code, q[2], q[3], q[4], q[5], h, iterations)
                 q = _finish_substep(kp, integrator, implicit, h, q, v)
             _store(state[i], q)
             j = _first_nonfinite(state[i])
@@ -791,7 +850,8 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
     ``v_ref = max(|r psi_dot|, |v_c|, v0)`` taken at the substep's start, ``v_c`` the contact's velocity
     over the ground, bounded by ``traction_limit``)
     and the wheel's Coulomb friction (bounded by ``h f1 f1_scale_k``); on the body, eq. 2.13's translation and yaw
-    friction (``implicit``/``implicit_isotropic``; ``none`` leaves them out). Returns the new ``q`` and ``w``.
+    friction (``implicit``/``implicit_isotropic``/``implicit_limit_surface``; ``none`` leaves them out).
+    Returns the new ``q`` and ``w``.
     """
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     w1, w2, w3 = w
@@ -835,10 +895,11 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
         spin_bound * kp[Col.f1_scale_2],
         spin_bound * kp[Col.f1_scale_3],
     )
-    friction = code == IMPLICIT or code == IMPLICIT_ISO  # none: no friction anywhere
+    friction = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT  # none: no friction anywhere
     a1 = a2 = a3 = 0.0  # traction impulses, N·s
     s1 = s2 = s3 = 0.0  # wheel friction impulses, N·m·s
     fx = fy = ft = 0.0  # body friction impulses
+    kappa = 0.0  # the limit surface's multiplier of the last sweep (``limit_surface_impulse``)
     for _ in range(iterations):
         # traction: the impulse lam acts on the body along (j_k1, j_k2, -l_k) and on the wheel as -r lam
         a1, xd, yd, thd, w1, c1 = _traction_row(
@@ -859,22 +920,32 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
             change = larger(larger(larger(change, c1 / r), c2 / r), c3 / r)
             # the body's (eq. 2.13, F2 and F3)
             mass = kp[Col.mass]
-            if code == IMPLICIT_ISO:
-                px, py = fx - xd * mass, fy - yd * mass
-                norm = math.sqrt(px * px + py * py)
-                if norm > move_bound:
-                    px *= move_bound / norm
-                    py *= move_bound / norm
-            else:  # eq. 2.13, F2 on world x and y
-                px, py = _clip(fx - xd * mass, move_bound), _clip(fy - yd * mass, move_bound)
-            xd += (px - fx) * inv_m
-            yd += (py - fy) * inv_m
-            change = larger(larger(change, abs(px - fx)), abs(py - fy))
-            fx, fy = px, py
-            new = _clip(ft - thd * kp[Col.yaw_inertia], yaw_bound)
-            thd += (new - ft) * inv_iz
-            change = larger(change, abs(new - ft) / L)
-            ft = new
+            if code == IMPLICIT_LIMIT:
+                # translation and yaw as one block (``limit_surface_impulse``)
+                u0, u1, u2 = xd - fx * inv_m, yd - fy * inv_m, thd - ft * inv_iz
+                px, py, pt, kappa = limit_surface_impulse(
+                    u0, u1, u2, mass, kp[Col.yaw_inertia], move_bound, yaw_bound, kappa
+                )
+                xd, yd, thd = u0 + px * inv_m, u1 + py * inv_m, u2 + pt * inv_iz
+                change = larger(larger(larger(change, abs(px - fx)), abs(py - fy)), abs(pt - ft) / L)
+                fx, fy, ft = px, py, pt
+            else:
+                if code == IMPLICIT_ISO:
+                    px, py = fx - xd * mass, fy - yd * mass
+                    norm = math.sqrt(px * px + py * py)
+                    if norm > move_bound:
+                        px *= move_bound / norm
+                        py *= move_bound / norm
+                else:  # eq. 2.13, F2 on world x and y
+                    px, py = _clip(fx - xd * mass, move_bound), _clip(fy - yd * mass, move_bound)
+                xd += (px - fx) * inv_m
+                yd += (py - fy) * inv_m
+                change = larger(larger(change, abs(px - fx)), abs(py - fy))
+                fx, fy = px, py
+                new = _clip(ft - thd * kp[Col.yaw_inertia], yaw_bound)
+                thd += (new - ft) * inv_iz
+                change = larger(change, abs(new - ft) / L)
+                ft = new
         if change <= 1e-13:
             break
     th += h * thd

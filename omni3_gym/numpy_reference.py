@@ -23,10 +23,17 @@ def implicit_friction_numpy(
     bounds = h * np.array([params.f1] * 3 + [params.f2] * 2 + [params.f3])
     diag = np.einsum("nkj,j,nkj->nk", rows, inv_x, rows)
     isotropic = params.friction == "implicit_isotropic"
+    limit_surface = params.friction == "implicit_limit_surface"
     lam = np.zeros((n, 6))
     v = velocity.copy()
     for _ in range(iterations):
         for k in range(6):
+            if limit_surface and k >= 3:
+                if k == 3:
+                    free = v - inv_x * lam[:, 3:]
+                    lam[:, 3:] = limit_surface_impulse_numpy(free, x[0], x[2], bounds[3], bounds[5])
+                    v = free + inv_x * lam[:, 3:]
+                continue
             if isotropic and k == 4:
                 continue
             if isotropic and k == 3:
@@ -43,10 +50,37 @@ def implicit_friction_numpy(
     return v
 
 
+def limit_surface_impulse_numpy(
+    free: np.ndarray, mass: float, inertia: float, move_bound: float, yaw_bound: float
+) -> np.ndarray:
+    """NumPy twin of ``kernels.limit_surface_impulse`` for a batch of velocities ``free`` (N, 3), found
+    by bisection on its ``kappa`` rather than Newton's method: impulses (N, 3)."""
+    metric = np.array([mass, mass, inertia])
+    bound_sq = np.array([move_bound, move_bound, yaw_bound]) ** 2
+    stop = -metric * free
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inside = np.nansum(np.where(bound_sq > 0, stop**2 / bound_sq, np.where(stop != 0, np.inf, 0.0)), axis=1) <= 1.0
+    reach = bound_sq / metric
+
+    def excess(kappa: np.ndarray) -> np.ndarray:
+        return np.sum(bound_sq * free**2 / (kappa[:, None] + reach) ** 2, axis=1) - 1.0
+
+    low = np.zeros(len(free))
+    high = np.sqrt(np.sum(bound_sq * free**2, axis=1)) + 1.0
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        above = excess(middle) > 0.0
+        low, high = np.where(above, middle, low), np.where(above, high, middle)
+    kappa = 0.5 * (low + high)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sliding = np.where(bound_sq > 0, -bound_sq * free / (kappa[:, None] + reach), 0.0)
+    return np.where(inside[:, None], stop, sliding)
+
+
 def step_numpy(sim: Simulator, state: np.ndarray, torque: np.ndarray) -> np.ndarray:
     """The step of ``Simulator.step`` in plain NumPy over a batch (N, 9); no validation."""
     params = sim.params
-    smooth = params if params.friction not in ("implicit", "implicit_isotropic") else params.replace(friction="none")
+    smooth = params if not params.friction.startswith("implicit") else params.replace(friction="none")
     h = sim.substep
     s = state.copy()
 

@@ -25,6 +25,7 @@ FRICTION_MODELS: dict[str, int] = {
     "tanh_isotropic": 4,
     "implicit": 5,
     "implicit_isotropic": 6,
+    "implicit_limit_surface": 7,
 }
 """Friction model names and the integer codes the compiled kernels use.
 
@@ -43,6 +44,15 @@ FRICTION_MODELS: dict[str, int] = {
   problem solved by projected Gauss-Seidel. Identical forces to ``coulomb``
   whenever a term slides through the whole substep; holds the robot exactly at
   rest under a sub-breakaway torque and never chatters.
+- ``implicit_limit_surface``: ``implicit_isotropic`` with the body's translation and yaw friction
+  coupled, as a body sliding on its contact patch feels them: the friction wrench lies in the
+  ellipsoid ``(|F| / f2)² + (tau / f3)² <= 1`` (the ellipsoidal limit surface of planar sliding, Howe
+  and Cutkosky, IEEE Trans. Robot. Autom. 12(3), 1996) and, while the body slides, on it, normal to it
+  along the twist: ``F = -f2² v / s``, ``tau = -f3² theta_dot / s``, ``s = sqrt(f2² |v|² + f3²
+  theta_dot²)``. A pure slide meets ``f2``, a pure turn ``f3``; a robot that slides at speed ``|v|``
+  meets a turn with only ``f3² theta_dot / (f2 |v|)``, which grows with the turn rather than holding
+  the heading up to ``f3`` as the separate yaw term of the other laws does. The wheels' friction is
+  eq. 2.13's.
 """
 
 

@@ -62,7 +62,7 @@ DEFAULT_DT = 0.02
 DEFAULT_SUBSTEPS = 2
 DEFAULT_INTEGRATOR = "rk4"
 DEFAULT_FRICTION_ITERATIONS = 16
-_SLIP_FRICTION = ("none", "implicit", "implicit_isotropic")
+_SLIP_FRICTION = ("none", "implicit", "implicit_isotropic", "implicit_limit_surface")
 
 _STATE_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot", "psi1", "psi2", "psi3")
 

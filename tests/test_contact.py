@@ -145,6 +145,31 @@ def test_stiff_misaligned_wheels_roll_along_their_turned_directions():
     np.testing.assert_allclose(kinematics.world_to_body(state[2], state[3:6]), [0.0, 0.3, 0.0], atol=1e-5)
 
 
+def test_limit_surface_lets_a_sliding_robot_turn_that_a_separate_yaw_friction_holds():
+    """Misaligned wheels that would turn the robot (as in the test above, but against body friction):
+    with the yaw friction a term of its own (``implicit_isotropic``) a yaw torque below ``f3`` holds
+    the heading; with the limit surface the sliding body meets the turn with a torque that grows with
+    it (``f3² w / (f2 |v|)``), so it turns, the more slowly the larger ``f3``."""
+    common = dict(
+        contact="slip", slip_stiffness=300.0, traction_limit=1e3, f1=0.0, f2=20.0,
+        misalignment_1=0.05, misalignment_2=-0.02, misalignment_3=-0.03,
+    )  # fmt: skip
+    command = kinematics.wheel_speeds_from_body(ROBOTINO, np.array([0.0, 0.3, 0.0]))[None]
+
+    def steady_yaw_rate(law, f3):
+        robot = ROBOTINO.replace(friction=law, f3=f3, **common)
+        sim = _simulator(robot, 2.5e-3, actuator="wheel_velocity", motor={"coulomb_friction": 0.0})
+        state, _ = _drive(sim, 3.0, lambda k: command)
+        assert np.all(np.isfinite(state))
+        return state[5]
+
+    free = steady_yaw_rate("none", 0.0)
+    assert abs(steady_yaw_rate("implicit_isotropic", 3.0)) < 1e-9
+    turns = [steady_yaw_rate("implicit_limit_surface", f3) for f3 in (0.0, 3.0, 10.0)]
+    assert all(np.sign(w) == np.sign(free) for w in turns)
+    assert abs(free) > abs(turns[0]) > abs(turns[1]) > abs(turns[2]) > 0.1 * abs(free)
+
+
 def test_misalignment_errors_name_the_fix():
     with pytest.raises(ValueError, match="misalignment_2 = 0.01 rad needs contact='slip'"):
         ROBOTINO.replace(misalignment_2=0.01)

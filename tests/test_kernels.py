@@ -42,17 +42,20 @@ def test_compiled_step_equals_numpy_step(law, integrator):
     np.testing.assert_allclose(sim.step(state, torque), step_numpy(sim, state, torque), rtol=1e-12, atol=1e-13)
 
 
-@pytest.mark.parametrize("isotropic", [False, True])
-def test_implicit_friction_solves_the_coulomb_conditions(isotropic):
+@pytest.mark.parametrize("law", ["implicit", "implicit_isotropic", "implicit_limit_surface"])
+def test_implicit_friction_solves_the_coulomb_conditions(law):
     """Each friction row either sticks (zero speed) or slides against its full bound."""
-    p = RobotParams(friction="implicit_isotropic" if isotropic else "implicit")
+    p = RobotParams(friction=law)
     rng = np.random.default_rng(2)
     h = 0.01
     theta = rng.uniform(-3, 3, 300)
     v_in = rng.normal(scale=0.02, size=(300, 3))
     v_out = implicit_friction_numpy(p, theta, v_in, h, 200)
     compiled = np.array(
-        [kernels.implicit_friction(kernel_row(p), isotropic, t, *v, h, 200) for t, v in zip(theta, v_in, strict=True)]
+        [
+            kernels.implicit_friction(kernel_row(p), p.friction_code, t, *v, h, 200)
+            for t, v in zip(theta, v_in, strict=True)
+        ]
     )
     np.testing.assert_allclose(compiled, v_out, atol=1e-14)
     # impulse implied by the velocity change, mapped back through the rows
@@ -264,3 +267,66 @@ def test_a_stage_is_split_only_once_it_takes_longer_than_the_handovers_it_costs(
     # the hand-over is measured for real when first needed
     monkeypatch.setattr(kernels, "_HANDOVERS", {})
     assert 0.0 < kernels.handover_seconds(2) < 0.1
+
+
+@nb.njit
+def _limit_surface_call(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess):  # pragma: no cover - compiled
+    return kernels.limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess)
+
+
+def _limit_surface(free, mass=12.0, inertia=0.4, move_bound=0.05, yaw_bound=0.01, guess=0.0):
+    """``kernels.limit_surface_impulse`` (callable from compiled code only) of ``free`` (3,): the impulse."""
+    return np.array(_limit_surface_call(*map(float, free), mass, inertia, move_bound, yaw_bound, guess)[:3])
+
+
+def test_limit_surface_is_the_disk_for_a_pure_slide_and_coulomb_for_a_pure_turn():
+    slide = _limit_surface((0.3, -0.4, 0.0))
+    np.testing.assert_allclose(slide, [-0.05 * 0.6, 0.05 * 0.8, 0.0], rtol=1e-14, atol=1e-18)
+    turn = _limit_surface((0.0, 0.0, -2.0))
+    np.testing.assert_allclose(turn, [0.0, 0.0, 0.01], rtol=1e-14, atol=1e-18)
+
+
+def test_limit_surface_impulse_is_on_the_ellipsoid_and_normal_to_it_along_the_velocity_it_leaves():
+    rng = np.random.default_rng(7)
+    mass, inertia, bounds = 12.0, 0.4, np.array([0.05, 0.05, 0.01])
+    metric = np.array([mass, mass, inertia])
+    for free in rng.normal(scale=[0.3, 0.3, 1.0], size=(200, 3)):
+        p = _limit_surface(free, mass, inertia, *bounds[1:])
+        # the same from any guess of the multiplier (a sweep passes the last one's)
+        for guess in (1e-4, 0.05, 3.0):
+            np.testing.assert_allclose(
+                _limit_surface(free, mass, inertia, *bounds[1:], guess), p, rtol=1e-12, atol=1e-18
+            )
+        after = free + p / metric
+        if np.sum((metric * free / bounds) ** 2) <= 1.0:
+            np.testing.assert_allclose(after, 0.0, atol=1e-15)
+            continue
+        assert np.sum((p / bounds) ** 2) == pytest.approx(1.0, rel=1e-12)
+        # maximal dissipation: the velocity left is -kappa-scaled p / B², the same kappa on every row
+        ratio = -after * bounds**2 / p
+        np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)
+        assert ratio[0] > 0.0
+
+
+def test_limit_surface_with_a_bound_of_zero():
+    # no yaw friction: the translation's disk, no yaw impulse; slow enough, the translation stops
+    np.testing.assert_allclose(_limit_surface((0.3, 0.4, 1.0), yaw_bound=0.0), [-0.03, -0.04, 0.0], rtol=1e-14)
+    stopped = _limit_surface((1e-4, 0.0, 1.0), yaw_bound=0.0)
+    np.testing.assert_allclose(stopped, [-12.0 * 1e-4, 0.0, 0.0], rtol=1e-14)
+    # no friction at all
+    np.testing.assert_array_equal(_limit_surface((0.3, 0.4, 1.0), move_bound=0.0, yaw_bound=0.0), 0.0)
+    # no translational friction: Coulomb on the turn alone
+    np.testing.assert_allclose(_limit_surface((0.3, 0.4, 1.0), move_bound=0.0), [0.0, 0.0, -0.01], rtol=1e-14)
+
+
+def test_limit_surface_resists_a_turn_in_proportion_to_it_while_the_body_slides():
+    """A body sliding at |v| = 0.5 m/s that turns at 0.02 rad/s meets f3² w / (f2 |v|) (to first order in
+    w), far below f3: the separate yaw term of ``implicit_isotropic`` would hold its heading."""
+    f2, f3 = 25.0, 4.0
+    q = dyn.friction_forces(
+        RobotParams(friction="implicit_limit_surface", f1=0.0, f2=f2, f3=f3), [0, 0, 0], [0.5, 0, 0.02]
+    )
+    assert q[5] == pytest.approx(-(f3**2) * 0.02 / (f2 * 0.5), rel=1e-3)
+    assert np.hypot(q[3], q[4]) == pytest.approx(f2, rel=1e-3)
+    ellipse = (np.hypot(q[3], q[4]) / f2) ** 2 + (q[5] / f3) ** 2
+    assert ellipse == pytest.approx(1.0, rel=1e-12)

@@ -54,6 +54,14 @@ that takes its setpoints in the logs' speed steps, truncated toward zero: the lo
 the setpoints by amounts that jump by one step between setpoints a fraction of a step apart, and behind
 the truncated setpoints by amounts that grow smoothly with the speed (``docs/real_robot_report.md``)."""
 
+SLIP_FRICTION = {"implicit_isotropic": "implicit_limit_surface"}
+"""Stage 1's body friction as the slip stages model it: the isotropic law's disk, with its yaw friction
+coupled to the slide through the limit surface (``params.FRICTION_MODELS``). Under the rigid contact the
+two are the same for these runs' straight drives, whose heading the wheels hold; a slipping robot turns,
+and a body that slides on the ground meets a turn with a torque that grows with it rather than holding its
+heading up to ``f3``. The logs' headings drift at rates that follow the direction of motion, which the
+separate yaw term, a dead band, cuts off (``docs/real_robot_report.md``)."""
+
 GROUND_LAWS = ("seed_eq_2_13", "isotropic")
 """The laws with a friction on the body, among which the calibration keeps one (see the module docstring)."""
 
@@ -80,15 +88,24 @@ class SurfaceCalibration:
     held_out: dict[str, float] = field(default_factory=dict)
 
     @property
+    def contact_base(self) -> ParameterSet:
+        """Stage 1's parameters as the slip stages (4, 5) start from them: its law's body friction as
+        ``SLIP_FRICTION`` has it under the slip contact."""
+        assert self.parameters is not None
+        law = self.parameters.robot.friction
+        robot = self.parameters.robot.replace(friction=SLIP_FRICTION.get(law, law))
+        return dataclasses.replace(self.parameters, robot=robot)
+
+    @property
     def camera_slipping(self) -> ParameterSet:
         """The parameters of stage 4, the slip contact fitted to the camera alone."""
-        assert self.parameters is not None and self.camera_slip is not None
-        return identify.with_slip(self.parameters, **self.camera_slip.values)
+        assert self.camera_slip is not None
+        return identify.with_slip(self.contact_base, **self.camera_slip.values)
 
     @property
     def slipping(self) -> ParameterSet:
-        assert self.parameters is not None and self.slip is not None
-        return identify.with_slip(self.parameters, **self.slip.values)
+        assert self.slip is not None
+        return identify.with_slip(self.contact_base, **self.slip.values)
 
 
 @dataclass
@@ -123,14 +140,14 @@ def _fit_friction(calibration: SurfaceCalibration, base: ParameterSet) -> None:
 
 def _fit_contact(calibration: SurfaceCalibration) -> identify.SlipFit:
     """Stage 5 (the module docstring), from stage 4's values."""
-    assert calibration.parameters is not None and calibration.camera_slip is not None
+    assert calibration.camera_slip is not None
     found = calibration.camera_slip.values
     start = {
         **{name: found[name] for name in identify.SLIP_FREE if name in found},
         **identify.skew_of_misalignments(found),
     }
     return identify.fit_slip(
-        calibration.fitting, calibration.parameters, free=identify.CONTACT_FREE, initial=start, currents=True
+        calibration.fitting, calibration.contact_base, free=identify.CONTACT_FREE, initial=start, currents=True
     )
 
 
@@ -171,9 +188,11 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
         ("camera", calibration.camera_slipping),
         ("slip", calibration.slipping),
     )
+    speed_errors = {}
     for name, parameters in scored:
         results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
         speed = [validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(held, results, strict=True)]
+        speed_errors[name] = np.array(speed)
         final = [validate.final_position_error(r, x) for r, x in zip(held, results, strict=True)]
         steady = identify.model_steady(held, parameters)
         body = steady.body_speed[0]
@@ -184,7 +203,11 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
         figures[f"final_position_error_{name}"] = float(np.median(final))
         figures[f"yaw_rate_rms_error_{name}"] = float(np.sqrt(np.mean((steady.yaw_rate[0] - measured_yaw) ** 2)))
     figures["yaw_rate_rms"] = float(np.sqrt(np.mean(measured_yaw**2)))
-    figures["motor_speed_spread"] = float(np.median([validate.speed_spread_fraction(r) for r in held]))
+    spreads = np.array([validate.speed_spread_fraction(r) for r in held])
+    figures["motor_speed_spread"] = float(np.median(spreads))
+    # the preset's speed error above what the log's own spread leaves to any model, run by run
+    excess = np.sqrt(np.maximum(np.square(speed_errors["slip"]) - np.square(spreads), 0.0))
+    figures["motor_speed_excess"] = float(np.median(excess))
 
 
 def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibration:
@@ -212,7 +235,7 @@ def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibra
     for calibration in calibrations.values():
         assert calibration.parameters is not None
         calibration.parameters = identify.with_values(calibration.parameters, controller.values)
-        calibration.camera_slip = identify.fit_slip(calibration.fitting, calibration.parameters)
+        calibration.camera_slip = identify.fit_slip(calibration.fitting, calibration.contact_base)
         calibration.slip = _fit_contact(calibration)
     dead_time = _direction_run_dead_time(calibrations, controller)
     for calibration in calibrations.values():

@@ -413,6 +413,10 @@ SLIP_START = {
 """Where ``fit_slip`` starts. ``f3`` starts small: a Coulomb yaw friction above the
 yaw torques holds the robot's heading exactly, so that the yaw rates' gradient vanishes."""
 
+LIMIT_SURFACE_F3_START = 1.0
+"""N·m: where ``fit_slip`` starts ``f3`` under ``implicit_limit_surface`` instead: there a sliding
+robot's yaw torque goes as ``f3²``, whose gradient vanishes at zero."""
+
 LOAD_OFFSET_BOUND = 0.05
 """m: the load offsets are fitted within this of the centre (the wheels' triangle reaches L / 2)."""
 
@@ -504,13 +508,17 @@ def fit_slip(
 
     The weight's offset explains how the speed over the ground varies with the direction of motion; the
     wheels' skew and the yaw friction how the heading drifts with it. ``initial`` gives starting values
-    (default ``SLIP_START``; ``f1`` and ``f2`` start at ``parameters``' own, the f1 skews at 0)."""
+    (default ``SLIP_START``, with ``f3`` at ``LIMIT_SURFACE_F3_START`` under ``implicit_limit_surface``; ``f1``
+    and ``f2`` start at ``parameters``' own, the f1 skews at 0)."""
     speed, yaw = measured if measured is not None else (measured_body_speeds(runs), measured_yaw_rates(runs))
     current = None
     if currents:
         current = measured_steady_currents(runs) if measured_currents is None else np.asarray(measured_currents)
     slipping = with_slip(parameters)
-    start = {**SLIP_START, "f1": parameters.value("f1"), "f2": parameters.value("f2"), **(initial or {})}
+    start = {**SLIP_START, "f1": parameters.value("f1"), "f2": parameters.value("f2")}
+    if parameters.robot.friction == "implicit_limit_surface":
+        start["f3"] = LIMIT_SURFACE_F3_START
+    start.update(initial or {})
     start = {name: start[name] for name in free}
     bounds = {name: (-LOAD_OFFSET_BOUND, LOAD_OFFSET_BOUND) for name in free if name.startswith("load_offset")}
     bounds.update({name: (-MISALIGNMENT_BOUND, MISALIGNMENT_BOUND) for name in free if name in SKEW})

@@ -9,7 +9,8 @@ What the logs fix (``omni3_gym.real.calibrate``): the friction law per surface (
 currents), the speed controller (from the steady motor speeds, all surfaces; it takes its setpoints in
 the logs' speed steps of 2.8274 rad/s, truncated toward zero), the rotor inertia (from the
 motor step tests, wheels lifted) and, per surface, the slip contact with the friction: its stiffness and
-load offset, the wheels' misalignment, the yaw friction ``f3``, the body's friction ``f2`` and each
+load offset, the wheels' misalignment, the yaw friction ``f3`` (coupled to the body's slide by the
+limit surface, ``implicit_limit_surface``), the body's friction ``f2`` and each
 wheel's spin friction ``f1 * f1_scale_k`` (from the camera's speed over the ground and the drift of its
 heading, and the steady motor currents, together). What they do not fix is left at the ``robotino`` defaults: the
 mass and inertias (the runs are steady, and their starts too short and coarsely sampled to weigh the
@@ -46,7 +47,7 @@ def _surface(
     f1_scales: tuple[float, float, float],
 ) -> ParameterSet:
     robot = RobotParams(
-        friction="implicit_isotropic",
+        friction="implicit_limit_surface",
         f1=f1,
         f2=f2,
         f3=f3,
@@ -61,31 +62,33 @@ def _surface(
 
 
 ROBOTINO_GRAY = _surface(
-    f1=0.1012,
-    f2=26.43,
-    f3=0.4269,
-    slip_stiffness=57.43,
-    load_offset=(-0.01648, -0.0002787),
-    misalignments=(-0.06373, 0.01158, 0.05215),
-    f1_scales=(1.236, 0.5, 1.264),
+    f1=0.08946,
+    f2=27.03,
+    f3=5.0,
+    slip_stiffness=57.33,
+    load_offset=(-0.01373, 0.000253),
+    misalignments=(-0.05335, 0.004776, 0.04857),
+    f1_scales=(1.197, 0.5, 1.303),
 )
-"""The gray carpet: isotropic body friction 26 N, slip ratio about 0.27 for a wheel pushing f2 / sqrt(3);
-its heading drift is the skewed wheels', the yaw friction's and the truncated setpoints'. Wheel 2's spin
+"""The gray carpet: isotropic body friction 27 N with its yaw friction coupled to the slide (the limit
+surface; f3 at the fit's bound of 5 N·m), slip ratio about 0.27 for a wheel pushing f2 / sqrt(3); its
+heading drift is the skewed wheels', the sliding body's and the truncated setpoints'. Wheel 2's spin
 friction sits at the fit's bound, half the wheels' mean (held out: steady currents within 6 %, final
-position within 11 % of the distance)."""
+position within 13 % of the distance)."""
 
 ROBOTINO_GREEN = _surface(
-    f1=0.1179,
-    f2=22.77,
-    f3=0.5923,
-    slip_stiffness=30.59,
-    load_offset=(-0.03257, -0.0005373),
-    misalignments=(-0.04338, 0.03168, 0.0117),
-    f1_scales=(1.29, 0.5, 1.21),
+    f1=0.07998,
+    f2=24.61,
+    f3=4.311,
+    slip_stiffness=29.95,
+    load_offset=(-0.02803, -0.0002918),
+    misalignments=(-0.03941, 0.0199, 0.01951),
+    f1_scales=(1.266, 0.5, 1.234),
 )
-"""The green carpet: isotropic body friction 23 N and the most slip, about 0.43 at f2 / sqrt(3); wheel 2's
-spin friction at the fit's bound, as on gray. Its heading drift is reproduced only in part (held out:
-steady currents within 5 %, final position within 20 % of the distance)."""
+"""The green carpet: isotropic body friction 25 N with its yaw friction (4.3 N·m) coupled to the slide,
+and the most slip, about 0.47 at f2 / sqrt(3); wheel 2's spin friction at the fit's bound, as on gray
+(held out: steady currents within 5 %, ground speed within 5 %, final position within 15 % of the
+distance)."""
 
 ROBOTINO_TABLE = _surface(
     f1=0.09906,

@@ -596,7 +596,7 @@ zero: the speed controller truncates each wheel's setpoint to whole steps by a d
 the directions where one wheel turns at a fifth of the others' speed (10°, 70°, 130°, …), and its
 proportional loop leaves each wheel behind by its own friction; the model does both and follows the table's
 drift. On the carpets more of it is the ground's: the slip contact's misalignment and weight offset make the
-model turn with it. The
+model turn with it, and the limit surface lets it turn where a separate yaw friction held it. The
 yaw-rate column of the held-out table scores that, against a model that keeps its heading (the logged RMS).
 Two conventions matter here. The slip ratio is taken over the contact's speed over the ground, which a
 translation gives the three wheels alike: taken over each wheel's own component, the slip of a wheel that

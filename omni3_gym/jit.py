@@ -89,7 +89,8 @@ def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False,
 
 compiled = jit()
 helper = jit(from_python=False)
-"""For functions that only compiled code calls (calling one from Python raises numba's TypeError)."""
+"""For functions that only compiled code calls. Calling one from Python is not caught: it has no wrapper to
+check its arguments, and the interpreter crashes (tests call one through a compiled function of their own)."""
 inlined = jit(inline="always")
 
 

@@ -298,23 +298,23 @@ def test_slip_fit_recovers_stiffness_load_offset_and_skew_from_the_models_own_no
         assert fit.values[name] == pytest.approx(value, rel=0.02, abs=1e-3), name
 
 
-def test_contact_fit_with_currents_recovers_each_wheels_spin_friction_and_the_body_friction():
+@pytest.mark.parametrize(("law", "f3"), [("implicit_isotropic", 0.3), ("implicit_limit_surface", 3.0)])
+def test_contact_fit_with_currents_recovers_each_wheels_spin_friction_and_the_body_friction(law, f3):
     """Stage 5 of the calibration (``fit_slip(..., currents=True)``) on data simulated by the slip contact
     itself: each wheel's spin friction (mean 0.15 N·m, f1 skew (0.2, -0.1): 0.152, 0.120 and 0.178 N·m),
     f2 = 25 N and the slip contact of the test above, with the noise above and 0.01 A on each steady
-    current. From f1 = 0.1 N·m, f2 = 20 N and no skew, the fit finds every wheel's spin friction and f2
-    within 2 %, and the contact's parameters as the camera-only fit does."""
+    current; under the separate yaw term (f3 = 0.3 N·m) and under the limit surface of the calibrated
+    presets (f3 = 3 N·m). From f1 = 0.1 N·m, f2 = 20 N and no skew, the fit finds every wheel's spin
+    friction and f2 within 2 %, and the contact's parameters as the camera-only fit does."""
     runs = [_commanded_run(direction, 0.2) for direction in range(0, 360, 5)]
-    base = identify.with_values(
-        ParameterSet(robot=ROBOTINO.replace(friction="implicit_isotropic")), {"f1": 0.1, "f2": 20.0}
-    )
+    base = identify.with_values(ParameterSet(robot=ROBOTINO.replace(friction=law)), {"f1": 0.1, "f2": 20.0})
     skew, f1_skew = (0.06, -0.04), (0.2, -0.1)
     truth = identify.with_slip(
         identify.with_values(base, {"f1": 0.15, "f2": 25.0}),
         slip_stiffness=40.0,
         load_offset_x=-0.02,
         load_offset_y=0.0,
-        f3=0.3,
+        f3=f3,
         **identify.misalignments_of_skew(*skew),
         **identify.f1_scales_of_skew(*f1_skew),
     )
@@ -339,7 +339,7 @@ def test_contact_fit_with_currents_recovers_each_wheels_spin_friction_and_the_bo
     assert fit.values["f2"] == pytest.approx(25.0, rel=0.02)
     assert fit.values["slip_stiffness"] == pytest.approx(40.0, rel=0.02)
     assert fit.values["load_offset_x"] == pytest.approx(-0.02, abs=1e-3)
-    assert fit.values["f3"] == pytest.approx(0.3, rel=0.02)
+    assert fit.values["f3"] == pytest.approx(f3, rel=0.02)
     assert fit.current_error is not None and fit.current_error < 0.03
 
 

@@ -13,7 +13,9 @@
    (the direction runs' own is searched apart, on their fitting runs: ``_direction_run_dead_time``).
 4. **Slip** per surface: the slip contact's stiffness, the point where the weight acts (which shares
    it, and so the traction, among the wheels), the wheels' misalignment and the yaw friction, fitted to
-   the camera's speed over the ground and yaw rate on the fitting runs (``identify.fit_slip``).
+   the camera's speed over the ground and yaw rate on the fitting runs (``identify.fit_slip``), with
+   stage 1's body friction as ``SLIP_FRICTION`` has it under the slip contact (the isotropic law's disk
+   with its yaw coupled to the slide).
 5. **Contact and friction together** per surface: from stage 4's values, the same fit with the steady
    motor currents added and the body's friction ``f2`` and each wheel's spin friction freed
    (``identify.CONTACT_FREE``). Stage 1's friction is a fit under the rigid contact, and the slip

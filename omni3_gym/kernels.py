@@ -128,6 +128,12 @@ def _sgn(u: float) -> float:  # pragma: no cover - compiled
     return 0.0
 
 
+@inlined
+def _implicit_law(code):  # pragma: no cover - compiled
+    """Whether friction code ``code`` is one of ``params.IMPLICIT_FRICTION``."""
+    return code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
+
+
 @helper
 def _law(code: int, u: float, vs: float) -> float:  # pragma: no cover - compiled
     if code == TANH or code == TANH_ISO:
@@ -233,7 +239,7 @@ def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover 
     j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
     w1, w2, w3 = t1, t2, t3
     fx, fy, fth = 0.0, 0.0, 0.0
-    if code != NONE and code != IMPLICIT and code != IMPLICIT_ISO and code != IMPLICIT_LIMIT:
+    if code != NONE and not _implicit_law(code):
         f1, f2, f3, vs = kp[Col.wheel_friction], kp[Col.f2], kp[Col.f3], kp[Col.friction_velocity]
         u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
         w1 -= f1 * _law(code, u1, vs)  # eq. 2.13, F1
@@ -314,12 +320,10 @@ def limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, gues
     lowest = larger(larger(0.0, math.sqrt(bm * vm2) - am), math.sqrt(bt * vt2) - at)
     kappa = larger(lowest, guess)
     cm, ct = bm * vm2, bt * vt2
-    im = it = 0.0  # 1 / (kappa + a) of each row with a bound; a row without one adds nothing
     for _ in range(60):
-        if bm > 0.0:
-            im = 1.0 / (kappa + am)
-        if bt > 0.0:
-            it = 1.0 / (kappa + at)
+        # 1 / (kappa + a) of each row with a bound; a row without one adds nothing
+        im = 1.0 / (kappa + am) if bm > 0.0 else 0.0
+        it = 1.0 / (kappa + at) if bt > 0.0 else 0.0
         gm, gt = cm * im * im, ct * it * it
         excess = gm + gt - 1.0
         if excess <= 0.0 and kappa == lowest:
@@ -327,11 +331,9 @@ def limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, gues
         step = excess / (2.0 * (gm * im + gt * it))
         kappa = larger(kappa + step, lowest)
         if abs(step) <= 1e-15 * kappa:
-            if bm > 0.0:
-                im = 1.0 / (kappa + am)
-            if bt > 0.0:
-                it = 1.0 / (kappa + at)
             break
+    im = 1.0 / (kappa + am) if bm > 0.0 else 0.0
+    it = 1.0 / (kappa + at) if bt > 0.0 else 0.0
     pm, pt = -bm * im, -bt * u2 * it
     return pm * u0, pm * u1, pt, kappa
 
@@ -598,7 +600,7 @@ def step_one(
     The batch steppers (``_make_stepper``) step robots two at a time; this one-robot form is the
     reference they are tested against bit for bit.
     """
-    implicit = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
+    implicit = _implicit_law(code)
     if drive == MOTOR:
         for k in range(3):
             drive_state[VOLTAGE + k] = command[k]
@@ -708,7 +710,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
         rows = active_rows(active)
         n_rows = rows.shape[0]
         bad = np.empty(n_rows, dtype=np.int64)
-        implicit = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
+        implicit = _implicit_law(code)
         period = h * update_every
         # consecutive rows two at a time, so that the processor overlaps their independent work
         # (the friction solve is a sequential sweep); an odd last row is paired with a copy of itself.
@@ -776,7 +778,7 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
             status, index = validate_batch(table, drive, state, command, active, drive_state)
             if status != OK:
                 return status, index
-        implicit = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT
+        implicit = _implicit_law(code)
         period = h * update_every
         for i in range(state.shape[0]):
             if not active[i]:
@@ -895,7 +897,7 @@ def slip_substep(kp, code, h, iterations, q, w, t1, t2, t3):  # pragma: no cover
         spin_bound * kp[Col.f1_scale_2],
         spin_bound * kp[Col.f1_scale_3],
     )
-    friction = code == IMPLICIT or code == IMPLICIT_ISO or code == IMPLICIT_LIMIT  # none: no friction anywhere
+    friction = _implicit_law(code)  # none: no friction anywhere
     a1 = a2 = a3 = 0.0  # traction impulses, N·s
     s1 = s2 = s3 = 0.0  # wheel friction impulses, N·m·s
     fx = fy = ft = 0.0  # body friction impulses

@@ -7,7 +7,7 @@ import numpy as np
 
 from omni3_gym.dynamics import forward_dynamics
 from omni3_gym.kinematics import world_jacobian
-from omni3_gym.params import RobotParams
+from omni3_gym.params import IMPLICIT_FRICTION, RobotParams
 from omni3_gym.simulator import POSE, VELOCITY, WHEEL_ANGLE, Simulator
 
 
@@ -80,7 +80,7 @@ def limit_surface_impulse_numpy(
 def step_numpy(sim: Simulator, state: np.ndarray, torque: np.ndarray) -> np.ndarray:
     """The step of ``Simulator.step`` in plain NumPy over a batch (N, 9); no validation."""
     params = sim.params
-    smooth = params if not params.friction.startswith("implicit") else params.replace(friction="none")
+    smooth = params if params.friction not in IMPLICIT_FRICTION else params.replace(friction="none")
     h = sim.substep
     s = state.copy()
 

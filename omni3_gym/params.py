@@ -55,6 +55,9 @@ FRICTION_MODELS: dict[str, int] = {
   eq. 2.13's.
 """
 
+IMPLICIT_FRICTION = ("implicit", "implicit_isotropic", "implicit_limit_surface")
+"""The friction models resolved at the velocity level (no smooth force of their own in the dynamics)."""
+
 
 def is_real_number(value: Any) -> bool:
     """A Python or NumPy integer or float, not a bool (which Python counts as an integer)."""

@@ -31,6 +31,7 @@ from omni3_gym.kinematics import wheel_speeds
 from omni3_gym.params import (
     CONTACT_MODELS,
     FRICTION_MODELS,
+    IMPLICIT_FRICTION,
     N_COLUMNS,
     Col,
     DCMotorParams,
@@ -62,7 +63,7 @@ DEFAULT_DT = 0.02
 DEFAULT_SUBSTEPS = 2
 DEFAULT_INTEGRATOR = "rk4"
 DEFAULT_FRICTION_ITERATIONS = 16
-_SLIP_FRICTION = ("none", "implicit", "implicit_isotropic", "implicit_limit_surface")
+_SLIP_FRICTION = ("none", *IMPLICIT_FRICTION)
 
 _STATE_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot", "psi1", "psi2", "psi3")
 

@@ -14,7 +14,7 @@ import pytest
 from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, kernels, make_state
 from omni3_gym import dynamics as dyn
 from omni3_gym.numpy_reference import implicit_friction_numpy, step_numpy
-from omni3_gym.params import ParameterSet, kernel_row
+from omni3_gym.params import IMPLICIT_FRICTION, ParameterSet, kernel_row
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -330,3 +330,8 @@ def test_limit_surface_resists_a_turn_in_proportion_to_it_while_the_body_slides(
     assert np.hypot(q[3], q[4]) == pytest.approx(f2, rel=1e-3)
     ellipse = (np.hypot(q[3], q[4]) / f2) ** 2 + (q[5] / f3) ** 2
     assert ellipse == pytest.approx(1.0, rel=1e-12)
+
+
+def test_the_kernels_implicit_laws_are_the_parameters():
+    implicit = [name for name, code in FRICTION_MODELS.items() if kernels._implicit_law(code)]
+    assert implicit == list(IMPLICIT_FRICTION)

@@ -1,13 +1,15 @@
 """First use of every environment id: its first ``gym.make(id).reset(); step()`` in a fresh process.
 
-Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3] [--functions N]
+Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3] [--functions N] [--cores 1|2|both]
        PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py ...   (another revision, for comparison)
 
 Cold: a subprocess with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), so every
 kernel the id uses compiles, as on a fresh install. Warm: the same with the cache that run left,
 the median of ``--warm-repeats`` runs. Each figure is the time from before ``gym.make`` to after the
-first ``step``; the import of the package is timed apart. Pinned to one core; the ids run one
-after the other. The machine's speed drifts by 20-40 % from minute to minute here, so each probe also
+first ``step``; the import of the package is timed apart. ``--cores 1`` pins the probes to one core,
+where no compile helper starts (``omni3_gym.compile_helper``); ``--cores 2`` leaves them both cores, so the
+helper compiles beside the probe; ``both`` (the default) gives the two, probe by probe, in alternation. The ids
+run one after the other. The machine's speed drifts by 20-40 % from minute to minute here, so each probe also
 times a fixed pure-Python loop (``common.REFERENCE_LOOP``, before and after) and the cold figure is given in
 those units too: compare revisions by that column, run alternately. ``--functions N`` also lists, per
 id, the N functions whose compilation took longest (each one's own time, without the functions it
@@ -67,44 +69,60 @@ print(json.dumps(result | {"functions": own.most_common()}))
 """.replace("REFERENCE_LOOP", common.REFERENCE_LOOP)
 
 
-def probe(env_id: str, cache_dir: str) -> dict:
+def probe(env_id: str, cache_dir: str, cores: set[int]) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMNI3_GYM_QUIET="1")
+    env.pop("OMNI3_GYM_COMPILE_HELPER", None)
     # run from the cache folder: with ``-c`` the working directory comes first on sys.path, and a checkout
     # there would shadow the one under test (``PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py``)
     out = subprocess.run(
-        [sys.executable, "-c", PROBE, env_id], env=env, capture_output=True, text=True, check=True, cwd=cache_dir
+        [sys.executable, "-c", PROBE, env_id],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=cache_dir,
+        preexec_fn=lambda: os.sched_setaffinity(0, cores),
     ).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
 def main() -> None:
-    common.pin_one_core()
     import omni3_gym
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
     parser.add_argument("--warm-repeats", type=int, default=3)
     parser.add_argument("--functions", type=int, default=0, help="list the N slowest functions to compile per id")
+    parser.add_argument("--cores", choices=("1", "2", "both"), default="both")
     args = parser.parse_args()
-    print(f"machine: {common.machine()}; one core")
-    print("| id | import, s | cold first step, s | cold, in reference loops | warm first step, s |")
-    print("|---|---:|---:|---:|---:|")
+    if args.warm_repeats < 1:
+        parser.error(f"--warm-repeats must be >= 1, got {args.warm_repeats}")
+    available = sorted(os.sched_getaffinity(0))
+    settings = {"1": [1], "2": [2], "both": [1, 2]}[args.cores]
+    if max(settings) > len(available):
+        parser.error(f"--cores {args.cores}: this process may run on {len(available)} core(s) only")
+    print(f"machine: {common.machine()}; cores given to the probe: {' and '.join(map(str, settings))}")
+    print("| id | cores | import, s | cold first step, s | cold, in reference loops | warm first step, s |")
+    print("|---|---:|---:|---:|---:|---:|")
     for env_id in args.ids:
-        with tempfile.TemporaryDirectory(prefix="omni3-numba-cache-") as cache_dir:
-            cold = probe(env_id, cache_dir)
-            warm = [probe(env_id, cache_dir) for _ in range(args.warm_repeats)]
-        print(
-            f"| {env_id} | {statistics.median(w['import'] for w in warm):.2f} | {cold['first_step']:.1f} "
-            f"| {cold['first_step'] / cold['reference']:.0f} "
-            f"| {statistics.median(w['first_step'] for w in warm):.2f} |",
-            flush=True,
-        )
-        if args.functions:
-            compiled = cold["functions"]
-            listed = ", ".join(
-                f"{name.removeprefix('omni3_gym.')} {seconds:.2f}" for name, seconds in compiled[: args.functions]
+        for count in settings:
+            cores = set(available[:count])
+            with tempfile.TemporaryDirectory(prefix="omni3-numba-cache-") as cache_dir:
+                cold = probe(env_id, cache_dir, cores)
+                warm = [probe(env_id, cache_dir, cores) for _ in range(args.warm_repeats)]
+            print(
+                f"| {env_id} | {count} | {statistics.median(w['import'] for w in warm):.2f} "
+                f"| {cold['first_step']:.1f} | {cold['first_step'] / cold['reference']:.0f} "
+                f"| {statistics.median(w['first_step'] for w in warm):.2f} |",
+                flush=True,
             )
-            print(f"|   compiled ({len(compiled)} functions, {sum(s for _, s in compiled):.1f} s): {listed} | | | | |")
+            if args.functions:
+                compiled = cold["functions"]
+                listed = ", ".join(
+                    f"{name.removeprefix('omni3_gym.')} {seconds:.2f}" for name, seconds in compiled[: args.functions]
+                )
+                total = sum(s for _, s in compiled)
+                print(f"|   compiled here ({len(compiled)} functions, {total:.1f} s): {listed} | | | | | |")
 
 
 if __name__ == "__main__":

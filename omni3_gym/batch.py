@@ -11,12 +11,12 @@ in when they reset.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from omni3_gym import kernels
+from omni3_gym import compile_helper, kernels
 from omni3_gym.drives import action_to_command, new_drive_state
 from omni3_gym.jit import compiled
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, delay_rows, new_ring
@@ -64,6 +64,8 @@ def info_kernel(
 
 
 _NO_RATES = np.zeros((0, 3))
+_CONSTRAIN, _MEASURE, _EVALUATE = "constrain", "measure", "evaluate"
+_OBSERVE = (_CONSTRAIN, _MEASURE, _EVALUATE)  # the parts of ``_observe_rows``, in order
 
 
 class RobotBatch:
@@ -154,6 +156,39 @@ class RobotBatch:
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
         self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
+        self._configuration = {
+            "simulator": simulator, "task": task, "parameters": self.parameters,
+            "randomize": self.randomization, "odometry": self.odometry,
+        }  # fmt: skip
+        compile_helper.offer(self)
+
+    def configuration(self) -> dict[str, Any]:
+        """The arguments that make this batch, but ``n``: what a compile helper makes its batch of one from."""
+        return dict(self._configuration)
+
+    def first_use_stages(self) -> list[Callable[[], object]]:
+        """The parts of a first reset and step that call kernels, each on this batch's own arrays, in the
+        reverse of the order a first reset and step reach them; their results are meaningless (the arrays
+        may hold no episode) and may be rejected.
+
+        A first reset runs the task's reset (not listed: it draws an episode), the constraint, the sensors and
+        the task's score; a first step then the wheel speeds, the info, the drive's commands and the physics.
+        A compile helper runs the stages in this order (``compile_helper``), so that it compiles what the main
+        process reaches last while the main process compiles from the first.
+        """
+        rows, mode = slice(0, self.n), self._stepping
+        zeros = np.zeros((self.n, 3))
+        return [
+            lambda: self.simulator.step_inplace(
+                self.state, self.command, self._all_rows, self.kernel_table, self.drive_state, lambda lo, hi: None
+            ),
+            lambda: self._apply_action(zeros, mode),
+            self.info_arrays,
+            self.update_wheel_speeds,
+            lambda: self._observe_rows(rows, mode, (_EVALUATE,)),
+            lambda: self._observe_rows(rows, mode, (_MEASURE,)),
+            lambda: self._observe_rows(rows, mode, (_CONSTRAIN,)),
+        ]
 
     @property
     def torque(self) -> np.ndarray:
@@ -178,6 +213,21 @@ class RobotBatch:
     def step(self, action: Any, active: np.ndarray | None = None) -> None:
         """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score."""
         a = self.as_actions(action)
+        if active is None:
+            mode = self._stepping
+        else:
+            mode = self.mode
+            mode[:] = np.where(active, STEP, SKIP)
+        self._apply_action(a, mode, active)
+        # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
+        self.simulator.step_inplace(
+            self.state, self.command, self._all_rows if active is None else active, self.kernel_table,
+            self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode),
+        )  # fmt: skip
+
+    def _apply_action(self, a: np.ndarray, mode: np.ndarray, active: np.ndarray | None = None) -> None:
+        """Clip the actions ``a`` (N, 3) into ``action``, count the step of the rows in ``active`` (default
+        all), and set ``command`` from the actions, or from those of the delay's ring."""
         scaling = self.drive.scaling
         bad = action_to_command(a, self.kernel_table, scaling, self.action, self.command)
         if bad >= 0:
@@ -185,22 +235,14 @@ class RobotBatch:
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
             raise ValueError(f"{where} (wheel {wheel + 1}) is not finite: {float(a[row, wheel])!r}")
         if active is None:
-            mode = self._stepping
             self.steps += 1
         else:
-            mode = self.mode
-            mode[:] = np.where(active, STEP, SKIP)
             self.steps[active] += 1
         if self.action_ring is not None:
             delay_rows(
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
             )
             action_to_command(self._delayed_action, self.kernel_table, scaling, self._scratch, self.command)
-        # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
-        self.simulator.step_inplace(
-            self.state, self.command, self._all_rows if active is None else active, self.kernel_table,
-            self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode),
-        )  # fmt: skip
 
     def _observe(self, mode: np.ndarray, timing: kernels.StageTiming) -> None:
         """Measure and score the rows ``mode`` names, in blocks of rows on the simulator's threads."""
@@ -208,29 +250,34 @@ class RobotBatch:
             self.n, self.simulator.num_threads, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), timing
         )
 
-    def _observe_rows(self, rows: slice, mode: np.ndarray) -> None:
+    def _observe_rows(self, rows: slice, mode: np.ndarray, parts: tuple[str, ...] = _OBSERVE) -> None:
         """Measure and score the block ``rows`` of the batch: every kernel works row by row, so a block is
-        the same computation on views of every array (a shared one-row table is passed whole)."""
+        the same computation on views of every array (a shared one-row table is passed whole). ``parts``
+        (of ``_OBSERVE``: the task's constraint, the sensors, the score) are all but in ``first_use_stages``."""
         table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
         state, mode_rows = self.state[rows], mode[rows]
         buffers = {key: value[rows] for key, value in self.buffers.items()}
-        self.task.constrain(state, buffers, mode_rows)
-        if self.sensing:
-            sense(
-                table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
-                self.sensor_state[rows], self.measured[rows], self._own_wheel_rates(rows), new_normals(),
-            )  # fmt: skip
-        if self.observation_ring is not None:
-            delay_rows(
-                self.measured[rows], self.observation_ring[rows], self.steps[rows], table, OBSERVATION_DELAY,
-                mode_rows, self.measurement[rows],
-            )  # fmt: skip
-        # with ideal sensing the measurement is the state itself, and the task must see the same object
-        measurement = state if self.measurement is self.state else self.measurement[rows]
-        obs: Any = (
-            {key: value[rows] for key, value in self.obs.items()} if isinstance(self.obs, dict) else self.obs[rows]
-        )
-        self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, self.metrics[rows])
+        if _CONSTRAIN in parts:
+            self.task.constrain(state, buffers, mode_rows)
+        if _MEASURE in parts:
+            if self.sensing:
+                sense(
+                    table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
+                    self.sensor_state[rows], self.measured[rows], self._own_wheel_rates(rows), new_normals(),
+                )  # fmt: skip
+            if self.observation_ring is not None:
+                delay_rows(
+                    self.measured[rows], self.observation_ring[rows], self.steps[rows], table, OBSERVATION_DELAY,
+                    mode_rows, self.measurement[rows],
+                )  # fmt: skip
+        if _EVALUATE in parts:
+            # with ideal sensing the measurement is the state itself, and the task must see the same object
+            measurement = state if self.measurement is self.state else self.measurement[rows]
+            obs: Any = (
+                {key: value[rows] for key, value in self.obs.items()} if isinstance(self.obs, dict) else self.obs[rows]
+            )
+            metrics = self.metrics[rows]
+            self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, metrics)
 
     def reset_rows(
         self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping[str, Any]

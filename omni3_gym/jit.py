@@ -12,7 +12,12 @@ non-finite results itself.
 
 The first step of a new configuration (task, drive, friction law, integrator) compiles its
 kernels, which takes seconds; later processes load them from numba's cache. While they compile,
-one line goes to stderr, once per process (``OMNI3_GYM_QUIET=1`` silences it).
+one line goes to stderr, once per process (``OMNI3_GYM_QUIET=1`` silences it), and a second process
+compiles the step's kernels meanwhile (``compile_helper``).
+
+Processes that share a cache folder compile each function once: a process that misses the cache takes
+that function's lock (a file beside numba's index) before compiling it and releases it once the result
+is saved, and one that misses meanwhile waits, then loads what the first saved (``SharedCompileCache``).
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ import hashlib
 import operator
 import os
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,6 +36,13 @@ import numba as nb
 from numba.core import caching, event, types
 from numba.core.typing import signature
 from numba.extending import intrinsic
+
+from omni3_gym import compile_helper
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no advisory locks; each process compiles on its own
+    fcntl = None  # type: ignore[assignment]
 
 
 @functools.cache
@@ -75,6 +89,11 @@ _LOCATORS = [
 _numba_name("CacheImpl")._locator_classes[:0] = _LOCATORS
 
 
+DISPATCHERS: list[Any] = []
+"""Every compiled function of the package, in the order they were made (``dispatcher.signatures`` lists
+the signatures each has compiled or loaded in this process)."""
+
+
 def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False, from_python: bool = True) -> Any:
     """numba's ``njit`` with the package's options.
 
@@ -84,7 +103,100 @@ def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False,
     """
     # the wrappers' switches are numba's target options, which its type hints leave out
     wrappers: dict[str, Any] = {"no_cfunc_wrapper": True, "no_cpython_wrapper": not from_python}
-    return nb.njit(cache=True, nogil=True, error_model="numpy", inline=inline, parallel=parallel, **wrappers)
+    decorate = nb.njit(cache=True, nogil=True, error_model="numpy", inline=inline, parallel=parallel, **wrappers)
+
+    def shared(function: Callable[..., Any]) -> Any:
+        dispatcher = decorate(function)
+        dispatcher._cache = SharedCompileCache(dispatcher.py_func)
+        DISPATCHERS.append(dispatcher)
+        return dispatcher
+
+    return shared
+
+
+LOCK_PATIENCE = 120.0
+"""s a process waits for a function another process is compiling, before it compiles the function itself
+(the other may be stopped: ``kill -STOP``, a debugger); no function compiles in more than a few seconds."""
+
+
+def _wait_for_lock(descriptor: int, patience: float) -> bool:
+    """Take the exclusive lock of the open file ``descriptor`` within ``patience`` s; whether it was taken."""
+    deadline = time.monotonic() + patience
+    while True:
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+
+
+class FunctionBusy(Exception):
+    """Raised in a compile helper for a function another process is compiling, when it is a stage's own call."""
+
+
+_locks_held = 0  # how many functions this process is compiling under their locks
+
+
+class SharedCompileCache(caching.FunctionCache):
+    """numba's on-disk cache of one function, with a lock that every process using the cache folder shares.
+
+    A process that misses the cache takes the function's lock before compiling and releases it when the
+    result is saved (or the compilation failed); one that misses while another holds it waits, then loads
+    the saved result. So a compile helper and the main process, or the workers of a ``SubprocVecEnv``
+    starting on a cold cache, compile each function once; and no two processes save signatures of one
+    function at once (numba rewrites the function's whole index on a save: two at once can lose an entry,
+    or give two signatures the same data file). Locks are ``flock``s, released by the system when their
+    process ends, so a killed process leaves none behind. No deadlock: a process holds the locks of the
+    functions it is compiling, a caller's and then its callees', and the call graph has no cycles.
+
+    A compile helper does not wait for a function it calls directly (``FunctionBusy``: it goes on to its next
+    stage); a callee it waits for, as its caller's compilation cannot be left halfway.
+    """
+
+    _held: int | None = None  # the descriptor of the lock file while this process compiles the function
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        global _locks_held
+        result = super().load_overload(sig, target_context)
+        if result is not None or fcntl is None or self._held is not None:
+            return result  # a hit; or no locks here; or this process compiles another signature of it already
+        try:
+            descriptor = os.open(self._cache_file._index_path + ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:  # a read-only cache folder: numba saves nothing there either
+            return None
+        patience = 0.0 if _locks_held == 0 and compile_helper.in_helper() else LOCK_PATIENCE
+        if not _wait_for_lock(descriptor, patience):
+            os.close(descriptor)
+            if patience == 0.0:
+                raise FunctionBusy(self._name)
+            sys.stderr.write(
+                f"omni3_gym: another process has compiled {self._name} for over {LOCK_PATIENCE:.0f} s (stopped?); "
+                "compiling it here too\n"
+            )
+            return None
+        result = super().load_overload(sig, target_context)  # which the other process may have saved meanwhile
+        if result is not None:
+            os.close(descriptor)  # closing the file releases its lock
+            return result
+        self._held = descriptor
+        _locks_held += 1
+        return None
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        try:
+            super().save_overload(sig, data)
+        finally:
+            self.release()
+
+    def release(self) -> None:
+        """Release the function's lock if this process holds it."""
+        global _locks_held
+        if self._held is not None:
+            descriptor, self._held = self._held, None
+            _locks_held -= 1
+            os.close(descriptor)
 
 
 compiled = jit()
@@ -95,16 +207,19 @@ inlined = jit(inline="always")
 
 
 class _CompileNotice(event.Listener):
-    """Writes one line to stderr when numba first compiles one of the package's functions."""
+    """When numba compiles one of the package's functions: one line to stderr (the first time in the process),
+    a compile helper started if there is none (``compile_helper``), and the function's lock released if
+    its compilation failed."""
 
     def __init__(self) -> None:
         self.shown = False
 
     def on_start(self, ev: Any) -> None:
-        if self.shown or os.environ.get("OMNI3_GYM_QUIET"):
-            return
         module = getattr(getattr(ev.data.get("dispatcher"), "py_func", None), "__module__", "") or ""
-        if module.startswith("omni3_gym"):
+        if not module.startswith("omni3_gym"):
+            return
+        compile_helper.on_compile()
+        if not self.shown and not os.environ.get("OMNI3_GYM_QUIET"):
             self.shown = True
             sys.stderr.write(
                 "omni3_gym: compiling the simulator's kernels for this configuration on first use "
@@ -113,7 +228,12 @@ class _CompileNotice(event.Listener):
             sys.stderr.flush()
 
     def on_end(self, ev: Any) -> None:
-        pass
+        # a successful compilation keeps its lock until numba has saved it (``SharedCompileCache.save_overload``);
+        # a failed one has added no overload (numba's own ``Event.is_failed`` says the opposite of its name)
+        dispatcher = ev.data.get("dispatcher")
+        cache = getattr(dispatcher, "_cache", None)
+        if isinstance(cache, SharedCompileCache) and tuple(ev.data.get("args", ())) not in dispatcher.overloads:
+            cache.release()
 
 
 NOTICE = _CompileNotice()

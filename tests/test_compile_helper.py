@@ -151,17 +151,22 @@ def test_the_helper_stages_compile_all_a_first_step_needs_but_the_task_reset(env
     assert any(name.startswith(task_module + ".") for name in result["staged"]), result["staged"]
 
 
+def rollout_digest() -> str:
+    """A hash of a short Omni3GoToPose-v0 rollout's observations and rewards."""
+    env = gym.make("Omni3GoToPose-v0")
+    obs, _ = env.reset(seed=3)
+    digest = hashlib.sha256(obs.tobytes())
+    for k in range(5):
+        obs, reward, *_ = env.step(np.array([0.5, -0.25, 0.125 * k]))
+        digest.update(obs.tobytes() + np.float64(reward).tobytes())
+    return digest.hexdigest()
+
+
 COLD = """
-import hashlib, json, sys, time
-import gymnasium as gym, numpy as np
+import json
 from omni3_gym import compile_helper
-env = gym.make("Omni3GoToPose-v0")
-obs, _ = env.reset(seed=3)
-digest = hashlib.sha256(obs.tobytes())
-for k in range(5):
-    obs, reward, *_ = env.step(np.array([0.5, -0.25, 0.125 * k]))
-    digest.update(obs.tobytes() + np.float64(reward).tobytes())
-print(json.dumps({"digest": digest.hexdigest(), "helper": compile_helper.helper_pid()}), flush=True)
+from tests.test_compile_helper import rollout_digest
+print(json.dumps({"digest": rollout_digest(), "helper": compile_helper.helper_pid()}), flush=True)
 """
 
 
@@ -173,13 +178,7 @@ def test_a_cold_first_use_with_a_helper_gives_the_same_bits_and_leaves_no_proces
     out, err = process.communicate(timeout=300)
     assert process.returncode == 0, err
     result = json.loads(out.strip().splitlines()[-1])
-    env = gym.make("Omni3GoToPose-v0")
-    obs, _ = env.reset(seed=3)
-    digest = hashlib.sha256(obs.tobytes())
-    for k in range(5):
-        obs, reward, *_ = env.step(np.array([0.5, -0.25, 0.125 * k]))
-        digest.update(obs.tobytes() + np.float64(reward).tobytes())
-    assert result["digest"] == digest.hexdigest()
+    assert result["digest"] == rollout_digest()
     assert isinstance(result["helper"], int)
     with pytest.raises(ProcessLookupError):
         os.kill(result["helper"], 0)

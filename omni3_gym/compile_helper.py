@@ -13,8 +13,9 @@ whichever process compiled it, so results do not depend on the helper.
 
 A helper starts when the process may run on two cores or more (its CPU affinity), or always with
 ``OMNI3_GYM_COMPILE_HELPER=1``, never with ``0``; never from a helper. A process runs one at a time and
-stops it when it exits. The helper prints nothing, and what it computes is thrown away (its arrays hold
-no episode).
+stops it at its exit (a process that ends by ``os._exit``, as multiprocessing's workers do, leaves its
+helper to finish its stages, seconds at most). The helper prints nothing, and what it computes is thrown
+away (its arrays hold no episode).
 """
 
 from __future__ import annotations

@@ -156,15 +156,14 @@ class RobotBatch:
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
         self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
-        self._configuration = {
-            "simulator": simulator, "task": task, "parameters": self.parameters,
-            "randomize": self.randomization, "odometry": self.odometry,
-        }  # fmt: skip
         compile_helper.offer(self)
 
     def configuration(self) -> dict[str, Any]:
         """The arguments that make this batch, but ``n``: what a compile helper makes its batch of one from."""
-        return dict(self._configuration)
+        return {
+            "simulator": self.simulator, "task": self.task, "parameters": self.parameters,
+            "randomize": self.randomization, "odometry": self.odometry,
+        }  # fmt: skip
 
     def first_use_stages(self) -> list[Callable[[], object]]:
         """The parts of a first reset and step that call kernels, each on this batch's own arrays, in the

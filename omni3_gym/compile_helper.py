@@ -68,14 +68,21 @@ def enabled() -> bool:
     return setting == "1" or (setting != "0" and cores_available() >= 2)
 
 
+def _own_helper() -> subprocess.Popen[bytes] | None:
+    """The last helper this process started (not one a parent started before forking it), or None."""
+    return _helper if _helper_owner == os.getpid() else None
+
+
 def helper_pid() -> int | None:
     """The process id of the last helper this process started, or None."""
-    return _helper.pid if _helper is not None and _helper_owner == os.getpid() else None
+    helper = _own_helper()
+    return helper.pid if helper is not None else None
 
 
 def running() -> bool:
     """Whether a helper this process started is still running."""
-    return _helper is not None and _helper_owner == os.getpid() and _helper.poll() is None
+    helper = _own_helper()
+    return helper is not None and helper.poll() is None
 
 
 def on_compile() -> None:
@@ -120,14 +127,15 @@ def _start(payload: bytes) -> None:
 @atexit.register
 def stop() -> None:
     """Stop the helper this process started, if it still runs (what it has saved stays in the cache)."""
-    if _helper is None or _helper_owner != os.getpid():
+    helper = _own_helper()
+    if helper is None:
         return
-    if _helper.poll() is None:
-        _helper.terminate()
+    if helper.poll() is None:
+        helper.terminate()
         try:
-            _helper.wait(timeout=5.0)
+            helper.wait(timeout=5.0)
         except subprocess.TimeoutExpired:  # pragma: no cover - a helper that ignores SIGTERM
-            _helper.kill()
+            helper.kill()
     if os.path.exists(_payload_path):  # a helper stopped before it read its configuration
         os.unlink(_payload_path)
 

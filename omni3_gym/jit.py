@@ -103,7 +103,8 @@ def jit(*, inline: Literal["never", "always"] = "never", parallel: bool = False,
     """
     # the wrappers' switches are numba's target options, which its type hints leave out
     wrappers: dict[str, Any] = {"no_cfunc_wrapper": True, "no_cpython_wrapper": not from_python}
-    decorate = nb.njit(cache=True, nogil=True, error_model="numpy", inline=inline, parallel=parallel, **wrappers)
+    # cached on disk, but through ``SharedCompileCache``: numba's ``cache=True`` would build a plain cache first
+    decorate = nb.njit(cache=False, nogil=True, error_model="numpy", inline=inline, parallel=parallel, **wrappers)
 
     def shared(function: Callable[..., Any]) -> Any:
         dispatcher = decorate(function)
@@ -157,13 +158,18 @@ class SharedCompileCache(caching.FunctionCache):
 
     _held: int | None = None  # the descriptor of the lock file while this process compiles the function
 
+    @property
+    def lock_path(self) -> str:
+        """The function's lock file, beside numba's index of it."""
+        return str(self._cache_file._index_path) + ".lock"
+
     def load_overload(self, sig: Any, target_context: Any) -> Any:
         global _locks_held
         result = super().load_overload(sig, target_context)
         if result is not None or fcntl is None or self._held is not None:
             return result  # a hit; or no locks here; or this process compiles another signature of it already
         try:
-            descriptor = os.open(self._cache_file._index_path + ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+            descriptor = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o666)
         except OSError:  # a read-only cache folder: numba saves nothing there either
             return None
         patience = 0.0 if _locks_held == 0 and compile_helper.in_helper() else LOCK_PATIENCE

@@ -37,7 +37,7 @@ import sys, numpy as np
 from omni3_gym import compile_helper, jit, kernels
 from omni3_gym.params import ParameterSet
 compile_helper._in_helper = sys.argv[-1] == "helper"
-print(kernels.wheel_rates_batch._cache._cache_file._index_path + ".lock", flush=True)
+print(kernels.wheel_rates_batch._cache.lock_path, flush=True)
 sys.stdin.readline()
 out = np.zeros((1, 3))
 try:
@@ -87,7 +87,7 @@ def test_a_failed_compilation_releases_its_lock():
     with pytest.raises(TypingError):
         kernels.wheel_rates_batch(np.zeros(3, dtype=np.int64), 1, "three")
     assert jit._locks_held == 0
-    lock_path = kernels.wheel_rates_batch._cache._cache_file._index_path + ".lock"
+    lock_path = kernels.wheel_rates_batch._cache.lock_path
     with open(lock_path, "a+") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # raises BlockingIOError if still held
 

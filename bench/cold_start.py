@@ -1,6 +1,7 @@
 """First use of every environment id: its first ``gym.make(id).reset(); step()`` in a fresh process.
 
 Usage: python bench/cold_start.py [--ids ID ...] [--warm-repeats 3] [--functions N] [--cores 1|2|both]
+       [--num-envs N]
        PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py ...   (another revision, for comparison)
 
 Cold: a subprocess with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), so every
@@ -11,9 +12,10 @@ where no compile helper starts (``omni3_gym.compile_helper``); ``--cores 2`` lea
 helper compiles beside the probe; ``both`` (the default) gives the two, probe by probe, in alternation. The ids
 run one after the other. The machine's speed drifts by 20-40 % from minute to minute here, so each probe also
 times a fixed pure-Python loop (``common.REFERENCE_LOOP``, before and after) and the cold figure is given in
-those units too: compare revisions by that column, run alternately. ``--functions N`` also lists, per
-id, the N functions whose compilation took longest (each one's own time, without the functions it
-compiled in turn), from numba's compile events.
+those units too: compare revisions by that column, run alternately. ``--num-envs N`` (N > 1) probes
+``gym.make_vec(id, N, vectorization_mode="vector_entry_point")`` instead, as a training run starts.
+``--functions N`` also lists, per id, the N functions whose compilation took longest (each one's own
+time, without the functions it compiled in turn), from numba's compile events.
 """
 
 from __future__ import annotations
@@ -58,7 +60,11 @@ start = time.perf_counter()
 import gymnasium as gym
 import omni3_gym
 imported, cpu = time.perf_counter(), time.process_time()
-env = gym.make(sys.argv[1])
+num_envs = int(sys.argv[2])
+if num_envs == 1:
+    env = gym.make(sys.argv[1])
+else:
+    env = gym.make_vec(sys.argv[1], num_envs=num_envs, vectorization_mode="vector_entry_point")
 env.reset(seed=0)
 env.step(env.action_space.sample())
 done = time.perf_counter()
@@ -69,13 +75,13 @@ print(json.dumps(result | {"functions": own.most_common()}))
 """.replace("REFERENCE_LOOP", common.REFERENCE_LOOP)
 
 
-def probe(env_id: str, cache_dir: str, cores: set[int]) -> dict:
+def probe(env_id: str, cache_dir: str, cores: set[int], num_envs: int = 1) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMNI3_GYM_QUIET="1")
     env.pop("OMNI3_GYM_COMPILE_HELPER", None)
     # run from the cache folder: with ``-c`` the working directory comes first on sys.path, and a checkout
     # there would shadow the one under test (``PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py``)
     out = subprocess.run(
-        [sys.executable, "-c", PROBE, env_id],
+        [sys.executable, "-c", PROBE, env_id, str(num_envs)],
         env=env,
         capture_output=True,
         text=True,
@@ -94,22 +100,26 @@ def main() -> None:
     parser.add_argument("--warm-repeats", type=int, default=3)
     parser.add_argument("--functions", type=int, default=0, help="list the N slowest functions to compile per id")
     parser.add_argument("--cores", choices=("1", "2", "both"), default="both")
+    parser.add_argument("--num-envs", type=int, default=1, help="above 1, probe the native vector env of N")
     args = parser.parse_args()
+    if args.num_envs < 1:
+        parser.error(f"--num-envs must be >= 1, got {args.num_envs}")
     if args.warm_repeats < 1:
         parser.error(f"--warm-repeats must be >= 1, got {args.warm_repeats}")
     available = sorted(os.sched_getaffinity(0))
     settings = {"1": [1], "2": [2], "both": [1, 2]}[args.cores]
     if max(settings) > len(available):
         parser.error(f"--cores {args.cores}: this process may run on {len(available)} core(s) only")
-    print(f"machine: {common.machine()}; cores given to the probe: {' and '.join(map(str, settings))}")
+    what = "gym.make" if args.num_envs == 1 else f"gym.make_vec, N = {args.num_envs}"
+    print(f"machine: {common.machine()}; {what}; cores given to the probe: {' and '.join(map(str, settings))}")
     print("| id | cores | import, s | cold first step, s | cold, in reference loops | warm first step, s |")
     print("|---|---:|---:|---:|---:|---:|")
     for env_id in args.ids:
         for count in settings:
             cores = set(available[:count])
             with tempfile.TemporaryDirectory(prefix="omni3-numba-cache-") as cache_dir:
-                cold = probe(env_id, cache_dir, cores)
-                warm = [probe(env_id, cache_dir, cores) for _ in range(args.warm_repeats)]
+                cold = probe(env_id, cache_dir, cores, args.num_envs)
+                warm = [probe(env_id, cache_dir, cores, args.num_envs) for _ in range(args.warm_repeats)]
             print(
                 f"| {env_id} | {count} | {statistics.median(w['import'] for w in warm):.2f} "
                 f"| {cold['first_step']:.1f} | {cold['first_step'] / cold['reference']:.0f} "

@@ -159,10 +159,12 @@ class RobotBatch:
         compile_helper.offer(self)
 
     def configuration(self) -> dict[str, Any]:
-        """The arguments that make this batch, but ``n``: what a compile helper makes its batch of one from."""
+        """The arguments of the smallest batch that compiles this one's kernels: what a compile helper makes its
+        batch from. ``n`` is 1 for a batch of one and 2 for more (two robots or more step with the paired
+        stepper, one alone with its own: ``kernels._batch_stepper``)."""
         return {
-            "simulator": self.simulator, "task": self.task, "parameters": self.parameters,
-            "randomize": self.randomization, "odometry": self.odometry,
+            "simulator": self.simulator, "task": self.task, "n": 1 if self.n == 1 else 2,
+            "parameters": self.parameters, "randomize": self.randomization, "odometry": self.odometry,
         }  # fmt: skip
 
     def first_use_stages(self) -> list[Callable[[], object]]:

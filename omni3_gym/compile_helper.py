@@ -3,12 +3,13 @@
 The first reset and step of a configuration compile some thirty functions one after the other (5-12 s on
 one core of this machine: ``bench/cold_start.py``). When a process that has made a batch
 (``batch.RobotBatch``) starts compiling the package's kernels, this module starts one helper process with
-a copy of that batch's configuration. The helper makes a batch of one robot and runs the parts of a first
-reset and step from the last (``RobotBatch.first_use_stages``: the physics, the drive's commands, the
-info, the task's score, the sensors), while the main process compiles from the first (the task's reset,
-the sensors, the score...). Each saves what it compiles in numba's cache, where the other finds it; the
-main process waits for a function the helper is compiling, and the helper passes over a stage whose
-function the main process is compiling (``jit.SharedCompileCache``). A compiled function is the same
+a copy of that batch's configuration. The helper makes a batch of one robot (two for a vector env's batch,
+whose physics steps robots in pairs) and runs the parts of a first reset and step from the last
+(``RobotBatch.first_use_stages``: the physics, the drive's commands, the info, the task's score, the
+sensors), while the main process compiles from the first (the task's reset, the sensors, the score...).
+Each saves what it compiles in numba's cache, where the other finds it; the main process waits for a
+function the helper is compiling, and the helper passes over a stage whose function the main process is
+compiling (``jit.SharedCompileCache``). A compiled function is the same
 whichever process compiled it, so results do not depend on the helper.
 
 A helper starts when the process may run on two cores or more (its CPU affinity), or always with
@@ -141,7 +142,7 @@ def stop() -> None:
 
 
 def main(path: str) -> None:
-    """The helper: make the pickled configuration's batch of one and run its first-use stages."""
+    """The helper: make the pickled configuration's batch (of one or two robots) and run its first-use stages."""
     global _in_helper
     _in_helper = True
     try:
@@ -151,7 +152,7 @@ def main(path: str) -> None:
         os.unlink(path)
     from omni3_gym.batch import RobotBatch
 
-    batch = RobotBatch(**configuration, n=1)
+    batch = RobotBatch(**configuration)
     for stage in batch.first_use_stages():
         try:
             stage()

@@ -119,10 +119,15 @@ from omni3_gym import jit
 def loaded():
     return {(f"{d.py_func.__module__}.{d.py_func.__qualname__}", str(s)) for d in jit.DISPATCHERS for s in d.signatures}
 
-env = gym.make(sys.argv[1])
+from omni3_gym.batch import RobotBatch
+from omni3_gym.vector import make_vector_env
+
+n = int(sys.argv[2])
+env = gym.make(sys.argv[1]) if n == 1 else make_vector_env(sys.argv[1], n)
 batch = env.unwrapped.batch
 known = loaded()
-for stage in batch.first_use_stages():
+helpers_batch = RobotBatch(**batch.configuration())  # what a compile helper makes
+for stage in helpers_batch.first_use_stages():
     stage()
 staged = loaded() - known
 batch.task.reset_row(np.random.default_rng(0), batch.buffers, 0, {})
@@ -135,18 +140,28 @@ print(json.dumps({"staged": sorted(n for n, _ in staged), "rest": sorted(n for n
 """
 
 
+STEPPERS = {
+    1: "omni3_gym.kernels._make_single_stepper.<locals>.stepper",
+    2: "omni3_gym.kernels._make_stepper.<locals>.stepper",
+}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", omni3_gym.ENV_IDS)
-def test_the_helper_stages_compile_all_a_first_step_needs_but_the_task_reset(env_id):
-    """In a fresh process: after the stages and the task's own reset, a first reset and two steps need no
-    function more; the stages reached the physics and the task's kernel (every stage runs without error)."""
+@pytest.mark.parametrize(
+    ("env_id", "n"),
+    [(env_id, 1) for env_id in omni3_gym.ENV_IDS] + [("Omni3GoToPose-v0", 3), ("Omni3NavigationGoalRealistic-v0", 5)],
+)
+def test_the_helper_stages_compile_all_a_first_step_needs_but_the_task_reset(env_id, n):
+    """In a fresh process: after the stages of the batch a helper makes from the env's configuration, and the
+    task's own reset, a first reset and two steps need no function more; the stages reached the physics
+    (the paired stepper for a vector env) and the task's kernel (every stage runs without error)."""
     environment = dict(os.environ, OMNI3_GYM_QUIET="1", OMNI3_GYM_COMPILE_HELPER="0")
     out = subprocess.run(
-        [sys.executable, "-c", COVERAGE, env_id], env=environment, capture_output=True, text=True, check=True
+        [sys.executable, "-c", COVERAGE, env_id, str(n)], env=environment, capture_output=True, text=True, check=True
     ).stdout
     result = json.loads(out.strip().splitlines()[-1])
     assert result["rest"] == []
-    assert "omni3_gym.kernels._make_single_stepper.<locals>.stepper" in result["staged"]
+    assert STEPPERS[min(n, 2)] in result["staged"]
     task_module = type(gym.make(env_id).unwrapped.task).__module__
     assert any(name.startswith(task_module + ".") for name in result["staged"]), result["staged"]
 

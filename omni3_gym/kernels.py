@@ -218,12 +218,12 @@ def _held(drive, drive_state, t1, t2, t3):  # pragma: no cover - compiled
 
 
 @helper
-def derivative(kp, code, drive, held, th, xd, yd, thd):  # pragma: no cover - compiled
-    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot, from one sin and cos.
+def derivative(kp, code, drive, held, s, c, xd, yd, thd):  # pragma: no cover - compiled
+    """Accelerations (eq. 2.15) and wheel speeds psi_dot (eq. 2.7) of one robot at the heading whose sine
+    and cosine are ``s`` and ``c``.
 
     A compiled call rather than inlined: the four RK4 stages share one copy, and LLVM inlines it
     where the friction law and drive are constants (inlining it in numba's IR costs compile time)."""
-    s, c = math.sin(th), math.cos(th)
     inv_r = kp[Col.inv_r]
     u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
     r1, r2, r3 = u1 * inv_r, u2 * inv_r, u3 * inv_r
@@ -263,15 +263,16 @@ def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover 
 
 
 @helper
-def _friction_rows(kp, th, h):  # pragma: no cover - compiled
-    """The six friction rows of one substep at heading ``th``, as the tuple ``_friction_sweep`` reads.
+def _friction_rows(kp, s, c, h):  # pragma: no cover - compiled
+    """The six friction rows of one substep at the heading of sine ``s`` and cosine ``c``, as the tuple
+    ``_friction_sweep`` reads.
 
     A compiled call rather than inlined: the paired stepper needs it twice, and one copy compiles 0.2 s
     faster at the same speed of the step (straight-line code, which LLVM inlines itself)."""
     L, x11, x33 = kp[Col.L], kp[Col.x11], kp[Col.x33]
     f1, f2, f3 = kp[Col.wheel_friction], kp[Col.f2], kp[Col.f3]
     inv_r, inv_x, inv_th = kp[Col.inv_r], kp[Col.inv_x11], kp[Col.inv_x33]
-    j11, j12, j21, j22, j31, j32 = jacobian_rows(math.sin(th), math.cos(th))
+    j11, j12, j21, j22, j31, j32 = jacobian_rows(s, c)
     # wheel rows D_k = J_k / r, and their images X^-1 D_k^T
     a11, a12, a21, a22, a31, a32 = j11 * inv_r, j12 * inv_r, j21 * inv_r, j22 * inv_r, j31 * inv_r, j32 * inv_r
     dz = -L * inv_r
@@ -384,8 +385,9 @@ def _friction_sweep(rows, code, l1, l2, l3, lx, ly, lt, v0, v1, v2):  # pragma: 
 
 
 @_inline
-def implicit_friction(kp, code, th, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
-    """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly).
+def implicit_friction(kp, code, s, c, xd, yd, thd, h, iterations):  # pragma: no cover - compiled
+    """Velocity after one substep's Coulomb friction impulses (eq. 2.13, resolved implicitly), at the heading
+    of sine ``s`` and cosine ``c``.
 
     Finds impulses ``lam_k`` in ``[-h f_k, h f_k]`` on the six friction rows
     (three wheel spins ``D_k = J_k / r``, then x, y, yaw) with
@@ -395,7 +397,7 @@ def implicit_friction(kp, code, th, xd, yd, thd, h, iterations):  # pragma: no c
     law's: under ``IMPLICIT_ISO`` the x and y rows form one disk of radius ``h f2``, under
     ``IMPLICIT_LIMIT`` the x, y and yaw rows one ellipsoid (``limit_surface_impulse``).
     """
-    rows = _friction_rows(kp, th, h)
+    rows = _friction_rows(kp, s, c, h)
     l1 = l2 = l3 = lx = ly = lt = 0.0
     v0, v1, v2 = xd, yd, thd
     for _ in range(iterations):
@@ -406,15 +408,16 @@ def implicit_friction(kp, code, th, xd, yd, thd, h, iterations):  # pragma: no c
 
 
 @_inline
-def implicit_friction_two(kp_a, kp_b, code, th_a, va, th_b, vb, h, iterations):  # pragma: no cover - compiled
-    """``implicit_friction`` of two robots (velocities ``va``, ``vb`` as 3-tuples), bit for bit.
+def implicit_friction_two(kp_a, kp_b, code, sc_a, va, sc_b, vb, h, iterations):  # pragma: no cover - compiled
+    """``implicit_friction`` of two robots (headings' (sin, cos) ``sc_a``, ``sc_b`` and velocities ``va``, ``vb``
+    as tuples), bit for bit.
 
     The two solves share one loop so that the processor overlaps their dependency chains.
     A sweep that changes nothing is a fixed point, so sweeping a converged robot on
     while the other finishes leaves its result exactly as it was.
     """
-    rows_a = _friction_rows(kp_a, th_a, h)
-    rows_b = _friction_rows(kp_b, th_b, h)
+    rows_a = _friction_rows(kp_a, sc_a[0], sc_a[1], h)
+    rows_b = _friction_rows(kp_b, sc_b[0], sc_b[1], h)
     a1 = a2 = a3 = ax = ay = at = 0.0
     b1 = b2 = b3 = bx = by = bt = 0.0
     u0, u1, u2 = va
@@ -430,31 +433,37 @@ def implicit_friction_two(kp_a, kp_b, code, th_a, va, th_b, vb, h, iterations): 
 @helper
 def wheel_rates(kp, th, xd, yd, thd):  # pragma: no cover - compiled
     """Wheel speeds psi_dot (rad/s) of one robot, eq. 2.7."""
+    return wheel_rates_at(kp, math.sin(th), math.cos(th), xd, yd, thd)
+
+
+@helper
+def wheel_rates_at(kp, s, c, xd, yd, thd):  # pragma: no cover - compiled
+    """``wheel_rates`` at the heading of sine ``s`` and cosine ``c``."""
     inv_r = kp[Col.inv_r]
-    u1, u2, u3 = rim_speeds(math.sin(th), math.cos(th), kp[Col.L], xd, yd, thd)
+    u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
     return u1 * inv_r, u2 * inv_r, u3 * inv_r
 
 
 @_inline
-def _rk4_smooth(kp, code, drive, held, h, q):  # pragma: no cover - compiled
-    """RK4 over one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3), the drive's ``held``
-    inputs (``_held``) turned into torques at every stage."""
+def _rk4_smooth(kp, code, drive, held, h, q, s, c):  # pragma: no cover - compiled
+    """RK4 over one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3), whose heading has sine ``s``
+    and cosine ``c``, the drive's ``held`` inputs (``_held``) turned into torques at every stage."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     # stage 1
-    a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, held, th, xd, yd, thd)
+    a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, held, s, c, xd, yd, thd)
     # stage 2
     hh = 0.5 * h
     th2 = th + hh * thd
     xd2, yd2, thd2 = xd + hh * a1x, yd + hh * a1y, thd + hh * a1t
-    a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, held, th2, xd2, yd2, thd2)
+    a2x, a2y, a2t, w2a, w2b, w2c = derivative(kp, code, drive, held, math.sin(th2), math.cos(th2), xd2, yd2, thd2)
     # stage 3
     th3 = th + hh * thd2
     xd3, yd3, thd3 = xd + hh * a2x, yd + hh * a2y, thd + hh * a2t
-    a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, held, th3, xd3, yd3, thd3)
+    a3x, a3y, a3t, w3a, w3b, w3c = derivative(kp, code, drive, held, math.sin(th3), math.cos(th3), xd3, yd3, thd3)
     # stage 4
     th4 = th + h * thd3
     xd4, yd4, thd4 = xd + h * a3x, yd + h * a3y, thd + h * a3t
-    a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, held, th4, xd4, yd4, thd4)
+    a4x, a4y, a4t, w4a, w4b, w4c = derivative(kp, code, drive, held, math.sin(th4), math.cos(th4), xd4, yd4, thd4)
     h6 = h / 6.0
     return (
         x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
@@ -470,11 +479,10 @@ def _rk4_smooth(kp, code, drive, held, h, q):  # pragma: no cover - compiled
 
 
 @_inline
-def _euler_smooth(kp, code, drive, held, h, q):  # pragma: no cover - compiled
-    """Semi-implicit Euler's smooth part: the velocity only (the pose follows from the velocity after
-    friction, in ``_finish_substep``)."""
+def _euler_smooth(kp, code, drive, held, h, q, s, c):  # pragma: no cover - compiled
+    """Semi-implicit Euler's smooth part of ``q``, whose heading has sine ``s`` and cosine ``c``: the velocity
+    only (the pose follows from the velocity after friction, in ``_finish_substep``)."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
-    s, c = math.sin(th), math.cos(th)
     t1, t2, t3 = held[0], held[1], held[2]  # the torques of the ideal drive
     if drive != IDEAL:
         inv_r = kp[Col.inv_r]
@@ -488,37 +496,42 @@ def _euler_smooth(kp, code, drive, held, h, q):  # pragma: no cover - compiled
 def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):  # pragma: no cover - compiled
     """The smooth part of one substep of ``q`` by ``integrator``; (t1, t2, t3) are the wheels' commands."""
     held = _held(drive, drive_state, t1, t2, t3)
+    s, c = math.sin(q[2]), math.cos(q[2])
     if integrator == RK4:
-        return _rk4_smooth(kp, code, drive, held, h, q)
-    return _euler_smooth(kp, code, drive, held, h, q)
+        return _rk4_smooth(kp, code, drive, held, h, q, s, c)
+    return _euler_smooth(kp, code, drive, held, h, q, s, c)
 
 
 @_inline
 def _finish_substep(kp, integrator, implicit, h, q, v):  # pragma: no cover - compiled
-    """The substep's state from the smooth part ``q`` and the velocity ``v`` after friction."""
+    """The substep's state from the smooth part ``q`` and the velocity ``v`` after friction, and the sine and
+    cosine of its heading (which the next substep starts from: one sine and cosine less for each)."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     nxd, nyd, nthd = v
     if integrator == RK4:
         if not implicit:
-            return q
+            return q, math.sin(th), math.cos(th)
         # the impulse is a constant force over the substep: it moves the pose by h dv / 2
         hh = 0.5 * h
         dxd, dyd, dthd = nxd - xd, nyd - yd, nthd - thd
         th += hh * dthd
-        e1, e2, e3 = wheel_rates(kp, th, dxd, dyd, dthd)
-        return x + hh * dxd, y + hh * dyd, th, nxd, nyd, nthd, p1 + hh * e1, p2 + hh * e2, p3 + hh * e3
+        s, c = math.sin(th), math.cos(th)
+        e1, e2, e3 = wheel_rates_at(kp, s, c, dxd, dyd, dthd)
+        return (x + hh * dxd, y + hh * dyd, th, nxd, nyd, nthd, p1 + hh * e1, p2 + hh * e2, p3 + hh * e3), s, c
     th += h * nthd
-    e1, e2, e3 = wheel_rates(kp, th, nxd, nyd, nthd)
-    return x + h * nxd, y + h * nyd, th, nxd, nyd, nthd, p1 + h * e1, p2 + h * e2, p3 + h * e3
+    s, c = math.sin(th), math.cos(th)
+    e1, e2, e3 = wheel_rates_at(kp, s, c, nxd, nyd, nthd)
+    return (x + h * nxd, y + h * nyd, th, nxd, nyd, nthd, p1 + h * e1, p2 + h * e2, p3 + h * e3), s, c
 
 
 @_inline
-def _drive_update(row, drive, h, period, substep, q, command, drive_state):  # pragma: no cover - compiled
-    """``_drive_update_at`` at the wheel speeds of the rigid contact, eq. 2.7 from ``q``."""
+def _drive_update(row, drive, h, period, substep, q, s, c, command, drive_state):  # pragma: no cover - compiled
+    """``_drive_update_at`` at the wheel speeds of the rigid contact, eq. 2.7 from ``q``, whose heading has
+    sine ``s`` and cosine ``c``."""
     if drive == IDEAL:
         return
     x, y, th, xd, yd, thd, p1, p2, p3 = q
-    _drive_update_at(row, drive, h, period, substep, wheel_rates(row, th, xd, yd, thd), command, drive_state)
+    _drive_update_at(row, drive, h, period, substep, wheel_rates_at(row, s, c, xd, yd, thd), command, drive_state)
 
 
 @_inline
@@ -597,8 +610,9 @@ def step_one(
     voltages in V (MOTOR) or wheel-speed setpoints in rad/s (VELOCITY, the PI loop running every
     ``update_every`` substeps); ``drive_state`` (DRIVE_STATE_SIZE,) is advanced alongside.
 
-    The batch steppers (``_make_stepper``) step robots two at a time; this one-robot form is the
-    reference they are tested against bit for bit.
+    The batch steppers (``_make_stepper``) step robots two at a time and compute each heading's sine and
+    cosine once; this one-robot form, which computes them at every use, is the reference they are tested
+    against bit for bit.
     """
     implicit = _implicit_law(code)
     if drive == MOTOR:
@@ -607,12 +621,13 @@ def step_one(
     q = _load(state)
     period = h * update_every
     for k in range(substeps):
-        _drive_update(kp, drive, h, period, k % update_every, q, command, drive_state)
+        # each sine and cosine computed where it is used: the batch steppers carry them from one use to the next
+        _drive_update(kp, drive, h, period, k % update_every, q, math.sin(q[2]), math.cos(q[2]), command, drive_state)
         q = _smooth_substep(kp, code, integrator, drive, drive_state, h, q, command[0], command[1], command[2])
         v = (q[3], q[4], q[5])
         if implicit:
-            v = implicit_friction(kp, code, q[2], q[3], q[4], q[5], h, iterations)
-        q = _finish_substep(kp, integrator, implicit, h, q, v)
+            v = implicit_friction(kp, code, math.sin(q[2]), math.cos(q[2]), q[3], q[4], q[5], h, iterations)
+        q = _finish_substep(kp, integrator, implicit, h, q, v)[0]
     _store(state, q)
 
 
@@ -730,27 +745,31 @@ def _make_stepper(code: int, integrator: int, drive: int):
                     drive_a[VOLTAGE + k] = command_a[k]
                     drive_b[VOLTAGE + k] = command_b[k]
             qa, qb = _load_row(state, a), _load_row(state, b)
+            # each heading's sine and cosine, computed once for the drive, the smooth part and the friction
+            sa, ca, sb, cb = math.sin(qa[2]), math.cos(qa[2]), math.sin(qb[2]), math.cos(qb[2])
             for k in range(substeps):
                 tick = k % update_every
                 if drive != IDEAL:
                     # written out per robot: a loop over the pair choosing each robot's row views counted a
                     # reference up and down for every choice
-                    _drive_update(kp_a, drive, h, period, tick, qa, command_a, drive_a)
-                    _drive_update(kp_b, drive, h, period, tick, qb, command_b, drive_b)
+                    _drive_update(kp_a, drive, h, period, tick, qa, sa, ca, command_a, drive_a)
+                    _drive_update(kp_b, drive, h, period, tick, qb, sb, cb, command_b, drive_b)
                 held_a = _held(drive, drive_a, command_a[0], command_a[1], command_a[2])
                 held_b = _held(drive, drive_b, command_b[0], command_b[1], command_b[2])
                 # a branch on a constant: numba drops the other before inlining, so it costs no compile time
                 if integrator == RK4:
-                    qa = _rk4_smooth(kp_a, code, drive, held_a, h, qa)
-                    qb = _rk4_smooth(kp_b, code, drive, held_b, h, qb)
-                else:
-                    qa = _euler_smooth(kp_a, code, drive, held_a, h, qa)
-                    qb = _euler_smooth(kp_b, code, drive, held_b, h, qb)
+                    qa = _rk4_smooth(kp_a, code, drive, held_a, h, qa, sa, ca)
+                    qb = _rk4_smooth(kp_b, code, drive, held_b, h, qb, sb, cb)
+                    if implicit:  # the friction acts at the heading the smooth part reached
+                        sa, ca, sb, cb = math.sin(qa[2]), math.cos(qa[2]), math.sin(qb[2]), math.cos(qb[2])
+                else:  # whose smooth part leaves the heading as it was
+                    qa = _euler_smooth(kp_a, code, drive, held_a, h, qa, sa, ca)
+                    qb = _euler_smooth(kp_b, code, drive, held_b, h, qb, sb, cb)
                 va, vb = (qa[3], qa[4], qa[5]), (qb[3], qb[4], qb[5])
                 if implicit:
-                    va, vb = implicit_friction_two(kp_a, kp_b, code, qa[2], va, qb[2], vb, h, iterations)
-                qa = _finish_substep(kp_a, integrator, implicit, h, qa, va)
-                qb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
+                    va, vb = implicit_friction_two(kp_a, kp_b, code, (sa, ca), va, (sb, cb), vb, h, iterations)
+                qa, sa, ca = _finish_substep(kp_a, integrator, implicit, h, qa, va)
+                qb, sb, cb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
             _store_row(state, a, qa)
             bad[2 * p] = _first_nonfinite(qa)
             if b != a:
@@ -788,17 +807,20 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
                 for k in range(3):
                     ds[VOLTAGE + k] = cmd[k]
             q = _load(state[i])
+            s, c = math.sin(q[2]), math.cos(q[2])  # carried as in the paired stepper
             for k in range(substeps):
-                _drive_update(kp, drive, h, period, k % update_every, q, cmd, ds)
+                _drive_update(kp, drive, h, period, k % update_every, q, s, c, cmd, ds)
                 held = _held(drive, ds, cmd[0], cmd[1], cmd[2])
                 if integrator == RK4:
-                    q = _rk4_smooth(kp, code, drive, held, h, q)
+                    q = _rk4_smooth(kp, code, drive, held, h, q, s, c)
+                    if implicit:
+                        s, c = math.sin(q[2]), math.cos(q[2])
                 else:
-                    q = _euler_smooth(kp, code, drive, held, h, q)
+                    q = _euler_smooth(kp, code, drive, held, h, q, s, c)
                 v = (q[3], q[4], q[5])
                 if implicit:
-                    v = implicit_friction(kp, code, q[2], q[3], q[4], q[5], h, iterations)
-                q = _finish_substep(kp, integrator, implicit, h, q, v)
+                    v = implicit_friction(kp, code, s, c, q[3], q[4], q[5], h, iterations)
+                q, s, c = _finish_substep(kp, integrator, implicit, h, q, v)
             _store(state[i], q)
             j = _first_nonfinite(state[i])
             if j >= 0:

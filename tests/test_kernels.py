@@ -1,5 +1,6 @@
 """The compiled fast path against the NumPy reference."""
 
+import math
 import os
 import subprocess
 import sys
@@ -53,7 +54,7 @@ def test_implicit_friction_solves_the_coulomb_conditions(law):
     v_out = implicit_friction_numpy(p, theta, v_in, h, 200)
     compiled = np.array(
         [
-            kernels.implicit_friction(kernel_row(p), p.friction_code, t, *v, h, 200)
+            kernels.implicit_friction(kernel_row(p), p.friction_code, math.sin(t), math.cos(t), *v, h, 200)
             for t, v in zip(theta, v_in, strict=True)
         ]
     )

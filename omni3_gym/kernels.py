@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import math
 import os
-import statistics
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
@@ -1090,46 +1089,48 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_pools)
 
 
-SPLIT_MIN_HANDOVERS = 10.0
-"""A stage is split into blocks only once it takes longer on one thread than this many hand-overs to a
-worker and back (``handover_seconds``). On the 2-CPU VM of the README a hand-over takes 0.15-0.3 ms, and
-splitting the cheap stages (the info, 0.25 ms at 4,096 rows; go-to-pose's observation, 0.75 ms) made them
-2-3x slower; 0 splits every stage that has ``PARALLEL_MIN_ROWS`` rows per thread."""
+ALWAYS_SPLIT = False
+"""True splits every stage that has ``PARALLEL_MIN_ROWS`` rows per thread, however cheap (the tests' way to
+check that a split changes no result); False lets each stage's ``StageTiming`` choose."""
 
-TIMED_RUNS = 3
-"""Runs of a stage timed on one thread before deciding (their fastest counts: the first may compile)."""
+TIMED_RUNS = 5
+"""Runs of a stage timed each way, on one thread and split, in turns, before choosing (the fastest of each
+counts: the first run may compile a kernel, the first split one start the pool's threads, and the turns
+put both ways in the same phases of the machine's drift)."""
+
+RETIME_EVERY = 500
+"""Runs of a stage after which it is timed both ways again: the machine's speed drifts, and with it the way
+that is faster."""
 
 
 @dataclass
 class StageTiming:
-    """How long one stage of a batch (its physics step, its observation, its info) takes on one thread,
-    for ``in_row_blocks`` to decide whether splitting it pays. Owned by whoever runs the stage."""
+    """Whether one stage of a batch (its physics step, the observation of its resets, its info) runs faster
+    on one thread or split into blocks of rows (``in_row_blocks``), found by timing it: ``TIMED_RUNS`` runs each
+    way, in turns (one thread first), then the faster way, until ``RETIME_EVERY`` runs later it is timed again.
+    Handing a block to a worker and back costs 0.06-0.3 ms on the README's VM, and the two CPUs slow each
+    other by a varying amount, so no fixed threshold on the one-thread time chose well: splitting a cheap stage
+    (the info, 0.25 ms at 4,096 rows) made it 2-3x slower, while a ten-hand-over threshold kept a 2-3 ms physics
+    step on one thread in the VM's slower phases. Owned by whoever runs the stage."""
 
-    runs: int = 0
-    fastest: float = math.inf
+    runs: int = 0  # since the timing last began
+    whole: float = math.inf  # s, the fastest timed run on one thread
+    split: float = math.inf  # s, the fastest timed run in blocks
 
-    def worth_splitting(self, threads: int) -> bool:
-        if SPLIT_MIN_HANDOVERS <= 0.0:
-            return True
-        return self.runs >= TIMED_RUNS and self.fastest > SPLIT_MIN_HANDOVERS * handover_seconds(threads)
+    def begin_run(self) -> tuple[bool, bool]:
+        """``(split, timed)`` for the next run of the stage, which this counts."""
+        if self.runs >= 2 * TIMED_RUNS + RETIME_EVERY:
+            self.runs, self.whole, self.split = 0, math.inf, math.inf
+        run, self.runs = self.runs, self.runs + 1
+        if run < 2 * TIMED_RUNS:
+            return run % 2 == 1, True
+        return self.split < self.whole, False
 
-
-_HANDOVERS: dict[int, float] = {}
-
-
-def handover_seconds(threads: int) -> float:
-    """The median time (s) to hand a no-op to a worker of the pool of ``threads - 1`` and have it back,
-    measured once per process and pool."""
-    if threads not in _HANDOVERS:
-        pool = thread_pool(threads - 1)
-        pool.submit(int).result()  # the workers exist
-        samples = []
-        for _ in range(15):
-            begun = time.perf_counter()
-            pool.submit(int).result()
-            samples.append(time.perf_counter() - begun)
-        _HANDOVERS[threads] = statistics.median(samples)
-    return _HANDOVERS[threads]
+    def record(self, split: bool, seconds: float) -> None:
+        if split:
+            self.split = min(self.split, seconds)
+        else:
+            self.whole = min(self.whole, seconds)
 
 
 def in_row_blocks(
@@ -1137,7 +1138,7 @@ def in_row_blocks(
 ) -> list[tuple[int, T]]:
     """``work(lo, hi)`` on contiguous blocks of ``n`` rows, one per thread of ``threads``, as
     ``[(lo, result)]``; a single block on this thread where fewer than ``PARALLEL_MIN_ROWS`` rows
-    would fall to each, or while ``timing`` says the stage is too cheap to split (``StageTiming``).
+    would fall to each, or where ``timing`` has found one thread faster for the stage (``StageTiming``).
     The compiled kernels release the GIL, so the blocks run at once. The result does not depend on
     the split: every row is computed alike in any block.
 
@@ -1145,12 +1146,18 @@ def in_row_blocks(
     others: one hand-over fewer per call."""
     if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
         return [(0, work(0, n))]
-    if timing is not None and not timing.worth_splitting(threads):
-        begun = time.perf_counter()
-        result = work(0, n)
-        timing.runs += 1
-        timing.fastest = min(timing.fastest, time.perf_counter() - begun)
-        return [(0, result)]
+    if timing is None or ALWAYS_SPLIT:
+        return _in_blocks(n, threads, work)
+    split, timed = timing.begin_run()
+    begun = time.perf_counter()
+    results = _in_blocks(n, threads, work) if split else [(0, work(0, n))]
+    if timed:
+        timing.record(split, time.perf_counter() - begun)
+    return results
+
+
+def _in_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[tuple[int, T]]:
+    """``work`` on ``threads`` contiguous blocks of the ``n`` rows at once, the first on this thread."""
     bounds = [int(b) for b in np.linspace(0, n, threads + 1)]
     pool = thread_pool(threads - 1)
     futures = [pool.submit(work, lo, hi) for lo, hi in zip(bounds[1:-1], bounds[2:], strict=True)]

@@ -150,7 +150,7 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
 
 @pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
 def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
-    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)  # split however cheap the step
+    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)  # split however cheap the step
     rng = np.random.default_rng(5)
     n = 301  # odd, and above the size where the threads start: blocks of 150 and 151 rows
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
@@ -172,7 +172,7 @@ def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
 def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_failed_one(threads, monkeypatch):
     """``Simulator.step_inplace(after_block=)``: every row is handed to ``after_block`` once, already
     stepped, on the thread that stepped it; a block with a non-finite result is not, and the step raises."""
-    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)
+    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
     n = 300
     rng = np.random.default_rng(2)
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
@@ -202,7 +202,7 @@ FORKED = """
 import os, sys
 import numpy as np, gymnasium as gym
 from omni3_gym import kernels
-kernels.SPLIT_MIN_HANDOVERS = 0.0  # split every stage: the pool's workers exist before the fork
+kernels.ALWAYS_SPLIT = True  # split every stage: the pool's workers exist before the fork
 envs = gym.make_vec("Omni3GoToPose-v0", num_envs=300, vectorization_mode="vector_entry_point", num_threads=2)
 envs.reset(seed=0)
 action = np.full((300, 3), 0.5, dtype=np.float32)
@@ -239,35 +239,49 @@ def test_a_forked_child_steps_on_two_threads_as_its_parent():
     assert done.stdout.strip().splitlines()[-1] == "same"
 
 
-def test_a_stage_is_split_only_once_it_takes_longer_than_the_handovers_it_costs(monkeypatch):
-    """``in_row_blocks`` keeps a stage on the calling thread for its first ``TIMED_RUNS`` runs and then for
-    as long as the fastest of them was cheaper than ``SPLIT_MIN_HANDOVERS`` hand-overs to a worker."""
+def test_a_stage_runs_the_way_its_timed_runs_found_faster(monkeypatch):
+    """``in_row_blocks`` with a ``StageTiming``: ``TIMED_RUNS`` runs on the calling thread and as many split, in
+    turns, then the faster way; after ``RETIME_EVERY`` more runs it times both ways again."""
     calls: list[tuple[int, int]] = []
+    lock = threading.Lock()
 
-    def work(lo: int, hi: int) -> int:
+    def parallel(lo: int, hi: int) -> int:  # sleeps without the GIL: two blocks take half as long as one
         calls.append((lo, hi))
+        time.sleep(0.02 * (hi - lo) / 200)
         return hi - lo
 
-    monkeypatch.setattr(kernels, "_HANDOVERS", {2: 1e-3})  # a hand-over of 1 ms
-    cheap = kernels.StageTiming()
-    for _ in range(5):
-        assert kernels.in_row_blocks(200, 2, work, cheap) == [(0, 200)]
-    assert cheap.runs == 5 and cheap.fastest < 10e-3
-    costly = kernels.StageTiming()
+    def serial(lo: int, hi: int) -> int:  # a fixed cost a call, one call at a time: two blocks take twice as long
+        calls.append((lo, hi))
+        with lock:
+            time.sleep(0.01)
+        return hi - lo
+
+    timed = [[(0, 200)], [(0, 100), (100, 200)]] * kernels.TIMED_RUNS  # each run's blocks
+    for work, chosen in ((parallel, [(0, 100), (100, 200)]), (serial, [(0, 200)])):
+        timing = kernels.StageTiming()
+        calls.clear()
+        runs = []
+        for _ in range(2 * kernels.TIMED_RUNS):
+            calls.clear()
+            assert sum(size for _, size in kernels.in_row_blocks(200, 2, work, timing)) == 200
+            runs.append(sorted(calls))
+        assert runs == timed
+        assert timing.whole >= 0.01 and timing.split >= 0.01
+        calls.clear()
+        kernels.in_row_blocks(200, 2, work, timing)
+        assert sorted(calls) == chosen
+    assert timing.split > timing.whole  # the serial work's
+    # timed again after RETIME_EVERY runs: the first of them on one thread
+    monkeypatch.setattr(kernels, "RETIME_EVERY", 3)
+    timing = kernels.StageTiming(runs=2 * kernels.TIMED_RUNS + 3, whole=1.0, split=0.5)
     calls.clear()
-    for _ in range(kernels.TIMED_RUNS):
-        kernels.in_row_blocks(200, 2, lambda lo, hi: (time.sleep(0.012), work(lo, hi))[1], costly)
-    assert calls == [(0, 200)] * kernels.TIMED_RUNS and costly.fastest >= 0.012
-    calls.clear()
-    assert kernels.in_row_blocks(200, 2, work, costly) == [(0, 100), (100, 100)]
-    assert sorted(calls) == [(0, 100), (100, 200)]
-    # without a timing, or with SPLIT_MIN_HANDOVERS = 0, every call with enough rows splits
-    assert len(kernels.in_row_blocks(200, 2, work)) == 2
-    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)
-    assert len(kernels.in_row_blocks(200, 2, work, kernels.StageTiming())) == 2
-    # the hand-over is measured for real when first needed
-    monkeypatch.setattr(kernels, "_HANDOVERS", {})
-    assert 0.0 < kernels.handover_seconds(2) < 0.1
+    kernels.in_row_blocks(200, 2, parallel, timing)
+    assert calls == [(0, 200)] and timing.runs == 1 and timing.split == math.inf
+    # without a timing, or with ALWAYS_SPLIT, every call with enough rows splits; too few rows never do
+    assert len(kernels.in_row_blocks(200, 2, parallel)) == 2
+    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
+    assert len(kernels.in_row_blocks(200, 2, serial, kernels.StageTiming())) == 2
+    assert len(kernels.in_row_blocks(2 * kernels.PARALLEL_MIN_ROWS - 1, 2, parallel)) == 1
 
 
 @nb.njit

@@ -137,8 +137,8 @@ def test_goal_vector_env_compute_reward_is_batched():
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_two_threads_give_the_vector_env_of_one_bit_for_bit(env_id, monkeypatch):
     # the physics, the sensors and the task's scoring run in blocks of rows on two threads: every stage is
-    # split, however cheap (``kernels.SPLIT_MIN_HANDOVERS``)
-    monkeypatch.setattr(kernels, "SPLIT_MIN_HANDOVERS", 0.0)
+    # split, however cheap (``kernels.ALWAYS_SPLIT``)
+    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
     rng = np.random.default_rng(1)
     actions = rng.uniform(-1, 1, size=(120, 301, 3)).astype(np.float32)
     runs = []

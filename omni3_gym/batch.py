@@ -125,6 +125,7 @@ class RobotBatch:
         self.steps = np.zeros(n, dtype=np.int64)
         self.wheel_speed = np.zeros((n, 3))
         self.mode = np.full(n, STEP, dtype=np.int8)
+        self._reset_mode = np.full(n, SKIP, dtype=np.int8)  # its own: a reset may run beside a step
         self._stepping = np.full(n, STEP, dtype=np.int8)
         self._all_rows = np.ones(n, dtype=bool)
         # latency: ring buffers only where some robot can be delayed
@@ -280,6 +281,21 @@ class RobotBatch:
             metrics = self.metrics[rows]
             self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, metrics)
 
+    def step_and_reset(
+        self, action: Any, active: np.ndarray, rows: np.ndarray, rngs: Sequence[np.random.Generator]
+    ) -> None:
+        """``step(action, active)``, then ``reset_rows(rows, rngs, {})`` for rows that are not ``active``: the
+        same result, but on several threads the new episodes are drawn while the workers step the batch."""
+        a = self.as_actions(action)
+        mode = self.mode
+        mode[:] = np.where(active, STEP, SKIP)
+        self._apply_action(a, mode, active)
+        self.simulator.step_inplace(
+            self.state, self.command, active, self.kernel_table, self.drive_state,
+            lambda lo, hi: self._observe_rows(slice(lo, hi), mode),
+            lambda: self._reset_rows(rows, rngs, {}, split=False),
+        )  # fmt: skip
+
     def reset_rows(
         self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping[str, Any]
     ) -> None:
@@ -288,7 +304,17 @@ class RobotBatch:
         Each generator draws the task's episode first, then the row's randomised parameters, then
         the seed of its sensor noise, so that what an option or a setting adds changes nothing before it.
         """
-        mode = self.mode
+        self._reset_rows(rows, rngs, options)
+
+    def _reset_rows(
+        self,
+        rows: Sequence[int] | np.ndarray,
+        rngs: Sequence[np.random.Generator],
+        options: Mapping[str, Any],
+        split: bool = True,
+    ) -> None:
+        """``reset_rows``; ``split`` False observes the new episodes on this thread (the workers are stepping)."""
+        mode = self._reset_mode
         mode[:] = SKIP
         for i, rng in zip(rows, rngs, strict=True):
             self.state[i] = self.task.reset_row(rng, self.buffers, int(i), options)
@@ -311,7 +337,10 @@ class RobotBatch:
             delay_rows(
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
             )
-        self._observe(mode, self._reset_observe_timing)
+        if split:
+            self._observe(mode, self._reset_observe_timing)
+        else:
+            self._observe_rows(slice(0, self.n), mode)
 
     # --- read-outs ---------------------------------------------------------------------------
     @property

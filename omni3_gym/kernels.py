@@ -30,6 +30,7 @@ function's whole IR at every call site. First use of a configuration compiles in
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import time
@@ -1134,7 +1135,11 @@ class StageTiming:
 
 
 def in_row_blocks(
-    n: int, threads: int, work: Callable[[int, int], T], timing: StageTiming | None = None
+    n: int,
+    threads: int,
+    work: Callable[[int, int], T],
+    timing: StageTiming | None = None,
+    alongside: Callable[[], object] | None = None,
 ) -> list[tuple[int, T]]:
     """``work(lo, hi)`` on contiguous blocks of ``n`` rows, one per thread of ``threads``, as
     ``[(lo, result)]``; a single block on this thread where fewer than ``PARALLEL_MIN_ROWS`` rows
@@ -1143,9 +1148,19 @@ def in_row_blocks(
     the split: every row is computed alike in any block.
 
     The calling thread works the first block itself while the pool's ``threads - 1`` workers take the
-    others: one hand-over fewer per call."""
+    others: one hand-over fewer per call.
+
+    ``alongside()``, if given, is other work of the calling thread (one that touches none of the rows
+    ``work`` does): on one thread it runs after ``work``; on more, the rows go in ``ALONGSIDE_BLOCKS`` blocks a
+    thread, which the workers take in turn while the calling thread does ``alongside()``, and then the
+    calling thread too."""
     if threads <= 1 or n < PARALLEL_MIN_ROWS * threads:
-        return [(0, work(0, n))]
+        results = [(0, work(0, n))]
+        if alongside is not None:
+            alongside()
+        return results
+    if alongside is not None:
+        return _shared_blocks(n, threads, work, alongside)
     if timing is None or ALWAYS_SPLIT:
         return _in_blocks(n, threads, work)
     split, timed = timing.begin_run()
@@ -1168,9 +1183,39 @@ def _in_blocks(n: int, threads: int, work: Callable[[int, int], T]) -> list[tupl
     return [(bounds[0], first)] + [(lo, future.result()) for lo, future in zip(bounds[1:-1], futures, strict=True)]
 
 
+ALONGSIDE_BLOCKS = 4
+"""Blocks of rows a thread when the calling thread has other work alongside (``in_row_blocks``)."""
+
+
+def _shared_blocks(
+    n: int, threads: int, work: Callable[[int, int], T], alongside: Callable[[], object]
+) -> list[tuple[int, T]]:
+    """``work`` on blocks of the ``n`` rows that the pool's workers and, once it has done ``alongside()``, the
+    calling thread take in turn (the next block goes to whichever is free: ``next`` on a counter is atomic)."""
+    count = max(1, min(threads * ALONGSIDE_BLOCKS, n // PARALLEL_MIN_ROWS))
+    bounds = [int(b) for b in np.linspace(0, n, count + 1)]
+    results: list[Any] = [None] * count
+    turns = itertools.count()
+
+    def take_blocks() -> None:
+        while (k := next(turns)) < count:
+            results[k] = work(bounds[k], bounds[k + 1])
+
+    pool = thread_pool(threads - 1)
+    futures = [pool.submit(take_blocks) for _ in range(threads - 1)]
+    try:
+        alongside()
+        take_blocks()
+    finally:  # every block is done before this returns or raises: they all write into the caller's arrays
+        wait(futures)
+    for future in futures:
+        future.result()
+    return [(bounds[k], results[k]) for k in range(count)]
+
+
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads,
-    contact=RIGID, timing=None, after_block=None,
+    contact=RIGID, timing=None, after_block=None, alongside=None,
 ):  # fmt: skip
     """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows (``in_row_blocks``):
     the same result, bit for bit (a robot's step does not depend on which robot it is paired with).
@@ -1195,7 +1240,7 @@ def step_batch_threaded(
             after_block(lo, hi)
         return status, index
 
-    for lo, (status, index) in in_row_blocks(state.shape[0], threads, block, timing):
+    for lo, (status, index) in in_row_blocks(state.shape[0], threads, block, timing, alongside):
         if status != OK:  # NONFINITE_RESULT: a flat index into the block's state, 9 entries a row
             return status, index + lo * 9
     return OK, -1

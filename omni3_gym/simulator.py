@@ -208,6 +208,7 @@ class Simulator:
         table: np.ndarray | None = None,
         drive_state: np.ndarray | None = None,
         after_block: Callable[[int, int], None] | None = None,
+        alongside: Callable[[], object] | None = None,
     ) -> None:
         """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``command`` (N, 3).
 
@@ -225,6 +226,10 @@ class Simulator:
         stepped them (every row's step depends on its own row only): the batch measures and scores its
         rows there, so that a step on ``num_threads`` threads hands each block over once. It runs for
         every block whose rows all stepped to finite states, before the error of a block that did not.
+
+        ``alongside()``, if given, is the caller's other work, on rows that are not stepped (the batch's resets):
+        on ``num_threads`` threads this thread does it while the workers step the first blocks of rows
+        (``kernels.in_row_blocks``); on one it runs after the step. After an error it may or may not have run.
         """
         # numba would compile the step anew for any other type, and write a float state into an int array;
         # one expression on the hot path (a microsecond as a loop), the named error off it
@@ -255,12 +260,14 @@ class Simulator:
                 self._cache[timing_key] = kernels.StageTiming()
             status, index = kernels.step_batch_threaded(
                 table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code,
-                self._cache[timing_key], after_block,
+                self._cache[timing_key], after_block, alongside,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
             status, index = kernels.step_batch(
                 table, *self._kernel_args, state, command, drive_state, active, self.contact_code, after_block
             )  # type: ignore[call-arg]
+            if status == kernels.OK and alongside is not None:
+                alongside()
         if status != kernels.OK:
             self._raise(status, index, state, command, table, active, drive_state)
 

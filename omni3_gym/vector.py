@@ -138,9 +138,8 @@ class Omni3VectorEnv(VectorEnv):
         resetting = self.autoreset
         if resetting.any():
             active = ~resetting
-            self.batch.step(actions, active)
             rows = np.flatnonzero(resetting)
-            self.batch.reset_rows(rows, [self.rngs[i] for i in rows], {})
+            self.batch.step_and_reset(actions, active, rows, [self.rngs[i] for i in rows])
             self.elapsed[active] += 1
             self.elapsed[rows] = 0
             if self.render_index in rows:

@@ -284,6 +284,39 @@ def test_a_stage_runs_the_way_its_timed_runs_found_faster(monkeypatch):
     assert len(kernels.in_row_blocks(2 * kernels.PARALLEL_MIN_ROWS - 1, 2, parallel)) == 1
 
 
+@pytest.mark.parametrize(("threads", "n"), [(1, 1000), (2, 1000), (2, 2 * kernels.PARALLEL_MIN_ROWS - 1)])
+def test_work_alongside_runs_once_on_the_calling_thread_while_the_workers_take_the_blocks(threads, n):
+    """``in_row_blocks(alongside=)``: on one thread the blocks' work then ``alongside``; on two, blocks of rows
+    that together cover every row once, which the worker takes while the calling thread does ``alongside``."""
+    events: list[tuple[str, int, int, int]] = []
+    lock = threading.Lock()
+
+    def work(lo: int, hi: int) -> int:
+        with lock:
+            events.append(("work", lo, hi, threading.get_ident()))
+        time.sleep(0.002)
+        return hi - lo
+
+    def alongside() -> None:
+        time.sleep(0.01)  # the worker steps meanwhile
+        with lock:
+            events.append(("alongside", 0, 0, threading.get_ident()))
+
+    results = kernels.in_row_blocks(n, threads, work, kernels.StageTiming(), alongside)
+    blocks = sorted((lo, hi) for kind, lo, hi, _ in events if kind == "work")
+    assert results == [(lo, hi - lo) for lo, hi in blocks]  # in the order of the rows, each block's result
+    assert blocks[0][0] == 0 and blocks[-1][1] == n
+    assert all(a[1] == b[0] for a, b in zip(blocks, blocks[1:], strict=False))  # contiguous, no overlap
+    along = [e for e in events if e[0] == "alongside"]
+    assert len(along) == 1 and along[0][3] == threading.get_ident()
+    if threads == 1 or n < 2 * kernels.PARALLEL_MIN_ROWS:
+        assert events[-1][0] == "alongside" and len(blocks) == 1
+    else:
+        assert len(blocks) == threads * kernels.ALONGSIDE_BLOCKS
+        # the worker took blocks before the calling thread was done with its other work
+        assert events.index(along[0]) > 0 and events[0][3] != threading.get_ident()
+
+
 @nb.njit
 def _limit_surface_call(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess):  # pragma: no cover - compiled
     return kernels.limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess)

@@ -137,15 +137,20 @@ def test_goal_vector_env_compute_reward_is_batched():
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_two_threads_give_the_vector_env_of_one_bit_for_bit(env_id, monkeypatch):
     # the physics, the sensors and the task's scoring run in blocks of rows on two threads: every stage is
-    # split, however cheap (``kernels.ALWAYS_SPLIT``)
+    # split, however cheap (``kernels.ALWAYS_SPLIT``); the steps with resets draw their new episodes while the
+    # worker steps the other rows (``RobotBatch.step_and_reset``), which one thread does after the step
     monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
     rng = np.random.default_rng(1)
     actions = rng.uniform(-1, 1, size=(120, 301, 3)).astype(np.float32)
     runs = []
     for threads in (1, 2):
-        envs = gym.make_vec(env_id, num_envs=301, vectorization_mode="vector_entry_point", num_threads=threads)
+        envs = gym.make_vec(
+            env_id, num_envs=301, vectorization_mode="vector_entry_point", num_threads=threads, max_episode_steps=50
+        )
         out = [envs.reset(seed=4)[0]]
-        for a in actions:
+        for t, a in enumerate(actions):
+            if t == 20:  # a third of the rows start again here: from then on some rows end while others go on
+                out.append(envs.reset(options={"reset_mask": np.arange(301) % 3 == 0})[0])
             obs, reward, terminated, truncated, info = envs.step(a)
             out += [obs, reward, terminated, truncated, info["pose"], info["is_success"]]
         runs.append(out)

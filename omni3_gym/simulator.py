@@ -97,8 +97,8 @@ class Simulator:
         motor: ``DCMotorParams`` or a mapping of its fields (the motor drives).
         controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
             ``period`` must be a whole number of substeps.
-        num_threads: threads that step a large batch, each a block of rows, once the step has been timed
-            on one thread as worth splitting (``kernels.in_row_blocks``); the result does not depend on it.
+        num_threads: threads that step a large batch, each a block of rows, where the step's timed runs
+            found the split faster (``kernels.StageTiming``); the result does not depend on it.
 
     Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
     every robot has the nominal parameters given here.

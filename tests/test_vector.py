@@ -152,7 +152,7 @@ def test_two_threads_give_the_vector_env_of_one_bit_for_bit(env_id, monkeypatch)
             if t == 20:  # a third of the rows start again here: from then on some rows end while others go on
                 out.append(envs.reset(options={"reset_mask": np.arange(301) % 3 == 0})[0])
             obs, reward, terminated, truncated, info = envs.step(a)
-            out += [obs, reward, terminated, truncated, info["pose"], info["is_success"]]
+            out += [obs, reward, terminated, truncated, *(info[key] for key in sorted(info))]
         runs.append(out)
     for one, two in zip(*runs, strict=True):
         if isinstance(one, dict):

@@ -212,8 +212,11 @@ class RobotBatch:
             raise ValueError(f"action must have shape {expected} (one entry per wheel), got {a.shape}")
         return a
 
-    def step(self, action: Any, active: np.ndarray | None = None) -> None:
-        """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score."""
+    def step(
+        self, action: Any, active: np.ndarray | None = None, alongside: Callable[[], object] | None = None
+    ) -> None:
+        """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score.
+        ``alongside()``, work on rows that are not stepped, runs while the workers step (``Simulator.step_inplace``)."""
         a = self.as_actions(action)
         if active is None:
             mode = self._stepping
@@ -224,7 +227,7 @@ class RobotBatch:
         # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
         self.simulator.step_inplace(
             self.state, self.command, self._all_rows if active is None else active, self.kernel_table,
-            self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode),
+            self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), alongside,
         )  # fmt: skip
 
     def _apply_action(self, a: np.ndarray, mode: np.ndarray, active: np.ndarray | None = None) -> None:
@@ -286,15 +289,7 @@ class RobotBatch:
     ) -> None:
         """``step(action, active)``, then ``reset_rows(rows, rngs, {})`` for rows that are not ``active``: the
         same result, but on several threads the new episodes are drawn while the workers step the batch."""
-        a = self.as_actions(action)
-        mode = self.mode
-        mode[:] = np.where(active, STEP, SKIP)
-        self._apply_action(a, mode, active)
-        self.simulator.step_inplace(
-            self.state, self.command, active, self.kernel_table, self.drive_state,
-            lambda lo, hi: self._observe_rows(slice(lo, hi), mode),
-            lambda: self._reset_rows(rows, rngs, {}, split=False),
-        )  # fmt: skip
+        self.step(action, active, lambda: self._reset_rows(rows, rngs, {}, split=False))
 
     def reset_rows(
         self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping[str, Any]

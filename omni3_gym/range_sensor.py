@@ -96,57 +96,6 @@ def fast_atan2(y, x):  # pragma: no cover - compiled
     return -a if y < 0.0 else a
 
 
-@inlined
-def scan_one(
-    obstacles, n, half_arena, px, py, th, first, spacing, wrap, max_range, directions, windows, out
-):  # pragma: no cover
-    """The true ranges (m) of one robot at (px, py, th) into ``out`` (B,): ``first`` and ``spacing`` from
-    ``RangeSensorParams.beam_layout``, ``wrap`` for a full circle of beams; ``directions`` (B, 2) and
-    ``windows`` (>= n, 2) int64 scratch."""
-    beams = out.shape[0]
-    # beam b's direction by rotating beam 0's by ``spacing`` b times: two multiplications a beam, not a sine
-    # and a cosine (the drift over 32 or even 1,000 rotations is a few ulps)
-    c0, s0 = math.cos(th + first), math.sin(th + first)
-    cd, sd = math.cos(spacing), math.sin(spacing)
-    per_radian = 1.0 / spacing
-    dx, dy = c0, s0
-    for b in range(beams):
-        directions[b, 0], directions[b, 1] = dx, dy
-        out[b] = smaller(max_range, ray_walls(px, py, dx, dy, half_arena))
-        dx, dy = dx * cd - dy * sd, dx * sd + dy * cd
-    # first every obstacle's window of beams (independent iterations the processor overlaps), then the tests
-    for j in range(n):
-        ob = obstacles[j]
-        vx, vy = ob[X] - px, ob[Y] - py
-        d2 = vx * vx + vy * vy
-        bound = ob[BOUND]
-        reach = max_range + bound
-        if d2 >= reach * reach:
-            lo, hi = 0, -1
-        elif d2 <= bound * bound:  # within the bounding disc: every beam may hit
-            lo, hi = 0, beams - 1
-        else:
-            # tan(asin(bound / d)) >= asin(bound / d): a window a little wide for near obstacles, no arcsine
-            half = bound / math.sqrt(d2 - bound * bound) + ANGLE_MARGIN
-            # the obstacle's bearing from beam 0, in [-pi, pi]
-            centre = fast_atan2(c0 * vy - s0 * vx, c0 * vx + s0 * vy)
-            lo = as_int(math.ceil((centre - half) * per_radian))
-            hi = as_int(math.floor((centre + half) * per_radian))
-            if not wrap:
-                lo, hi = larger(lo, 0), smaller(hi, beams - 1)
-            elif hi - lo >= beams:
-                lo, hi = 0, beams - 1
-        windows[j, 0], windows[j, 1] = lo, hi
-    for j in range(n):
-        ob = obstacles[j]
-        for k in range(windows[j, 0], windows[j, 1] + 1):
-            # the window lies within one turn either side of beam 0 (|centre| <= pi): one wrap at most
-            b = k + beams if k < 0 else k - beams if k >= beams else k
-            t = ray_shape(ob, px, py, directions[b, 0], directions[b, 1])
-            if t < out[b]:
-                out[b] = t
-
-
 def scan_scratch(beams: int, capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The scratch ``scan`` takes, once per batch call: ``directions`` (B, 2), ``normals`` (B,) and
     ``windows`` (capacity, 2) int64, ``capacity`` the obstacle rows of the layout. Allocated by the Python
@@ -168,12 +117,55 @@ def scan(
     robots, and ``scan_rows`` calls it for its callers."""
     directions, normals, windows = scratch
     beams = out.shape[1]
+    # one robot's scan written out here, not in a function of its own: numba's inlining of one copied its
+    # whole IR (0.8 s of a navigation id's first use), and a call per robot would cost more than the scan's
+    # setup
     for i in range(pose.shape[0]):
         if mode[i] == 0:
             continue
-        ranges = out[i]
-        scan_one(obstacles[i], counts[i], half_arena, pose[i, 0], pose[i, 1], pose[i, 2], first, spacing, wrap,
-                 max_range, directions, windows, ranges)  # fmt: skip
+        ranges, robot_obstacles, n = out[i], obstacles[i], counts[i]
+        px, py, th = pose[i, 0], pose[i, 1], pose[i, 2]
+        # beam b's direction by rotating beam 0's by ``spacing`` b times: two multiplications a beam, not a sine
+        # and a cosine (the drift over 32 or even 1,000 rotations is a few ulps)
+        c0, s0 = math.cos(th + first), math.sin(th + first)
+        cd, sd = math.cos(spacing), math.sin(spacing)
+        per_radian = 1.0 / spacing
+        dx, dy = c0, s0
+        for b in range(beams):
+            directions[b, 0], directions[b, 1] = dx, dy
+            ranges[b] = smaller(max_range, ray_walls(px, py, dx, dy, half_arena))
+            dx, dy = dx * cd - dy * sd, dx * sd + dy * cd
+        # first every obstacle's window of beams (independent iterations the processor overlaps), then the tests
+        for j in range(n):
+            ob = robot_obstacles[j]
+            vx, vy = ob[X] - px, ob[Y] - py
+            d2 = vx * vx + vy * vy
+            bound = ob[BOUND]
+            reach = max_range + bound
+            if d2 >= reach * reach:
+                lo, hi = 0, -1
+            elif d2 <= bound * bound:  # within the bounding disc: every beam may hit
+                lo, hi = 0, beams - 1
+            else:
+                # tan(asin(bound / d)) >= asin(bound / d): a window a little wide for near obstacles, no arcsine
+                half = bound / math.sqrt(d2 - bound * bound) + ANGLE_MARGIN
+                # the obstacle's bearing from beam 0, in [-pi, pi]
+                centre = fast_atan2(c0 * vy - s0 * vx, c0 * vx + s0 * vy)
+                lo = as_int(math.ceil((centre - half) * per_radian))
+                hi = as_int(math.floor((centre + half) * per_radian))
+                if not wrap:
+                    lo, hi = larger(lo, 0), smaller(hi, beams - 1)
+                elif hi - lo >= beams:
+                    lo, hi = 0, beams - 1
+            windows[j, 0], windows[j, 1] = lo, hi
+        for j in range(n):
+            ob = robot_obstacles[j]
+            for k in range(windows[j, 0], windows[j, 1] + 1):
+                # the window lies within one turn either side of beam 0 (|centre| <= pi): one wrap at most
+                b = k + beams if k < 0 else k - beams if k >= beams else k
+                t = ray_shape(ob, px, py, directions[b, 0], directions[b, 1])
+                if t < ranges[b]:
+                    ranges[b] = t
         if noise_std > 0.0:
             standard_normals(rng_state, i, normals)
         if noise_std > 0.0 or dropout > 0.0:
@@ -225,4 +217,4 @@ def scan_rows(
     return out
 
 
-__all__ = ["NO_HIT", "RangeSensorParams", "scan", "scan_one", "scan_rows", "scan_scratch"]
+__all__ = ["NO_HIT", "RangeSensorParams", "scan", "scan_rows", "scan_scratch"]

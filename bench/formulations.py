@@ -48,9 +48,14 @@ def formulations(params: RobotParams) -> dict[str, Callable[[np.ndarray, np.ndar
     code = params.friction_code
     nominal = ParameterSet(robot=params)
 
+    tables: dict[int, np.ndarray] = {}  # the parameter table a simulator holds, built once per batch size
+
     def fast_path(pose: np.ndarray, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        out = np.empty((pose.shape[0], 6))
-        kernels.full_accelerations_batch(nominal.table(pose.shape[0]), code, pose, velocity, torque, out)
+        n = pose.shape[0]
+        if n not in tables:
+            tables[n] = nominal.table(n)
+        out = np.empty((n, 6))
+        kernels.full_accelerations_batch(tables[n], code, pose, velocity, torque, out)
         return out
 
     def closed_form(pose: np.ndarray, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ edited by hand. ``--quick`` shortens the runs (used by the tests).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -31,7 +32,15 @@ from omni3_gym.kinematics import body_to_world, world_jacobian  # noqa: E402
 
 P = RobotParams()
 FRICTIONLESS = P.replace(friction="none")
-MODELS = ["coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic", "implicit", "implicit_isotropic"]
+MODELS = [
+    "coulomb",
+    "coulomb_isotropic",
+    "tanh",
+    "tanh_isotropic",
+    "implicit",
+    "implicit_isotropic",
+    "implicit_limit_surface",
+]
 
 
 def reference_rollout(
@@ -151,7 +160,38 @@ def friction_study(quick: bool) -> dict[str, Any]:
             for _ in range(int(seconds / sim.dt)):
                 sim.step_inplace(state, np.zeros((1, 3)))
             heading[model][deg] = float(np.hypot(state[0, 0], state[0, 1]))
-    return {"analytic": analytic, "coast": coast, "hold": hold, "heading": heading, "dt": 0.02}
+    return {
+        "analytic": analytic,
+        "coast": coast,
+        "hold": hold,
+        "heading": heading,
+        "turning": turning_coast(),
+        "dt": 0.02,
+    }
+
+
+TURNING_LAWS = ("implicit_isotropic", "implicit_limit_surface")
+
+
+def turning_coast(speed: float = 0.5, yaw_rate: float = 3.0, seconds: float = 3.0) -> dict[str, dict[str, float]]:
+    """A coast from ``speed`` m/s along x while turning at ``yaw_rate`` rad/s, under the laws that differ in
+    how translation and yaw friction combine: when each motion stops (s; the first step below 1 mm/s or
+    0.01 rad/s) and how far the robot slides (m)."""
+    out: dict[str, dict[str, float]] = {}
+    for model in TURNING_LAWS:
+        sim = Simulator(robot=P.replace(friction=model))
+        state = make_state([0, 0, 0], [speed, 0, yaw_rate])[None]
+        stopped: dict[str, float] = {}
+        for k in range(int(seconds / sim.dt)):
+            sim.step_inplace(state, np.zeros((1, 3)))
+            t = (k + 1) * sim.dt
+            if "slide" not in stopped and np.hypot(state[0, 3], state[0, 4]) < 1e-3:
+                stopped["slide"] = t
+            if "turn" not in stopped and abs(state[0, 5]) < 1e-2:
+                stopped["turn"] = t
+        out[model] = {"slide_stop": stopped.get("slide", math.nan), "turn_stop": stopped.get("turn", math.nan),
+                      "distance": float(np.hypot(state[0, 0], state[0, 1])), "turned": float(state[0, 2])}  # fmt: skip
+    return out
 
 
 def energy_study(quick: bool) -> dict[str, Any]:
@@ -508,6 +548,20 @@ def markdown(data: dict[str, Any], figs: dict[str, str], seconds: float) -> str:
         "At 45° the per-axis law brakes with sqrt(2) f2: the seed's robot stops sooner when it moves diagonally to",
         "the world axes. The simulation default is `implicit`: the seed's law, exactly its forces while a term slides,",
         "and the only one of these that holds the robot at rest without chattering.",
+        "",
+        "`implicit_limit_surface` couples the body's translation and yaw friction (the friction wrench on the ellipse",
+        "(|F| / f2)² + (tau / f3)² = 1 while the body slides). Alone, a slide meets f2 and a turn f3, as under the",
+        "other laws: its coast above is `implicit_isotropic`'s. Combined they share the ellipse, so each is braked",
+        "less. A coast from 0.5 m/s along x while turning at 3 rad/s:",
+        "",
+        "| model | slide stops after (s) | turn stops after (s) | distance slid (cm) | angle turned (rad) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for model, tc in f["turning"].items():
+        lines.append(
+            f"| {model} | {tc['slide_stop']:.2f} | {tc['turn_stop']:.2f} | {100 * tc['distance']:.2f} | {tc['turned']:.3f} |"
+        )
+    lines += [
         "",
         "## 5. Energy and the constraint",
         "",

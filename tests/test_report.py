@@ -44,6 +44,21 @@ def test_friction_numbers(data):
     assert f["heading"]["implicit"][45.0] < 0.85 * f["heading"]["implicit"][0.0]
 
 
+def test_limit_surface_differs_only_when_sliding_and_turning(data):
+    f = data["friction"]
+    # a slide alone meets f2 under the limit surface as under the isotropic law (to round-off, and to the
+    # projected Gauss-Seidel solve's tolerance in the last steps before the robot stops)
+    np.testing.assert_allclose(
+        f["coast"]["implicit_limit_surface"]["v"], f["coast"]["implicit_isotropic"]["v"], rtol=0, atol=1e-9
+    )
+    assert f["hold"]["implicit_limit_surface"]["verdict"] == "sticks"
+    # sliding while turning, the two share the ellipse: each is braked less, so each lasts longer
+    separate, coupled = f["turning"]["implicit_isotropic"], f["turning"]["implicit_limit_surface"]
+    assert coupled["slide_stop"] > separate["slide_stop"] + 0.1
+    assert coupled["turn_stop"] > separate["turn_stop"] + 0.1
+    assert coupled["distance"] > 1.05 * separate["distance"] and coupled["turned"] > 1.2 * separate["turned"]
+
+
 def test_energy_and_constraint(data):
     e = data["energy"]
     assert e["none"]["balance_residual"] < 1e-6

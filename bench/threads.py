@@ -57,13 +57,12 @@ def physics_split_anatomy(env: Any, rounds: int = 60) -> dict[str, float]:
         )  # type: ignore[call-arg]  # the codes and sizes unpacked
         return begun, time.perf_counter()
 
-    split = omni3_gym.kernels.StageTiming(runs=omni3_gym.kernels.TIMED_RUNS, fastest=float("inf"))  # always split
     one, total, first, second, start, tail = [], [], [], [], [], []
     for _ in range(rounds):
         begun, done = block(0, state.shape[0])
         one.append(done - begun)
         called = time.perf_counter()
-        (_, (a0, a1)), (_, (b0, b1)) = omni3_gym.kernels.in_row_blocks(state.shape[0], 2, block, split)
+        (_, (a0, a1)), (_, (b0, b1)) = omni3_gym.kernels.in_row_blocks(state.shape[0], 2, block)  # no timing: split
         returned = time.perf_counter()
         total.append(returned - called)
         first.append(a1 - a0)

@@ -1,0 +1,30 @@
+"""The bench scripts' own measuring code runs on the package as it is (their figures go to the README,
+so a script that no longer runs leaves its table unreproducible)."""
+
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+
+import threads  # noqa: E402
+
+
+def test_physics_split_anatomy_times_both_blocks():
+    env = gym.make_vec(
+        "Omni3GoToPoseRealistic-v0", num_envs=256, vectorization_mode="vector_entry_point", num_threads=2
+    )
+    env.reset(seed=0)
+    env.step(np.zeros((256, 3), dtype=np.float32))
+    state_before = env.unwrapped.batch.state.copy()
+    figures = threads.physics_split_anatomy(env.unwrapped, rounds=3)
+    assert set(figures) == {
+        "one thread", "split", "calling thread's block", "worker's block", "worker starts after", "returns after both"
+    }  # fmt: skip
+    assert all(np.isfinite(value) and value >= 0.0 for value in figures.values())
+    assert figures["calling thread's block"] > 0.0 and figures["worker's block"] > 0.0
+    # it steps copies: the env's own batch is where it was
+    np.testing.assert_array_equal(env.unwrapped.batch.state, state_before)
+    env.close()

@@ -125,6 +125,15 @@ def test_noise_and_dropout():
     dropped = scan_rows(RangeSensorParams(beams=8, dropout=0.3), rows, np.zeros(2000), 2.0, pose, rng_state.copy())
     assert np.mean(dropped == 4.0) == pytest.approx(0.3, abs=0.01)
     assert set(np.unique(dropped).round(6)) == {2.0, round(2 * math.sqrt(2), 6), 4.0}
+    # each beam alike and independently of the others: every beam's share within 4 sigma of 0.3, and the
+    # dropped beams of a scan binomial (variance 8 * 0.3 * 0.7 = 1.68)
+    per_beam = np.mean(dropped == 4.0, axis=0)
+    np.testing.assert_allclose(per_beam, 0.3, atol=4 * math.sqrt(0.3 * 0.7 / 2000))
+    assert np.var(np.sum(dropped == 4.0, axis=1)) == pytest.approx(1.68, rel=0.1)
+    every = scan_rows(RangeSensorParams(beams=8, dropout=1.0), rows, np.zeros(2000), 2.0, pose, rng_state.copy())
+    np.testing.assert_array_equal(every, 4.0)
+    almost_none = RangeSensorParams(beams=8, dropout=1e-300)
+    np.testing.assert_array_equal(scan_rows(almost_none, rows, np.zeros(2000), 2.0, pose, rng_state.copy()), exact)
 
 
 @pytest.mark.parametrize(

@@ -29,18 +29,11 @@ from omni3_gym import RobotParams, Simulator, make_state  # noqa: E402
 from omni3_gym import dynamics as dyn  # noqa: E402
 from omni3_gym.controllers import torques_for  # noqa: E402
 from omni3_gym.kinematics import body_to_world, world_jacobian  # noqa: E402
+from omni3_gym.params import FRICTION_MODELS  # noqa: E402
 
 P = RobotParams()
 FRICTIONLESS = P.replace(friction="none")
-MODELS = [
-    "coulomb",
-    "coulomb_isotropic",
-    "tanh",
-    "tanh_isotropic",
-    "implicit",
-    "implicit_isotropic",
-    "implicit_limit_surface",
-]
+MODELS = [name for name in FRICTION_MODELS if name != "none"]  # every friction law, in the package's order
 
 
 def reference_rollout(

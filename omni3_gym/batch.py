@@ -311,13 +311,14 @@ class RobotBatch:
         """``reset_rows``; ``split`` False observes the new episodes on this thread (the workers are stepping)."""
         mode = self._reset_mode
         mode[:] = SKIP
-        for i, rng in zip(rows, rngs, strict=True):
-            self.state[i] = self.task.reset_row(rng, self.buffers, int(i), options)
-            mode[i] = RESET
-        finite = np.isfinite(self.state[rows]).all(axis=1)
+        rows = np.asarray(rows, dtype=np.intp)
+        starts = self.task.reset_rows(rngs, rows, self.buffers, options)
+        finite = np.isfinite(starts).all(axis=1)
         if not finite.all():
-            i = int(np.asarray(rows)[np.flatnonzero(~finite)[0]])
-            raise ValueError(f"reset produced a non-finite start state for environment {i}: {self.state[i].tolist()}")
+            k = int(np.flatnonzero(~finite)[0])
+            raise ValueError(f"reset produced a non-finite start state for environment {rows[k]}: {starts[k].tolist()}")
+        self.state[rows] = starts
+        mode[rows] = RESET
         self.randomization.draw_rows(self.table, rows, rngs, self.nominal_row, self.drive.motorized)
         if self.sensing:
             for i, rng in zip(rows, rngs, strict=True):

@@ -190,24 +190,28 @@ class Randomization:
         """Draw every named parameter of ``rows`` from their generators into ``table``; derive the rest."""
         if not self.distributions:
             return
-        rows = np.asarray(rows)
-        # Python floats: the same IEEE operations as numpy's, without the cost of numpy scalars
-        nominals = [[float(nominal_row[c]) for c in columns] for _, columns, _, _, _ in self._runs]
-        for i, rng in zip(rows, rngs, strict=True):
-            for (integer, columns, lows, spans, kinds), nominal in zip(self._runs, nominals, strict=True):
+        rows = np.asarray(rows, dtype=np.intp)
+        # each generator makes its calls in the runs' order; the values then come for all rows at once
+        draws = [np.empty((len(rows), len(columns))) for _, columns, _, _, _ in self._runs]
+        for k, rng in enumerate(rngs):
+            for (integer, columns, lows, spans, _), drawn in zip(self._runs, draws, strict=True):
                 if integer:
                     low = int(lows[0])
-                    table[i, columns[0]] = float(rng.integers(low, low + int(spans[0]) + 1))
-                    continue
-                drawn = rng.random(len(columns)).tolist()
-                for k, kind in enumerate(kinds):
-                    value = lows[k] + spans[k] * drawn[k]
-                    if kind == "scale":
-                        value = nominal[k] * value
-                    elif kind == "log_scale":
-                        value = nominal[k] * math.exp(value)
-                    drawn[k] = value
-                table[i, columns] = drawn
+                    drawn[k, 0] = rng.integers(low, low + int(spans[0]) + 1)
+                else:
+                    drawn[k] = rng.random(len(columns))
         block = table[rows]
+        for (integer, columns, lows, spans, kinds), drawn in zip(self._runs, draws, strict=True):
+            if integer:
+                block[:, columns[0]] = drawn[:, 0]
+                continue
+            values = np.asarray(lows) + np.asarray(spans) * drawn
+            for k, kind in enumerate(kinds):
+                if kind == "scale":
+                    values[:, k] = nominal_row[columns[k]] * values[:, k]
+                elif kind == "log_scale":  # math.exp, as Distribution.draw: numpy's may differ in the last bit
+                    factors = np.array([math.exp(v) for v in values[:, k].tolist()])
+                    values[:, k] = nominal_row[columns[k]] * factors
+            block[:, columns] = values
         derive_columns(block, motorized)
         table[rows] = block

@@ -210,3 +210,50 @@ def test_path_transform_writes_only_into_an_out_that_fits_the_points():
         paths.transform(points, 0.0, out=np.empty((2, 2)))
     with pytest.raises(ValueError, match=r"points must have shape \(P, 2\), got \(3,\)"):
         paths.transform(np.zeros(3), 0.0)
+
+
+def _go_to_pose_reset_by_scalar_draws(task, rng, options):
+    """The go-to-pose reset as the draws were first written, one ``uniform`` call an entry: the reference
+    that the batched ``reset_rows`` must reproduce bit for bit. Returns (start, goal, poses drawn)."""
+    lim = task.half_arena - task.start_margin
+    drawn = 0
+
+    def pose():
+        nonlocal drawn
+        drawn += 1
+        return np.array([rng.uniform(-lim, lim), rng.uniform(-lim, lim), rng.uniform(-np.pi, np.pi)])
+
+    sampled_start, sampled_goal = pose(), pose()
+    start = sampled_start if "pose" not in options else np.asarray(options["pose"], dtype=float)
+    goal = sampled_goal
+    if "goal" in options:
+        goal = np.asarray(options["goal"], dtype=float)
+    else:
+        while np.hypot(*(goal[:2] - start[:2])) < task.min_goal_distance:
+            goal = pose()
+    return start, goal, drawn
+
+
+@pytest.mark.parametrize("options", [{}, {"pose": [0.5, -0.25, 1.0]}, {"goal": [1.0, 1.0, 0.0]}])
+def test_go_to_pose_resets_rows_together_as_with_one_draw_an_entry(options):
+    from omni3_gym.params import RobotParams
+    from omni3_gym.tasks.go_to_pose import GoToPose
+
+    # a min_goal_distance near its bound makes many first goals too close: the redraws run
+    task = GoToPose(RobotParams(), 0.02, min_goal_distance=2.0)
+    rows = np.array([4, 0, 7, 2, 9, 5])
+    buffers = task.new_buffers(10)
+    rngs = [np.random.default_rng(k) for k in range(len(rows))]
+    states = task.reset_rows(rngs, rows, buffers, options)
+    redrawn = 0
+    for k, i in enumerate(rows):
+        reference = np.random.default_rng(k)
+        start, goal, drawn = _go_to_pose_reset_by_scalar_draws(task, reference, options)
+        np.testing.assert_array_equal(states[k, :3], start, strict=True)
+        np.testing.assert_array_equal(states[k, 3:], np.zeros(6))
+        np.testing.assert_array_equal(buffers["goal"][i], goal, strict=True)
+        assert rngs[k].random() == reference.random()  # each generator left where the scalar draws leave it
+        redrawn += drawn > 2
+    assert set(buffers["goal"].nonzero()[0]) <= set(rows)
+    if "goal" not in options:
+        assert redrawn >= 1  # the redraw path was taken

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ from gymnasium import spaces
 from omni3_gym.jit import inlined
 from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams, is_real_number
+from omni3_gym.simulator import STATE_SIZE
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
 FIRST_TERM = 3
@@ -123,7 +124,7 @@ def start_velocity(options: Mapping[str, Any]) -> np.ndarray | None:
 
 def start_state(pose: Any, velocity: np.ndarray | None) -> np.ndarray:
     """A simulator state (9,) at ``pose`` (x, y, theta), with world ``velocity`` (3,) or at rest, wheel angles 0."""
-    state = np.zeros(9)
+    state = np.zeros(STATE_SIZE)
     state[:3] = pose
     if velocity is not None:
         state[3:6] = velocity
@@ -184,6 +185,21 @@ class Task(ABC):
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
     ) -> np.ndarray:
         """Sample row ``i``'s target into ``buffers`` and return its start state (9,)."""
+
+    def reset_rows(
+        self,
+        rngs: Sequence[np.random.Generator],
+        rows: np.ndarray,
+        buffers: dict[str, np.ndarray],
+        options: Mapping[str, Any],
+    ) -> np.ndarray:
+        """``reset_row`` for each row ``rows[k]`` (R,) with ``rngs[k]``: the start states (R, 9). A task whose
+        draws can be made one generator call a row overrides it to do the rest on all rows at once, with
+        each generator drawing what ``reset_row`` draws from it."""
+        states = np.empty((len(rows), STATE_SIZE))
+        for k, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
+            states[k] = self.reset_row(rng, buffers, int(i), options)
+        return states
 
     @abstractmethod
     def evaluate(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -11,6 +11,7 @@ import numpy as np
 from omni3_gym.jit import compiled, inlined
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
+from omni3_gym.simulator import STATE_SIZE
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     POSE_LIMIT,
@@ -23,7 +24,6 @@ from omni3_gym.tasks.base import (
     check_positive,
     check_weights,
     option_vector,
-    start_state,
     start_velocity,
     wrap_angle,
     write_motion,
@@ -188,9 +188,11 @@ class GoToPose(Task):
     def new_buffers(self, n: int) -> dict[str, np.ndarray]:
         return {"goal": np.zeros((n, 3)), "potential": np.zeros(n)}
 
-    def _sample_pose(self, rng: np.random.Generator) -> np.ndarray:
+    def _pose_draws(self) -> tuple[np.ndarray, np.ndarray]:
+        """The lows and spans (3,) that turn three uniforms in [0, 1) into a pose in the arena."""
         lim = self.half_arena - self.start_margin
-        return np.array([rng.uniform(-lim, lim), rng.uniform(-lim, lim), rng.uniform(-np.pi, np.pi)])
+        # numpy's uniform(low, high) is low + (high - low) u with one double u a draw: the same operations
+        return np.array([-lim, -lim, -np.pi]), np.array([lim - -lim, lim - -lim, np.pi - -np.pi])
 
     def _check_inside(self, key: str, pose: np.ndarray) -> None:
         if abs(pose[0]) > self.half_arena or abs(pose[1]) > self.half_arena:
@@ -201,23 +203,44 @@ class GoToPose(Task):
     def reset_row(
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
     ) -> np.ndarray:
+        return self.reset_rows((rng,), np.array([i]), buffers, options)[0]
+
+    def reset_rows(
+        self,
+        rngs: Sequence[np.random.Generator],
+        rows: np.ndarray,
+        buffers: dict[str, np.ndarray],
+        options: Mapping[str, Any],
+    ) -> np.ndarray:
         bounds = (math.inf, math.inf, POSE_LIMIT)  # positions: the arena, checked below with its own message
         pose = option_vector(options, "pose", 3, bounds)
         velocity = start_velocity(options)
         goal = option_vector(options, "goal", 3, bounds)
-        # draws are made in a fixed order whether or not an option replaces them, so an option
-        # changes only what it names
-        sampled_pose = self._sample_pose(rng)
-        sampled_goal = self._sample_pose(rng)
-        start = sampled_pose if pose is None else pose
-        self._check_inside("pose", start)
+        # draws are made in a fixed order whether or not an option replaces them, so an option changes only
+        # what it names: a start pose and a goal pose from each row's generator, then a goal again until it
+        # lies min_goal_distance from the start
+        lows, spans = self._pose_draws()
+        uniforms = np.empty((len(rows), 2, 3))
+        for k, rng in enumerate(rngs):
+            uniforms[k] = rng.random((2, 3))
+        sampled = lows + spans * uniforms
+        start = sampled[:, 0] if pose is None else np.broadcast_to(pose, (len(rows), 3))
+        if pose is not None:
+            self._check_inside("pose", pose)
         if goal is None:
-            goal = sampled_goal
-            while np.hypot(*(goal[:2] - start[:2])) < self.min_goal_distance:
-                goal = self._sample_pose(rng)
-        self._check_inside("goal", goal)
-        buffers["goal"][i] = goal
-        return start_state(start, velocity)
+            goals = sampled[:, 1]
+            for row in np.flatnonzero(np.hypot(*(goals[:, :2] - start[:, :2]).T) < self.min_goal_distance):
+                while np.hypot(*(goals[row, :2] - start[row, :2])) < self.min_goal_distance:
+                    goals[row] = lows + spans * rngs[int(row)].random(3)
+        else:
+            self._check_inside("goal", goal)
+            goals = np.broadcast_to(goal, (len(rows), 3))
+        buffers["goal"][rows] = goals
+        states = np.zeros((len(rows), STATE_SIZE))
+        states[:, :3] = start
+        if velocity is not None:
+            states[:, 3:6] = velocity
+        return states
 
     def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
         go_to_pose_kernel(

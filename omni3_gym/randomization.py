@@ -109,6 +109,15 @@ class Randomization:
         for name in sorted(spec):
             self.distributions[name] = self._parse(name, spec[name])
         self._runs = self._plan_runs()
+        # the names' columns, in name order, and how a draw of each becomes its value (``draw_rows``)
+        self._columns = np.array([column for _, columns, _, _, _ in self._runs for column in columns], dtype=np.intp)
+        kinds = [kind for _, _, _, _, run_kinds in self._runs for kind in run_kinds]
+        integer = np.array([whole for whole, columns, _, _, _ in self._runs for _ in columns], dtype=bool)
+        # a whole number is its own draw: 0 + 1 n, times 1, is n exactly
+        self._lows = np.where(integer, 0.0, [low for _, _, lows, _, _ in self._runs for low in lows])
+        self._spans = np.where(integer, 1.0, [span for _, _, _, spans, _ in self._runs for span in spans])
+        self._exponentiated = np.flatnonzero([kind == "log_scale" for kind in kinds])
+        self._on_nominal = np.array([kind != "range" for kind in kinds], dtype=bool)
 
     def _plan_runs(self) -> list[tuple[bool, list[int], list[float], list[float], list[str]]]:
         """The draws in name order, grouped into runs that take one generator call each: a run of uniforms
@@ -191,27 +200,24 @@ class Randomization:
         if not self.distributions:
             return
         rows = np.asarray(rows, dtype=np.intp)
-        # each generator makes its calls in the runs' order; the values then come for all rows at once
-        draws = [np.empty((len(rows), len(columns))) for _, columns, _, _, _ in self._runs]
+        # each generator makes its calls in the runs' order; the values then come for all rows at once, by the
+        # operations of ``Distribution.draw``: low + span u, then for a factor exp() and the nominal times it
+        drawn = np.empty((len(rows), len(self._columns)))
         for k, rng in enumerate(rngs):
-            for (integer, columns, lows, spans, _), drawn in zip(self._runs, draws, strict=True):
+            start = 0
+            for integer, columns, lows, spans, _ in self._runs:
                 if integer:
                     low = int(lows[0])
-                    drawn[k, 0] = rng.integers(low, low + int(spans[0]) + 1)
+                    drawn[k, start] = rng.integers(low, low + int(spans[0]) + 1)
                 else:
-                    drawn[k] = rng.random(len(columns))
+                    rng.random(out=drawn[k, start : start + len(columns)])
+                start += len(columns)
+        values = self._lows + self._spans * drawn
+        if self._exponentiated.size:  # math.exp, as Distribution.draw: numpy's may differ in the last bit
+            powers = values[:, self._exponentiated]
+            values[:, self._exponentiated] = np.reshape([math.exp(v) for v in powers.ravel().tolist()], powers.shape)
+        values *= np.where(self._on_nominal, nominal_row[self._columns], 1.0)
         block = table[rows]
-        for (integer, columns, lows, spans, kinds), drawn in zip(self._runs, draws, strict=True):
-            if integer:
-                block[:, columns[0]] = drawn[:, 0]
-                continue
-            values = np.asarray(lows) + np.asarray(spans) * drawn
-            for k, kind in enumerate(kinds):
-                if kind == "scale":
-                    values[:, k] = nominal_row[columns[k]] * values[:, k]
-                elif kind == "log_scale":  # math.exp, as Distribution.draw: numpy's may differ in the last bit
-                    factors = np.array([math.exp(v) for v in values[:, k].tolist()])
-                    values[:, k] = nominal_row[columns[k]] * factors
-            block[:, columns] = values
+        block[:, self._columns] = values
         derive_columns(block, motorized)
         table[rows] = block

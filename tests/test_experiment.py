@@ -372,3 +372,23 @@ def test_the_progress_bar_counts_the_steps_the_session_really_runs(tmp_path, cap
     assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), *flags]) == 0
     out, err = capsys.readouterr()
     assert "512/512" in err and "512/512" not in out  # on stderr, to the real total: two rollouts of 4 x 64
+
+
+def test_ctrl_c_while_the_learners_import_is_raised_once_they_are_imported(tmp_path, monkeypatch):
+    """A SIGINT in the middle of the import (where torch's C++ would abort on a KeyboardInterrupt) lets the
+    import finish, then comes as a KeyboardInterrupt; the handler before it is back in place."""
+    from omni3_gym.experiment.imports import import_learners
+
+    fake = tmp_path / "stable_baselines3"
+    fake.mkdir()
+    (fake / "__init__.py").write_text(
+        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(0.2)\nfinished = True\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "stable_baselines3", raising=False)
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        import_learners()
+    assert sys.modules["stable_baselines3"].finished  # the module's body ran to its end
+    assert signal.getsignal(signal.SIGINT) is before
+    import_learners()  # imported: nothing held back, nothing raised

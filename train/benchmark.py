@@ -20,6 +20,8 @@ import signal
 import sys
 from pathlib import Path
 
+from omni3_gym.experiment.imports import import_learners
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -38,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--doc", type=Path, default=ROOT / "docs" / "benchmark.md")
     parser.add_argument("--note", default="", help="with 'report': how the runs shared the machine, for the report")
     args = parser.parse_args(argv)
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
     try:

@@ -34,6 +34,7 @@ from omni3_gym.experiment.evaluation import (
     table,
     write_json,
 )
+from omni3_gym.experiment.imports import import_learners
 from omni3_gym.planner import PLANNERS
 
 
@@ -57,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         help="navigation: the baseline's planner (default potential_field, on the scan); repeat for several",
     )
     args = parser.parse_args(argv)
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     overrides: dict[str, Any] = {}
     for item in args.set:
         key, sep, value = item.partition("=")

@@ -16,6 +16,8 @@ import json
 import sys
 from pathlib import Path
 
+from omni3_gym.experiment.imports import import_learners
+
 
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment.evaluation import DamagedFileError
@@ -28,6 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--torchscript", type=Path, metavar="FILE.pt", help="also write a TorchScript module")
     parser.add_argument("--tolerance", type=float, default=1e-5, help="largest action difference accepted")
     args = parser.parse_args(argv)
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     if args.out.suffix != ".onnx":
         parser.error(f"--out must name a .onnx file, got {args.out}")
     try:

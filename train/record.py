@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, model_label
+from omni3_gym.experiment.imports import import_learners
 from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
 from omni3_gym.vector import make_vector_env
 
@@ -35,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--path")
     parser.add_argument("--speed", type=float)
     args = parser.parse_args(argv)
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     options: dict[str, Any] = {}
     if args.path:
         options["path"] = args.path

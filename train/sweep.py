@@ -20,6 +20,8 @@ import signal
 import sys
 from pathlib import Path
 
+from omni3_gym.experiment.imports import import_learners
+
 
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import config as config_module
@@ -37,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, help="the sampler's seed")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)  # one of --workers' processes
     args = parser.parse_args(argv)
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     if args.trials < 1:
         parser.error(f"--trials must be >= 1, got {args.trials}")
     if args.workers < 1:

@@ -30,6 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     # imported here, so that Ctrl-C during the imports is handled as during the rest of the start-up
     from omni3_gym.experiment import config as config_module
     from omni3_gym.experiment.evaluation import DamagedFileError
+    from omni3_gym.experiment.imports import import_learners
     from omni3_gym.experiment.training import new_run_dir, train
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -47,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--verbose", type=int, default=0)
     args = parser.parse_args(argv)
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     command = [sys.executable, *sys.argv] if argv is None else ["train/train.py", *argv]
     if (args.workers is not None or args.ray is not None) and not (args.seeds or args.resume):
         parser.error("--workers and --ray go with --seeds")

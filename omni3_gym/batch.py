@@ -157,7 +157,9 @@ class RobotBatch:
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
         self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
-        compile_helper.offer(self)
+        # the actions' conversion, which the first step of every configuration compiles, not in the cache: a fresh
+        # cache, where this batch's first use will compile
+        compile_helper.offer(self, start=not action_to_command._cache.saved_any())
 
     def configuration(self) -> dict[str, Any]:
         """The arguments of the smallest batch that compiles this one's kernels: what a compile helper makes its
@@ -169,18 +171,24 @@ class RobotBatch:
         }  # fmt: skip
 
     def first_use_stages(self) -> list[Callable[[], object]]:
-        """The parts of a first reset and step that call kernels, each on this batch's own arrays, in the
-        reverse of the order a first reset and step reach them; their results are meaningless (the arrays
-        may hold no episode) and may be rejected.
+        """The parts of a first reset and step that call kernels, each on this batch's own arrays, in the order
+        a compile helper runs them (``compile_helper``); their results are meaningless (the arrays may hold no
+        episode) and may be rejected.
 
         A first reset runs the task's reset (not listed: it draws an episode), the constraint, the sensors and
         the task's score; a first step then the wheel speeds, the info, the drive's commands and the physics.
-        A compile helper runs the stages in this order (``compile_helper``), so that it compiles what the main
-        process reaches last while the main process compiles from the first.
+        The helper takes them from the last, so that it compiles what the main process reaches last while the
+        main process compiles from the first; but where the task's reset compiles kernels of its own
+        (``Task.reset_compiles``: 2-4 s of paths or scenarios on this machine), the main process would reach
+        the sensors only after them, and the helper takes the sensors first.
         """
         rows, mode = slice(0, self.n), self._stepping
         zeros = np.zeros((self.n, 3))
-        return [
+
+        def measure() -> None:
+            self._observe_rows(rows, mode, (_MEASURE,))
+
+        stages: list[Callable[[], object]] = [
             lambda: self.simulator.step_inplace(
                 self.state, self.command, self._all_rows, self.kernel_table, self.drive_state, lambda lo, hi: None
             ),
@@ -188,9 +196,10 @@ class RobotBatch:
             self.info_arrays,
             self.update_wheel_speeds,
             lambda: self._observe_rows(rows, mode, (_EVALUATE,)),
-            lambda: self._observe_rows(rows, mode, (_MEASURE,)),
-            lambda: self._observe_rows(rows, mode, (_CONSTRAIN,)),
         ]
+        if self.task.reset_compiles:
+            return [measure, *stages, lambda: self._observe_rows(rows, mode, (_CONSTRAIN,))]
+        return [*stages, measure, lambda: self._observe_rows(rows, mode, (_CONSTRAIN,))]
 
     @property
     def torque(self) -> np.ndarray:

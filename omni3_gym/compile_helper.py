@@ -3,10 +3,13 @@
 The first reset and step of a configuration compile some thirty functions one after the other (5-12 s on
 one core of this machine: ``bench/cold_start.py``). When a process that has made a batch
 (``batch.RobotBatch``) starts compiling the package's kernels, this module starts one helper process with
-a copy of that batch's configuration. The helper makes a batch of one robot (two for a vector env's batch,
-whose physics steps robots in pairs) and runs the parts of a first reset and step from the last
+a copy of that batch's configuration; on a fresh cache, which holds none of the package's kernels, the batch
+starts it as soon as it is made, so that the helper's own start-up (an interpreter, numba, the package: about
+1.5 s here) runs while the main process starts too. The helper makes a batch of one robot (two for a vector
+env's batch, whose physics steps robots in pairs) and runs the parts of a first reset and step from the last
 (``RobotBatch.first_use_stages``: the physics, the drive's commands, the info, the task's score, the
-sensors), while the main process compiles from the first (the task's reset, the sensors, the score...).
+sensors; the sensors first where the task's reset compiles kernels of its own), while the main process
+compiles from the first (the task's reset, the sensors, the score...).
 Each saves what it compiles in numba's cache, where the other finds it; the main process waits for a
 function the helper is compiling, and the helper passes over a stage whose function the main process is
 compiling (``jit.SharedCompileCache``). A compiled function is the same
@@ -47,10 +50,14 @@ def in_helper() -> bool:
     return _in_helper
 
 
-def offer(batch: Any) -> None:
-    """Name ``batch`` (a ``RobotBatch``) as the configuration a helper would compile, should its kernels compile."""
+def offer(batch: Any, start: bool = False) -> None:
+    """Name ``batch`` (a ``RobotBatch``) as the configuration a helper would compile, should its kernels compile;
+    ``start`` starts the helper now, as the caller knows they will (the cache holds none of the package's kernels):
+    the helper's own start-up (its interpreter, numba, the package) then overlaps the main process's."""
     global _offered
     _offered = weakref.ref(batch)
+    if start:
+        on_compile()
 
 
 def cores_available() -> int:

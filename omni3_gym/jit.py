@@ -158,6 +158,10 @@ class SharedCompileCache(caching.FunctionCache):
 
     _held: int | None = None  # the descriptor of the lock file while this process compiles the function
 
+    def saved_any(self) -> bool:
+        """Whether the cache folder holds any signature of the function (numba's index of it exists)."""
+        return os.path.exists(self._cache_file._index_path)
+
     @property
     def lock_path(self) -> str:
         """The function's lock file, beside numba's index of it."""

@@ -198,3 +198,32 @@ def test_a_cold_first_use_with_a_helper_gives_the_same_bits_and_leaves_no_proces
     with pytest.raises(ProcessLookupError):
         os.kill(result["helper"], 0)
     assert any(tmp_path.rglob("*.nbi"))
+
+
+MADE = """
+import json
+import gymnasium as gym
+import omni3_gym
+from omni3_gym import compile_helper, jit
+env = gym.make("Omni3GoToPose-v0")
+print(json.dumps({
+    "helper": compile_helper.helper_pid(), "compiled": sum(len(d.signatures) for d in jit.DISPATCHERS),
+}), flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_the_helper_starts_with_the_batch_only_on_a_fresh_cache(tmp_path):
+    """On an empty cache a batch starts its helper when made, before any compilation; on a cache its
+    configuration was used in, it does not (a helper starts only if a kernel compiles)."""
+    for cache, fresh in ((tmp_path / "fresh", True), (tmp_path / "used", False)):
+        cache.mkdir()
+        if not fresh:
+            first = _run(COLD, cache, OMNI3_GYM_COMPILE_HELPER="0")
+            assert first.wait(timeout=300) == 0
+        process = _run(MADE, cache, OMNI3_GYM_COMPILE_HELPER="1")
+        out, err = process.communicate(timeout=120)
+        assert process.returncode == 0, err
+        result = json.loads(out.strip().splitlines()[-1])
+        assert result["compiled"] == 0
+        assert isinstance(result["helper"], int) if fresh else result["helper"] is None

@@ -199,6 +199,7 @@ class Navigation(Task):
     """
 
     name = "navigation"
+    reset_compiles = True  # the path's or the scenario's kernels
     term_names: tuple[str, ...] = TERM_NAMES
     error_names = ERROR_NAMES
     option_keys = frozenset({"pose", "velocity", "goal", "obstacles"})

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeGuard
 
@@ -544,6 +545,13 @@ class ParameterSet:
         return np.repeat(self.row(motorized)[None, :], n, axis=0)
 
 
+_COLUMN_NUMBER = {column.name: int(column) for column in Col}
+"""Each column's number as a plain int, by name: looking up an ``IntEnum`` member costs about 0.2 µs."""
+_MISALIGNMENT_COLUMNS = tuple(
+    (name, f"misalignment_cos_{k}", f"misalignment_sin_{k}") for k, name in enumerate(MISALIGNMENTS, start=1)
+)
+
+
 def derive_columns(table: np.ndarray, motorized: bool) -> None:
     """Recompute the derived columns of ``table`` (N, N_COLUMNS) in place from its base columns.
 
@@ -551,39 +559,73 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
     ``Iz = 3 m1 L² + I2`` and ``c = 3 I1 / (2 r²)``; with a motor, ``I1`` is the wheel's spin
     inertia plus the rotor's through the gear, and the wheel's friction adds the motor's. The motor's
     constants are also kept as the kernel uses them: ``k_e G``, ``1 / R``, ``eta G k_t`` and ``eta G² b``.
+
+    Up to ``ROWS_ONE_AT_A_TIME`` rows (a reset's few) are derived one at a time in Python floats, more as
+    whole columns in NumPy: the same IEEE operations on the same numbers (``np.cos`` and ``np.sin`` in both),
+    so the same bits, and one row costs some 20 µs rather than the 80 NumPy calls' 100 µs.
     """
-    m1, r, L = table[:, Col.m1], table[:, Col.r], table[:, Col.L]
-    spin = table[:, Col.I1]
-    friction = table[:, Col.f1]
+    if table.shape[0] <= ROWS_ONE_AT_A_TIME:
+        rows = []
+        try:
+            for k in range(table.shape[0]):
+                values: list[float] = table[k].tolist()
+                for name, value in _derived(functools.partial(_entry, values), motorized):
+                    values[_COLUMN_NUMBER[name]] = value
+                rows.append(values)
+        except ZeroDivisionError:  # a zero where NumPy divides to inf, as the columns' way does
+            pass
+        else:
+            table[:] = rows
+            return
+    for name, value in _derived(lambda name: table[:, _COLUMN_NUMBER[name]], motorized):
+        table[:, _COLUMN_NUMBER[name]] = value
+
+
+ROWS_ONE_AT_A_TIME = 4
+"""Tables of at most this many rows are derived row by row (``derive_columns``): about 20 µs a row against
+100 µs for the columns' way on the README's machine."""
+
+
+def _entry(values: list[float], name: str) -> float:
+    return values[_COLUMN_NUMBER[name]]
+
+
+def _derived(base: Callable[[str], Any], motorized: bool) -> list[tuple[str, Any]]:
+    """The derived columns' values, by name, from ``base(name)``, a number or an (N,) array: ``derive_columns``."""
+    m1, r, L = base("m1"), base("r"), base("L")
+    spin = base("I1")
+    friction = base("f1")
+    gear = base("gear_ratio")
     if motorized:
-        gear = table[:, Col.gear_ratio]
-        spin = spin + gear**2 * table[:, Col.rotor_inertia]
-        friction = friction + gear * table[:, Col.coulomb_friction]
-    mass = 3.0 * m1 + table[:, Col.m2]
-    yaw = 3.0 * m1 * L**2 + table[:, Col.I2]
-    coupling = 1.5 * spin / r**2
+        spin = spin + gear * gear * base("rotor_inertia")
+        friction = friction + gear * base("coulomb_friction")
+    mass = 3.0 * m1 + base("m2")
+    yaw = 3.0 * m1 * (L * L) + base("I2")
+    coupling = 1.5 * spin / (r * r)
     x11 = mass + coupling
-    x33 = yaw + 3.0 * spin * L**2 / r**2
-    table[:, Col.spin_inertia] = spin
-    table[:, Col.wheel_friction] = friction
-    table[:, Col.mass] = mass
-    table[:, Col.yaw_inertia] = yaw
-    table[:, Col.coupling] = coupling
-    table[:, Col.x11] = x11
-    table[:, Col.x33] = x33
-    table[:, Col.inv_r] = 1.0 / r
-    table[:, Col.inv_x11] = 1.0 / x11
-    table[:, Col.inv_x33] = 1.0 / x33
-    gear, efficiency = table[:, Col.gear_ratio], table[:, Col.gear_efficiency]
-    table[:, Col.emf_per_rate] = table[:, Col.back_emf_constant] * gear  # V per wheel rad/s
-    table[:, Col.inv_resistance] = 1.0 / table[:, Col.resistance]
-    table[:, Col.torque_per_amp] = efficiency * gear * table[:, Col.torque_constant]  # eta G k_t
-    table[:, Col.viscous_per_rate] = efficiency * gear**2 * table[:, Col.viscous_friction]  # eta G² b
-    shares = wheel_load_shares(table[:, Col.load_offset_x], table[:, Col.load_offset_y], L)
-    table[:, Col.load_share_1], table[:, Col.load_share_2], table[:, Col.load_share_3] = shares
-    for k, name in enumerate(MISALIGNMENTS, start=1):
-        table[:, Col[f"misalignment_cos_{k}"]] = np.cos(table[:, Col[name]])
-        table[:, Col[f"misalignment_sin_{k}"]] = np.sin(table[:, Col[name]])
+    x33 = yaw + 3.0 * spin * (L * L) / (r * r)
+    efficiency = base("gear_efficiency")
+    derived = [
+        ("spin_inertia", spin),
+        ("wheel_friction", friction),
+        ("mass", mass),
+        ("yaw_inertia", yaw),
+        ("coupling", coupling),
+        ("x11", x11),
+        ("x33", x33),
+        ("inv_r", 1.0 / r),
+        ("inv_x11", 1.0 / x11),
+        ("inv_x33", 1.0 / x33),
+        ("emf_per_rate", base("back_emf_constant") * gear),  # V per wheel rad/s
+        ("inv_resistance", 1.0 / base("resistance")),
+        ("torque_per_amp", efficiency * gear * base("torque_constant")),  # eta G k_t
+        ("viscous_per_rate", efficiency * (gear * gear) * base("viscous_friction")),  # eta G² b
+    ]
+    shares = wheel_load_shares(base("load_offset_x"), base("load_offset_y"), L)
+    derived += zip(("load_share_1", "load_share_2", "load_share_3"), shares, strict=True)
+    for angle, cos_column, sin_column in _MISALIGNMENT_COLUMNS:
+        derived += [(cos_column, np.cos(base(angle))), (sin_column, np.sin(base(angle)))]
+    return derived
 
 
 def kernel_row(params: RobotParams) -> np.ndarray:

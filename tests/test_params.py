@@ -85,3 +85,24 @@ def test_mapping_and_presets():
         as_robot_params("robotino_gray")
     assert set(PRESETS) == {"robotino", "hobby"}
     assert HOBBY_BASE.tau_max == 0.2 and HOBBY_BASE.I1 == 1.3e-3
+
+
+@pytest.mark.parametrize("motorized", [False, True])
+def test_derived_columns_are_the_same_bits_row_by_row_and_as_columns(motorized):
+    """A reset's few rows are derived one at a time in Python floats, a large table as NumPy columns: for
+    robots whose every base column is perturbed, both ways give the same bits."""
+    from omni3_gym.params import DERIVED_COLUMNS, ROWS_ONE_AT_A_TIME, Col, ParameterSet, derive_columns
+
+    n = 4 * ROWS_ONE_AT_A_TIME
+    table = ParameterSet().table(n, motorized)
+    base = [c for c in range(table.shape[1]) if Col(c).name not in DERIVED_COLUMNS]
+    table[:, base] *= np.random.default_rng(0).uniform(0.5, 2.0, size=(n, len(base)))
+    table[:, Col.load_offset_x] = np.random.default_rng(1).uniform(-0.05, 0.05, n)
+    table[:, Col.misalignment_2] = np.random.default_rng(2).uniform(-0.3, 0.3, n)
+    columns = table.copy()
+    derive_columns(columns, motorized)
+    assert not np.array_equal(columns, table)  # something was derived
+    for k in range(0, n, 3):
+        rows = table[k : k + 3].copy()
+        derive_columns(rows, motorized)
+        np.testing.assert_array_equal(rows, columns[k : k + 3], strict=True)

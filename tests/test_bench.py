@@ -28,3 +28,16 @@ def test_physics_split_anatomy_times_both_blocks():
     # it steps copies: the env's own batch is where it was
     np.testing.assert_array_equal(env.unwrapped.batch.state, state_before)
     env.close()
+
+
+def test_vector_speed_restarts_episodes_in_every_timed_step():
+    """``bench/vector_speed.py --resets R``: R rows marked for the autoreset before each timed step (they are
+    reset in it), and an R beyond the batch refused."""
+    import subprocess
+
+    script = Path(__file__).resolve().parents[1] / "bench" / "vector_speed.py"
+    run = [sys.executable, str(script), "--n", "16", "--steps", "4", "--repeats", "1", "--ids", "Omni3GoToPose-v0"]
+    out = subprocess.run([*run, "--resets", "4"], capture_output=True, text=True, check=True).stdout
+    assert "env-steps/s (N = 16, threads = 1, at least 4 resets a step)" in out
+    refused = subprocess.run([*run, "--resets", "17"], capture_output=True, text=True)
+    assert refused.returncode == 2 and "--resets must be in [0, --n]" in refused.stderr

@@ -564,6 +564,8 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
     whole columns in NumPy: the same IEEE operations on the same numbers (``np.cos`` and ``np.sin`` in both),
     so the same bits, and one row costs some 20 µs rather than the 80 NumPy calls' 100 µs.
     """
+    if table.shape[0] == 0:
+        return
     if table.shape[0] <= ROWS_ONE_AT_A_TIME:
         rows = []
         try:

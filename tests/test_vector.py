@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from omni3_gym import ENV_IDS, kernels
+from omni3_gym import ENV_IDS, REALISTIC_IDS, kernels
 from omni3_gym.vector import Omni3VectorEnv
 from tests.trees import assert_identical as compare
 
@@ -95,6 +95,25 @@ def test_partial_reset_with_mask_and_options():
     np.testing.assert_array_equal(envs.unwrapped.batch.buffers["goal"][1], [1.0, 1.0, 0.0])
     with pytest.raises(ValueError, match="reset_mask"):
         envs.reset(options={"reset_mask": [True]})
+
+
+@pytest.mark.parametrize("env_id", REALISTIC_IDS)
+def test_a_mask_of_no_rows_or_some_resets_just_those(env_id):
+    """Randomised robots too: a mask of no rows changes nothing, one of some rows redraws those rows' episodes
+    and parameters only (the table's derived columns of a few rows are computed row by row)."""
+    envs = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    envs.step(np.full((4, 3), 0.25, dtype=np.float32))
+    batch = envs.unwrapped.batch
+    state, table = batch.state.copy(), batch.table.copy()
+    envs.reset(options={"reset_mask": np.zeros(4, dtype=bool)})
+    np.testing.assert_array_equal(batch.state, state)
+    np.testing.assert_array_equal(batch.table, table)
+    obs, _ = envs.reset(options={"reset_mask": np.array([True, False, True, False])})
+    np.testing.assert_array_equal(batch.state[[1, 3]], state[[1, 3]])
+    np.testing.assert_array_equal(batch.table[[1, 3]], table[[1, 3]])
+    assert not np.array_equal(batch.table[[0, 2]], table[[0, 2]])
+    assert np.all(np.isfinite(obs if not isinstance(obs, dict) else obs["observation"]))
 
 
 def test_vector_errors_name_the_entry():

@@ -20,14 +20,13 @@ import signal
 import sys
 from pathlib import Path
 
-from omni3_gym.experiment.imports import import_learners
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import benchmark
     from omni3_gym.experiment.config import ConfigError
+    from omni3_gym.experiment.imports import import_learners
     from omni3_gym.experiment.parallel import Job, python_command, report_failures, run_jobs
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

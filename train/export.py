@@ -16,12 +16,11 @@ import json
 import sys
 from pathlib import Path
 
-from omni3_gym.experiment.imports import import_learners
-
 
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment.evaluation import DamagedFileError
     from omni3_gym.experiment.export import export_run
+    from omni3_gym.experiment.imports import import_learners
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run-dir", type=Path, required=True)

@@ -20,12 +20,11 @@ import signal
 import sys
 from pathlib import Path
 
-from omni3_gym.experiment.imports import import_learners
-
 
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import config as config_module
     from omni3_gym.experiment import sweep
+    from omni3_gym.experiment.imports import import_learners
     from omni3_gym.experiment.parallel import Job, python_command, report_failures, run_jobs
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -123,11 +123,13 @@ def start_velocity(options: Mapping[str, Any]) -> np.ndarray | None:
 
 
 def start_state(pose: Any, velocity: np.ndarray | None) -> np.ndarray:
-    """A simulator state (9,) at ``pose`` (x, y, theta), with world ``velocity`` (3,) or at rest, wheel angles 0."""
-    state = np.zeros(STATE_SIZE)
-    state[:3] = pose
+    """Simulator states (..., 9) at poses (..., 3) (x, y, theta), with world ``velocity`` (3,) or at rest,
+    wheel angles 0."""
+    pose = np.asarray(pose)
+    state = np.zeros(pose.shape[:-1] + (STATE_SIZE,))
+    state[..., :3] = pose
     if velocity is not None:
-        state[3:6] = velocity
+        state[..., 3:6] = velocity
     return state
 
 

@@ -11,7 +11,6 @@ import numpy as np
 from omni3_gym.jit import compiled, inlined
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
-from omni3_gym.simulator import STATE_SIZE
 from omni3_gym.tasks.base import (
     FIRST_TERM,
     POSE_LIMIT,
@@ -24,6 +23,7 @@ from omni3_gym.tasks.base import (
     check_positive,
     check_weights,
     option_vector,
+    start_state,
     start_velocity,
     wrap_angle,
     write_motion,
@@ -236,11 +236,7 @@ class GoToPose(Task):
             self._check_inside("goal", goal)
             goals = np.broadcast_to(goal, (len(rows), 3))
         buffers["goal"][rows] = goals
-        states = np.zeros((len(rows), STATE_SIZE))
-        states[:, :3] = start
-        if velocity is not None:
-            states[:, 3:6] = velocity
-        return states
+        return start_state(start, velocity)
 
     def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
         go_to_pose_kernel(

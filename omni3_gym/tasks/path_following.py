@@ -242,7 +242,7 @@ class PathFollowing(Task):
     """
 
     name = "path_following"
-    reset_compiles = True  # the path's or the scenario's kernels
+    reset_compiles = True  # drawing a path compiles its curve's kernels
     term_names = TERM_NAMES
     error_names = ERROR_NAMES
     option_keys = frozenset({"pose", "velocity", "path", "speed"})

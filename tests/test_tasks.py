@@ -212,6 +212,33 @@ def test_path_transform_writes_only_into_an_out_that_fits_the_points():
         paths.transform(np.zeros(3), 0.0)
 
 
+@pytest.mark.parametrize(
+    "options", [{}, {"pose": [0.5, -0.25, 1.0]}, {"speed": 0.4, "velocity": [0.1, 0.0, 0.5]}, {"path": "circle"}]
+)
+def test_path_following_resets_rows_together_as_row_by_row(options):
+    """The batched reset (one compiled placement of every row's path) gives reset_row's paths, lengths,
+    speeds and start states bit for bit, over all four families, and leaves each generator where it does."""
+    from omni3_gym.params import RobotParams
+    from omni3_gym.tasks.base import Task
+    from omni3_gym.tasks.path_following import PathFollowing
+
+    task = PathFollowing(RobotParams(), 0.02)
+    rows = np.array([7, 0, 3, 5, 1, 6, 2, 4] * 5)[:40] + np.repeat(np.arange(5) * 8, 8)
+    batched, by_row = task.new_buffers(50), task.new_buffers(50)
+    rngs = [np.random.default_rng(k) for k in range(len(rows))]
+    references = [np.random.default_rng(k) for k in range(len(rows))]
+    states = task.reset_rows(rngs, rows, batched, options)
+    expected = Task.reset_rows(task, references, rows, by_row, options)
+    np.testing.assert_array_equal(states, expected, strict=True)
+    for key in by_row:
+        np.testing.assert_array_equal(batched[key], by_row[key], strict=True, err_msg=key)
+    assert all(rng.random() == reference.random() for rng, reference in zip(rngs, references, strict=True))
+    # the family a row drew is its generator's first call: every family was placed
+    first_draws = {int(np.random.default_rng(k).integers(len(task.path_families))) for k in range(len(rows))}
+    assert first_draws == set(range(len(task.path_families))) and len(task.path_families) == 4
+    assert not batched["path"][40:].any()  # rows not reset are untouched
+
+
 def _go_to_pose_reset_by_scalar_draws(task, rng, options):
     """The go-to-pose reset as the draws were first written, one ``uniform`` call an entry: the reference
     that the batched ``reset_rows`` must reproduce bit for bit. Returns (start, goal, poses drawn)."""

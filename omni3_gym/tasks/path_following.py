@@ -284,6 +284,14 @@ class PathFollowing(Task):
         self._noise_scale = np.array([self.start_noise[0], self.start_noise[0], self.start_noise[1]])
         self.reward_weights = check_weights("reward weight", reward_weights, DEFAULT_WEIGHTS)
         self._weights = np.array([self.reward_weights[n] for n in TERM_NAMES])
+        # per family of path_families: its code, the range of its one parameter, and the uniform draws of a
+        # reset (the parameter, the shape, the angle, the reversal, the speed)
+        self._family_codes = np.array([paths.FAMILY_CODES[f] for f in families])
+        ranges = [tuple(FAMILY_RANGES[f].values()) for f in families]
+        assert all(len(r) == 1 for r in ranges), "the batched reset draws one parameter a family"
+        self._scale_lows = np.array([r[0][0] for r in ranges])
+        self._scale_spans = np.array([r[0][1] - r[0][0] for r in ranges])
+        self._uniforms_per_family = np.array([1 + paths.shape_draws(f) + 3 for f in families])
 
     @property
     def observation_size(self) -> int:
@@ -354,6 +362,15 @@ class PathFollowing(Task):
         parameters = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in FAMILY_RANGES[family].items()}
         return paths.sample_into(out, family, parameters, rng)
 
+    @staticmethod
+    def _speed_option(options: Mapping[str, Any]) -> float | None:
+        if "speed" not in options:
+            return None
+        speed = check_positive("options['speed']", options["speed"])
+        if speed > START_SPEED_LIMIT:
+            raise ValueError(f"options['speed'] = {speed!r} m/s is beyond its bound of {START_SPEED_LIMIT:g} m/s")
+        return speed
+
     def reset_row(
         self, rng: np.random.Generator, buffers: dict[str, np.ndarray], i: int, options: Mapping[str, Any]
     ) -> np.ndarray:
@@ -365,10 +382,9 @@ class PathFollowing(Task):
         else:
             length = self._sample_path(rng, polyline)
         speed = float(rng.uniform(*self.speed_range))
-        if "speed" in options:
-            speed = check_positive("options['speed']", options["speed"])
-            if speed > START_SPEED_LIMIT:
-                raise ValueError(f"options['speed'] = {speed!r} m/s is beyond its bound of {START_SPEED_LIMIT:g} m/s")
+        speed_option = self._speed_option(options)
+        if speed_option is not None:
+            speed = speed_option
         noise = rng.normal(size=3) * self._noise_scale
         buffers["length"][i] = length
         buffers["speed_ref"][i] = speed
@@ -376,6 +392,49 @@ class PathFollowing(Task):
             x0, y0, x1, y1 = polyline[0, 0], polyline[0, 1], polyline[1, 0], polyline[1, 1]
             pose = np.array([x0 + noise[0], y0 + noise[1], math.atan2(y1 - y0, x1 - x0) + noise[2]])
         return start_state(pose, velocity)
+
+    def reset_rows(
+        self,
+        rngs: Sequence[np.random.Generator],
+        rows: np.ndarray,
+        buffers: dict[str, np.ndarray],
+        options: Mapping[str, Any],
+    ) -> np.ndarray:
+        # a path given as an option is checked and placed row by row; and a single env keeps to reset_row,
+        # whose kernels compile only for the families it draws, where the batched one compiles all four
+        if "path" in options or buffers["length"].shape[0] == 1:
+            return super().reset_rows(rngs, rows, buffers, options)
+        pose = option_vector(options, "pose", 3, (POSE_LIMIT, POSE_LIMIT, POSE_LIMIT))
+        velocity = start_velocity(options)
+        speed_option = self._speed_option(options)
+        # reset_row's draws, as few generator calls a row: the family, then its parameter, its shape, angle,
+        # reversal and the speed, all uniform (one call), then the start noise
+        n = len(rows)
+        chosen = np.empty(n, dtype=np.intp)
+        uniforms = np.empty((n, self._uniforms_per_family.max()))
+        normals = np.empty((n, 3))
+        for k, rng in enumerate(rngs):
+            family = int(rng.integers(len(self.path_families)))
+            chosen[k] = family
+            count = self._uniforms_per_family[family]
+            uniforms[k, :count] = rng.random(count)
+            normals[k] = rng.normal(size=3)
+        speed_draws = uniforms[np.arange(n), self._uniforms_per_family[chosen] - 1]
+        scales = self._scale_lows[chosen] + self._scale_spans[chosen] * uniforms[:, 0]
+        lengths, headings = paths.sample_rows_into(
+            buffers["path"], rows, self._family_codes[chosen], scales, uniforms[:, 1:]
+        )
+        speed_low, speed_high = self.speed_range
+        speeds = speed_low + (speed_high - speed_low) * speed_draws
+        buffers["length"][rows] = lengths
+        buffers["speed_ref"][rows] = speeds if speed_option is None else speed_option
+        if pose is None:  # at each path's start, facing along it
+            noise = normals * self._noise_scale
+            starts = np.empty((n, 3))
+            starts[:, :2] = buffers["path"][rows, 0] + noise[:, :2]
+            starts[:, 2] = headings + noise[:, 2]
+            return start_state(starts, velocity)
+        return start_state(np.broadcast_to(pose, (n, 3)), velocity)
 
     def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
         path_following_kernel(

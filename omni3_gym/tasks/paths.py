@@ -295,3 +295,91 @@ def sample_into(out: np.ndarray, family: str, parameters: Mapping[str, float], r
     reverse = bool(rng.random() < 0.5)
     _place_kernel(shape, float(scale), math.cos(angle), math.sin(angle), 0.0, 0.0, reverse, out)
     return float(length)
+
+
+FAMILY_CODES = {name: code for code, name in enumerate(FAMILIES)}
+CIRCLE, FIGURE_EIGHT, ROUNDED_SQUARE, RANDOM = (FAMILY_CODES[name] for name in FAMILIES)
+_RANDOM_HARMONICS = np.arange(2, _DEFAULTS["random"]["harmonics"] + 2, dtype=np.float64)
+
+
+def shape_draws(family: str) -> int:
+    """How many uniform draws ``sample_into`` makes for ``family``'s shape (a random curve's amplitudes,
+    then its phases), before the angle and the reversal."""
+    return 2 * len(_RANDOM_HARMONICS) if family == "random" else 0
+
+
+def sample_rows_into(
+    out: np.ndarray, rows: np.ndarray, codes: np.ndarray, scales: np.ndarray, uniforms: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``sample_into`` for many paths at once, from draws already made: row ``rows[k]`` of ``out`` (N, P, 2)
+    gets a path of family ``FAMILY_CODES`` ``codes[k]`` whose one parameter (radius, size or side) is
+    ``scales[k]``, from the uniforms in [0, 1) ``uniforms[k]`` (R, W) that ``sample_into`` would draw in
+    turn: the shape's (``shape_draws``), the angle's, the reversal's. The paths are bit for bit what
+    ``sample_into`` places; returns their lengths (R,) m and the headings (R,) rad of their first segments."""
+    points = out.shape[1]
+    lengths, headings = np.empty(len(rows)), np.empty(len(rows))
+    _sample_rows_kernel(
+        codes, scales, uniforms, _unit_circle(points), _unit_figure_eight(points)[0], _unit_figure_eight(points)[2],
+        _unit_circle(_DENSE), _RANDOM_HARMONICS, float(_DEFAULTS["random"]["roughness"]),
+        float(_DEFAULTS["rounded_square"]["corner_radius"]), out, rows, lengths, headings,
+    )  # fmt: skip
+    return lengths, headings
+
+
+@compiled
+def _sample_rows_kernel(
+    codes,
+    scales,
+    uniforms,
+    unit_circle,
+    unit_eight,
+    eight_length,
+    dense_circle,
+    harmonics,
+    roughness,
+    corner_radius,
+    out,
+    rows,
+    lengths,
+    headings,
+):  # pragma: no cover - compiled
+    """``sample_rows_into``'s work; every value by the operations of ``sample_into``'s, in their order
+    (``Generator.uniform(low, high)`` is ``low + (high - low) u``)."""
+    n_points = out.shape[1]
+    n_harmonics = harmonics.shape[0]
+    dense = np.empty((dense_circle.shape[0], 2))
+    shape = np.empty((n_points, 2))
+    arc = np.empty(n_points)
+    amplitude = np.empty(n_harmonics)
+    phase = np.empty(n_harmonics)
+    two_pi = np.pi - -np.pi
+    for r in range(rows.shape[0]):
+        i, code, scale = rows[r], codes[r], scales[r]
+        at = 0
+        if code == RANDOM:  # random_curve's coefficients, its sum in numpy's order for four terms
+            total = 0.0
+            for h in range(n_harmonics):
+                amplitude[h] = (-1.0 + 2.0 * uniforms[r, h]) / (harmonics[h] * harmonics[h])
+                total += abs(amplitude[h])
+            factor = roughness / max(total, 1e-12)
+            for h in range(n_harmonics):
+                amplitude[h] *= factor
+                phase[h] = 0.0 + two_pi * uniforms[r, n_harmonics + h]
+            at = 2 * n_harmonics
+        angle = -np.pi + two_pi * uniforms[r, at]
+        reverse = uniforms[r, at + 1] < 0.5
+        c, s = math.cos(angle), math.sin(angle)
+        if code == CIRCLE:
+            _place_kernel(unit_circle, scale, c, s, 0.0, 0.0, reverse, out[i])
+            lengths[r] = 2 * np.pi * scale
+        elif code == FIGURE_EIGHT:
+            _place_kernel(unit_eight, scale, c, s, 0.0, 0.0, reverse, out[i])
+            lengths[r] = eight_length * scale
+        else:
+            if code == ROUNDED_SQUARE:
+                lengths[r] = _rounded_square_kernel(scale, corner_radius, shape, arc)
+            else:
+                _star_curve(harmonics, amplitude, phase, scale, dense_circle, dense)
+                lengths[r] = _resample_kernel(dense, n_points, shape, arc)
+            _place_kernel(shape, 1.0, c, s, 0.0, 0.0, reverse, out[i])
+        headings[r] = math.atan2(out[i, 1, 1] - out[i, 0, 1], out[i, 1, 0] - out[i, 0, 0])

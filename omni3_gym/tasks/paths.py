@@ -64,6 +64,13 @@ def _unit_circle(points: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
+def _writable_unit_circle(points: int) -> np.ndarray:
+    """``_unit_circle`` as a writable array (that no caller writes), of the type of the other paths a
+    compiled kernel places: numba types a read-only array apart."""
+    return _unit_circle(points).copy()
+
+
+@functools.lru_cache(maxsize=8)
 def _unit_circle_path(points: int) -> tuple[np.ndarray, np.ndarray, float]:
     """The unit circle as a path: ``(points, arc length, length)``; equal angles are equal arc lengths."""
     return _unit_circle(points), np.arange(points) * (2 * np.pi / points), 2 * np.pi
@@ -319,7 +326,8 @@ def sample_rows_into(
     points = out.shape[1]
     lengths, headings = np.empty(len(rows)), np.empty(len(rows))
     _sample_rows_kernel(
-        codes, scales, uniforms, _unit_circle(points), _unit_figure_eight(points)[0], _unit_figure_eight(points)[2],
+        codes, scales, uniforms, _writable_unit_circle(points), _unit_figure_eight(points)[0],
+        _unit_figure_eight(points)[2],
         _unit_circle(_DENSE), _RANDOM_HARMONICS, float(_DEFAULTS["random"]["roughness"]),
         float(_DEFAULTS["rounded_square"]["corner_radius"]), out, rows, lengths, headings,
     )  # fmt: skip
@@ -368,18 +376,18 @@ def _sample_rows_kernel(
             at = 2 * n_harmonics
         angle = -np.pi + two_pi * uniforms[r, at]
         reverse = uniforms[r, at + 1] < 0.5
-        c, s = math.cos(angle), math.sin(angle)
+        # one call site a kernel, on arrays of one type: each call site costs its own compilation
+        source, factor = shape, 1.0
         if code == CIRCLE:
-            _place_kernel(unit_circle, scale, c, s, 0.0, 0.0, reverse, out[i])
+            source, factor = unit_circle, scale
             lengths[r] = 2 * np.pi * scale
         elif code == FIGURE_EIGHT:
-            _place_kernel(unit_eight, scale, c, s, 0.0, 0.0, reverse, out[i])
+            source, factor = unit_eight, scale
             lengths[r] = eight_length * scale
+        elif code == ROUNDED_SQUARE:
+            lengths[r] = _rounded_square_kernel(scale, corner_radius, shape, arc)
         else:
-            if code == ROUNDED_SQUARE:
-                lengths[r] = _rounded_square_kernel(scale, corner_radius, shape, arc)
-            else:
-                _star_curve(harmonics, amplitude, phase, scale, dense_circle, dense)
-                lengths[r] = _resample_kernel(dense, n_points, shape, arc)
-            _place_kernel(shape, 1.0, c, s, 0.0, 0.0, reverse, out[i])
+            _star_curve(harmonics, amplitude, phase, scale, dense_circle, dense)
+            lengths[r] = _resample_kernel(dense, n_points, shape, arc)
+        _place_kernel(source, factor, math.cos(angle), math.sin(angle), 0.0, 0.0, reverse, out[i])
         headings[r] = math.atan2(out[i, 1, 1] - out[i, 0, 1], out[i, 1, 0] - out[i, 0, 0])

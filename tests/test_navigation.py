@@ -274,3 +274,34 @@ def test_a_million_random_steps_stay_finite(env_id, kwargs):
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     ends, collisions = random_rollout_counts(envs, steps)
     assert n * steps == 1_000_000 and ends > 0 and collisions > 0
+
+
+@pytest.mark.parametrize("options", [{}, {"velocity": [0.1, 0.0, 0.2]}, {"pose": [0.0, 0.0, 0.5]}])
+def test_navigation_resets_rows_together_as_row_by_row(options):
+    """The batched reset (one compiled call for every row's scenario) gives reset_row's layouts, goals,
+    sensor seeds and start states bit for bit, and leaves each generator where reset_row does, including
+    rows whose layouts need the second batch of uniforms (18 obstacles use up 256 now and then)."""
+    from omni3_gym.params import RobotParams
+    from omni3_gym.tasks.base import Task
+    from omni3_gym.tasks.navigation import UNIFORMS, Navigation
+
+    task = Navigation(RobotParams(), 0.02, num_obstacles=(18, 18))
+    rows = np.random.default_rng(0).permutation(150)[:120]
+    batched, by_row = task.new_buffers(150), task.new_buffers(150)
+    rngs = [np.random.default_rng(k) for k in range(len(rows))]
+    references = [np.random.default_rng(k) for k in range(len(rows))]
+    states = task.reset_rows(rngs, rows, batched, options)
+    expected = Task.reset_rows(task, references, rows, by_row, options)
+    np.testing.assert_array_equal(states, expected, strict=True)
+    for key in by_row:
+        np.testing.assert_array_equal(batched[key], by_row[key], strict=True, err_msg=key)
+    assert all(rng.random() == reference.random() for rng, reference in zip(rngs, references, strict=True))
+    ran_out = 0
+    for k in range(len(rows)):  # rows whose first uniforms ran out: the second draw was taken
+        layout = np.zeros((task.capacity, geometry.OBSTACLE_SIZE))
+        status, _ = geometry.sample_scenario(
+            np.random.default_rng(k).random(UNIFORMS), layout, -1, *task._layout_settings(), np.full(3, np.nan),
+            np.full(2, np.nan), np.zeros(3), np.zeros(2), *task._reachability,
+        )  # fmt: skip
+        ran_out += status == geometry.OUT_OF_UNIFORMS
+    assert ran_out >= 1

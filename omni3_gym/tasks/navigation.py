@@ -367,20 +367,82 @@ class Navigation(Task):
         n_given = self._given_obstacles(options, obstacles)
         start = np.zeros(3)
         end = np.zeros(2)
-        args = (
-            obstacles, n_given, self.half_arena, self._counts, self.box_fraction, self._circle, self._box,
-            self.robot_radius, self.start_clearance, self.min_goal_distance, self.grid_cell,
-            np.full(3, np.nan) if pose is None else pose, np.full(2, np.nan) if goal is None else goal, start, end,
-            *self._reachability,
-        )  # fmt: skip
-        status, _ = geometry.sample_scenario(uniforms, *args)
-        if status == geometry.OUT_OF_UNIFORMS:
-            status, _ = geometry.sample_scenario(rng.random(MORE_UNIFORMS), *args)
+        start_given = np.full(3, np.nan) if pose is None else pose
+        goal_given = np.full(2, np.nan) if goal is None else goal
+        status = self._scenario(rng, uniforms, obstacles, n_given, start_given, goal_given, start, end)
         if status < 0:
             raise ValueError(self._explain(status, pose, goal, n_given))
         buffers["n_obstacles"][i] = status
         buffers["goal"][i] = end
         return start_state(start, velocity)
+
+    def _scenario(
+        self,
+        rng: np.random.Generator,
+        uniforms: np.ndarray,
+        obstacles: np.ndarray,
+        n_given: int,
+        start_given: np.ndarray,
+        goal_given: np.ndarray,
+        start: np.ndarray,
+        goal: np.ndarray,
+    ) -> int:
+        """``geometry.sample_scenario`` of this task's layouts from ``uniforms``, and from more of ``rng``'s
+        if those run out: the count of obstacles, or a negative status."""
+        args = (
+            obstacles, n_given, *self._layout_settings(), start_given, goal_given, start, goal, *self._reachability,
+        )  # fmt: skip
+        status, _ = geometry.sample_scenario(uniforms, *args)
+        if status == geometry.OUT_OF_UNIFORMS:
+            status, _ = geometry.sample_scenario(rng.random(MORE_UNIFORMS), *args)
+        return int(status)
+
+    def _layout_settings(self) -> tuple[Any, ...]:
+        """``sample_scenario``'s arguments from the arena's half-size to the grid cell."""
+        return (
+            self.half_arena, self._counts, self.box_fraction, self._circle, self._box, self.robot_radius,
+            self.start_clearance, self.min_goal_distance, self.grid_cell,
+        )  # fmt: skip
+
+    def reset_rows(
+        self,
+        rngs: Sequence[np.random.Generator],
+        rows: np.ndarray,
+        buffers: dict[str, np.ndarray],
+        options: Mapping[str, Any],
+    ) -> np.ndarray:
+        # a pose, goal or layout given as an option is checked row by row; and a single env keeps to
+        # reset_row, which compiles no batched kernel
+        if set(options) - {"velocity"} or buffers["n_obstacles"].shape[0] == 1:
+            return super().reset_rows(rngs, rows, buffers, options)
+        velocity = start_velocity(options)
+        n = len(rows)
+        uniforms = np.empty((n, UNIFORMS))
+        for k, rng in enumerate(rngs):  # reset_row's draws, in its order
+            rng.random(out=uniforms[k])
+            buffers["range_rng"][rows[k]] = np.uint64(rng.integers(0, 2**63))
+        starts, goals = np.zeros((n, 3)), np.zeros((n, 2))
+        statuses = np.empty(n, dtype=np.int64)
+        geometry.sample_scenarios(
+            uniforms, rows, buffers["obstacles"], *self._layout_settings(), starts, goals, statuses,
+            *self._reachability,
+        )  # fmt: skip
+        for late in np.flatnonzero(statuses == geometry.OUT_OF_UNIFORMS).tolist():  # the rare layout that used them all
+            statuses[late] = self._scenario(
+                rngs[late],
+                uniforms[late],
+                buffers["obstacles"][rows[late]],
+                -1,
+                np.full(3, np.nan),
+                np.full(2, np.nan),
+                starts[late],
+                goals[late],
+            )
+        if (statuses < 0).any():
+            raise ValueError(self._explain(int(statuses[statuses < 0][0]), None, None, -1))
+        buffers["n_obstacles"][rows] = statuses
+        buffers["goal"][rows] = goals
+        return start_state(starts, velocity)
 
     def _explain(self, status: int, pose: Any, goal: Any, n_given: int) -> str:
         if status == geometry.START_BLOCKED:

@@ -1,6 +1,7 @@
 """Native vector env throughput at one N, for comparing revisions of the package in one session.
 
 Usage: python bench/vector_speed.py [--n 4096] [--steps 200] [--repeats 5] [--threads 1] [--resets R] [--ids ID ...]
+       python bench/vector_speed.py --against CHECKOUT [--pairs 30] [--steps 5] [--n 4096] [--resets R] [--ids ...]
 
 Uses only ``gym.make_vec`` and the registered ids, so the same file times an older checkout
 (``PYTHONPATH=CHECKOUT python bench/vector_speed.py``) beside this one. Prints the median
@@ -10,6 +11,12 @@ From a common start no episode ends within the timed steps, so by default they h
 starts R sub-envs' episodes anew in every timed step (R rows, drawn afresh each step, are marked for the
 vector env's autoreset, as an ended episode marks its row), as a training run's steps do: at N = 4,096,
 episodes of 2-10 s of 20 ms steps end 8-40 times a step.
+
+``--against CHECKOUT`` (a folder holding another revision's ``omni3_gym``) compares the two block by block:
+one process of each revision, both on the same core, take turns at blocks of ``--steps`` steps, ``--pairs``
+times (in alternating order), so that the machine's drift, which here moves the speed of a whole run by 20-40 %
+within seconds, hits both alike. Prints each one's median and the median and quartiles of the per-pair ratio
+of this checkout's speed to the other's. Their episodes run on across blocks (natural ends included).
 """
 
 from __future__ import annotations
@@ -17,46 +24,139 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parents[1]
+
+
+def _actions_and_resets(n: int, resets: int):  # the same pre-drawn inputs in every process
+    import numpy as np
+
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(8, n, 3)).astype(np.float32)
+    choice = np.random.default_rng(1)
+    resetting = [np.isin(np.arange(n), choice.choice(n, resets, replace=False)) for _ in range(8)]
+    return actions, resetting
+
+
+def _timed_block(envs, actions, resetting, resets: int, steps: int) -> float:
+    """Seconds of ``steps`` steps, ``resets`` rows marked for the autoreset before each."""
+    start = time.perf_counter()
+    for k in range(steps):
+        if resets:
+            envs.autoreset |= resetting[k % 8]
+        envs.step(actions[k % 8])
+    return time.perf_counter() - start
+
+
+def _make(env_id: str, n: int, threads: int):
+    import gymnasium as gym
+
+    import omni3_gym  # noqa: F401 - registers the ids
+
+    kwargs = {"num_threads": threads} if threads > 1 else {}
+    envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    envs.reset(seed=0)
+    return envs
+
+
+def _serve(args: argparse.Namespace) -> None:
+    """A worker of ``--against``: time one block for each ``go`` line on stdin, the seconds on stdout."""
+    import omni3_gym
+
+    envs = _make(args.ids[0], args.n, 1)
+    actions, resetting = _actions_and_resets(args.n, args.resets)
+    for _ in range(3):  # warm-up: compilation, caches
+        _timed_block(envs, actions, resetting, args.resets, args.steps)
+    print(f"ready {Path(omni3_gym.__file__).resolve().parent.parent}", flush=True)
+    for line in sys.stdin:
+        if line.strip() != "go":
+            break
+        print(_timed_block(envs, actions, resetting, args.resets, args.steps), flush=True)
+
+
+def _compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    other = Path(args.against).resolve()
+    if not (other / "omni3_gym" / "__init__.py").is_file():
+        parser.error(f"--against {args.against}: no omni3_gym package in that folder")
+    ids = args.ids or ["Omni3GoToPoseRealistic-v0"]
+    for env_id in ids:
+        workers = []
+        for checkout in (other, HERE):
+            command = [sys.executable, __file__, "--serve", "--ids", env_id, "--n", str(args.n)]
+            command += ["--steps", str(args.steps), "--resets", str(args.resets)]
+            worker = subprocess.Popen(
+                command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                env=dict(os.environ, PYTHONPATH=str(checkout)), cwd=str(checkout),
+            )  # fmt: skip
+            assert worker.stdin is not None and worker.stdout is not None
+            ready = worker.stdout.readline().split(maxsplit=1)
+            if ready[:1] != ["ready"] or Path(ready[1].strip()) != checkout:
+                raise SystemExit(f"the worker for {checkout} did not start on it (it said {ready!r})")
+            workers.append(worker)
+        times: list[list[float]] = [[], []]
+        for pair in range(args.pairs):
+            for k in (0, 1) if pair % 2 == 0 else (1, 0):
+                stdin, stdout = workers[k].stdin, workers[k].stdout
+                assert stdin is not None and stdout is not None
+                stdin.write("go\n")
+                stdin.flush()
+                times[k].append(float(stdout.readline()))
+        for worker in workers:
+            worker.communicate("stop\n")
+        ratios = sorted(old / new for old, new in zip(times[0], times[1], strict=True))
+        quartiles = statistics.quantiles(ratios, n=4)
+        rate_other, rate_here = (args.n * args.steps / statistics.median(t) for t in times)
+        print(
+            f"{env_id}: {rate_here:,.0f} env-steps/s here, {rate_other:,.0f} at {other} (N = {args.n}, at least "
+            f"{args.resets} resets a step); speed ratio per pair: median {statistics.median(ratios):.3f}, "
+            f"quartiles {quartiles[0]:.3f}-{quartiles[2]:.3f} ({args.pairs} pairs of {args.steps} steps)",
+            flush=True,
+        )
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=4096)
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=None, help="timed steps a repeat (200), or a block (5)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--resets", type=int, default=0, help="sub-envs whose episode starts anew each step")
     parser.add_argument("--ids", nargs="*")
+    parser.add_argument("--against", metavar="CHECKOUT", help="compare with the omni3_gym in this folder")
+    parser.add_argument("--pairs", type=int, default=30, help="with --against: blocks timed in each process")
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if not 0 <= args.resets <= args.n:
+        parser.error(f"--resets must be in [0, --n], got {args.resets}")
+    if args.against is not None and args.threads != 1:
+        parser.error("--against compares on one core: leave --threads at 1")
+    if args.pairs < 2:
+        parser.error(f"--pairs must be >= 2, got {args.pairs}")
+    if args.steps is None:
+        args.steps = 200 if args.against is None and not args.serve else 5
     if args.threads == 1 and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    import gymnasium as gym
-    import numpy as np
-
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # the workers of --against inherit it
+    if args.serve:
+        _serve(args)
+        return
+    if args.against is not None:
+        _compare(args, parser)
+        return
     import omni3_gym
 
     ids = args.ids or list(omni3_gym.ENV_IDS)
-    if not 0 <= args.resets <= args.n:
-        parser.error(f"--resets must be in [0, --n], got {args.resets}")
-    actions = np.random.default_rng(0).uniform(-1, 1, size=(8, args.n, 3)).astype(np.float32)
-    choice = np.random.default_rng(1)
-    resetting = [np.isin(np.arange(args.n), choice.choice(args.n, args.resets, replace=False)) for _ in range(8)]
+    actions, resetting = _actions_and_resets(args.n, args.resets)
     for env_id in ids:
-        kwargs = {"num_threads": args.threads} if args.threads > 1 else {}
-        envs = gym.make_vec(env_id, num_envs=args.n, vectorization_mode="vector_entry_point", **kwargs)
-        envs.reset(seed=0)
+        envs = _make(env_id, args.n, args.threads)
         for k in range(20):  # warm-up: compilation, caches
             envs.step(actions[k % 8])
-        rates = []
-        for _ in range(args.repeats):
-            start = time.perf_counter()
-            for k in range(args.steps):
-                if args.resets:
-                    envs.autoreset |= resetting[k % 8]
-                envs.step(actions[k % 8])
-            rates.append(args.n * args.steps / (time.perf_counter() - start))
+        rates = [
+            args.n * args.steps / _timed_block(envs, actions, resetting, args.resets, args.steps)
+            for _ in range(args.repeats)
+        ]
         print(
             f"{env_id}: {statistics.median(rates):,.0f} env-steps/s (N = {args.n}, threads = {args.threads}, "
             f"at least {args.resets} resets a step)"

@@ -41,3 +41,19 @@ def test_vector_speed_restarts_episodes_in_every_timed_step():
     assert "env-steps/s (N = 16, threads = 1, at least 4 resets a step)" in out
     refused = subprocess.run([*run, "--resets", "17"], capture_output=True, text=True)
     assert refused.returncode == 2 and "--resets must be in [0, --n]" in refused.stderr
+
+
+def test_vector_speed_against_another_checkout_alternates_blocks_of_two_processes(tmp_path):
+    """``bench/vector_speed.py --against CHECKOUT``: a worker of each revision (here this checkout twice) takes
+    turns at timed blocks, and the per-pair ratio is printed; a folder without the package is refused."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    script = root / "bench" / "vector_speed.py"
+    run = [sys.executable, str(script), "--n", "16", "--steps", "2", "--pairs", "3", "--resets", "2"]
+    out = subprocess.run([*run, "--against", str(root), "--ids", "Omni3GoToPose-v0"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "env-steps/s here, " in out.stdout and f" at {root} (N = 16, at least 2 resets a step)" in out.stdout
+    assert "speed ratio per pair: median " in out.stdout and "(3 pairs of 2 steps)" in out.stdout
+    refused = subprocess.run([*run, "--against", str(tmp_path)], capture_output=True, text=True)
+    assert refused.returncode == 2 and "no omni3_gym package in that folder" in refused.stderr

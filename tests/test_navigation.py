@@ -12,6 +12,7 @@ import omni3_gym
 from omni3_gym import obstacles as geometry
 from omni3_gym.controllers import BaselinePolicy
 from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
+from tests.resets import assert_resets_rows_as_row_by_row
 from tests.rollouts import random_rollout_counts
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -282,20 +283,11 @@ def test_navigation_resets_rows_together_as_row_by_row(options):
     sensor seeds and start states bit for bit, and leaves each generator where reset_row does, including
     rows whose layouts need the second batch of uniforms (18 obstacles use up 256 now and then)."""
     from omni3_gym.params import RobotParams
-    from omni3_gym.tasks.base import Task
     from omni3_gym.tasks.navigation import UNIFORMS, Navigation
 
     task = Navigation(RobotParams(), 0.02, num_obstacles=(18, 18))
     rows = np.random.default_rng(0).permutation(150)[:120]
-    batched, by_row = task.new_buffers(150), task.new_buffers(150)
-    rngs = [np.random.default_rng(k) for k in range(len(rows))]
-    references = [np.random.default_rng(k) for k in range(len(rows))]
-    states = task.reset_rows(rngs, rows, batched, options)
-    expected = Task.reset_rows(task, references, rows, by_row, options)
-    np.testing.assert_array_equal(states, expected, strict=True)
-    for key in by_row:
-        np.testing.assert_array_equal(batched[key], by_row[key], strict=True, err_msg=key)
-    assert all(rng.random() == reference.random() for rng, reference in zip(rngs, references, strict=True))
+    assert_resets_rows_as_row_by_row(task, rows, 150, options)
     ran_out = 0
     for k in range(len(rows)):  # rows whose first uniforms ran out: the second draw was taken
         layout = np.zeros((task.capacity, geometry.OBSTACLE_SIZE))

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from omni3_gym.tasks import paths
+from tests.resets import assert_resets_rows_as_row_by_row
 
 
 def test_robot_at_the_goal_at_rest_succeeds_and_terminates():
@@ -219,20 +220,11 @@ def test_path_following_resets_rows_together_as_row_by_row(options):
     """The batched reset (one compiled placement of every row's path) gives reset_row's paths, lengths,
     speeds and start states bit for bit, over all four families, and leaves each generator where it does."""
     from omni3_gym.params import RobotParams
-    from omni3_gym.tasks.base import Task
     from omni3_gym.tasks.path_following import PathFollowing
 
     task = PathFollowing(RobotParams(), 0.02)
-    rows = np.array([7, 0, 3, 5, 1, 6, 2, 4] * 5)[:40] + np.repeat(np.arange(5) * 8, 8)
-    batched, by_row = task.new_buffers(50), task.new_buffers(50)
-    rngs = [np.random.default_rng(k) for k in range(len(rows))]
-    references = [np.random.default_rng(k) for k in range(len(rows))]
-    states = task.reset_rows(rngs, rows, batched, options)
-    expected = Task.reset_rows(task, references, rows, by_row, options)
-    np.testing.assert_array_equal(states, expected, strict=True)
-    for key in by_row:
-        np.testing.assert_array_equal(batched[key], by_row[key], strict=True, err_msg=key)
-    assert all(rng.random() == reference.random() for rng, reference in zip(rngs, references, strict=True))
+    rows = np.array([7, 0, 3, 5, 1, 6, 2, 4] * 5) + np.repeat(np.arange(5) * 8, 8)  # 0-39, shuffled
+    batched = assert_resets_rows_as_row_by_row(task, rows, 50, options)
     # the family a row drew is its generator's first call: every family was placed
     first_draws = {int(np.random.default_rng(k).integers(len(task.path_families))) for k in range(len(rows))}
     assert first_draws == set(range(len(task.path_families))) and len(task.path_families) == 4

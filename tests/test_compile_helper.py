@@ -130,7 +130,7 @@ helpers_batch = RobotBatch(**batch.configuration())  # what a compile helper mak
 for stage in helpers_batch.first_use_stages():
     stage()
 staged = loaded() - known
-batch.task.reset_row(np.random.default_rng(0), batch.buffers, 0, {})
+batch.task.reset_rows([np.random.default_rng(0)], np.array([0]), batch.buffers, {})  # the batched one of a vector env
 task_reset = loaded() - known - staged
 env.reset(seed=0)
 for _ in range(2):

@@ -81,8 +81,9 @@ def _compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     other = Path(args.against).resolve()
     if not (other / "omni3_gym" / "__init__.py").is_file():
         parser.error(f"--against {args.against}: no omni3_gym package in that folder")
-    ids = args.ids or ["Omni3GoToPoseRealistic-v0"]
-    for env_id in ids:
+    import omni3_gym
+
+    for env_id in args.ids or list(omni3_gym.ENV_IDS):
         workers = []
         for checkout in (other, HERE):
             command = [sys.executable, __file__, "--serve", "--ids", env_id, "--n", str(args.n)]

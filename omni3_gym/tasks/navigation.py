@@ -367,35 +367,36 @@ class Navigation(Task):
         n_given = self._given_obstacles(options, obstacles)
         start = np.zeros(3)
         end = np.zeros(2)
-        start_given = np.full(3, np.nan) if pose is None else pose
-        goal_given = np.full(2, np.nan) if goal is None else goal
-        status = self._scenario(rng, uniforms, obstacles, n_given, start_given, goal_given, start, end)
+        args = self._scenario_args(
+            obstacles,
+            n_given,
+            np.full(3, np.nan) if pose is None else pose,
+            np.full(2, np.nan) if goal is None else goal,
+            start,
+            end,
+        )
+        status, _ = geometry.sample_scenario(uniforms, *args)
+        if status == geometry.OUT_OF_UNIFORMS:
+            status, _ = geometry.sample_scenario(rng.random(MORE_UNIFORMS), *args)
         if status < 0:
             raise ValueError(self._explain(status, pose, goal, n_given))
         buffers["n_obstacles"][i] = status
         buffers["goal"][i] = end
         return start_state(start, velocity)
 
-    def _scenario(
+    def _scenario_args(
         self,
-        rng: np.random.Generator,
-        uniforms: np.ndarray,
         obstacles: np.ndarray,
         n_given: int,
         start_given: np.ndarray,
         goal_given: np.ndarray,
         start: np.ndarray,
         goal: np.ndarray,
-    ) -> int:
-        """``geometry.sample_scenario`` of this task's layouts from ``uniforms``, and from more of ``rng``'s
-        if those run out: the count of obstacles, or a negative status."""
-        args = (
+    ) -> tuple[Any, ...]:
+        """``geometry.sample_scenario``'s arguments after its uniforms, for this task's layouts."""
+        return (
             obstacles, n_given, *self._layout_settings(), start_given, goal_given, start, goal, *self._reachability,
         )  # fmt: skip
-        status, _ = geometry.sample_scenario(uniforms, *args)
-        if status == geometry.OUT_OF_UNIFORMS:
-            status, _ = geometry.sample_scenario(rng.random(MORE_UNIFORMS), *args)
-        return int(status)
 
     def _layout_settings(self) -> tuple[Any, ...]:
         """``sample_scenario``'s arguments from the arena's half-size to the grid cell."""
@@ -427,17 +428,13 @@ class Navigation(Task):
             uniforms, rows, buffers["obstacles"], *self._layout_settings(), starts, goals, statuses,
             *self._reachability,
         )  # fmt: skip
-        for late in np.flatnonzero(statuses == geometry.OUT_OF_UNIFORMS).tolist():  # the rare layout that used them all
-            statuses[late] = self._scenario(
-                rngs[late],
-                uniforms[late],
-                buffers["obstacles"][rows[late]],
-                -1,
-                np.full(3, np.nan),
-                np.full(2, np.nan),
-                starts[late],
-                goals[late],
+        # the rare row whose layouts used up its uniforms: more from its generator, as reset_row draws them (the
+        # first attempt, already made above, left the row's obstacles as reset_row's first attempt does)
+        for late in np.flatnonzero(statuses == geometry.OUT_OF_UNIFORMS).tolist():
+            args = self._scenario_args(
+                buffers["obstacles"][rows[late]], -1, np.full(3, np.nan), np.full(2, np.nan), starts[late], goals[late]
             )
+            statuses[late] = geometry.sample_scenario(rngs[late].random(MORE_UNIFORMS), *args)[0]
         if (statuses < 0).any():
             raise ValueError(self._explain(int(statuses[statuses < 0][0]), None, None, -1))
         buffers["n_obstacles"][rows] = statuses

@@ -325,9 +325,9 @@ def sample_rows_into(
     ``sample_into`` places; returns their lengths (R,) m and the headings (R,) rad of their first segments."""
     points = out.shape[1]
     lengths, headings = np.empty(len(rows)), np.empty(len(rows))
+    unit_eight, _, eight_length = _unit_figure_eight(points)
     _sample_rows_kernel(
-        codes, scales, uniforms, _writable_unit_circle(points), _unit_figure_eight(points)[0],
-        _unit_figure_eight(points)[2],
+        codes, scales, uniforms, _writable_unit_circle(points), unit_eight, eight_length,
         _unit_circle(_DENSE), _RANDOM_HARMONICS, float(_DEFAULTS["random"]["roughness"]),
         float(_DEFAULTS["rounded_square"]["corner_radius"]), out, rows, lengths, headings,
     )  # fmt: skip

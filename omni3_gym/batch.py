@@ -19,7 +19,7 @@ import numpy as np
 from omni3_gym import compile_helper, kernels
 from omni3_gym.drives import action_to_command, new_drive_state
 from omni3_gym.jit import compiled
-from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, delay_rows, new_ring
+from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
 from omni3_gym.sensing import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense
@@ -61,6 +61,17 @@ def info_kernel(
                 )
                 motor_current[i, k] = current
                 wheel_torque[i, k] = kernels.motor_torque(row, current, rates[k])
+
+
+@compiled
+def single_info_kernel(table, drive, state, command, drive_state, own_rates, out):  # pragma: no cover - compiled
+    """``info_kernel`` of a batch of one into the first rows of ``out`` (>= 6, 3): pose, velocity, wheel speeds, wheel
+    torques, then for a motor drive the currents and the held voltages (V): one call of few arguments, the
+    rows' views made here rather than in Python, for a single env's step."""
+    info_kernel(table, drive, state, command, drive_state, own_rates, out[0:1], out[1:2], out[2:3], out[3:4], out[4:5])
+    if drive != kernels.IDEAL:
+        for k in range(3):
+            out[5, k] = drive_state[0, kernels.VOLTAGE + k]
 
 
 _NO_RATES = np.zeros((0, 3))
@@ -123,7 +134,6 @@ class RobotBatch:
         self.action = np.zeros((n, 3))
         self.command = np.zeros((n, 3))
         self.steps = np.zeros(n, dtype=np.int64)
-        self.wheel_speed = np.zeros((n, 3))
         self.mode = np.full(n, STEP, dtype=np.int8)
         self._reset_mode = np.full(n, SKIP, dtype=np.int8)  # its own: a reset may run beside a step
         self._stepping = np.full(n, STEP, dtype=np.int8)
@@ -176,7 +186,7 @@ class RobotBatch:
         episode) and may be rejected.
 
         A first reset runs the task's reset (not listed: it draws an episode), the constraint, the sensors and
-        the task's score; a first step then the wheel speeds, the info, the drive's commands and the physics.
+        the task's score; a first step then the info, the drive's commands and the physics.
         The helper takes them from the last, so that it compiles what the main process reaches last while the
         main process compiles from the first; but where the task's reset compiles kernels of its own
         (``Task.reset_compiles``: 2-4 s of paths or scenarios on this machine), the main process would reach
@@ -193,8 +203,7 @@ class RobotBatch:
                 self.state, self.command, self._all_rows, self.kernel_table, self.drive_state, lambda lo, hi: None
             ),
             lambda: self._apply_action(zeros, mode),
-            self.info_arrays,
-            self.update_wheel_speeds,
+            self.info_arrays if self.n > 1 else self.single_info,
             lambda: self._observe_rows(rows, mode, (_EVALUATE,)),
         ]
         if self.task.reset_compiles:
@@ -232,26 +241,25 @@ class RobotBatch:
         else:
             mode = self.mode
             mode[:] = np.where(active, STEP, SKIP)
-        self._apply_action(a, mode, active)
+        self._apply_action(a, mode)
         # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
         self.simulator.step_inplace(
             self.state, self.command, self._all_rows if active is None else active, self.kernel_table,
             self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), alongside,
         )  # fmt: skip
 
-    def _apply_action(self, a: np.ndarray, mode: np.ndarray, active: np.ndarray | None = None) -> None:
-        """Clip the actions ``a`` (N, 3) into ``action``, count the step of the rows in ``active`` (default
-        all), and set ``command`` from the actions, or from those of the delay's ring."""
+    def _apply_action(self, a: np.ndarray, mode: np.ndarray) -> None:
+        """Clip the actions ``a`` (N, 3) into ``action``, count the step of the rows ``mode`` steps (the delay
+        rings' clock, where there is a ring), and set ``command`` from the actions, or from those of the delay's
+        ring."""
         scaling = self.drive.scaling
         bad = action_to_command(a, self.kernel_table, scaling, self.action, self.command)
         if bad >= 0:
             row, wheel = divmod(bad, 3)
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
             raise ValueError(f"{where} (wheel {wheel + 1}) is not finite: {float(a[row, wheel])!r}")
-        if active is None:
-            self.steps += 1
-        else:
-            self.steps[active] += 1
+        if self.action_ring is not None or self.observation_ring is not None:
+            count_steps(self.steps, mode)
         if self.action_ring is not None:
             delay_rows(
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
@@ -268,30 +276,33 @@ class RobotBatch:
         """Measure and score the block ``rows`` of the batch: every kernel works row by row, so a block is
         the same computation on views of every array (a shared one-row table is passed whole). ``parts``
         (of ``_OBSERVE``: the task's constraint, the sensors, the score) are all but in ``first_use_stages``."""
-        table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
-        state, mode_rows = self.state[rows], mode[rows]
-        buffers = {key: value[rows] for key, value in self.buffers.items()}
+        ring = self.observation_ring
+        if rows.start == 0 and rows.stop == self.n:  # the whole batch: its arrays, not views (a single env's step)
+            table, state, mode_rows, buffers, obs = self.kernel_table, self.state, mode, self.buffers, self.obs
+            measured, measurement, action, metrics = self.measured, self.measurement, self.action, self.metrics
+            rng_state, sensor_state, steps = self.rng_state, self.sensor_state, self.steps
+        else:
+            table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
+            state, mode_rows = self.state[rows], mode[rows]
+            buffers = {key: value[rows] for key, value in self.buffers.items()}
+            obs = self.obs[rows] if not isinstance(self.obs, dict) else {k: v[rows] for k, v in self.obs.items()}
+            measured, action, metrics = self.measured[rows], self.action[rows], self.metrics[rows]
+            # with ideal sensing the measurement is the state itself, and the task must see the same object
+            measurement = state if self.measurement is self.state else self.measurement[rows]
+            rng_state, sensor_state, steps = self.rng_state[rows], self.sensor_state[rows], self.steps[rows]
+            ring = ring[rows] if ring is not None else None
         if _CONSTRAIN in parts:
             self.task.constrain(state, buffers, mode_rows)
         if _MEASURE in parts:
             if self.sensing:
                 sense(
-                    table, state, mode_rows, self.simulator.dt, self.odometry, self.rng_state[rows],
-                    self.sensor_state[rows], self.measured[rows], self._own_wheel_rates(rows), new_normals(),
+                    table, state, mode_rows, self.simulator.dt, self.odometry, rng_state, sensor_state, measured,
+                    self._own_wheel_rates(rows), new_normals(),
                 )  # fmt: skip
-            if self.observation_ring is not None:
-                delay_rows(
-                    self.measured[rows], self.observation_ring[rows], self.steps[rows], table, OBSERVATION_DELAY,
-                    mode_rows, self.measurement[rows],
-                )  # fmt: skip
+            if ring is not None:
+                delay_rows(measured, ring, steps, table, OBSERVATION_DELAY, mode_rows, measurement)
         if _EVALUATE in parts:
-            # with ideal sensing the measurement is the state itself, and the task must see the same object
-            measurement = state if self.measurement is self.state else self.measurement[rows]
-            obs: Any = (
-                {key: value[rows] for key, value in self.obs.items()} if isinstance(self.obs, dict) else self.obs[rows]
-            )
-            metrics = self.metrics[rows]
-            self.task.evaluate(state, measurement, self.action[rows], table, buffers, mode_rows, obs, metrics)
+            self.task.evaluate(state, measurement, action, table, buffers, mode_rows, obs, metrics)
 
     def step_and_reset(
         self, action: Any, active: np.ndarray, rows: np.ndarray, rngs: Sequence[np.random.Generator]
@@ -373,18 +384,35 @@ class RobotBatch:
             return self.drive_state[rows, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3]
         return _NO_RATES
 
-    def update_wheel_speeds(self) -> np.ndarray:
-        """Fill ``wheel_speed`` (N, 3), psi_dot in rad/s, and return it: eq. 2.7 of the current state, or the
-        wheels' own speeds under the slip contact."""
-        if self.slip:
-            self.wheel_speed[:] = self._own_wheel_rates()
-        else:
-            kernels.wheel_rates_batch(self.kernel_table, self.state, self.wheel_speed)
-        return self.wheel_speed
-
     def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
         """The randomised parameters of ``rows`` in this episode, by name (copies; empty without ``randomize``)."""
         return {name: self.table[rows, Col[name]].copy() for name in self.randomization.names}
+
+    def single_info(self) -> dict[str, Any]:
+        """``info_arrays()`` of a batch of one, as a single env's ``info`` holds it: fresh (3,) arrays (rows of one
+        new array) and Python scalars, from one call of ``single_info_kernel``."""
+        if self.n != 1:
+            raise ValueError(f"single_info is the info of a batch of one; this batch has {self.n} rows")
+        block = np.empty((7, 3))
+        single_info_kernel(
+            self.kernel_table, self.drive.kernel_code, self.state, self.command, self.drive_state,
+            self._own_wheel_rates(), block,
+        )  # fmt: skip
+        info: dict[str, Any] = {
+            "pose": block[0], "velocity": block[1], "wheel_speed": block[2], "wheel_torque": block[3],
+        }  # fmt: skip
+        if self.drive.kernel_code != kernels.IDEAL:
+            info["motor_voltage"], info["motor_current"] = block[5], block[4]
+        if self.sensing or self.observation_ring is not None:
+            block[6] = self.measurement[0, :3]
+            info["measured_pose"] = block[6]
+        metrics = self.metrics[0].tolist()
+        info["is_success"] = metrics[SUCCESS] > 0.0
+        for key, column in self.term_columns.items():
+            info[key] = metrics[column]
+        for key, column in self.error_columns.items():
+            info[key] = metrics[column]
+        return info
 
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Per-row quantities of the last step as fresh arrays: the keys of every env's ``info``."""

@@ -13,7 +13,16 @@ import numpy as np
 from omni3_gym.jit import as_int, compiled
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col
-from omni3_gym.tasks.base import RESET, SKIP
+from omni3_gym.tasks.base import RESET, SKIP, STEP
+
+
+@compiled
+def count_steps(steps, mode):  # pragma: no cover - compiled
+    """Advance the step count ``steps`` (N,) of the rows whose ``mode`` is STEP: the rings' clock (a NumPy
+    in-place add costs four times this call on a batch of one)."""
+    for i in range(steps.shape[0]):
+        if mode[i] == STEP:
+            steps[i] += 1
 
 
 @compiled

@@ -263,11 +263,20 @@ class Simulator:
                 self._cache[timing_key], after_block, alongside,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
-            status, index = kernels.step_batch(
-                table, *self._kernel_args, state, command, drive_state, active, self.contact_code, after_block
-            )  # type: ignore[call-arg]
-            if status == kernels.OK and alongside is not None:
-                alongside()
+            # ``kernels.step_batch``'s work, with this configuration's stepper and arguments looked up once: a
+            # single env's step is mostly such Python calls
+            code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
+            stepper_key = ("stepper", n > 1)
+            if stepper_key not in self._cache:
+                self._cache[stepper_key] = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
+            status, index = self._cache[stepper_key](
+                table, h, substeps, update_every, iterations, state, command, drive_state, active, True
+            )
+            if status == kernels.OK:
+                if after_block is not None:
+                    after_block(0, n)
+                if alongside is not None:
+                    alongside()
         if status != kernels.OK:
             self._raise(status, index, state, command, table, active, drive_state)
 

@@ -255,4 +255,4 @@ def test_slip_env_starts_its_wheels_rolling():
     env.reset(seed=0, options={"velocity": [0.3, -0.2, 1.0]})
     batch = env._batch
     rolling = kinematics.wheel_speeds(ROBOTINO, batch.state[0, 2], batch.state[0, 3:6])
-    np.testing.assert_allclose(batch.update_wheel_speeds()[0], rolling, rtol=1e-12)
+    np.testing.assert_allclose(batch.single_info()["wheel_speed"], rolling, rtol=1e-12)

@@ -35,7 +35,11 @@ def test_native_vector_env_equals_sync_vector_env(env_id):
         out_s = sync.step(actions)
         for x, y in zip(out_n[:4], out_s[:4], strict=True):
             compare(x, y)
-        for key in ("pose", "velocity", "wheel_torque", "is_success"):
+        # every key of the single envs' info (``RobotBatch.single_info``) against the batch's (``info_arrays``);
+        # a single env's reset adds its drawn parameters, which the native env gives by ``drawn_parameters()``
+        keys = set(out_s[4]) - {"parameters", "_parameters"}
+        assert set(out_n[4]) == keys
+        for key in keys:
             compare(out_n[4][key], out_s[4][key])
         ends += int(np.sum(out_n[2] | out_n[3]))
     assert ends >= 2 * N  # the comparison crossed episode boundaries in every sub-env

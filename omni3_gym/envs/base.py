@@ -16,7 +16,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from omni3_gym import kernels
 from omni3_gym.batch import RobotBatch
 from omni3_gym.params import (
     PARAMETER_GROUPS,
@@ -28,7 +27,7 @@ from omni3_gym.params import (
 )
 from omni3_gym.randomization import Randomization
 from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
-from omni3_gym.tasks.base import SUCCESS, TERMINATED, Task
+from omni3_gym.tasks.base import TERMINATED, Task
 
 TRAIL_LENGTH = 250  # positions kept for drawing the trail (5 s at the default dt)
 
@@ -177,28 +176,7 @@ class Omni3Env(gym.Env):
         return obs[0].copy()
 
     def _info(self) -> dict[str, Any]:
-        batch = self._batch
-        wheel_speed = batch.update_wheel_speeds()
-        state = batch.state[0].copy()
-        m = batch.metrics[0]
-        motorized = batch.drive.kernel_code != kernels.IDEAL
-        # one pass of the info kernel gives the motors' torques and currents together
-        arrays = batch.info_arrays() if motorized else None
-        info: dict[str, Any] = {
-            "pose": state[0:3],
-            "velocity": state[3:6],
-            "wheel_speed": wheel_speed[0].copy(),
-            "wheel_torque": arrays["wheel_torque"][0] if arrays is not None else batch.command[0].copy(),
-            "is_success": bool(m[SUCCESS]),
-        }
-        if arrays is not None:
-            info["motor_voltage"] = arrays["motor_voltage"][0]
-            info["motor_current"] = arrays["motor_current"][0]
-        if batch.measurement is not batch.state:
-            info["measured_pose"] = batch.measurement[0, :3].copy()
-        for key, column in self._scalar_keys:
-            info[key] = float(m[column])
-        return info
+        return self._batch.single_info()
 
     # --- state access for evaluation and tests ------------------------------------------------
     @property

@@ -164,6 +164,7 @@ class RobotBatch:
         names = task.term_names
         self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
         self.error_columns = {name: FIRST_TERM + len(names) + k for k, name in enumerate(task.error_names)}
+        self._metric_keys = (*self.term_columns.items(), *self.error_columns.items())  # the info's scalars
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
         self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
@@ -408,9 +409,7 @@ class RobotBatch:
             info["measured_pose"] = block[6]
         metrics = self.metrics[0].tolist()
         info["is_success"] = metrics[SUCCESS] > 0.0
-        for key, column in self.term_columns.items():
-            info[key] = metrics[column]
-        for key, column in self.error_columns.items():
+        for key, column in self._metric_keys:
             info[key] = metrics[column]
         return info
 

@@ -238,16 +238,23 @@ class RobotBatch:
         ``alongside()``, work on rows that are not stepped, runs while the workers step (``Simulator.step_inplace``)."""
         a = self.as_actions(action)
         if active is None:
-            mode = self._stepping
+            mode, rows, observe = self._stepping, self._all_rows, self._observe_stepped
         else:
-            mode = self.mode
+            mode, rows, observe = self.mode, active, self._observe_masked
             mode[:] = np.where(active, STEP, SKIP)
         self._apply_action(a, mode)
         # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
         self.simulator.step_inplace(
-            self.state, self.command, self._all_rows if active is None else active, self.kernel_table,
-            self.drive_state, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), alongside,
-        )  # fmt: skip
+            self.state, self.command, rows, self.kernel_table, self.drive_state, observe, alongside
+        )
+
+    def _observe_stepped(self, lo: int, hi: int) -> None:
+        """``_observe_rows`` of rows lo:hi after a step of every row."""
+        self._observe_rows(slice(lo, hi), self._stepping)
+
+    def _observe_masked(self, lo: int, hi: int) -> None:
+        """``_observe_rows`` of rows lo:hi after a step of the rows ``mode`` marks."""
+        self._observe_rows(slice(lo, hi), self.mode)
 
     def _apply_action(self, a: np.ndarray, mode: np.ndarray) -> None:
         """Clip the actions ``a`` (N, 3) into ``action``, count the step of the rows ``mode`` steps (the delay

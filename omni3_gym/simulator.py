@@ -266,10 +266,12 @@ class Simulator:
             # ``kernels.step_batch``'s work, with this configuration's stepper and arguments looked up once: a
             # single env's step is mostly such Python calls
             code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
-            stepper_key = ("stepper", n > 1)
-            if stepper_key not in self._cache:
-                self._cache[stepper_key] = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
-            status, index = self._cache[stepper_key](
+            stepper = self._cache.get(("stepper", n > 1))
+            if stepper is None:
+                stepper = self._cache["stepper", n > 1] = kernels._batch_stepper(
+                    code, integrator, drive, self.contact_code, n
+                )
+            status, index = stepper(
                 table, h, substeps, update_every, iterations, state, command, drive_state, active, True
             )
             if status == kernels.OK:

@@ -2,6 +2,7 @@
 
 Usage: python bench/vector_speed.py [--n 4096] [--steps 200] [--repeats 5] [--threads 1] [--resets R] [--ids ID ...]
        python bench/vector_speed.py --against CHECKOUT [--pairs 30] [--steps 5] [--n 4096] [--resets R] [--ids ...]
+       python bench/vector_speed.py --single [--against CHECKOUT] [--steps S] [--ids ...]   (gym.make(id))
 
 Uses only ``gym.make_vec`` and the registered ids, so the same file times an older checkout
 (``PYTHONPATH=CHECKOUT python bench/vector_speed.py``) beside this one. Prints the median
@@ -11,6 +12,9 @@ From a common start no episode ends within the timed steps, so by default they h
 starts R sub-envs' episodes anew in every timed step (R rows, drawn afresh each step, are marked for the
 vector env's autoreset, as an ended episode marks its row), as a training run's steps do: at N = 4,096,
 episodes of 2-10 s of 20 ms steps end 8-40 times a step.
+
+``--single`` times the single env ``gym.make(id)`` instead (``--n`` is then 1): random actions, a reset where an
+episode ends, steps/s; blocks of 1,000 steps with ``--against``, 20,000 a repeat without.
 
 ``--against CHECKOUT`` (a folder holding another revision's ``omni3_gym``) compares the two block by block:
 one process of each revision, both on the same core, take turns at blocks of ``--steps`` steps, ``--pairs``
@@ -42,8 +46,15 @@ def _actions_and_resets(n: int, resets: int):  # the same pre-drawn inputs in ev
 
 
 def _timed_block(envs, actions, resetting, resets: int, steps: int) -> float:
-    """Seconds of ``steps`` steps, ``resets`` rows marked for the autoreset before each."""
+    """Seconds of ``steps`` steps, ``resets`` rows marked for the autoreset before each; a single env (``--single``)
+    is reset where its episode ends."""
     start = time.perf_counter()
+    if not hasattr(envs, "num_envs"):
+        for k in range(steps):
+            _, _, terminated, truncated, _ = envs.step(actions[k % 8][0])
+            if terminated or truncated:
+                envs.reset()
+        return time.perf_counter() - start
     for k in range(steps):
         if resets:
             envs.autoreset |= resetting[k % 8]
@@ -51,11 +62,15 @@ def _timed_block(envs, actions, resetting, resets: int, steps: int) -> float:
     return time.perf_counter() - start
 
 
-def _make(env_id: str, n: int, threads: int):
+def _make(env_id: str, n: int, threads: int, single: bool = False):
     import gymnasium as gym
 
     import omni3_gym  # noqa: F401 - registers the ids
 
+    if single:
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        return env
     kwargs = {"num_threads": threads} if threads > 1 else {}
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     envs.reset(seed=0)
@@ -66,7 +81,7 @@ def _serve(args: argparse.Namespace) -> None:
     """A worker of ``--against``: time one block for each ``go`` line on stdin, the seconds on stdout."""
     import omni3_gym
 
-    envs = _make(args.ids[0], args.n, 1)
+    envs = _make(args.ids[0], args.n, 1, args.single)
     actions, resetting = _actions_and_resets(args.n, args.resets)
     for _ in range(3):  # warm-up: compilation, caches
         _timed_block(envs, actions, resetting, args.resets, args.steps)
@@ -88,6 +103,7 @@ def _compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
         for checkout in (other, HERE):
             command = [sys.executable, __file__, "--serve", "--ids", env_id, "--n", str(args.n)]
             command += ["--steps", str(args.steps), "--resets", str(args.resets)]
+            command += ["--single"] if args.single else []
             worker = subprocess.Popen(
                 command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                 env=dict(os.environ, PYTHONPATH=str(checkout)), cwd=str(checkout),
@@ -110,12 +126,17 @@ def _compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
         ratios = sorted(old / new for old, new in zip(times[0], times[1], strict=True))
         quartiles = statistics.quantiles(ratios, n=4)
         rate_other, rate_here = (args.n * args.steps / statistics.median(t) for t in times)
+        setting = "single env" if args.single else f"N = {args.n}, at least {args.resets} resets a step"
         print(
-            f"{env_id}: {rate_here:,.0f} env-steps/s here, {rate_other:,.0f} at {other} (N = {args.n}, at least "
-            f"{args.resets} resets a step); speed ratio per pair: median {statistics.median(ratios):.3f}, "
-            f"quartiles {quartiles[0]:.3f}-{quartiles[2]:.3f} ({args.pairs} pairs of {args.steps} steps)",
+            f"{env_id}: {rate_here:,.0f} {_unit(args)} here, {rate_other:,.0f} at {other} ({setting}); speed ratio "
+            f"per pair: median {statistics.median(ratios):.3f}, quartiles {quartiles[0]:.3f}-{quartiles[2]:.3f} "
+            f"({args.pairs} pairs of {args.steps} steps)",
             flush=True,
         )
+
+
+def _unit(args: argparse.Namespace) -> str:
+    return "steps/s" if args.single else "env-steps/s"
 
 
 def main() -> None:
@@ -128,8 +149,13 @@ def main() -> None:
     parser.add_argument("--ids", nargs="*")
     parser.add_argument("--against", metavar="CHECKOUT", help="compare with the omni3_gym in this folder")
     parser.add_argument("--pairs", type=int, default=30, help="with --against: blocks timed in each process")
+    parser.add_argument("--single", action="store_true", help="time the single env gym.make(id) instead")
     parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.single:
+        if args.threads != 1 or args.resets:
+            parser.error("--single times one env: leave --threads at 1 and --resets at 0")
+        args.n = 1
     if not 0 <= args.resets <= args.n:
         parser.error(f"--resets must be in [0, --n], got {args.resets}")
     if args.against is not None and args.threads != 1:
@@ -137,7 +163,8 @@ def main() -> None:
     if args.pairs < 2:
         parser.error(f"--pairs must be >= 2, got {args.pairs}")
     if args.steps is None:
-        args.steps = 200 if args.against is None and not args.serve else 5
+        paired = args.against is not None or args.serve
+        args.steps = (1000 if paired else 20000) if args.single else (5 if paired else 200)
     if args.threads == 1 and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # the workers of --against inherit it
     if args.serve:
@@ -151,17 +178,15 @@ def main() -> None:
     ids = args.ids or list(omni3_gym.ENV_IDS)
     actions, resetting = _actions_and_resets(args.n, args.resets)
     for env_id in ids:
-        envs = _make(env_id, args.n, args.threads)
-        for k in range(20):  # warm-up: compilation, caches
-            envs.step(actions[k % 8])
+        envs = _make(env_id, args.n, args.threads, args.single)
+        _timed_block(envs, actions, resetting, args.resets, 20)  # warm-up: compilation, caches
         rates = [
             args.n * args.steps / _timed_block(envs, actions, resetting, args.resets, args.steps)
             for _ in range(args.repeats)
         ]
-        print(
-            f"{env_id}: {statistics.median(rates):,.0f} env-steps/s (N = {args.n}, threads = {args.threads}, "
-            f"at least {args.resets} resets a step)"
-        )
+        setting = f"N = {args.n}, threads = {args.threads}, at least {args.resets} resets a step"
+        setting = "single env" if args.single else setting
+        print(f"{env_id}: {statistics.median(rates):,.0f} {_unit(args)} ({setting})")
         sys.stdout.flush()
 
 

@@ -57,3 +57,23 @@ def test_vector_speed_against_another_checkout_alternates_blocks_of_two_processe
     assert "speed ratio per pair: median " in out.stdout and "(3 pairs of 2 steps)" in out.stdout
     refused = subprocess.run([*run, "--against", str(tmp_path)], capture_output=True, text=True)
     assert refused.returncode == 2 and "no omni3_gym package in that folder" in refused.stderr
+
+
+def test_vector_speed_times_the_single_env_with_single(tmp_path):
+    """``bench/vector_speed.py --single``: the single env ``gym.make(id)``, alone and paired against a checkout
+    (here this one); the vector env's settings that mean nothing for it are refused."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    run = [sys.executable, str(root / "bench" / "vector_speed.py"), "--single", "--ids", "Omni3GoToPose-v0"]
+    out = subprocess.run([*run, "--steps", "30", "--repeats", "2"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "Omni3GoToPose-v0: " in out.stdout and " steps/s (single env)" in out.stdout
+    against = [*run, "--steps", "30", "--pairs", "2", "--against", str(root)]
+    paired = subprocess.run(against, capture_output=True, text=True)
+    assert paired.returncode == 0, paired.stderr
+    assert " steps/s here, " in paired.stdout
+    assert f" at {root} (single env); speed ratio per pair: median " in paired.stdout
+    assert "(2 pairs of 30 steps)" in paired.stdout
+    refused = subprocess.run([*run, "--resets", "2"], capture_output=True, text=True)
+    assert refused.returncode == 2 and "--single times one env" in refused.stderr

@@ -1044,14 +1044,7 @@ def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID, paire
 def _batch_stepper(code: int, integrator: int, drive: int, contact: int, rows: int) -> Any:
     """The stepper for a batch of ``rows``: paired from two robots on, the one-robot stepper for one
     (which compiles in about half the time: a single env's first step waits for no paired stepper)."""
-    key = (code, integrator, drive, contact, rows > 1)
-    stepper = _BATCH_STEPPERS.get(key)
-    if stepper is None:  # looked up by the arguments as given: ``_stepper``'s own key costs a microsecond a step
-        stepper = _BATCH_STEPPERS[key] = _stepper(code, integrator, drive, contact, paired=rows > 1)
-    return stepper
-
-
-_BATCH_STEPPERS: dict[tuple[Any, ...], Any] = {}
+    return _stepper(code, integrator, drive, contact, paired=rows > 1)
 
 
 def step_batch(

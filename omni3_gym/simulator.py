@@ -263,8 +263,8 @@ class Simulator:
                 self._cache[timing_key], after_block, alongside,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
-            # ``kernels.step_batch``'s work, with this configuration's stepper and arguments looked up once: a
-            # single env's step is mostly such Python calls
+            # ``kernels.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
+            # costs a microsecond): a single env's step is mostly such Python calls
             code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
             stepper = self._cache.get(("stepper", n > 1))
             if stepper is None:

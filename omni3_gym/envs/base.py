@@ -140,7 +140,6 @@ class Omni3Env(gym.Env):
         self.observation_space = self.task.observation_space()
         self._batch = RobotBatch(self.simulator, self.task, 1, self.parameters, self.randomization, odometry)
         self._row0 = np.zeros(1, dtype=np.int64)
-        self._scalar_keys = tuple(self._batch.term_columns.items()) + tuple(self._batch.error_columns.items())
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
 

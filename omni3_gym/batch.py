@@ -18,7 +18,7 @@ import numpy as np
 
 from omni3_gym import compile_helper, kernels
 from omni3_gym.drives import action_to_command, new_drive_state
-from omni3_gym.jit import compiled
+from omni3_gym.jit import compiled, entry_point
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
@@ -75,6 +75,18 @@ def single_info_kernel(table, drive, state, command, drive_state, own_rates, out
 
 
 _NO_RATES = np.zeros((0, 3))
+
+
+class _Dispatch(dict):  # type: ignore[type-arg]
+    """In place of a batch's entry points, for calls on views of a block of rows: every kernel is its own
+    dispatcher, which takes arguments of any types."""
+
+    def get(self, kernel: Any, default: Any = None) -> Any:
+        return kernel
+
+
+_DISPATCH = _Dispatch()
+
 _CONSTRAIN, _MEASURE, _EVALUATE = "constrain", "measure", "evaluate"
 _OBSERVE = (_CONSTRAIN, _MEASURE, _EVALUATE)  # the parts of ``_observe_rows``, in order
 
@@ -132,6 +144,7 @@ class RobotBatch:
         self.obs = task.new_observation(n)
         self.metrics = np.zeros((n, task.metric_size))
         self.action = np.zeros((n, 3))
+        self._given_action = np.zeros((n, 3))  # the actions as given, in float64 (``as_actions``)
         self.command = np.zeros((n, 3))
         self.steps = np.zeros(n, dtype=np.int64)
         self.mode = np.full(n, STEP, dtype=np.int8)
@@ -168,9 +181,15 @@ class RobotBatch:
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
         self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
+        # the kernels' entry points for calls on this batch's own arrays, whose types are fixed here for good
+        # (``jit.entry_point``): a single env's step is mostly the Python around its compiled calls
+        self._entries: dict[Any, Callable[..., Any]] = {}
         # the actions' conversion, which the first step of every configuration compiles, not in the cache: a fresh
         # cache, where this batch's first use will compile
         compile_helper.offer(self, start=not action_to_command._cache.saved_any())
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_entries": {}}  # entry points do not pickle: a copy finds its own
 
     def configuration(self) -> dict[str, Any]:
         """The arguments of the smallest batch that compiles this one's kernels: what a compile helper makes its
@@ -194,7 +213,6 @@ class RobotBatch:
         the sensors only after them, and the helper takes the sensors first.
         """
         rows, mode = slice(0, self.n), self._stepping
-        zeros = np.zeros((self.n, 3))
 
         def measure() -> None:
             self._observe_rows(rows, mode, (_MEASURE,))
@@ -203,7 +221,7 @@ class RobotBatch:
             lambda: self.simulator.step_inplace(
                 self.state, self.command, self._all_rows, self.kernel_table, self.drive_state, lambda lo, hi: None
             ),
-            lambda: self._apply_action(zeros, mode),
+            lambda: self._apply_action(self._given_action, mode),
             self.info_arrays if self.n > 1 else self.single_info,
             lambda: self._observe_rows(rows, mode, (_EVALUATE,)),
         ]
@@ -219,17 +237,20 @@ class RobotBatch:
         return self.info_arrays()["wheel_torque"]
 
     def as_actions(self, action: Any) -> np.ndarray:
-        """Actions as float64 (N, 3), or a ValueError that says what is wrong."""
+        """Actions as float64 (N, 3) in the batch's own array (overwritten by the next call), or a ValueError that
+        says what is wrong. A single env's action may be (3,)."""
         raw = np.asarray(action)
         if raw.dtype.kind not in "fiu":  # bool, complex, strings, objects: nothing to convert silently
             raise ValueError(f"action must hold real numbers (float), got dtype {raw.dtype}: {action!r}")
-        a = raw.astype(np.float64, copy=False)
-        if a.shape == (3,) and self.n == 1:
-            return a.reshape(1, 3)
-        if a.shape != (self.n, 3):
+        given = self._given_action
+        if raw.shape == (3,) and self.n == 1:
+            given[0] = raw
+        elif raw.shape == (self.n, 3):
+            given[...] = raw
+        else:
             expected = "(3,)" if self.n == 1 else f"({self.n}, 3)"
-            raise ValueError(f"action must have shape {expected} (one entry per wheel), got {a.shape}")
-        return a
+            raise ValueError(f"action must have shape {expected} (one entry per wheel), got {raw.shape}")
+        return given
 
     def step(
         self, action: Any, active: np.ndarray | None = None, alongside: Callable[[], object] | None = None
@@ -245,8 +266,9 @@ class RobotBatch:
         self._apply_action(a, mode)
         # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
         self.simulator.step_inplace(
-            self.state, self.command, rows, self.kernel_table, self.drive_state, observe, alongside
-        )
+            self.state, self.command, rows, self.kernel_table, self.drive_state, observe, alongside,
+            own_arrays=active is None,
+        )  # fmt: skip
 
     def _observe_stepped(self, lo: int, hi: int) -> None:
         """``_observe_rows`` of rows lo:hi after a step of every row."""
@@ -259,20 +281,29 @@ class RobotBatch:
     def _apply_action(self, a: np.ndarray, mode: np.ndarray) -> None:
         """Clip the actions ``a`` (N, 3) into ``action``, count the step of the rows ``mode`` steps (the delay
         rings' clock, where there is a ring), and set ``command`` from the actions, or from those of the delay's
-        ring."""
-        scaling = self.drive.scaling
-        bad = action_to_command(a, self.kernel_table, scaling, self.action, self.command)
+        ring. ``a`` and ``mode`` are the batch's own arrays (``as_actions``)."""
+        scaling, entries = self.drive.scaling, self._entries
+        args: tuple[Any, ...] = (a, self.kernel_table, scaling, self.action, self.command)
+        bad = (entries.get(action_to_command) or self._entry(action_to_command, args))(*args)
         if bad >= 0:
             row, wheel = divmod(bad, 3)
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
             raise ValueError(f"{where} (wheel {wheel + 1}) is not finite: {float(a[row, wheel])!r}")
         if self.action_ring is not None or self.observation_ring is not None:
-            count_steps(self.steps, mode)
+            args = (self.steps, mode)
+            (entries.get(count_steps) or self._entry(count_steps, args))(*args)
         if self.action_ring is not None:
-            delay_rows(
-                self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action
-            )
-            action_to_command(self._delayed_action, self.kernel_table, scaling, self._scratch, self.command)
+            table = self.kernel_table
+            args = (self.action, self.action_ring, self.steps, table, ACTION_DELAY, mode, self._delayed_action)
+            (entries.get(delay_rows) or self._entry(delay_rows, args))(*args)
+            args = (self._delayed_action, table, scaling, self._scratch, self.command)
+            (entries.get(action_to_command) or self._entry(action_to_command, args))(*args)
+
+    def _entry(self, kernel: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
+        """``kernel``'s entry point for ``args``, arguments of fixed types (the batch's own arrays and settings),
+        made on its first call: ``entries.get(kernel) or self._entry(kernel, args)`` at a call site."""
+        entry = self._entries[kernel] = entry_point(kernel, args)
+        return entry
 
     def _observe(self, mode: np.ndarray, timing: kernels.StageTiming) -> None:
         """Measure and score the rows ``mode`` names, in blocks of rows on the simulator's threads."""
@@ -285,7 +316,8 @@ class RobotBatch:
         the same computation on views of every array (a shared one-row table is passed whole). ``parts``
         (of ``_OBSERVE``: the task's constraint, the sensors, the score) are all but in ``first_use_stages``."""
         ring = self.observation_ring
-        if rows.start == 0 and rows.stop == self.n:  # the whole batch: its arrays, not views (a single env's step)
+        whole = rows.start == 0 and rows.stop == self.n
+        if whole:  # the whole batch: its arrays, not views (a single env's step), and the kernels' entry points
             table, state, mode_rows, buffers, obs = self.kernel_table, self.state, mode, self.buffers, self.obs
             measured, measurement, action, metrics = self.measured, self.measurement, self.action, self.metrics
             rng_state, sensor_state, steps = self.rng_state, self.sensor_state, self.steps
@@ -299,18 +331,25 @@ class RobotBatch:
             measurement = state if self.measurement is self.state else self.measurement[rows]
             rng_state, sensor_state, steps = self.rng_state[rows], self.sensor_state[rows], self.steps[rows]
             ring = ring[rows] if ring is not None else None
+        entries = self._entries if whole else _DISPATCH
         if _CONSTRAIN in parts:
-            self.task.constrain(state, buffers, mode_rows)
+            contacts = self.task.constrain_call(state, buffers, mode_rows)
+            if contacts is not None:
+                kernel, args = contacts
+                (entries.get(kernel) or self._entry(kernel, args))(*args)
         if _MEASURE in parts:
             if self.sensing:
-                sense(
+                args = (
                     table, state, mode_rows, self.simulator.dt, self.odometry, rng_state, sensor_state, measured,
                     self._own_wheel_rates(rows), new_normals(),
                 )  # fmt: skip
+                (entries.get(sense) or self._entry(sense, args))(*args)
             if ring is not None:
-                delay_rows(measured, ring, steps, table, OBSERVATION_DELAY, mode_rows, measurement)
+                args = (measured, ring, steps, table, OBSERVATION_DELAY, mode_rows, measurement)
+                (entries.get(delay_rows) or self._entry(delay_rows, args))(*args)
         if _EVALUATE in parts:
-            self.task.evaluate(state, measurement, action, table, buffers, mode_rows, obs, metrics)
+            kernel, args = self.task.evaluate_call(state, measurement, action, table, buffers, mode_rows, obs, metrics)
+            (entries.get(kernel) or self._entry(kernel, args))(*args)
 
     def step_and_reset(
         self, action: Any, active: np.ndarray, rows: np.ndarray, rngs: Sequence[np.random.Generator]
@@ -402,10 +441,11 @@ class RobotBatch:
         if self.n != 1:
             raise ValueError(f"single_info is the info of a batch of one; this batch has {self.n} rows")
         block = np.empty((7, 3))
-        single_info_kernel(
+        args = (
             self.kernel_table, self.drive.kernel_code, self.state, self.command, self.drive_state,
             self._own_wheel_rates(), block,
         )  # fmt: skip
+        (self._entries.get(single_info_kernel) or self._entry(single_info_kernel, args))(*args)
         info: dict[str, Any] = {
             "pose": block[0], "velocity": block[1], "wheel_speed": block[2], "wheel_torque": block[3],
         }  # fmt: skip

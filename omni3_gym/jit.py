@@ -33,8 +33,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numba as nb
+import numpy as np
 from numba.core import caching, event, types
 from numba.core.typing import signature
+from numba.core.typing.typeof import Purpose
 from numba.extending import intrinsic
 
 from omni3_gym import compile_helper
@@ -214,6 +216,56 @@ helper = jit(from_python=False)
 """For functions that only compiled code calls. Calling one from Python is not caught: it has no wrapper to
 check its arguments, and the interpreter crashes (tests call one through a compiled function of their own)."""
 inlined = jit(inline="always")
+
+
+CHECK_CALLS = "OMNI3_GYM_CHECK_CALLS"
+"""With this environment variable at ``1`` (the test suite sets it), every call at an ``entry_point`` is checked."""
+
+
+def entry_point(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
+    """The compiled code of ``dispatcher`` for the types of ``args`` (loaded or compiled now if need be), to be
+    called directly rather than through numba's dispatch.
+
+    numba's dispatcher works out the types of a call's arguments on every call: some 60 ns an argument on the
+    README's machine, and a single env's step makes a handful of calls with some 50 arguments in all. A call site
+    whose arguments keep their types for good (a batch's own arrays, each made once, and its settings) calls the
+    entry point instead. The entry point checks no type: an array of another dtype or layout would be read as if
+    it had the bound one. So only such call sites use one, and with ``OMNI3_GYM_CHECK_CALLS=1`` every call is
+    checked against the bound types, a ``TypeError`` naming the argument where one differs.
+
+    ``args`` are the arguments of the first call; the overload is the one numba's dispatcher compiles for them.
+    """
+    bound = tuple(nb.typeof(value, Purpose.argument) for value in args)
+    entry: Callable[..., Any] = dispatcher.compile(bound)
+    if os.environ.get(CHECK_CALLS) != "1":
+        return entry
+    name = dispatcher.py_func.__qualname__
+    expected = tuple(_type_key(value) for value in args)
+
+    def checked(*call_args: Any) -> Any:
+        if tuple(_type_key(value) for value in call_args) != expected:
+            given = tuple(nb.typeof(value, Purpose.argument) for value in call_args)
+            if len(given) != len(bound):
+                raise TypeError(f"{name} is bound to {len(bound)} arguments, called with {len(given)}")
+            wrong = next((k for k, (g, b) in enumerate(zip(given, bound, strict=True)) if g != b), None)
+            if wrong is not None:
+                raise TypeError(f"{name}: argument {wrong} is {given[wrong]}, but the entry is bound to {bound[wrong]}")
+        return entry(*call_args)
+
+    return checked
+
+
+def _type_key(value: Any) -> Any:
+    """What numba's type of an argument depends on, found faster than numba finds the type (``entry_point``'s
+    check): an array's class, dtype, dimensions, layout, writeability and alignment, a tuple's entries', else
+    the class."""
+    if isinstance(value, np.ndarray):
+        flags = value.flags
+        layout = flags.c_contiguous, flags.f_contiguous, flags.writeable, flags.aligned
+        return type(value), value.dtype, value.ndim, layout
+    if isinstance(value, tuple):
+        return tuple(_type_key(entry) for entry in value)
+    return type(value)
 
 
 class _CompileNotice(event.Listener):

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from omni3_gym import kernels
 from omni3_gym.drives import Drive, as_drive, new_drive_state
+from omni3_gym.jit import entry_point
 from omni3_gym.kernels import DRIVE_STATE_SIZE
 from omni3_gym.kinematics import wheel_speeds
 from omni3_gym.params import (
@@ -119,6 +120,14 @@ class Simulator:
     contact_code: int = field(init=False, repr=False)
     _kernel_args: tuple = field(init=False, repr=False, compare=False)
     _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+    # the steppers' entry points (``own_arrays``), which do not pickle: a copy finds its own on its first step
+    _entries: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_entries": {}}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)  # frozen: not through __setattr__
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", as_robot_params(self.robot))
@@ -209,6 +218,8 @@ class Simulator:
         drive_state: np.ndarray | None = None,
         after_block: Callable[[int, int], None] | None = None,
         alongside: Callable[[], object] | None = None,
+        *,
+        own_arrays: bool = False,
     ) -> None:
         """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``command`` (N, 3).
 
@@ -230,6 +241,9 @@ class Simulator:
         ``alongside()``, if given, is the caller's other work, on rows that are not stepped (the batch's resets):
         on ``num_threads`` threads this thread does it while the workers step the first blocks of rows
         (``kernels.in_row_blocks``); on one it runs after the step. After an error it may or may not have run.
+
+        ``own_arrays`` True says that every array is the caller's own, of the types it made it with for good, as a
+        ``RobotBatch``'s are: on one thread the stepper is then called at its entry point (``jit.entry_point``).
         """
         # numba would compile the step anew for any other type, and write a float state into an int array;
         # one expression on the hot path (a microsecond as a loop), the named error off it
@@ -266,14 +280,13 @@ class Simulator:
             # ``kernels.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
             # costs a microsecond): a single env's step is mostly such Python calls
             code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
-            stepper = self._cache.get(("stepper", n > 1))
+            args = (table, h, substeps, update_every, iterations, state, command, drive_state, active, True)
+            steppers = self._entries if own_arrays else self._cache
+            stepper = steppers.get(("stepper", n > 1))
             if stepper is None:
-                stepper = self._cache["stepper", n > 1] = kernels._batch_stepper(
-                    code, integrator, drive, self.contact_code, n
-                )
-            status, index = stepper(
-                table, h, substeps, update_every, iterations, state, command, drive_state, active, True
-            )
+                stepper = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
+                steppers["stepper", n > 1] = entry_point(stepper, args) if own_arrays else stepper
+            status, index = stepper(*args)
             if status == kernels.OK:
                 if after_block is not None:
                     after_block(0, n)

@@ -1,10 +1,12 @@
-"""The package's numba cache (a cached kernel is not reused after a change elsewhere in the package) and
-its intrinsics for ``max``, ``min`` and ``int`` (the builtins' values, bit for bit)."""
+"""The package's numba cache (a cached kernel is not reused after a change elsewhere in the package),
+its intrinsics for ``max``, ``min`` and ``int`` (the builtins' values, bit for bit), and the kernels' entry
+points (``jit.entry_point``)."""
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,7 +17,9 @@ import numpy as np
 import pytest
 
 import omni3_gym
-from omni3_gym.jit import as_int, larger, smaller
+from omni3_gym.jit import CHECK_CALLS, as_int, entry_point, larger, smaller
+from omni3_gym.latency import count_steps
+from omni3_gym.tasks.base import RESET, SKIP, STEP
 
 PROBE = """
 import numpy as np
@@ -93,3 +97,58 @@ def test_as_int_truncates_toward_zero_as_int_does(x):
 def test_as_int_leaves_an_integer_as_it_is():
     assert _truncated(7) == (7, 7)
     assert _truncated(np.uint64(2**63 + 5)) == (2**63 + 5, 2**63 + 5)
+
+
+def test_an_entry_point_computes_what_the_dispatcher_computes(monkeypatch):
+    """Unchecked (as outside the tests), the entry point is numba's own compiled code, and does what a call
+    through the dispatcher does."""
+    monkeypatch.delenv(CHECK_CALLS)
+    mode = np.array([STEP, SKIP, RESET, STEP], dtype=np.int8)
+    through_entry, through_dispatch = np.arange(4), np.arange(4)
+    entry = entry_point(count_steps, (through_entry, mode))
+    assert type(entry).__name__ == "builtin_function_or_method"  # no Python wrapper around it
+    for _ in range(3):
+        entry(through_entry, mode)
+        count_steps(through_dispatch, mode)
+    np.testing.assert_array_equal(through_entry, [3, 1, 2, 6])
+    np.testing.assert_array_equal(through_entry, through_dispatch)
+
+
+@pytest.mark.parametrize(
+    ("steps", "mode", "named"),
+    [
+        (np.zeros(4, dtype=np.int32), np.full(4, STEP, dtype=np.int8), "argument 0 is array(int32"),
+        (np.zeros(8, dtype=np.int64)[::2], np.full(4, STEP, dtype=np.int8), "argument 0 is array(int64, 1d, A)"),
+        (np.zeros(4, dtype=np.int64), np.full(4, STEP, dtype=np.int64), "argument 1 is array(int64"),
+    ],
+)
+def test_a_checked_entry_point_names_an_argument_of_another_type(monkeypatch, steps, mode, named):
+    """Checked (as in the tests), a call with an array of another dtype or layout than the bound one is a
+    TypeError naming the argument, not a wrong reading of its memory."""
+    monkeypatch.setenv(CHECK_CALLS, "1")
+    entry = entry_point(count_steps, (np.zeros(4, dtype=np.int64), np.full(4, STEP, dtype=np.int8)))
+    with pytest.raises(TypeError, match=re.escape(named)):
+        entry(steps, mode)
+
+
+@pytest.mark.parametrize("env_id", ["Omni3GoToPose-v0", "Omni3NavigationGoalRealistic-v0"])
+def test_a_single_env_steps_its_kernels_at_their_entry_points(env_id):
+    """A single env's step calls its kernels on the batch's own arrays at their entry points: the drive's
+    commands, the stepper, the task's score and the info, and, in a realistic env, the delay rings and the
+    sensors (here checked against the bound types on every call, as in every test of the suite)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    batch = env.unwrapped.batch
+    names = {kernel.py_func.__name__ for kernel in batch._entries}
+    expected = {"action_to_command", "single_info_kernel", batch.task.evaluate_call(
+        batch.state, batch.measurement, batch.action, batch.kernel_table, batch.buffers, batch.mode, batch.obs,
+        batch.metrics,
+    )[0].py_func.__name__}  # fmt: skip
+    if "Realistic" in env_id:
+        expected |= {"count_steps", "delay_rows", "sense", "resolve_contacts"}
+    assert names == expected
+    assert set(batch.simulator._entries) == {("stepper", False)}  # the one-robot stepper

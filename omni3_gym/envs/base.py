@@ -140,6 +140,7 @@ class Omni3Env(gym.Env):
         self.observation_space = self.task.observation_space()
         self._batch = RobotBatch(self.simulator, self.task, 1, self.parameters, self.randomization, odometry)
         self._row0 = np.zeros(1, dtype=np.int64)
+        self._observed = self._observed_row()
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
 
@@ -168,11 +169,16 @@ class Omni3Env(gym.Env):
         truncated = self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps
         return self._observation(), float(m[0]), bool(m[TERMINATED]), truncated, self._info()
 
-    def _observation(self) -> Any:
+    def _observed_row(self) -> Any:
+        """The batch's observation row (a view, or a dict of views), made once: a step copies it."""
         obs = self._batch.obs
-        if isinstance(obs, dict):
-            return {key: value[0].copy() for key, value in obs.items()}
-        return obs[0].copy()
+        return {key: value[0] for key, value in obs.items()} if isinstance(obs, dict) else obs[0]
+
+    def _observation(self) -> Any:
+        observed = self._observed
+        if isinstance(observed, dict):
+            return {key: value.copy() for key, value in observed.items()}
+        return observed.copy()
 
     def _info(self) -> dict[str, Any]:
         return self._batch.single_info()
@@ -247,6 +253,10 @@ class Omni3Env(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None  # a window or surface does not travel; it is made again on render()
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._observed = self._observed_row()  # a copied view would be a copy: views of the copy's own batch
 
 
 class GoalConditionedEnv(Omni3Env):

@@ -210,6 +210,20 @@ class Task(ABC):
         return states
 
     @abstractmethod
+    def evaluate_call(
+        self,
+        state: np.ndarray,
+        measured: np.ndarray,
+        action: np.ndarray,
+        table: np.ndarray,
+        buffers: dict[str, np.ndarray],
+        mode: np.ndarray,
+        obs: Any,
+        metrics: np.ndarray,
+    ) -> tuple[Any, tuple[Any, ...]]:
+        """``evaluate``'s compiled kernel and its arguments, for a caller that calls it at its entry point
+        (``RobotBatch``, on its own arrays: ``jit.entry_point``)."""
+
     def evaluate(
         self,
         state: np.ndarray,
@@ -218,16 +232,26 @@ class Task(ABC):
         table: np.ndarray,
         buffers: dict[str, np.ndarray],
         mode: np.ndarray,
-        obs: np.ndarray,
+        obs: Any,
         metrics: np.ndarray,
     ) -> None:
         """Observe ``measured`` (N, 9) and score the true ``state`` (N, 9) of every row (see the module
         docstring); ``measured is state`` when the sensing is ideal. ``table`` holds each robot's parameters."""
+        kernel, args = self.evaluate_call(state, measured, action, table, buffers, mode, obs, metrics)
+        kernel(*args)
+
+    def constrain_call(
+        self, state: np.ndarray, buffers: dict[str, np.ndarray], mode: np.ndarray
+    ) -> tuple[Any, tuple[Any, ...]] | None:
+        """``constrain``'s compiled kernel and its arguments, or None for a task without contacts (the default)."""
+        return None
 
     def constrain(self, state: np.ndarray, buffers: dict[str, np.ndarray], mode: np.ndarray) -> None:
         """Enforce the task's contacts on the true ``state`` (N, 9) of the rows ``mode`` steps, after the
         physics and before anything measures it (obstacles the robot cannot pass); by default there are none."""
-        return None  # noqa: PLR1711 - a hook a task may override, not an abstract method
+        call = self.constrain_call(state, buffers, mode)
+        if call is not None:
+            call[0](*call[1])
 
     def check_options(self, options: Mapping[str, Any] | None) -> Mapping[str, Any]:
         if options is None:

@@ -238,8 +238,8 @@ class GoToPose(Task):
         buffers["goal"][rows] = goals
         return start_state(start, velocity)
 
-    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
-        go_to_pose_kernel(
+    def evaluate_call(self, state, measured, action, table, buffers, mode, obs, metrics):
+        return go_to_pose_kernel, (
             state,
             measured,
             measured is state,

@@ -158,8 +158,8 @@ class GoToPoseGoal(GoToPose):
             "desired_goal": np.zeros((n, GOAL_SIZE), dtype=np.float32),
         }
 
-    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
-        goal_kernel(
+    def evaluate_call(self, state, measured, action, table, buffers, mode, obs, metrics):
+        return goal_kernel, (
             state,
             measured,
             measured is state,

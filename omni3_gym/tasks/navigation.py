@@ -457,15 +457,16 @@ class Navigation(Task):
         )
 
     # --- step ------------------------------------------------------------------------------------
-    def constrain(self, state: np.ndarray, buffers: dict[str, np.ndarray], mode: np.ndarray) -> None:
-        if self.collision == "contact":
-            resolve_contacts(
-                state, buffers["obstacles"], buffers["n_obstacles"], self.half_arena, self.robot_radius, mode,
-                buffers["contact"],
-            )  # fmt: skip
+    def constrain_call(self, state, buffers, mode):
+        if self.collision != "contact":
+            return None
+        return resolve_contacts, (
+            state, buffers["obstacles"], buffers["n_obstacles"], self.half_arena, self.robot_radius, mode,
+            buffers["contact"],
+        )  # fmt: skip
 
-    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
-        navigation_kernel(
+    def evaluate_call(self, state, measured, action, table, buffers, mode, obs, metrics):
+        return navigation_kernel, (
             state, measured, measured is state, action, buffers["obstacles"], buffers["n_obstacles"], buffers["goal"],
             buffers["last_distance"], buffers["ranges"], buffers["range_rng"], buffers["contact"], mode, table,
             self._weights, self.tolerance, self.half_arena, self.robot_radius, self.safety_distance, self.speed_limit,

@@ -158,8 +158,8 @@ class NavigationGoal(Navigation):
             "desired_goal": np.zeros((n, GOAL_SIZE), dtype=np.float32),
         }
 
-    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
-        navigation_goal_kernel(
+    def evaluate_call(self, state, measured, action, table, buffers, mode, obs, metrics):
+        return navigation_goal_kernel, (
             state, measured, measured is state, buffers["obstacles"], buffers["n_obstacles"], buffers["goal"],
             buffers["ranges"], buffers["range_rng"], buffers["contact"], mode, table, self.tolerance,
             self.reward_type == "sparse", self.half_arena, self.robot_radius, self._beam_first, self._beam_spacing,

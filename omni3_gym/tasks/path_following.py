@@ -436,8 +436,8 @@ class PathFollowing(Task):
             return start_state(starts, velocity)
         return start_state(np.broadcast_to(pose, (n, 3)), velocity)
 
-    def evaluate(self, state, measured, action, table, buffers, mode, obs, metrics) -> None:
-        path_following_kernel(
+    def evaluate_call(self, state, measured, action, table, buffers, mode, obs, metrics):
+        return path_following_kernel, (
             state,
             measured,
             measured is state,

@@ -140,7 +140,7 @@ class Omni3Env(gym.Env):
         self.observation_space = self.task.observation_space()
         self._batch = RobotBatch(self.simulator, self.task, 1, self.parameters, self.randomization, odometry)
         self._row0 = np.zeros(1, dtype=np.int64)
-        self._observed = self._observed_row()
+        self._make_row_views()
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
 
@@ -161,7 +161,7 @@ class Omni3Env(gym.Env):
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self._batch.step(action)
         self._elapsed += 1
-        m = self._batch.metrics[0]
+        m = self._metrics
         if self.render_mode is not None:
             self._trail.append((self._batch.state[0, 0], self._batch.state[0, 1]))
             if self.render_mode == "human":
@@ -169,10 +169,12 @@ class Omni3Env(gym.Env):
         truncated = self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps
         return self._observation(), float(m[0]), bool(m[TERMINATED]), truncated, self._info()
 
-    def _observed_row(self) -> Any:
-        """The batch's observation row (a view, or a dict of views), made once: a step copies it."""
+    def _make_row_views(self) -> None:
+        """Views of the batch's observation row (a dict of them for a dict observation) and metrics row, made once:
+        a step reads them."""
         obs = self._batch.obs
-        return {key: value[0] for key, value in obs.items()} if isinstance(obs, dict) else obs[0]
+        self._observed = {key: value[0] for key, value in obs.items()} if isinstance(obs, dict) else obs[0]
+        self._metrics = self._batch.metrics[0]
 
     def _observation(self) -> Any:
         observed = self._observed
@@ -256,7 +258,7 @@ class Omni3Env(gym.Env):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._observed = self._observed_row()  # a copied view would be a copy: views of the copy's own batch
+        self._make_row_views()  # a copied view is a copy: views of the copy's own batch
 
 
 class GoalConditionedEnv(Omni3Env):

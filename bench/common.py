@@ -78,6 +78,29 @@ print(reference_loop(int(sys.argv[2])))
 )
 
 
+_STEP_PHYSICS = """
+import os, sys, time
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {int(sys.argv[1])})
+import numpy as np
+from omni3_gym.drives import new_drive_state
+from omni3_gym.simulator import Simulator
+simulator = Simulator(actuator="body_velocity")  # the realistic ids' drive: the motors and the PI loop
+robots = 2048
+state, drive_state = np.zeros((robots, 9)), new_drive_state(robots)
+command = np.random.default_rng(int(sys.argv[1])).uniform(-3.0, 3.0, size=(robots, 3))  # wheel speeds, rad/s
+table = simulator.nominal_table(1)
+for _ in range(3):  # loads the compiled stepper before the handshake
+    simulator.step_inplace(state, command, table=table, drive_state=drive_state)
+print("ready", flush=True)
+sys.stdin.readline()
+begun = time.perf_counter()
+for _ in range(int(sys.argv[2])):
+    simulator.step_inplace(state, command, table=table, drive_state=drive_state)
+print(time.perf_counter() - begun, flush=True)
+"""
+
+
 def _steal_ticks() -> tuple[int, int]:
     """(steal, total) CPU ticks of the whole machine so far, from /proc/stat; (0, 0) where there is none."""
     try:
@@ -88,13 +111,18 @@ def _steal_ticks() -> tuple[int, int]:
     return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
 
 
-def parallel_ceiling(iterations: int = 20_000_000) -> tuple[float, float]:
+def parallel_ceiling(iterations: int = 20_000_000, physics: bool = False) -> tuple[float, float]:
     """What two cores give here: ``(ratio, steal)``.
 
     ``ratio`` is the work two processes, one pinned to each of the first two CPUs, do per second
     against one process alone (2.0 on two free cores); ``steal`` is the share of CPU time the
     hypervisor gave to others while the two ran (``/proc/stat``). A thread-scaling figure can be no
     better than ``ratio``: on a virtual machine whose two CPUs share one physical core it is near 1.
+
+    The work is a pure-Python loop of ``iterations``, or with ``physics`` the compiled physics step of the
+    realistic drive on 2,048 robots, ``iterations`` // 100,000 steps (200 by default): what a thread split of
+    the physics can at best get from the two CPUs, which may differ from the loop's (floating-point work shares
+    a physical core's units less well). The processes load the package first and start together.
     """
     import subprocess
     import sys
@@ -102,19 +130,23 @@ def parallel_ceiling(iterations: int = 20_000_000) -> tuple[float, float]:
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0, 1]
     if len(cpus) < 2:
         return 1.0, 0.0
+    script, count = (_STEP_PHYSICS, iterations // 100_000) if physics else (_SPIN, iterations)
 
     def start(cpu: int) -> subprocess.Popen[str]:
-        command = [sys.executable, "-c", _SPIN, str(cpu), str(iterations)]
-        return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+        command = [sys.executable, "-c", script, str(cpu), str(count)]
+        process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        if physics and process.stdout is not None and process.stdout.readline().strip() != "ready":
+            raise RuntimeError("the physics probe of parallel_ceiling did not start")
+        return process
 
-    def seconds(process: subprocess.Popen[str]) -> float:
-        out, _ = process.communicate()
-        return float(out.strip())
+    def timed(processes: list[subprocess.Popen[str]]) -> float:
+        outs = [p.communicate("go\n" if physics else None)[0] for p in processes]
+        return max(float(out.strip()) for out in outs)
 
-    alone = seconds(start(cpus[0]))
-    steal0, total0 = _steal_ticks()
+    alone = timed([start(cpus[0])])
     pair = [start(cpus[0]), start(cpus[1])]
-    both = max(seconds(p) for p in pair)
+    steal0, total0 = _steal_ticks()
+    both = timed(pair)
     steal1, total1 = _steal_ticks()
     steal = (steal1 - steal0) / (total1 - total0) if total1 > total0 else 0.0
     return 2.0 * alone / both, steal

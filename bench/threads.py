@@ -5,8 +5,9 @@ Usage: python bench/threads.py [--n 4096] [--steps 100] [--repeats 5] [--ids ID 
 The two settings take turns in each round, so the machine's drift hits both alike; prints the
 median env-steps/s of each and the median of the per-round ratios. Not pinned: it needs both cores,
 and nothing else should run during it. First it measures what the two cores give at all
-(``common.parallel_ceiling``, before and after the ids): on a virtual machine the hypervisor may
-give two busy CPUs little more than one, and no thread split can beat that.
+(``common.parallel_ceiling``, before and after the ids, for a pure-Python loop and for the compiled physics
+step): on a virtual machine the hypervisor may give two busy CPUs little more than one, and no thread split
+can beat that.
 
 ``--anatomy`` also takes each id's physics step apart, on its env with two threads: the step of all rows
 on one thread, then the two blocks of the split (``kernels.in_row_blocks``) with the time each block
@@ -35,8 +36,10 @@ import common  # noqa: E402
 
 def print_ceiling() -> None:
     ratio, steal = common.parallel_ceiling()
+    physics, physics_steal = common.parallel_ceiling(physics=True)
     print(
-        f"two processes on the two CPUs: {ratio:.2f}x the work of one (steal while they ran: {steal:.0%})",
+        f"two processes on the two CPUs: {ratio:.2f}x the work of one in a Python loop (steal while they ran: "
+        f"{steal:.0%}), {physics:.2f}x in the compiled physics step (steal {physics_steal:.0%})",
         flush=True,
     )
 

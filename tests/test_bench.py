@@ -77,3 +77,12 @@ def test_vector_speed_times_the_single_env_with_single(tmp_path):
     assert "(2 pairs of 30 steps)" in paired.stdout
     refused = subprocess.run([*run, "--resets", "2"], capture_output=True, text=True)
     assert refused.returncode == 2 and "--single times one env" in refused.stderr
+
+
+def test_the_parallel_ceiling_of_the_physics_step_runs_two_probes_together():
+    """``common.parallel_ceiling(physics=True)``: the compiled physics step in one process, then in two (both
+    load the package before they start together), a ratio of work per second and a share of stolen time."""
+    import common
+
+    ratio, steal = common.parallel_ceiling(iterations=500_000, physics=True)  # five steps a probe
+    assert 0.2 < ratio < 4.0 and 0.0 <= steal <= 1.0

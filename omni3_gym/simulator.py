@@ -124,10 +124,7 @@ class Simulator:
     _entries: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_entries": {}}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)  # frozen: not through __setattr__
+        return {**self.__dict__, "_entries": {}}  # pickle and copy put it back into __dict__, past __setattr__
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", as_robot_params(self.robot))

@@ -178,6 +178,8 @@ class RobotBatch:
         self.term_columns = {f"reward_{name}": FIRST_TERM + k for k, name in enumerate(names)}
         self.error_columns = {name: FIRST_TERM + len(names) + k for k, name in enumerate(task.error_names)}
         self._metric_keys = (*self.term_columns.items(), *self.error_columns.items())  # the info's scalars
+        self._metric_names = tuple(key for key, _ in self._metric_keys)
+        self._metric_columns = np.array([column for _, column in self._metric_keys], dtype=np.intp)
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
         self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
@@ -469,16 +471,24 @@ class RobotBatch:
         motorized = self.drive.kernel_code != kernels.IDEAL
         motor_current = np.empty((n, 3)) if motorized else _NO_RATES
         own_rates = self._own_wheel_rates()
-
-        def block(lo: int, hi: int) -> None:  # the rows lo:hi of every array, on the simulator's threads
-            rows = slice(lo, hi)
-            table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
-            info_kernel(
-                table, self.drive.kernel_code, self.state[rows], self.command[rows], self.drive_state[rows],
-                own_rates[rows], pose[rows], velocity[rows], wheel_speed[rows], wheel_torque[rows], motor_current[rows],
+        if self.simulator.num_threads <= 1:  # the whole batch's own arrays: the kernel's entry point
+            args = (
+                self.kernel_table, self.drive.kernel_code, self.state, self.command, self.drive_state, own_rates,
+                pose, velocity, wheel_speed, wheel_torque, motor_current,
             )  # fmt: skip
+            (self._entries.get(info_kernel) or self._entry(info_kernel, args))(*args)
+        else:
 
-        kernels.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
+            def block(lo: int, hi: int) -> None:  # the rows lo:hi of every array, on the simulator's threads
+                rows = slice(lo, hi)
+                table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
+                info_kernel(
+                    table, self.drive.kernel_code, self.state[rows], self.command[rows], self.drive_state[rows],
+                    own_rates[rows], pose[rows], velocity[rows], wheel_speed[rows], wheel_torque[rows],
+                    motor_current[rows],
+                )  # fmt: skip
+
+            kernels.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
         info: dict[str, np.ndarray] = {
             "pose": pose,
             "velocity": velocity,
@@ -491,9 +501,6 @@ class RobotBatch:
         if self.sensing or self.observation_ring is not None:
             info["measured_pose"] = self.measurement[:, :3].copy()
         info["is_success"] = self.metrics[:, SUCCESS] > 0.0
-        # a column's copy is one strided pass over the metrics, as fast as a compiled loop
-        for key, column in self.term_columns.items():
-            info[key] = self.metrics[:, column].copy()
-        for key, column in self.error_columns.items():
-            info[key] = self.metrics[:, column].copy()
+        # the reward terms and the errors in one gather of their columns, a row of it each (K, N)
+        info.update(zip(self._metric_names, self.metrics.T[self._metric_columns], strict=True))
         return info

@@ -71,6 +71,7 @@ class Omni3VectorEnv(VectorEnv):
         self.rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self.autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._mask_names: tuple[str, ...] | None = None  # of the info's keys (``_info``)
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
 
     @property
@@ -167,8 +168,9 @@ class Omni3VectorEnv(VectorEnv):
         info: dict[str, Any] = self.batch.info_arrays()
         # every key is present for every sub-env; Gymnasium marks presence with "_key" masks
         masks = np.ones((len(info), self.num_envs), dtype=bool)  # one allocation; each key gets its row
-        for k, key in enumerate(list(info)):
-            info[f"_{key}"] = masks[k]
+        if self._mask_names is None:  # a batch's info has the same keys at every step: their masks' names, once
+            self._mask_names = tuple(f"_{key}" for key in info)
+        info.update(zip(self._mask_names, masks, strict=True))
         return info
 
     def _record_trail(self) -> None:

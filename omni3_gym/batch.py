@@ -129,7 +129,11 @@ class RobotBatch:
         self.task = task
         self.n = int(n)
         self.parameters = parameters if parameters is not None else simulator.nominal
-        self.randomization = randomize if isinstance(randomize, Randomization) else Randomization(randomize)
+        if isinstance(randomize, Randomization):
+            randomize.check_drive(simulator.drive)
+        else:
+            randomize = Randomization(randomize, simulator.drive)
+        self.randomization = randomize
         self.randomization.check(self.parameters)
         self.odometry = bool(odometry)
         drive = simulator.drive

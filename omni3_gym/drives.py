@@ -9,8 +9,9 @@
   ``(max_body_speed, max_body_speed, max_yaw_rate) a`` in the robot frame, turned into wheel
   setpoints by eq. 2.4 and tracked as ``wheel_velocity``: how a Robotino is driven.
 
-A drive is a small class: its name, the kernel's drive code, whether the robot has motors,
-and ``command``, which turns clipped actions into the kernel's commands. The drive's state
+A drive is a small class: its name, the kernel's drive code, whether the robot has motors, the
+parameter groups it reads (``groups``: a setting of another group would change nothing, so it is an
+error), and ``command``, which turns clipped actions into the kernel's commands. The drive's state
 (PI integrators, held voltages, currents) is ``RobotBatch.drive_state``, reset with the episode.
 """
 
@@ -76,6 +77,8 @@ class Drive:
     motorized: ClassVar[bool] = True
     """The robot has motors: their rotor inertia and friction join the wheels' (``derive_columns``)."""
     action_unit: ClassVar[str]
+    groups: ClassVar[frozenset[str]] = frozenset({"robot", "motor", "latency", "noise"})
+    """The parameter groups (``params.PARAMETER_GROUPS``) whose values change what this drive does."""
 
 
 class IdealDrive(Drive):
@@ -84,6 +87,7 @@ class IdealDrive(Drive):
     scaling = SCALE_TORQUE
     motorized = False
     action_unit = "N·m / tau_max"
+    groups = frozenset({"robot", "latency", "noise"})
 
 
 class DCMotorDrive(Drive):
@@ -98,6 +102,7 @@ class WheelVelocityDrive(Drive):
     kernel_code = kernels.VELOCITY
     scaling = SCALE_WHEEL_SPEED
     action_unit = "rad/s / max_wheel_speed"
+    groups = frozenset({"robot", "motor", "controller", "latency", "noise"})
 
 
 class BodyVelocityDrive(Drive):
@@ -105,11 +110,29 @@ class BodyVelocityDrive(Drive):
     kernel_code = kernels.VELOCITY
     scaling = SCALE_BODY_TWIST
     action_unit = "(m/s, m/s, rad/s) / (max_body_speed, max_body_speed, max_yaw_rate)"
+    groups = frozenset({"robot", "motor", "controller", "latency", "noise"})
 
 
 DRIVES: dict[str, type[Drive]] = {
     cls.name: cls for cls in (IdealDrive, DCMotorDrive, WheelVelocityDrive, BodyVelocityDrive)
 }
+
+
+GROUP_MEANING = {
+    "motor": "the DC motors",
+    "controller": "the speed loop and setpoint scales of the velocity drives",
+}
+"""What each parameter group that only some drives read describes, for messages."""
+
+
+def unread_group_message(what: str, group: str, actuator: str) -> str:
+    """The error for ``what`` (an argument, or a randomised parameter) of ``group``, which the drive ``actuator``
+    does not read: what the group is, that it would change nothing, and the drives that read it."""
+    readers = ", ".join(repr(name) for name, cls in DRIVES.items() if group in cls.groups)
+    return (
+        f"{what} sets {GROUP_MEANING[group]}, which actuator={actuator!r} does not have, so it would change "
+        f"nothing: choose a drive that has them ({readers})"
+    )
 
 
 def as_drive(name: str | Drive | None) -> Drive:

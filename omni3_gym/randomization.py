@@ -11,6 +11,10 @@ controller, latency, noise) to a distribution, or is the name of a preset (``PRE
 A robot's values come from its own generator (the env's ``np_random``; sub-env ``i`` of a vector
 env seeded ``s`` is a single env seeded ``s + i``), drawn after the task's reset draws, one per
 name in sorted order, so a randomised env plays the same starts and goals as an unrandomised one.
+
+A preset names parameters of every drive; on a drive without motors or without a speed loop it
+randomises only what that drive has (``Randomization(spec, drive)``), while a mapping that names a
+parameter the drive does not read is an error.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from omni3_gym.drives import Drive, unread_group_message
 from omni3_gym.params import COLUMN_GROUP, SIGNED_COLUMNS, Col, ParameterSet, derive_columns
 
 INTEGER_COLUMNS = frozenset({"action_delay", "observation_delay", "encoder_ticks"})
@@ -93,16 +98,32 @@ class Distribution:
         return nominal * self.low, nominal * self.high
 
 
+def _check_read(names: Mapping[str, Any], drive: Drive) -> None:
+    """A ValueError naming the first of ``names`` (known parameter names) whose group ``drive`` does not read."""
+    for name in names:
+        group = COLUMN_GROUP.get(name)  # an unknown name gets its own error where it is parsed
+        if group is not None and group not in drive.groups:
+            raise ValueError(unread_group_message(f"randomize[{name!r}]", group, drive.name) + ", or leave it out")
+
+
 class Randomization:
     """Parsed ``randomize=``: one ``Distribution`` per named parameter, drawn into table rows."""
 
-    def __init__(self, spec: Mapping[str, Any] | str | None) -> None:
+    def __init__(self, spec: Mapping[str, Any] | str | None, drive: Drive | None = None) -> None:
+        """``spec`` is ``randomize=``. With ``drive``, a parameter of a group the drive does not read (a motor's
+        on the ideal drive, the speed loop's without a velocity drive) is an error where ``spec`` names it, and
+        left out where a preset does: the preset then randomises what the drive has."""
+        self.preset = spec if isinstance(spec, str) else None
         if spec is None:
             spec = {}
         if isinstance(spec, str):
             if spec not in PRESETS:
                 raise ValueError(f"unknown randomize preset {spec!r}; presets: {sorted(PRESETS)}")
             spec = PRESETS[spec]
+        if isinstance(spec, Mapping) and drive is not None:
+            if self.preset is None:
+                _check_read(spec, drive)
+            spec = {name: value for name, value in spec.items() if COLUMN_GROUP.get(name, "robot") in drive.groups}
         if not isinstance(spec, Mapping):
             raise TypeError(f"randomize must be a preset name or a mapping of parameter names, got {spec!r}")
         self.distributions: dict[str, Distribution] = {}
@@ -172,6 +193,10 @@ class Randomization:
 
     def __bool__(self) -> bool:
         return bool(self.distributions)
+
+    def check_drive(self, drive: Drive) -> None:
+        """A ValueError if a drawn parameter is one ``drive`` does not read (``Randomization(spec, drive)``)."""
+        _check_read(self.distributions, drive)
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omni3_gym import kernels
-from omni3_gym.drives import Drive, as_drive, new_drive_state
+from omni3_gym.drives import Drive, as_drive, new_drive_state, unread_group_message
 from omni3_gym.jit import entry_point
 from omni3_gym.kernels import DRIVE_STATE_SIZE
 from omni3_gym.kinematics import wheel_speeds
@@ -133,6 +133,13 @@ class Simulator:
         object.__setattr__(self, "controller", as_parameters(SpeedControllerParams, self.controller, "controller"))
         object.__setattr__(self, "drive", as_drive(self.actuator))
         object.__setattr__(self, "actuator", self.drive.name)
+        for group, given, default in (
+            ("motor", self.motor, DCMotorParams()),
+            ("controller", self.controller, SpeedControllerParams()),
+        ):
+            # a setting the drive never reads would be silently without effect
+            if group not in self.drive.groups and given != default:
+                raise ValueError(unread_group_message(f"{group}=", group, self.actuator) + f", or leave {group}= out")
         if (
             isinstance(self.dt, bool)
             or not isinstance(self.dt, (int, float))

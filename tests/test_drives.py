@@ -1,5 +1,6 @@
 """The drives against their analytic cases: the DC motor's envelope and energy, the PI loop's discrete response."""
 
+import dataclasses
 import math
 
 import gymnasium as gym
@@ -8,7 +9,7 @@ import pytest
 
 from omni3_gym import RobotParams, Simulator, kernels, make_state
 from omni3_gym.drives import DRIVES, as_drive
-from omni3_gym.params import Col, DCMotorParams, ParameterSet
+from omni3_gym.params import Col, DCMotorParams, ParameterSet, SpeedControllerParams
 
 FRICTIONLESS = RobotParams(friction="none", f1=0.0, f2=0.0, f3=0.0)
 
@@ -206,6 +207,26 @@ def test_velocity_drives_scale_actions_and_every_drive_is_named():
     sim = Simulator(actuator="dc_motor")
     with pytest.raises(ValueError, match=r"voltage command\[0, 2\] = 30.0 V exceeds supply_voltage = 24.0 V"):
         sim.step(np.zeros(9), np.array([0.0, 0.0, 30.0]))
+
+
+def test_settings_of_a_part_the_drive_does_not_have_are_errors_that_name_the_drives_with_it():
+    with pytest.raises(
+        ValueError,
+        match=r"^motor= sets the DC motors, which actuator='ideal' does not have, so it would change nothing: choose "
+        r"a drive that has them \('dc_motor', 'wheel_velocity', 'body_velocity'\), or leave motor= out$",
+    ):
+        gym.make("Omni3GoToPose-v0", motor={"supply_voltage": 12.0})
+    with pytest.raises(
+        ValueError,
+        match=r"^controller= sets the speed loop and setpoint scales of the velocity drives, which "
+        r"actuator='dc_motor' does not have, .*\('wheel_velocity', 'body_velocity'\), or leave controller= out$",
+    ):
+        Simulator(actuator="dc_motor", controller={"proportional_gain": 0.3})
+    # the defaults change nothing on any drive, given or not, and a copy carries them over
+    Simulator(motor={}, controller=SpeedControllerParams())
+    assert dataclasses.replace(Simulator(), dt=0.01).dt == 0.01
+    wheel = Simulator(actuator="wheel_velocity", motor={"supply_voltage": 12.0}, controller={"proportional_gain": 0.3})
+    assert wheel.motor.supply_voltage == 12.0 and wheel.controller.proportional_gain == 0.3
 
 
 def test_drive_state_is_reset_with_the_episode():

@@ -4,9 +4,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from omni3_gym import ROBOTINO
+from omni3_gym import ROBOTINO, Simulator
+from omni3_gym.batch import RobotBatch
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
 from omni3_gym.randomization import PRESETS, Randomization
+from omni3_gym.tasks.go_to_pose import GoToPose
 
 
 def test_a_batch_of_different_robots_steps_each_exactly_as_a_single_env_of_that_robot():
@@ -122,6 +124,30 @@ def test_signed_parameters_draw_both_signs_where_their_contact_takes_them():
     assert draws.min() < -0.015 and draws.max() > 0.015 and np.all(np.abs(draws) <= 0.02)
     with pytest.raises(ValueError, match=r"randomize\['misalignment_2'\] reaches -0.02.*needs contact='slip'"):
         Randomization(spec).check(ParameterSet())
+
+
+def test_a_preset_randomises_what_the_drive_has_and_a_mapping_may_name_nothing_more():
+    motor_free = {name for name in PRESETS["robotino"] if COLUMN_GROUP[name] not in ("motor", "controller")}
+    assert {"m2", "action_delay"} <= motor_free < set(PRESETS["robotino"])
+    ideal = gym.make("Omni3GoToPose-v0", randomize="robotino").unwrapped
+    _, info = ideal.reset(seed=0)
+    assert set(ideal.randomization.names) == set(info["parameters"]) == motor_free
+    motors = gym.make("Omni3GoToPose-v0", actuator="dc_motor", randomize="robotino").unwrapped
+    assert set(motors.randomization.names) == set(PRESETS["robotino"])
+    with pytest.raises(
+        ValueError, match=r"^randomize\['resistance'\] sets the DC motors, which actuator='ideal' does not have, "
+    ):
+        gym.make("Omni3GoToPose-v0", randomize={"m2": {"scale": (0.9, 1.1)}, "resistance": {"scale": (0.9, 1.1)}})
+    with pytest.raises(ValueError, match=r"randomize\['integral_gain'\] sets the speed loop .*, or leave it out$"):
+        gym.make_vec(
+            "Omni3GoToPose-v0", 2, vectorization_mode="vector_entry_point", actuator="dc_motor",
+            randomize={"integral_gain": {"scale": (0.9, 1.1)}},
+        )  # fmt: skip
+    # one made without a drive is checked where it meets one
+    simulator = Simulator()
+    task = GoToPose(simulator.params, simulator.dt)
+    with pytest.raises(ValueError, match=r"randomize\['back_emf_constant'\] sets the DC motors"):
+        RobotBatch(simulator, task, 2, randomize=Randomization("robotino"))
 
 
 def test_nominal_row_holds_every_group():

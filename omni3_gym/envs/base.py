@@ -62,13 +62,14 @@ def episode_limit(time_limit: Any, dt: float) -> tuple[float, int | None]:
 DRIVE_OPTIONS = """\
     ``actuator`` ("ideal": torque ``tau_max a``; "dc_motor": duty cycle of the supply voltage on a DC
     motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
-    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters),
-    ``action_delay`` and ``observation_delay`` (whole steps, exact), ``noise`` (``NoiseParams``),
-    ``odometry`` (the observed pose dead-reckoned from encoders and gyro), ``randomize`` (a preset or a
-    mapping of parameter names to distributions, drawn at every reset), ``num_threads``. Observations
-    use the measured state; reward, success and ``info`` the true one. With a non-ideal drive ``info``
-    adds ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset
-    info of a randomised env ``parameters``."""
+    robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters: setting one
+    the drive does not read is an error), ``action_delay`` and ``observation_delay`` (whole steps,
+    exact), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose dead-reckoned from encoders
+    and gyro), ``randomize`` (a preset or a mapping of parameter names to distributions, drawn at every
+    reset; a preset leaves out what the drive lacks), ``num_threads``. Observations use the measured
+    state; reward, success and ``info`` the true one. With a non-ideal drive ``info`` adds
+    ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset info
+    of a randomised env ``parameters``."""
 """The section "Drive, latency, sensing, randomisation" of every env's docstring, where it says
 ``{drive_options}``: the options are the base class's, so they are written once."""
 
@@ -123,7 +124,7 @@ class Omni3Env(gym.Env):
         if not isinstance(odometry, bool):
             raise TypeError(f"odometry must be True or False, got {odometry!r}")
         self.parameters = ParameterSet(self.params, self.simulator.motor, self.simulator.controller, latency, noise)
-        self.randomization = Randomization(randomize)
+        self.randomization = Randomization(randomize, self.simulator.drive)
         self.odometry = odometry
         self.task = self.task_class(
             self.params, self.simulator.dt, **split_task_kwargs(self.task_class, task_kwargs, type(self).__name__)

@@ -93,7 +93,8 @@ class Simulator:
         dt: control period in s (commands held over it).
         substeps: integration substeps per control period.
         integrator: ``"rk4"`` (4th order) or ``"semi_implicit_euler"`` (1st order, symplectic).
-        friction_iterations: projected Gauss-Seidel sweeps of the implicit friction models.
+        friction_iterations: projected Gauss-Seidel sweeps of the implicit friction models and of the slip
+            contact (on the rigid contact the other laws solve nothing: a value other than the default is an error).
         actuator: the drive's name (``drives.DRIVES``): what a wheel command is.
         motor: ``DCMotorParams`` or a mapping of its fields (the motor drives).
         controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
@@ -167,6 +168,14 @@ class Simulator:
                 )
         object.__setattr__(self, "update_every", update_every)
         object.__setattr__(self, "contact_code", CONTACT_MODELS[self.params.contact])
+        solved = self.params.friction in IMPLICIT_FRICTION or self.contact_code == kernels.SLIP
+        if not solved and self.friction_iterations != DEFAULT_FRICTION_ITERATIONS:
+            raise ValueError(
+                f"friction_iterations sets the sweeps of the solve of the implicit friction laws "
+                f"{list(IMPLICIT_FRICTION)} and of the slip contact; friction={self.params.friction!r} on the rigid "
+                f"contact has none, so it would change nothing: choose one of those laws, or leave "
+                f"friction_iterations out"
+            )
         if self.contact_code == kernels.SLIP:
             if self.integrator != "semi_implicit_euler":
                 raise ValueError(

@@ -245,11 +245,22 @@ def test_diverging_step_raises_instead_of_returning_nan():
         ({"substeps": 1.5}, "substeps must be"),
         ({"integrator": "euler"}, "integrator must be one of"),
         ({"friction_iterations": 0}, "friction_iterations must be"),
+        (
+            {"friction_iterations": 4, "robot": {"friction": "coulomb"}},
+            r"^friction_iterations sets the sweeps of the solve of the implicit friction laws \['implicit', "
+            r".*friction='coulomb' on the rigid contact has none, so it would change nothing",
+        ),
     ],
 )
 def test_simulator_arguments_are_checked(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Simulator(**kwargs)
+
+
+def test_friction_iterations_are_taken_where_a_solve_uses_them():
+    assert Simulator(robot={"friction": "implicit_isotropic"}, friction_iterations=4).friction_iterations == 4
+    slip = {"friction": "none", "contact": "slip"}
+    assert Simulator(robot=slip, integrator="semi_implicit_euler", friction_iterations=4).friction_iterations == 4
 
 
 def test_step_is_pure_and_batched():

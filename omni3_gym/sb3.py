@@ -77,15 +77,18 @@ class Omni3SB3VecEnv(VecEnv):
         rewards = batch.rewards.astype(np.float32)
         success = batch.success
         time_limit = truncated & ~terminated
+        # from Python lists: indexing an array for each of thousands of rows costs twice the dicts themselves
         infos: list[dict[str, Any]] = [
-            {"is_success": bool(success[i]), "TimeLimit.truncated": bool(time_limit[i])} for i in range(self.num_envs)
+            {"is_success": s, "TimeLimit.truncated": t}
+            for s, t in zip(success.tolist(), time_limit.tolist(), strict=True)
         ]
         if self.info_keys:
             arrays = batch.info_arrays()
             for key in self.info_keys:
                 column = arrays[key]
-                for i in range(self.num_envs):
-                    infos[i][key] = column[i]
+                # a scalar per sub-env as a Python number, as the single env's info holds it; a (3,) row a view
+                for info, value in zip(infos, column.tolist() if column.ndim == 1 else column, strict=True):
+                    info[key] = value
         if dones.any():
             rows = np.flatnonzero(dones)
             terminal = batch.observation_rows(rows)

@@ -95,6 +95,14 @@ def test_env_method_get_attr_and_info_keys():
     assert venv.get_attr("render_mode") == [None] * 4
     _, _, _, infos = venv.step(np.zeros((4, 3), dtype=np.float32))
     assert set(infos[0]) >= {"is_success", "TimeLimit.truncated", "position_error", "pose"}
+    single = gym.make("Omni3GoToPoseGoal-v0")
+    for i in range(4):  # what the single env seeded 0 + i holds, of the same Python types
+        single.reset(seed=i)
+        info = single.step(np.zeros(3, dtype=np.float32))[4]
+        assert type(infos[i]["position_error"]) is float and infos[i]["position_error"] == info["position_error"]
+        assert type(infos[i]["is_success"]) is bool and infos[i]["is_success"] == info["is_success"]
+        assert infos[i]["TimeLimit.truncated"] is False
+        np.testing.assert_array_equal(infos[i]["pose"], info["pose"], strict=True)
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * 4
     with pytest.raises(ValueError, match=r"unknown info key\(s\) \['nope'\]"):
         Omni3SB3VecEnv(gym.make_vec("Omni3GoToPose-v0", 2, vectorization_mode="vector_entry_point"), info_keys=["nope"])

@@ -11,6 +11,7 @@ in when they reset.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from omni3_gym import compile_helper, kernels
 from omni3_gym.drives import action_to_command, new_drive_state
-from omni3_gym.jit import compiled, entry_point
+from omni3_gym.jit import CHECK_CALLS, compiled, entry_point
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
@@ -190,6 +191,11 @@ class RobotBatch:
         # the kernels' entry points for calls on this batch's own arrays, whose types are fixed here for good
         # (``jit.entry_point``): a single env's step is mostly the Python around its compiled calls
         self._entries: dict[Any, Callable[..., Any]] = {}
+        # the physics' inputs are valid by construction (commands from clipped finite actions, states that stepped
+        # or reset to finite values, arrays of this batch's shapes), so its steps skip their check, which then never
+        # compiles; with the kernel calls checked (the test suite) they are checked too, so that a batch breaking
+        # that would fail there
+        self._validated = os.environ.get(CHECK_CALLS) != "1"
         # the actions' conversion, which the first step of every configuration compiles, not in the cache: a fresh
         # cache, where this batch's first use will compile
         compile_helper.offer(self, start=not action_to_command._cache.saved_any())
@@ -225,7 +231,13 @@ class RobotBatch:
 
         stages: list[Callable[[], object]] = [
             lambda: self.simulator.step_inplace(
-                self.state, self.command, self._all_rows, self.kernel_table, self.drive_state, lambda lo, hi: None
+                self.state,
+                self.command,
+                self._all_rows,
+                self.kernel_table,
+                self.drive_state,
+                lambda lo, hi: None,
+                validated=self._validated,
             ),
             lambda: self._apply_action(self._given_action, mode),
             self.info_arrays if self.n > 1 else self.single_info,
@@ -273,7 +285,7 @@ class RobotBatch:
         # each block of rows is measured and scored on the thread that stepped it: one hand-over a step
         self.simulator.step_inplace(
             self.state, self.command, rows, self.kernel_table, self.drive_state, observe, alongside,
-            own_arrays=active is None,
+            own_arrays=active is None, validated=self._validated,
         )  # fmt: skip
 
     def _observe_stepped(self, lo: int, hi: int) -> None:

@@ -712,16 +712,14 @@ def _make_stepper(code: int, integrator: int, drive: int):
 
     The three codes are constants of the compiled function, so every branch on them folds away and
     a process compiles only the combinations it steps (numba caches each on disk by its constants).
+
+    A stepper takes its inputs as valid: ``validate_batch`` checks them first (``step_batch``,
+    ``Simulator.step_inplace``), unless the caller made them valid itself (``RobotBatch``), which then never
+    compiles the check. It reports a step whose result is not finite (``NONFINITE_RESULT``).
     """
 
     @compiled
-    def stepper(
-        table, h, substeps, update_every, iterations, state, command, drive_state, active, check
-    ):  # pragma: no cover
-        if check:  # False where the caller validated the whole batch already
-            status, index = validate_batch(table, drive, state, command, active, drive_state)
-            if status != OK:
-                return status, index
+    def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
         rows = active_rows(active)
         n_rows = rows.shape[0]
         bad = np.empty(n_rows, dtype=np.int64)
@@ -790,13 +788,7 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
     inlined function, and the shared form compiled 2.6 s against 1.6 s."""
 
     @compiled
-    def stepper(
-        table, h, substeps, update_every, iterations, state, command, drive_state, active, check
-    ):  # pragma: no cover
-        if check:
-            status, index = validate_batch(table, drive, state, command, active, drive_state)
-            if status != OK:
-                return status, index
+    def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
         implicit = _implicit_law(code)
         period = h * update_every
         for i in range(state.shape[0]):
@@ -985,13 +977,7 @@ def _make_slip_stepper(code: int, drive: int):
     which are kept in ``drive_state[:, WHEEL_RATE:]``)."""
 
     @compiled
-    def stepper(
-        table, h, substeps, update_every, iterations, state, command, drive_state, active, check
-    ):  # pragma: no cover
-        if check:
-            status, index = validate_batch(table, drive, state, command, active, drive_state)
-            if status != OK:
-                return status, index
+    def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
         period = h * update_every
         for i in range(state.shape[0]):
             if not active[i]:
@@ -1062,8 +1048,11 @@ def step_batch(
     Validation runs before any robot is stepped. ``after_block(0, N)``, if given, runs once every row
     stepped to a finite state (the one block of ``step_batch_threaded`` on one thread).
     """
+    status, index = validate_batch(table, drive, state, command, active, drive_state)
+    if status != OK:
+        return status, index
     status, index = _batch_stepper(code, integrator, drive, contact, state.shape[0])(
-        table, h, substeps, update_every, iterations, state, command, drive_state, active, True
+        table, h, substeps, update_every, iterations, state, command, drive_state, active
     )
     if status == OK and after_block is not None:
         after_block(0, state.shape[0])
@@ -1215,26 +1204,27 @@ def _shared_blocks(
 
 def step_batch_threaded(
     table, code, integrator, drive, h, substeps, update_every, iterations, state, command, drive_state, active, threads,
-    contact=RIGID, timing=None, after_block=None, alongside=None,
+    contact=RIGID, timing=None, after_block=None, alongside=None, validate=True,
 ):  # fmt: skip
     """``step_batch`` on ``threads`` threads, each stepping a contiguous block of rows (``in_row_blocks``):
     the same result, bit for bit (a robot's step does not depend on which robot it is paired with).
     ``timing`` (``StageTiming``, the caller's) keeps the step on one thread while it is too cheap to split.
     ``after_block(lo, hi)``, if given, runs on each block's thread once its rows stepped to finite states.
 
-    Validation of the whole batch comes first, as in ``step_batch``; a non-finite result is reported at
-    the first offending row.
+    Validation of the whole batch comes first, as in ``step_batch`` (``validate`` False: the caller made the
+    inputs valid itself); a non-finite result is reported at the first offending row.
     """
-    status, index = validate_batch(table, drive, state, command, active, drive_state)
-    if status != OK:
-        return status, index
+    if validate:
+        status, index = validate_batch(table, drive, state, command, active, drive_state)
+        if status != OK:
+            return status, index
     stepper = _batch_stepper(code, integrator, drive, contact, state.shape[0])
 
     def block(lo: int, hi: int) -> tuple[int, int]:
         rows = table[lo:hi] if table.shape[0] > 1 else table
         status, index = stepper(
             rows, h, substeps, update_every, iterations, state[lo:hi], command[lo:hi], drive_state[lo:hi],
-            active[lo:hi], False,
+            active[lo:hi],
         )  # fmt: skip
         if status == OK and after_block is not None:
             after_block(lo, hi)

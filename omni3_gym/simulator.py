@@ -233,6 +233,7 @@ class Simulator:
         alongside: Callable[[], object] | None = None,
         *,
         own_arrays: bool = False,
+        validated: bool = False,
     ) -> None:
         """Advance ``state`` (N, 9) float64 C-contiguous in place by dt under ``command`` (N, 3).
 
@@ -257,6 +258,9 @@ class Simulator:
 
         ``own_arrays`` True says that every array is the caller's own, of the types it made it with for good, as a
         ``RobotBatch``'s are: on one thread the stepper is then called at its entry point (``jit.entry_point``).
+        ``validated`` True says that the caller made every input valid itself, as a ``RobotBatch`` does (commands from
+        clipped finite actions, states that stepped or reset to finite values, arrays of its own shapes): the
+        check of the commands and states (``kernels.validate_batch``) is then skipped, and never compiled.
         """
         # numba would compile the step anew for any other type, and write a float state into an int array;
         # one expression on the hot path (a microsecond as a loop), the named error off it
@@ -287,19 +291,23 @@ class Simulator:
                 self._cache[timing_key] = kernels.StageTiming()
             status, index = kernels.step_batch_threaded(
                 table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code,
-                self._cache[timing_key], after_block, alongside,
+                self._cache[timing_key], after_block, alongside, not validated,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
             # ``kernels.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
             # costs a microsecond): a single env's step is mostly such Python calls
             code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
-            args = (table, h, substeps, update_every, iterations, state, command, drive_state, active, True)
-            steppers = self._entries if own_arrays else self._cache
-            stepper = steppers.get(("stepper", n > 1))
-            if stepper is None:
-                stepper = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
-                steppers["stepper", n > 1] = entry_point(stepper, args) if own_arrays else stepper
-            status, index = stepper(*args)
+            status = kernels.OK
+            if not validated:
+                status, index = kernels.validate_batch(table, drive, state, command, active, drive_state)
+            if status == kernels.OK:
+                args = (table, h, substeps, update_every, iterations, state, command, drive_state, active)
+                steppers = self._entries if own_arrays else self._cache
+                stepper = steppers.get(("stepper", n > 1))
+                if stepper is None:
+                    stepper = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
+                    steppers["stepper", n > 1] = entry_point(stepper, args) if own_arrays else stepper
+                status, index = stepper(*args)
             if status == kernels.OK:
                 if after_block is not None:
                     after_block(0, n)

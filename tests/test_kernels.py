@@ -137,9 +137,10 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
         _one_at_a_time(
             table, code, integ, drive, h, substeps, update_every, iterations, alone, command, drive_alone, active
         )
-        assert single_stepper(
-            table, h, substeps, update_every, iterations, single, command, drive_single, active, True
-        ) == (kernels.OK, -1)
+        assert single_stepper(table, h, substeps, update_every, iterations, single, command, drive_single, active) == (
+            kernels.OK,
+            -1,
+        )
     np.testing.assert_array_equal(paired, alone)
     np.testing.assert_array_equal(drive_paired, drive_alone)
     np.testing.assert_array_equal(single, alone)

@@ -260,7 +260,8 @@ class Simulator:
         ``RobotBatch``'s are: on one thread the stepper is then called at its entry point (``jit.entry_point``).
         ``validated`` True says that the caller made every input valid itself, as a ``RobotBatch`` does (commands from
         clipped finite actions, states that stepped or reset to finite values, arrays of its own shapes): the
-        check of the commands and states (``kernels.validate_batch``) is then skipped, and never compiled.
+        check of the commands and states (``kernels.validate_batch``) is then skipped, and never compiled. Like
+        ``own_arrays``, it is for a caller's own arrays only: compiled code would read past an array of a wrong shape.
         """
         # numba would compile the step anew for any other type, and write a float state into an int array;
         # one expression on the hot path (a microsecond as a loop), the named error off it

@@ -98,11 +98,18 @@ class Distribution:
         return nominal * self.low, nominal * self.high
 
 
+def _unread_group(name: str, drive: Drive) -> str | None:
+    """The group of parameter ``name`` if ``drive`` does not read it, else None (an unknown name too: it gets its
+    own error where it is parsed)."""
+    group = COLUMN_GROUP.get(name)
+    return group if group is not None and group not in drive.groups else None
+
+
 def _check_read(names: Mapping[str, Any], drive: Drive) -> None:
-    """A ValueError naming the first of ``names`` (known parameter names) whose group ``drive`` does not read."""
+    """A ValueError naming the first of ``names`` whose group ``drive`` does not read."""
     for name in names:
-        group = COLUMN_GROUP.get(name)  # an unknown name gets its own error where it is parsed
-        if group is not None and group not in drive.groups:
+        group = _unread_group(name, drive)
+        if group is not None:
             raise ValueError(unread_group_message(f"randomize[{name!r}]", group, drive.name) + ", or leave it out")
 
 
@@ -113,7 +120,7 @@ class Randomization:
         """``spec`` is ``randomize=``. With ``drive``, a parameter of a group the drive does not read (a motor's
         on the ideal drive, the speed loop's without a velocity drive) is an error where ``spec`` names it, and
         left out where a preset does: the preset then randomises what the drive has."""
-        self.preset = spec if isinstance(spec, str) else None
+        preset = isinstance(spec, str)
         if spec is None:
             spec = {}
         if isinstance(spec, str):
@@ -121,9 +128,9 @@ class Randomization:
                 raise ValueError(f"unknown randomize preset {spec!r}; presets: {sorted(PRESETS)}")
             spec = PRESETS[spec]
         if isinstance(spec, Mapping) and drive is not None:
-            if self.preset is None:
+            if not preset:
                 _check_read(spec, drive)
-            spec = {name: value for name, value in spec.items() if COLUMN_GROUP.get(name, "robot") in drive.groups}
+            spec = {name: value for name, value in spec.items() if _unread_group(name, drive) is None}
         if not isinstance(spec, Mapping):
             raise TypeError(f"randomize must be a preset name or a mapping of parameter names, got {spec!r}")
         self.distributions: dict[str, Distribution] = {}

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from omni3_gym import compile_helper, kernels
-from omni3_gym.drives import action_to_command, new_drive_state
+from omni3_gym.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
 from omni3_gym.jit import CHECK_CALLS, compiled, entry_point
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
@@ -88,6 +88,16 @@ class _Dispatch(dict):  # type: ignore[type-arg]
 
 _DISPATCH = _Dispatch()
 
+
+def _drawn_robot(values: Mapping[str, float]) -> str:
+    """A robot of the randomisation by its drawn values (``Randomization.extremes``), for a message."""
+    if not values:
+        return "the robot"
+    return "the robot the randomisation draws with " + ", ".join(
+        f"{name}={value:.6g}" for name, value in values.items()
+    )
+
+
 _CONSTRAIN, _MEASURE, _EVALUATE = "constrain", "measure", "evaluate"
 _OBSERVE = (_CONSTRAIN, _MEASURE, _EVALUATE)  # the parts of ``_observe_rows``, in order
 
@@ -136,6 +146,10 @@ class RobotBatch:
             randomize = Randomization(randomize, simulator.drive)
         self.randomization = randomize
         self.randomization.check(self.parameters)
+        if simulator.drive.motorized and simulator.contact_code == kernels.RIGID:
+            # every robot the randomisation can draw, not only the nominal one the simulator checked
+            corners, drawn = randomize.extremes(self.parameters, DAMPING_PARAMETERS, motorized=True)
+            simulator.check_motor_stability(corners, [_drawn_robot(values) for values in drawn])
         self.odometry = bool(odometry)
         drive = simulator.drive
         self.drive = drive

@@ -149,3 +149,44 @@ def as_drive(name: str | Drive | None) -> Drive:
 def new_drive_state(n: int) -> np.ndarray:
     """Zero drive state (n, DRIVE_STATE_SIZE): integrators, voltages, currents."""
     return np.zeros((n, kernels.DRIVE_STATE_SIZE))
+
+
+RK4_STABILITY_LIMIT = 2.785293563405289
+"""Where RK4's stability region meets the negative real axis: the root of ``z³ - 4z² + 12z - 24``, at which
+``|1 - z + z²/2 - z³/6 + z⁴/24| = 1``. A decay at rate lambda is stepped stably by RK4 for ``h lambda`` below it."""
+HELD_CURRENT_STABILITY_LIMIT = 2.0
+"""``h lambda`` below which a motor's damping is stepped stably when the substep holds the torque of a value
+found before it: semi-implicit Euler's explicit velocity update, and a kept inductance, whose current is
+integrated at the wheel speed the substep starts from (explicit Euler's bound, ``|1 - z| <= 1``; measured
+so on a decaying spin for inductances of 3 mH-0.3 H)."""
+DAMPING_PARAMETERS = (
+    "m1", "m2", "I1", "I2", "r", "L",
+    "gear_ratio", "gear_efficiency", "torque_constant", "back_emf_constant", "resistance", "viscous_friction",
+    "rotor_inertia", "inductance",
+)  # fmt: skip
+"""The parameters ``motor_damping_rate`` and its stability bound depend on, each monotonically."""
+
+
+def motor_damping_rate(table: np.ndarray) -> np.ndarray:
+    """(N,) 1/s: how fast the motors' back-EMF damps the velocity of each robot of ``table`` (N, N_COLUMNS) on
+    the rigid contact, below the current limit.
+
+    With the inductance neglected a wheel's torque is ``eta G k_t (V - k_e G psi_dot) / R - eta G² b psi_dot``
+    (``kernels.motor_current``, ``motor_torque``): a damping ``c psi_dot`` with ``c = eta G² k_t k_e / R + eta G² b``
+    N·m·s/rad. Through eq. 2.7 (``psi_dot = J q_dot / r``) it enters eq. 2.15 as ``-c J^T J / r² q_dot``, and for
+    three wheels at 120° ``J^T J = diag(3/2, 3/2, 3 L²)`` at any heading, so the rates are those of the diagonal
+    ``X^-1 c J^T J / r²``: ``3 c / (2 r² x11)`` for a translation, ``3 c L² / (r² x33)`` for a turn. This returns
+    the larger. The other terms of eq. 2.15 (the coupling's rotation of the velocity, friction) damp nothing.
+    """
+    damping = table[:, Col.torque_per_amp] * table[:, Col.emf_per_rate] * table[:, Col.inv_resistance]
+    damping = damping + table[:, Col.viscous_per_rate]
+    per_r2 = damping * table[:, Col.inv_r] ** 2
+    L = table[:, Col.L]
+    return np.maximum(1.5 * per_r2 / table[:, Col.x11], 3.0 * L * L * per_r2 / table[:, Col.x33])
+
+
+def motor_stability_limit(table: np.ndarray, integrator: str) -> np.ndarray:
+    """(N,): the largest ``h * motor_damping_rate`` at which ``integrator`` steps each robot's motor damping
+    stably: ``RK4_STABILITY_LIMIT`` for RK4 with the inductance neglected, else ``HELD_CURRENT_STABILITY_LIMIT``."""
+    rk4 = integrator == "rk4"
+    return np.where(rk4 & (table[:, Col.inductance] <= 0.0), RK4_STABILITY_LIMIT, HELD_CURRENT_STABILITY_LIMIT)

@@ -641,6 +641,23 @@ def _first_nonfinite(row):  # pragma: no cover - compiled
     return -1
 
 
+DIVERGED = 1e10
+"""A stepped state entry (m, rad, m/s, rad/s) of larger magnitude is a diverged integration, reported as a
+non-finite one is: the bound MuJoCo puts on its positions, velocities and accelerations (``mjMAXVAL``) for
+the same check. No robot of the model comes near it (a wheel turning at 100 rad/s takes three years), and it
+keeps every observation finite in float32."""
+
+
+@helper
+def _first_diverged(row):  # pragma: no cover - compiled
+    """The index of the first entry of ``row`` (an array, or a tuple of floats) that is not finite or is
+    beyond ``DIVERGED``, or -1."""
+    for j in range(len(row)):
+        if not abs(row[j]) <= DIVERGED:  # False for nan too
+            return j
+    return -1
+
+
 @_jit
 def validate_batch(table, drive, state, command, active, drive_state):  # pragma: no cover - compiled
     """``(status, flat index)`` of the first bad command or state of the active rows, or ``(OK, -1)``;
@@ -696,7 +713,7 @@ def active_rows(active):  # pragma: no cover - compiled
 
 @helper
 def first_nonfinite_row(bad, rows):  # pragma: no cover - compiled
-    """Flat index into the state of the first non-finite entry flagged in ``bad``, or -1."""
+    """Flat index into the state of the first non-finite or diverged entry flagged in ``bad``, or -1."""
     for p in range(rows.shape[0]):
         if bad[p] >= 0:
             return rows[p] * 9 + bad[p]
@@ -715,7 +732,8 @@ def _make_stepper(code: int, integrator: int, drive: int):
 
     A stepper takes its inputs as valid: ``validate_batch`` checks them first (``step_batch``,
     ``Simulator.step_inplace``), unless the caller made them valid itself (``RobotBatch``), which then never
-    compiles the check. It reports a step whose result is not finite (``NONFINITE_RESULT``).
+    compiles the check. It reports a step whose result is not finite or diverged (``NONFINITE_RESULT``,
+    ``DIVERGED``).
     """
 
     @compiled
@@ -769,10 +787,10 @@ def _make_stepper(code: int, integrator: int, drive: int):
                 qa, sa, ca = _finish_substep(kp_a, integrator, implicit, h, qa, va)
                 qb, sb, cb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
             _store_row(state, a, qa)
-            bad[2 * p] = _first_nonfinite(qa)
+            bad[2 * p] = _first_diverged(qa)
             if b != a:
                 _store_row(state, b, qb)
-                bad[2 * p + 1] = _first_nonfinite(qb)
+                bad[2 * p + 1] = _first_diverged(qb)
         index = first_nonfinite_row(bad, rows)
         if index >= 0:
             return NONFINITE_RESULT, index
@@ -814,7 +832,7 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
                     v = implicit_friction(kp, code, s, c, q[3], q[4], q[5], h, iterations)
                 q, s, c = _finish_substep(kp, integrator, implicit, h, q, v)
             _store(state[i], q)
-            j = _first_nonfinite(state[i])
+            j = _first_diverged(state[i])
             if j >= 0:
                 return NONFINITE_RESULT, i * 9 + j
         return OK, -1
@@ -996,12 +1014,12 @@ def _make_slip_stepper(code: int, drive: int):
             _store(state[i], q)
             for k in range(3):
                 ds[WHEEL_RATE + k] = w[k]
-            j = _first_nonfinite(state[i])
+            j = _first_diverged(state[i])
             if j >= 0:
                 return NONFINITE_RESULT, i * 9 + j
-            for k in range(3):
-                if not math.isfinite(w[k]):
-                    return NONFINITE_RESULT, i * 9 + 6 + k
+            j = _first_diverged(w)
+            if j >= 0:  # a wheel's own speed: reported at its angle's entry
+                return NONFINITE_RESULT, i * 9 + 6 + j
         return OK, -1
 
     return stepper

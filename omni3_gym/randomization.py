@@ -227,6 +227,25 @@ class Randomization:
             value = max(value, self.distributions[name].bounds(value)[1])
         return value
 
+    def extremes(
+        self, nominal: ParameterSet, names: tuple[str, ...], motorized: bool
+    ) -> tuple[np.ndarray, list[dict[str, float]]]:
+        """The robots at the corners of the ranges of those of ``names`` that this draws, each other value nominal:
+        2^k derived rows (N_COLUMNS,) for k of them (the nominal robot alone for none), among which lie the
+        extremes of any quantity monotone in each of ``names``. Returns the table (2^k, N_COLUMNS) and each row's
+        drawn values by name."""
+        drawn = [name for name in names if name in self.distributions]
+        bounds = [self.distributions[name].bounds(nominal.value(name)) for name in drawn]
+        table = nominal.table(2 ** len(drawn), motorized)
+        values: list[dict[str, float]] = []
+        for corner in range(table.shape[0]):
+            chosen = {name: bound[(corner >> k) & 1] for k, (name, bound) in enumerate(zip(drawn, bounds, strict=True))}
+            for name, value in chosen.items():
+                table[corner, Col[name]] = value
+            values.append(chosen)
+        derive_columns(table, motorized)
+        return table, values
+
     def draw_rows(self, table: np.ndarray, rows: Any, rngs: Any, nominal_row: np.ndarray, motorized: bool) -> None:
         """Draw every named parameter of ``rows`` from their generators into ``table``; derive the rest."""
         if not self.distributions:

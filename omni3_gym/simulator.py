@@ -17,14 +17,15 @@ is ``omni3_gym.numpy_reference``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni3_gym import kernels
+from omni3_gym import drives, kernels
 from omni3_gym.drives import Drive, as_drive, new_drive_state, unread_group_message
 from omni3_gym.jit import entry_point
 from omni3_gym.kernels import DRIVE_STATE_SIZE
@@ -156,16 +157,15 @@ class Simulator:
             object.__setattr__(self, name, int(value))
         if self.integrator not in kernels.INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(kernels.INTEGRATORS)}, got {self.integrator!r}")
-        update_every = 1
-        if self.drive.kernel_code == kernels.VELOCITY:
-            ratio = self.controller.period / self.substep
-            update_every = round(ratio)
-            if update_every < 1 or abs(ratio - update_every) > 1e-9 * ratio or self.substeps % update_every:
-                raise ValueError(
-                    f"controller.period = {self.controller.period} s must be a whole number of substeps "
-                    f"(dt / substeps = {self.substep} s) that divides the {self.substeps} substeps of a control "
-                    f"period; change substeps or the period"
-                )
+        update_every = self._substeps_per_tick(self.substeps)
+        if update_every is None:
+            fitting = self._fitting_substeps(1)
+            raise ValueError(
+                f"controller.period = {self.controller.period} s must be a whole number of substeps "
+                f"(dt / substeps = {self.substep} s) that divides the {self.substeps} substeps of a control "
+                f"period; change substeps or the period"
+                + (f" (substeps={fitting} fits)" if fitting is not None else "")
+            )
         object.__setattr__(self, "update_every", update_every)
         object.__setattr__(self, "contact_code", CONTACT_MODELS[self.params.contact])
         solved = self.params.friction in IMPLICIT_FRICTION or self.contact_code == kernels.SLIP
@@ -187,6 +187,8 @@ class Simulator:
                     f"the slip contact takes the friction models {list(_SLIP_FRICTION)}, "
                     f"got friction={self.params.friction!r}"
                 )
+        if self.drive.motorized and self.contact_code == kernels.RIGID:
+            self.check_motor_stability(self.nominal_table(1))
         kernel_args = (
             FRICTION_MODELS[self.params.friction],
             kernels.INTEGRATORS[self.integrator],
@@ -197,6 +199,45 @@ class Simulator:
             self.friction_iterations,
         )
         object.__setattr__(self, "_kernel_args", kernel_args)
+
+    def _substeps_per_tick(self, substeps: int) -> int | None:
+        """The substeps per tick of the velocity drives' PI loop with ``substeps`` a control period (1 for
+        the other drives), or None where ``controller.period`` is not a whole number of them dividing ``substeps``."""
+        if self.drive.kernel_code != kernels.VELOCITY:
+            return 1
+        ratio = self.controller.period / (self.dt / substeps)
+        update_every = round(ratio)
+        if update_every < 1 or abs(ratio - update_every) > 1e-9 * ratio or substeps % update_every:
+            return None
+        return update_every
+
+    def _fitting_substeps(self, least: int) -> int | None:
+        """The fewest substeps, at least ``least``, that the PI loop's period fits (``_substeps_per_tick``),
+        searched up to 100 times ``least`` and 10,000; None if none there does."""
+        for substeps in range(least, max(100 * least, 10_000) + 1):
+            if self._substeps_per_tick(substeps) is not None:
+                return substeps
+        return None
+
+    def check_motor_stability(self, table: np.ndarray, robots: Sequence[str] = ("the robot",)) -> None:
+        """A ValueError if the substep ``dt / substeps`` is too long for the integrator to step the motors'
+        damping of a robot of ``table`` (N, N_COLUMNS) stably (``drives.motor_damping_rate``,
+        ``motor_stability_limit``): beyond it the velocities oscillate with a growing amplitude, or are held
+        at the current limit, and no result is a model of the robot. ``robots`` (N,) names the table's rows
+        in the message. The rigid contact's motor drives check their nominal robot when made, and ``RobotBatch``
+        the extremes of its randomisation."""
+        rate = drives.motor_damping_rate(table)
+        limit = drives.motor_stability_limit(table, self.integrator)
+        worst = int(np.argmax(self.substep * rate / limit))
+        if not self.substep * rate[worst] < limit[worst]:
+            least = math.floor(self.dt * rate[worst] / limit[worst]) + 1
+            fitting = self._fitting_substeps(least) or least
+            raise ValueError(
+                f"dt / substeps = {self.dt} / {self.substeps} = {self.substep:.6g} s is too long a substep for "
+                f"{robots[worst]}: its motors damp its velocity at {rate[worst]:.4g} 1/s (back-EMF), and "
+                f"{self.integrator} steps such a decay stably only while substep × rate < {limit[worst]:.4g} (here "
+                f"{self.substep * rate[worst]:.4g}); take substeps={fitting} or more (or a shorter dt)"
+            )
 
     @property
     def nominal(self) -> ParameterSet:
@@ -422,7 +463,14 @@ class Simulator:
                 f"state[{robot}, {entry}] ({_STATE_NAMES[entry]} of robot {robot}) is not finite: "
                 f"{float(state[robot, entry])!r}"
             )
+        value = float(state[robot, entry])
+        if abs(value) <= kernels.DIVERGED:  # the slip contact's own wheel speed, flagged at its wheel's angle
+            produced = f"a wheel speed psi_dot{entry - 5} that is not finite or beyond ±{kernels.DIVERGED:g} rad/s"
+        elif np.isfinite(value):
+            produced = f"{_STATE_NAMES[entry]} = {value:.6g}, beyond ±{kernels.DIVERGED:g}"
+        else:
+            produced = f"a non-finite {_STATE_NAMES[entry]} ({value!r})"
         raise ValueError(
-            f"the step of robot {robot} produced a non-finite {_STATE_NAMES[entry]}; "
-            f"the state or command is outside what the integrator can follow at dt={self.dt}, substeps={self.substeps}"
+            f"the step of robot {robot} produced {produced}: the integration diverged; the state or command is "
+            f"outside what the integrator can follow at dt={self.dt}, substeps={self.substeps}: take more substeps"
         )

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from omni3_gym import RobotParams, Simulator, kernels, make_state
-from omni3_gym.drives import DRIVES, as_drive
+from omni3_gym.drives import (
+    DRIVES,
+    HELD_CURRENT_STABILITY_LIMIT,
+    RK4_STABILITY_LIMIT,
+    as_drive,
+    motor_damping_rate,
+)
 from omni3_gym.params import Col, DCMotorParams, ParameterSet, SpeedControllerParams
 
 FRICTIONLESS = RobotParams(friction="none", f1=0.0, f2=0.0, f3=0.0)
@@ -259,3 +265,97 @@ def test_vector_info_currents_follow_the_motor_law_of_each_robot():
         np.testing.assert_allclose(info["motor_current"], current, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(info["wheel_torque"], per_amp * current - viscous * speed, rtol=1e-12, atol=1e-12)
     assert np.abs(info["motor_current"]).max() > 0.1
+
+
+def coast(sim, velocity, steps):
+    """The velocities (steps + 1, 3) of a robot coasting from ``velocity`` with its motors' terminals shorted
+    (zero volts): the back-EMF alone brakes it."""
+    state = make_state(np.zeros((1, 3)), np.asarray(velocity, dtype=np.float64)[None])
+    drive_state = np.zeros((1, kernels.DRIVE_STATE_SIZE))
+    velocities = [state[0, 3:6].copy()]
+    for _ in range(steps):
+        sim.step_inplace(state, np.zeros((1, 3)), None, None, drive_state)
+        velocities.append(state[0, 3:6].copy())
+    return np.array(velocities)
+
+
+def test_motor_damping_rate_is_the_decay_rate_of_a_coasting_robot():
+    """``motor_damping_rate`` (the larger of eq. 2.15's two rates under the back-EMF) against the simulator:
+    friction off and zero volts, a spin in place and a slide decay as exp(-rate t), each at its own rate."""
+    sim = Simulator(FRICTIONLESS, actuator="dc_motor", dt=0.01, substeps=10)
+    row = sim.nominal_table(1)
+    rate = motor_damping_rate(row)[0]
+    c = (
+        row[0, Col.torque_per_amp] * row[0, Col.emf_per_rate] * row[0, Col.inv_resistance]
+        + row[0, Col.viscous_per_rate]
+    )
+    r, L = row[0, Col.r], row[0, Col.L]
+    spin_rate, slide_rate = 3 * c * L * L / (r * r * row[0, Col.x33]), 1.5 * c / (r * r * row[0, Col.x11])
+    assert rate == pytest.approx(10.667, abs=1e-3)  # the Robotino's motors: the spin decays faster than a slide
+    assert rate == pytest.approx(spin_rate, rel=1e-14)
+    assert slide_rate < 0.6 * spin_rate
+    t = 0.01 * np.arange(101)
+    spin = coast(sim, [0.0, 0.0, 2.0], 100)[:, 2]
+    np.testing.assert_allclose(spin, 2.0 * np.exp(-spin_rate * t), rtol=1e-8)  # RK4: 1e-9 after 1 s
+    slide = coast(sim, [0.3, -0.2, 0.0], 100)[:, :2]
+    np.testing.assert_allclose(slide, np.array([0.3, -0.2]) * np.exp(-slide_rate * t)[:, None], rtol=1e-8, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "integrator,inductance,limit",
+    [
+        ("rk4", 0.0, RK4_STABILITY_LIMIT),
+        ("rk4", 1e-3, HELD_CURRENT_STABILITY_LIMIT),
+        ("semi_implicit_euler", 0.0, HELD_CURRENT_STABILITY_LIMIT),
+    ],
+)
+def test_a_substep_the_motor_damping_is_unstable_at_is_an_error_and_the_bound_is_tight(
+    integrator, inductance, limit, monkeypatch
+):
+    """Below the bound of ``motor_stability_limit`` a coasting spin decays; just above it grows (the check
+    bypassed), and the simulator refuses that substep, naming the substeps that fit."""
+    motor = {"inductance": inductance}
+    rate = motor_damping_rate(Simulator(FRICTIONLESS, actuator="dc_motor", motor=motor).nominal_table(1))[0]
+
+    def spin_after(h, steps=400):
+        sim = Simulator(FRICTIONLESS, actuator="dc_motor", motor=motor, dt=h, substeps=1, integrator=integrator)
+        return abs(coast(sim, [0.0, 0.0, 1.0], steps)[-1, 2])
+
+    assert spin_after(0.98 * limit / rate) < 0.5
+    h_long = 1.02 * limit / rate
+    refused = (
+        r"too long a substep for the robot: its motors damp its velocity at 10.67 1/s .*"
+        rf"{integrator} steps such a decay stably only while substep × rate < {limit:.4g} "
+        rf"\(here {1.02 * limit:.4g}\); take substeps=2 or more"
+    )
+    with pytest.raises(ValueError, match=refused):
+        spin_after(h_long)
+    monkeypatch.setattr(Simulator, "check_motor_stability", lambda self, table, robots=(): None)
+    assert spin_after(h_long) > 1.0  # the oscillation grows: no result would be a model of the robot
+
+
+def test_the_randomisations_extreme_robots_must_be_stable_too():
+    """A substep the nominal robot takes can be too long for a robot the randomisation draws: its corner of
+    the ranges with the fastest damping (here the lowest resistance and payload) is named."""
+    kwargs = {"dt": 0.2, "substeps": 1, "controller": {"period": 0.2}}
+    gym.make("Omni3GoToPoseRealistic-v0", **kwargs, randomize=None)  # nominal: 0.2 s x 10.67 1/s < 2.785
+    wide = {"m2": {"scale": (0.5, 2.0)}, "resistance": {"scale": (0.5, 1.0)}}
+    refused = (
+        r"for the robot the randomisation draws with m2=5, resistance=2.975: its motors damp its velocity at "
+        r"21.33 1/s .* take substeps=2 or more"
+    )
+    with pytest.raises(ValueError, match=refused):
+        gym.make("Omni3GoToPoseRealistic-v0", **kwargs, randomize=wide)
+    env = gym.make("Omni3GoToPoseRealistic-v0", **{**kwargs, "substeps": 2}, randomize=wide)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+
+
+def test_a_control_period_the_speed_loop_does_not_fit_names_the_substeps_that_do():
+    with pytest.raises(
+        ValueError, match=r"controller.period = 0.01 s must be a whole number of substeps .* \(substeps=4 fits\)"
+    ):
+        Simulator(actuator="body_velocity", dt=0.04)
+    with pytest.raises(ValueError, match=r"change substeps or the period$"):  # 0.025 s: no whole number of 0.01 s ticks
+        Simulator(actuator="body_velocity", dt=0.025)
+    assert Simulator(actuator="body_velocity", dt=0.04, substeps=4).update_every == 1

@@ -194,7 +194,7 @@ def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_faile
     seen.clear()
     stepped = state.copy()
     stepped[200, 3:6] = 1e300  # as in test_diverging_step_raises_instead_of_returning_nan
-    with pytest.raises(ValueError, match="robot 200 produced a non-finite"):
+    with pytest.raises(ValueError, match="robot 200 produced .* the integration diverged"):
         sim.step_inplace(stepped, command, after_block=after_block)
     assert [(lo, hi) for lo, hi, _, _ in seen] == ([] if threads == 1 else [(0, 150)])
 

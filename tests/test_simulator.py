@@ -1,5 +1,6 @@
 """Time stepping: convergence order, accuracy at the default, energy, constraint, friction behaviour."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -232,8 +233,30 @@ def test_bad_state_is_named_and_left_unchanged():
 def test_diverging_step_raises_instead_of_returning_nan():
     sim = Simulator(robot=FRICTIONLESS, substeps=1)
     state = make_state([0, 0, 0], [1e300, 1e300, 1e300])
-    with pytest.raises(ValueError, match="produced a non-finite"):
+    with pytest.raises(ValueError, match=r"produced a non-finite x \(nan\): the integration diverged"):
         sim.step(state, np.zeros(3))
+
+
+def test_a_finite_result_beyond_the_divergence_bound_is_a_diverged_step():
+    """``kernels.DIVERGED`` (1e10, MuJoCo's bound for the same check): a 100 s step of two RK4 substeps flings the
+    robot to 1e16 m: finite, but no model of it, and two steps on it overflows a float32 observation to inf."""
+    sim = Simulator(dt=100.0)
+    torque = sim.params.tau_max * np.array([1.0, -0.5, 0.3])
+    diverged = (
+        r"robot 0 produced x = -3.58\d*e\+16, beyond ±1e\+10: the integration diverged; .* at dt=100.0, substeps=2: "
+        r"take more substeps"
+    )
+    with pytest.raises(ValueError, match=diverged):
+        sim.step(make_state([0, 0, 0]), torque)
+    # the bound itself: a robot at rest 9.9e9 m out steps; one at 1.01e10 m is reported, though the input was finite
+    still = Simulator(robot=FRICTIONLESS)
+    assert still.step(make_state([9.9e9, 0, 0]), np.zeros(3))[0] == 9.9e9
+    with pytest.raises(ValueError, match=r"produced x = 1.01e\+10, beyond ±1e\+10"):
+        still.step(make_state([1.01e10, 0, 0]), np.zeros(3))
+    env = gym.make("Omni3GoToPose-v0", dt=100.0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="the integration diverged"):
+        env.step(np.array([1.0, -0.5, 0.3], dtype=np.float32))
 
 
 @pytest.mark.parametrize(

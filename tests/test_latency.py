@@ -1,5 +1,7 @@
 """Delays are exact: k steps of action delay replay the undelayed env under actions shifted by k."""
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -66,3 +68,23 @@ def test_bad_delays_are_named():
     # a range where a number of steps belongs: the message says how to draw it per episode
     with pytest.raises(TypeError, match=r"to draw it per episode pass randomize=\{'observation_delay': \{'range'"):
         gym.make("Omni3GoToPose-v0", observation_delay=(1, 2))
+
+
+def test_a_delay_as_long_as_the_episode_is_an_error_and_one_step_shorter_is_not():
+    """A delay of the episode's length (given, or the most ``randomize`` draws) would leave no action acting, or no
+    measurement arriving, before the episode ends; without a time limit (math.inf) any delay is allowed."""
+    gym.make("Omni3GoToPose-v0", action_delay=499, observation_delay=499)  # 10 s of 20 ms steps: 500 steps
+    refused = (
+        r"^action_delay = 500 steps, not shorter than the episode \(500 steps of 0.02 s, time_limit=10 s\): no action "
+        r"would reach the wheels before it ends$"
+    )
+    with pytest.raises(ValueError, match=refused):
+        gym.make("Omni3GoToPose-v0", action_delay=500)
+    with pytest.raises(ValueError, match=r"^observation_delay = 1000000000 steps, .* no measurement would reach"):
+        gym.make("Omni3GoToPose-v0", observation_delay=10**9)
+    drawn = r"^randomize\['action_delay'\] reaches 100 steps, not shorter than the episode \(100 steps of 0.04 s"
+    with pytest.raises(ValueError, match=drawn):
+        gym.make("Omni3GoToPose-v0", dt=0.04, time_limit=4.0, randomize={"action_delay": {"range": (1, 100)}})
+    env = gym.make("Omni3GoToPose-v0", action_delay=600, time_limit=math.inf)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())

@@ -64,7 +64,7 @@ DRIVE_OPTIONS = """\
     motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
     robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters: setting one
     the drive does not read is an error), ``action_delay`` and ``observation_delay`` (whole steps,
-    exact), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose dead-reckoned from encoders
+    exact, shorter than the episode), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose dead-reckoned from encoders
     and gyro), ``randomize`` (a preset or a mapping of parameter names to distributions, drawn at every
     reset; a preset leaves out what the drive lacks), ``num_threads``. Observations use the measured
     state; reward, success and ``info`` the true one. With a non-ideal drive ``info`` adds
@@ -125,6 +125,7 @@ class Omni3Env(gym.Env):
             raise TypeError(f"odometry must be True or False, got {odometry!r}")
         self.parameters = ParameterSet(self.params, self.simulator.motor, self.simulator.controller, latency, noise)
         self.randomization = Randomization(randomize, self.simulator.drive)
+        self._check_delays()
         self.odometry = odometry
         self.task = self.task_class(
             self.params, self.simulator.dt, **split_task_kwargs(self.task_class, task_kwargs, type(self).__name__)
@@ -144,6 +145,24 @@ class Omni3Env(gym.Env):
         self._make_row_views()
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
+
+    def _check_delays(self) -> None:
+        """A ValueError for a delay (given, or the largest ``randomize`` draws) as long as the episode: no action
+        would act, or no observation after the reset arrive, before it ends."""
+        if self.max_episode_steps is None:
+            return
+        effects = {
+            "action_delay": "no action would reach the wheels",
+            "observation_delay": "no measurement would reach the policy after the reset observation",
+        }
+        for name, effect in effects.items():
+            delay = int(self.randomization.largest(name, self.parameters))
+            if delay >= self.max_episode_steps:
+                given = f"randomize[{name!r}] reaches" if name in self.randomization.names else f"{name} ="
+                raise ValueError(
+                    f"{given} {delay} steps, not shorter than the episode ({self.max_episode_steps} steps of "
+                    f"{self.simulator.dt:g} s, time_limit={self.time_limit:g} s): {effect} before it ends"
+                )
 
     # --- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:

@@ -304,6 +304,18 @@ def as_robot_params(robot: RobotParams | Mapping[str, Any] | str | None) -> Robo
     )
 
 
+def given_fields(cls: Any, values: Any) -> frozenset[str]:
+    """The fields of the dataclass ``cls`` that an argument ``values`` sets, as ``as_parameters`` and
+    ``as_robot_params`` take it: a mapping's keys, an instance's fields that differ from ``cls``'s defaults;
+    none for None or a preset's name."""
+    if isinstance(values, Mapping):
+        return frozenset(values)
+    if isinstance(values, cls):
+        default = cls()
+        return frozenset(f.name for f in dataclasses.fields(cls) if getattr(values, f.name) != getattr(default, f.name))
+    return frozenset()
+
+
 def as_parameters(cls: Any, values: Mapping[str, Any] | Any | None, argument: str) -> Any:
     """``cls`` from an instance, a mapping of its fields or None (defaults); errors name the argument."""
     if values is None:

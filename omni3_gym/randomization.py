@@ -14,7 +14,8 @@ name in sorted order, so a randomised env plays the same starts and goals as an 
 
 A preset names parameters of every drive; on a drive without motors or without a speed loop it
 randomises only what that drive has (``Randomization(spec, drive)``), while a mapping that names a
-parameter the drive does not read is an error.
+parameter the drive does not read is an error. Likewise a preset leaves out its absolute ranges on the
+parameters set beside it (``given``: ``action_delay=3`` keeps 3), while a mapping's range replaces them.
 """
 
 from __future__ import annotations
@@ -116,10 +117,15 @@ def _check_read(names: Mapping[str, Any], drive: Drive) -> None:
 class Randomization:
     """Parsed ``randomize=``: one ``Distribution`` per named parameter, drawn into table rows."""
 
-    def __init__(self, spec: Mapping[str, Any] | str | None, drive: Drive | None = None) -> None:
+    def __init__(
+        self, spec: Mapping[str, Any] | str | None, drive: Drive | None = None, given: frozenset[str] = frozenset()
+    ) -> None:
         """``spec`` is ``randomize=``. With ``drive``, a parameter of a group the drive does not read (a motor's
         on the ideal drive, the speed loop's without a velocity drive) is an error where ``spec`` names it, and
-        left out where a preset does: the preset then randomises what the drive has."""
+        left out where a preset does: the preset then randomises what the drive has. ``given`` names the
+        parameters set explicitly beside it (``motor={"supply_voltage": 12}``, ``action_delay=3``): a preset leaves
+        out its absolute ``range`` on one of them, which would never read the value given (a scale of the nominal
+        value reads it, and stays); a mapping says what to draw, and its range replaces the value given."""
         preset = isinstance(spec, str)
         if spec is None:
             spec = {}
@@ -136,6 +142,9 @@ class Randomization:
         self.distributions: dict[str, Distribution] = {}
         for name in sorted(spec):
             self.distributions[name] = self._parse(name, spec[name])
+        if preset:  # its absolute ranges would overwrite unseen what was set beside it
+            for name in [name for name, dist in self.distributions.items() if dist.kind == "range" and name in given]:
+                del self.distributions[name]
         self._runs = self._plan_runs()
         # the names' columns, in name order, and how a draw of each becomes its value (``draw_rows``)
         self._columns = np.array([column for _, columns, _, _, _ in self._runs for column in columns], dtype=np.intp)

@@ -39,8 +39,9 @@ REALISTIC_NOISE: dict[str, float] = {
 
 REALISTIC: dict[str, Any] = {
     "actuator": "body_velocity",  # velocity setpoints tracked by the motors' PI loops, as a Robotino is driven
-    "randomize": "robotino",  # payload, friction, motor constants, battery voltage, 1-2 steps of action delay
-    "action_delay": 1,  # steps of 20 ms; the preset draws 1 or 2: with the observation's, 40-60 ms in all
+    # payload, friction, motor constants, battery voltage, and the action delay: 1 or 2 steps of 20 ms, with the
+    # observation's 40-60 ms in all (an action_delay given beside it is kept, and the preset draws no other)
+    "randomize": "robotino",
     "observation_delay": 1,
     "noise": REALISTIC_NOISE,
 }

@@ -150,6 +150,26 @@ def test_a_preset_randomises_what_the_drive_has_and_a_mapping_may_name_nothing_m
         RobotBatch(simulator, task, 2, randomize=Randomization("robotino"))
 
 
+def test_a_preset_keeps_a_value_given_beside_it_and_a_mapping_replaces_it():
+    """A preset's absolute range on a parameter given beside it (the realistic id's battery voltage, its action
+    delay) would never read the value given: the preset leaves it out and draws the rest; a scale reads the given
+    value, and stays. A mapping says what to draw: its range replaces the value given (the realistic id's own
+    observation delay, say)."""
+    ranged = {name for name, dist in PRESETS["robotino"].items() if "range" in dist}
+    assert ranged == {"gear_efficiency", "supply_voltage", "action_delay"}
+    default = gym.make("Omni3GoToPoseRealistic-v0").unwrapped
+    assert set(default.randomization.names) == set(PRESETS["robotino"])
+    kept = gym.make("Omni3GoToPoseRealistic-v0", action_delay=3, motor={"supply_voltage": 12.0, "resistance": 5.0})
+    _, info = kept.reset(seed=0)
+    assert set(info["parameters"]) == set(PRESETS["robotino"]) - {"action_delay", "supply_voltage"}
+    table = kept.unwrapped._batch.table
+    assert table[0, Col.action_delay] == 3 and table[0, Col.supply_voltage] == 12.0
+    assert 0.95 * 5.0 <= info["parameters"]["resistance"] <= 1.2 * 5.0  # its scale, of the value given
+    drawn = gym.make("Omni3GoToPoseRealistic-v0", randomize={"observation_delay": {"range": (2, 2)}})
+    _, info = drawn.reset(seed=0)
+    assert info["parameters"] == {"observation_delay": 2.0}
+
+
 def test_nominal_row_holds_every_group():
     row = ParameterSet().row()
     for name in COLUMN_GROUP:

@@ -19,10 +19,14 @@ from gymnasium import spaces
 from omni3_gym.batch import RobotBatch
 from omni3_gym.params import (
     PARAMETER_GROUPS,
+    DCMotorParams,
     LatencyParams,
     NoiseParams,
     ParameterSet,
+    RobotParams,
+    SpeedControllerParams,
     as_parameters,
+    given_fields,
     is_real_number,
 )
 from omni3_gym.randomization import Randomization
@@ -64,10 +68,11 @@ DRIVE_OPTIONS = """\
     motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
     robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters: setting one
     the drive does not read is an error), ``action_delay`` and ``observation_delay`` (whole steps,
-    exact, shorter than the episode), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose dead-reckoned from encoders
-    and gyro), ``randomize`` (a preset or a mapping of parameter names to distributions, drawn at every
-    reset; a preset leaves out what the drive lacks), ``num_threads``. Observations use the measured
-    state; reward, success and ``info`` the true one. With a non-ideal drive ``info`` adds
+    exact, shorter than the episode), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose
+    dead-reckoned from encoders and gyro), ``randomize`` (a preset or a mapping of parameter names to
+    distributions, drawn at every reset; a preset leaves out what the drive lacks, and its absolute
+    ranges on what is set beside it), ``num_threads``. Observations use the measured state; reward,
+    success and ``info`` the true one. With a non-ideal drive ``info`` adds
     ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset info
     of a randomised env ``parameters``."""
 """The section "Drive, latency, sensing, randomisation" of every env's docstring, where it says
@@ -101,8 +106,8 @@ class Omni3Env(gym.Env):
         actuator: str = "ideal",
         motor: Any = None,
         controller: Any = None,
-        action_delay: int = 0,
-        observation_delay: int = 0,
+        action_delay: int | None = None,
+        observation_delay: int | None = None,
         noise: Any = None,
         odometry: bool = False,
         randomize: Any = None,
@@ -119,12 +124,19 @@ class Omni3Env(gym.Env):
             self.default_time_limit if time_limit is None else time_limit, self.simulator.dt
         )
         self.params = self.simulator.params
-        latency = LatencyParams(action_delay=action_delay, observation_delay=observation_delay)
+        delays = {"action_delay": action_delay, "observation_delay": observation_delay}
+        latency = LatencyParams(**{name: 0 if value is None else value for name, value in delays.items()})
+        # what was set beside randomize=, which a preset's absolute range must not overwrite unseen
+        given = given_fields(RobotParams, robot) | frozenset(
+            name for name, value in delays.items() if value is not None
+        )
+        for cls, values in ((DCMotorParams, motor), (SpeedControllerParams, controller), (NoiseParams, noise)):
+            given |= given_fields(cls, values)
         noise = as_parameters(NoiseParams, noise, "noise")
         if not isinstance(odometry, bool):
             raise TypeError(f"odometry must be True or False, got {odometry!r}")
         self.parameters = ParameterSet(self.params, self.simulator.motor, self.simulator.controller, latency, noise)
-        self.randomization = Randomization(randomize, self.simulator.drive)
+        self.randomization = Randomization(randomize, self.simulator.drive, given)
         self._check_delays()
         self.odometry = odometry
         self.task = self.task_class(

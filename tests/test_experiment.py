@@ -215,6 +215,12 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
         ("env: {id: Omni3GoToPose-v0, kwargs: {dt: 0}}", [], r"'env.kwargs' are not accepted .* dt must be"),
         ("env: {id: Omni3GoToPose-v0, kwargs: {friction: coulomb}}", [], r"pass robot=\{'friction': ...\}"),
         ("", ["--set", "algo_kwargs.seed=3"], r"'algo_kwargs.seed' is set by the training script"),
+        ("algo_kwargs: {gamma: 1.5}", [], r"'algo_kwargs.gamma' must be in \[0, 1\], got 1.5"),
+        ("", ["--set", "algo_kwargs.n_steps=-5"], r"'algo_kwargs.n_steps' must be in \[1, inf\), got -5"),
+        ("algo_kwargs: {learning_rate: 0}", [], r"'algo_kwargs.learning_rate' must be in \(0, inf\), got 0"),
+        ("algo_kwargs: {batch_size: 1}", [], r"'algo_kwargs.batch_size' must be in \[2, inf\), got 1"),
+        ("algo: sac\nalgo_kwargs: {tau: 0.0}", [], r"'algo_kwargs.tau' must be in \(0, 1\], got 0.0"),
+        ("algo: sac\nalgo_kwargs: {gradient_steps: 0}", [], r"'algo_kwargs.gradient_steps' must be -1 .* got 0"),
     ],
 )
 def test_the_whole_config_is_checked_before_any_work(tmp_path, capsys, text, overrides, message):
@@ -325,6 +331,29 @@ def test_a_folder_left_by_a_failed_start_is_resumed_from_step_zero(tmp_path, cap
     summary = json.loads((run / "summary.json").read_text())
     assert summary["finished"] and summary["timesteps"] >= 256
     assert (run / "model.zip").exists()
+
+
+def test_a_config_the_algorithm_refuses_when_built_is_a_named_error_and_its_folder_resumes(tmp_path, capsys):
+    """A combination only SB3 checks, as it builds the model (PPO: n_steps * n_envs > 1), comes after the run
+    folder exists: exit 2 naming the run's config.yaml and the way on, without a traceback; corrected there,
+    ``--resume`` starts it from step 0 (and checks the edited config first)."""
+    config = ROOT / "configs" / "ppo_go_to_pose.yaml"
+    run = tmp_path / "run"
+    sets = ["--set", "n_envs=1", "--set", "algo_kwargs.n_steps=1", "--set", "algo_kwargs.batch_size=2"]
+    assert train_cli.main([str(config), "--run-dir", str(run), "--no-progress", *small(config), *sets]) == 2
+    err = capsys.readouterr().err
+    expected = (
+        f"error: {run / 'config.yaml'}: 'algo_kwargs' (with n_envs = 1) are not accepted by ppo: `n_steps * n_envs` "
+        f"must be greater than 1. Currently n_steps=1 and n_envs=1; correct the config, then --resume {run}"
+    )
+    assert expected in err and "Traceback" not in err
+    text = (run / "config.yaml").read_text()
+    (run / "config.yaml").write_text(text.replace("gamma: 0.99", "gamma: 1.5"))
+    assert train_cli.main(["--resume", str(run), "--no-progress"]) == 2
+    assert f"{run / 'config.yaml'}: 'algo_kwargs.gamma' must be in [0, 1], got 1.5" in capsys.readouterr().err
+    (run / "config.yaml").write_text(text.replace("n_steps: 1\n", "n_steps: 64\n"))
+    assert train_cli.main(["--resume", str(run), "--timesteps", "128", "--no-progress"]) == 0
+    assert json.loads((run / "summary.json").read_text())["finished"]
 
 
 @pytest.mark.slow

@@ -64,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error("--resume takes the run's own config; do not pass a config, --set or --seed")
             overrides = [f"total_timesteps={args.timesteps}"] if args.timesteps else []
             config = config_module.load(args.resume / "config.yaml", overrides)
+            config_module.check_runnable(config, str(args.resume / "config.yaml"))  # it may have been edited
             run_dir = args.resume
         else:
             if args.config is None:

@@ -83,6 +83,62 @@ DEFAULTS: dict[str, Any] = {
     "seed": 0,
 }
 
+
+class Interval(typing.NamedTuple):
+    """The values an ``algo_kwargs`` number may take: from ``low`` to ``high`` (None: no bound on that side),
+    each end included unless its ``open`` flag says otherwise."""
+
+    low: float | None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def holds(self, value: float) -> bool:
+        above = self.low is None or (value > self.low if self.low_open else value >= self.low)
+        below = self.high is None or (value < self.high if self.high_open else value <= self.high)
+        return above and below
+
+    def __str__(self) -> str:
+        low = "-inf" if self.low is None else f"{self.low:g}"
+        high = "inf" if self.high is None else f"{self.high:g}"
+        opening = "(" if self.low_open or self.low is None else "["
+        closing = ")" if self.high_open or self.high is None else "]"
+        return f"in {opening}{low}, {high}{closing}"
+
+
+_POSITIVE = Interval(0.0, low_open=True)
+_AT_LEAST_ONE = Interval(1.0)
+_NOT_NEGATIVE = Interval(0.0)
+ALGO_KWARG_RANGES: dict[str, Interval] = {
+    "learning_rate": _POSITIVE,  # a step size: zero learns nothing, below it ascends the loss
+    "gamma": Interval(0.0, 1.0),  # a discount factor
+    "gae_lambda": Interval(0.0, 1.0),  # the GAE's weighting of n-step returns
+    "n_steps": _AT_LEAST_ONE,
+    "batch_size": _AT_LEAST_ONE,
+    "n_epochs": _AT_LEAST_ONE,
+    "clip_range": _POSITIVE,
+    "clip_range_vf": _POSITIVE,
+    "ent_coef": _NOT_NEGATIVE,  # a number; SAC's "auto" is a string, not checked here
+    "vf_coef": _NOT_NEGATIVE,
+    "max_grad_norm": _POSITIVE,
+    "target_kl": _POSITIVE,
+    "buffer_size": _AT_LEAST_ONE,
+    "learning_starts": _NOT_NEGATIVE,
+    "tau": Interval(0.0, 1.0, low_open=True),  # the soft update's step: 0 never moves the target networks
+    "train_freq": _AT_LEAST_ONE,
+    "policy_delay": _AT_LEAST_ONE,
+    "target_policy_noise": _NOT_NEGATIVE,
+    "target_noise_clip": _NOT_NEGATIVE,
+    "target_update_interval": _AT_LEAST_ONE,
+    "top_quantiles_to_drop_per_net": _NOT_NEGATIVE,
+}
+"""The ranges of the SB3 algorithms' numeric arguments that they do not check themselves (or check only once
+training has started, or by an assertion): a value outside is an error before any work. ``gradient_steps``
+is -1 (as many as steps collected) or at least 1."""
+ALGO_KWARG_RANGES_OF: dict[str, dict[str, Interval]] = {"ppo": {"batch_size": Interval(2.0)}}
+"""Where an algorithm asks more than ``ALGO_KWARG_RANGES``: PPO normalises advantages over a minibatch, which
+takes two samples (SB3 asserts it)."""
+
 # key -> (type or types, nested schema or None); None types mean "any mapping passed through"
 _SCHEMA: dict[str, Any] = {
     "env": (dict, {"id": (str, None), "kwargs": (dict, None)}),
@@ -347,6 +403,12 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
             raise ConfigError(f"{source}: '{path}' must be {_describe(annotation)}, got {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(f"{source}: '{path}' must be finite, got {value!r}")
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            interval = ALGO_KWARG_RANGES_OF.get(config["algo"], {}).get(key, ALGO_KWARG_RANGES.get(key))
+            if interval is not None and not interval.holds(value):
+                raise ConfigError(f"{source}: '{path}' must be {interval}, got {value!r}")
+            if key == "gradient_steps" and value != -1 and value < 1:
+                raise ConfigError(f"{source}: '{path}' must be -1 (one per step collected) or >= 1, got {value!r}")
     try:
         env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
     except (TypeError, ValueError) as error:

@@ -306,15 +306,21 @@ def train(
             read_or_explain(buffer, "replay buffer", lambda: model.load_replay_buffer(buffer))
     else:
         kwargs = config_module.sb3_kwargs(config, n_actions=int(venv.action_space.shape[0]))
-        model = algo_class(
-            config["policy"],
-            venv,
-            seed=seed,
-            device="cpu",
-            verbose=verbose,
-            tensorboard_log=str(run_dir / "tb"),
-            **kwargs,
-        )
+        try:
+            model = algo_class(
+                config["policy"],
+                venv,
+                seed=seed,
+                device="cpu",
+                verbose=verbose,
+                tensorboard_log=str(run_dir / "tb"),
+                **kwargs,
+            )
+        except (AssertionError, ValueError) as error:  # a combination the checks before the run could not see
+            raise config_module.ConfigError(
+                f"{run_dir / 'config.yaml'}: 'algo_kwargs' (with n_envs = {n_envs}) are not accepted by "
+                f"{config['algo']}: {error}; correct the config, then --resume {run_dir}"
+            ) from None
         steps_done = 0
 
     stopper = _StopOnSignal()

@@ -284,9 +284,9 @@ class Simulator:
         (N, N_COLUMNS) gives each robot's parameters (nominal by default); ``drive_state``
         (N, DRIVE_STATE_SIZE) is the drive's state, advanced in place (required but for ``ideal``).
 
-        Raises ``ValueError`` naming the robot and entry for a non-finite command, a torque beyond
-        ``tau_max`` or a voltage beyond the supply, a non-finite state, or a step whose result
-        would not be finite (the state is then advanced: use ``step`` to keep it).
+        Raises ``ValueError`` naming the robot and entry for a non-finite command, table entry or state, a
+        torque beyond ``tau_max`` or a voltage beyond the supply, or a step whose result would not be finite
+        or diverged (``kernels.DIVERGED``; the state is then advanced: use ``step`` to keep it).
 
         ``after_block(lo, hi)``, if given, runs on the rows lo:hi once they are stepped, on the thread that
         stepped them (every row's step depends on its own row only): the batch measures and scores its
@@ -316,6 +316,12 @@ class Simulator:
             active = self._all_active(n)
         if table is None:
             table = self.nominal_table(1)
+        elif not validated and not np.isfinite(table).all():
+            robot, column = (int(k) for k in np.argwhere(~np.isfinite(table))[0])
+            raise ValueError(
+                f"table[{robot}, Col.{Col(column).name}] (robot {robot}'s {Col(column).name}) is not finite: "
+                f"{float(table[robot, column])!r}"
+            )
         if drive_state is None:
             if self.drive.kernel_code != kernels.IDEAL:
                 raise ValueError(f"the {self.drive.name} drive has state: pass drive_state (N, {DRIVE_STATE_SIZE})")
@@ -434,7 +440,11 @@ class Simulator:
                 kernels.SHAPE_OF_STATE: ("state", state, f"(N, {STATE_SIZE})"),
                 kernels.SHAPE_OF_COMMAND: ("command", command, f"({n}, 3), one row per state row"),
                 kernels.SHAPE_OF_ACTIVE: ("active", active, f"({n},)"),
-                kernels.SHAPE_OF_TABLE: ("table", table, f"(1, {N_COLUMNS}) or ({n}, {N_COLUMNS})"),
+                kernels.SHAPE_OF_TABLE: (
+                    "table",
+                    table,
+                    f"(1, {N_COLUMNS})" + (f" or ({n}, {N_COLUMNS})" if n > 1 else ""),
+                ),
                 kernels.SHAPE_OF_DRIVE_STATE: ("drive_state", drive_state, f"({n}, {DRIVE_STATE_SIZE})"),
             }
             name, array, shape = expected[index]

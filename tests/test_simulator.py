@@ -7,6 +7,7 @@ import pytest
 from omni3_gym import RobotParams, Simulator, make_state
 from omni3_gym import dynamics as dyn
 from omni3_gym import simulator as simmod
+from omni3_gym.params import Col
 from tests.reference import reference_rollout
 
 FRICTIONLESS = RobotParams(friction="none")
@@ -257,6 +258,17 @@ def test_a_finite_result_beyond_the_divergence_bound_is_a_diverged_step():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="the integration diverged"):
         env.step(np.array([1.0, -0.5, 0.3], dtype=np.float32))
+
+
+def test_a_parameter_table_with_a_non_finite_entry_is_named_not_blamed_on_the_integrator():
+    sim = Simulator()
+    table = np.repeat(sim.nominal_table(1), 3, axis=0)
+    table[1, Col.m2] = np.nan
+    before = make_state(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"^table\[1, Col.m2\] \(robot 1's m2\) is not finite: nan$"):
+        sim.step(before, np.zeros((3, 3)), table)
+    with pytest.raises(ValueError, match=r"^table must have shape \(1, \d+\), got \(1, 5\)$"):
+        sim.step(make_state([0, 0, 0]), np.zeros(3), np.zeros((1, 5)))
 
 
 @pytest.mark.parametrize(

@@ -85,6 +85,10 @@ def test_a_delay_as_long_as_the_episode_is_an_error_and_one_step_shorter_is_not(
     drawn = r"^randomize\['action_delay'\] reaches 100 steps, not shorter than the episode \(100 steps of 0.04 s"
     with pytest.raises(ValueError, match=drawn):
         gym.make("Omni3GoToPose-v0", dt=0.04, time_limit=4.0, randomize={"action_delay": {"range": (1, 100)}})
+    shorter = {"max_episode_steps": 100, "action_delay": 200}
+    vector = r"^action_delay = 200 steps, not shorter than the episode \(100 steps of 0.02 s, max_episode_steps\)"
+    with pytest.raises(ValueError, match=vector):  # the native vector env's own episode limit
+        gym.make_vec("Omni3GoToPose-v0", 2, vectorization_mode="vector_entry_point", **shorter)
     env = gym.make("Omni3GoToPose-v0", action_delay=600, time_limit=math.inf)
     env.reset(seed=0)
     env.step(env.action_space.sample())

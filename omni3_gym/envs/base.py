@@ -158,10 +158,12 @@ class Omni3Env(gym.Env):
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
 
-    def _check_delays(self) -> None:
-        """A ValueError for a delay (given, or the largest ``randomize`` draws) as long as the episode: no action
-        would act, or no observation after the reset arrive, before it ends."""
-        if self.max_episode_steps is None:
+    def _check_delays(self, max_episode_steps: int | None = None) -> None:
+        """A ValueError for a delay (given, or the largest ``randomize`` draws) as long as the episode (of
+        ``max_episode_steps`` steps, by default the env's own): no action would act, or no observation after the
+        reset arrive, before it ends."""
+        steps = self.max_episode_steps if max_episode_steps is None else max_episode_steps
+        if steps is None:
             return
         effects = {
             "action_delay": "no action would reach the wheels",
@@ -169,11 +171,12 @@ class Omni3Env(gym.Env):
         }
         for name, effect in effects.items():
             delay = int(self.randomization.largest(name, self.parameters))
-            if delay >= self.max_episode_steps:
+            if delay >= steps:
                 given = f"randomize[{name!r}] reaches" if name in self.randomization.names else f"{name} ="
+                limit = f"time_limit={self.time_limit:g} s" if steps == self.max_episode_steps else "max_episode_steps"
                 raise ValueError(
-                    f"{given} {delay} steps, not shorter than the episode ({self.max_episode_steps} steps of "
-                    f"{self.simulator.dt:g} s, time_limit={self.time_limit:g} s): {effect} before it ends"
+                    f"{given} {delay} steps, not shorter than the episode ({steps} steps of {self.simulator.dt:g} s, "
+                    f"{limit}): {effect} before it ends"
                 )
 
     # --- Gymnasium API ------------------------------------------------------------------------

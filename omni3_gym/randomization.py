@@ -133,18 +133,19 @@ class Randomization:
             if spec not in PRESETS:
                 raise ValueError(f"unknown randomize preset {spec!r}; presets: {sorted(PRESETS)}")
             spec = PRESETS[spec]
-        if isinstance(spec, Mapping) and drive is not None:
-            if not preset:
-                _check_read(spec, drive)
-            spec = {name: value for name, value in spec.items() if _unread_group(name, drive) is None}
+        if preset:  # what the drive lacks, and the absolute ranges that would overwrite unseen what was set beside it
+            spec = {
+                name: value
+                for name, value in spec.items()
+                if (drive is None or _unread_group(name, drive) is None) and not ("range" in value and name in given)
+            }
+        elif isinstance(spec, Mapping) and drive is not None:
+            _check_read(spec, drive)
         if not isinstance(spec, Mapping):
             raise TypeError(f"randomize must be a preset name or a mapping of parameter names, got {spec!r}")
         self.distributions: dict[str, Distribution] = {}
         for name in sorted(spec):
             self.distributions[name] = self._parse(name, spec[name])
-        if preset:  # its absolute ranges would overwrite unseen what was set beside it
-            for name in [name for name, dist in self.distributions.items() if dist.kind == "range" and name in given]:
-                del self.distributions[name]
         self._runs = self._plan_runs()
         # the names' columns, in name order, and how a draw of each becomes its value (``draw_rows``)
         self._columns = np.array([column for _, columns, _, _, _ in self._runs for column in columns], dtype=np.intp)

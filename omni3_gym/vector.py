@@ -59,7 +59,8 @@ class Omni3VectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
         limits = [k for k in (max_episode_steps, proto.max_episode_steps) if k is not None]
         self.max_episode_steps = min(limits) if limits else None
-        proto._check_delays(self.max_episode_steps)  # against the shorter episode, where max_episode_steps is
+        if self.max_episode_steps != proto.max_episode_steps:  # a shorter episode: the delays against it too
+            proto._check_delays(self.max_episode_steps)
         if not 0 <= render_index < self.num_envs:
             raise ValueError(f"render_index must be in [0, {self.num_envs}), got {render_index!r}")
         self.render_index = render_index

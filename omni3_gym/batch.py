@@ -16,6 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from omni3_gym import compile_helper, kernels
 from omni3_gym.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
@@ -166,6 +167,8 @@ class RobotBatch:
         self._given_action = np.zeros((n, 3))  # the actions as given, in float64 (``as_actions``)
         self.command = np.zeros((n, 3))
         self.steps = np.zeros(n, dtype=np.int64)
+        self._never_reset = np.ones(n, dtype=bool)  # rows with no episode yet: stepping them is an error
+        self._all_reset = False
         self.mode = np.full(n, STEP, dtype=np.int8)
         self._reset_mode = np.full(n, SKIP, dtype=np.int8)  # its own: a reset may run beside a step
         self._stepping = np.full(n, STEP, dtype=np.int8)
@@ -289,6 +292,8 @@ class RobotBatch:
     ) -> None:
         """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score.
         ``alongside()``, work on rows that are not stepped, runs while the workers step (``Simulator.step_inplace``)."""
+        if not self._all_reset:
+            self._refuse_unreset_step()
         a = self.as_actions(action)
         if active is None:
             mode, rows, observe = self._stepping, self._all_rows, self._observe_stepped
@@ -301,6 +306,17 @@ class RobotBatch:
             self.state, self.command, rows, self.kernel_table, self.drive_state, observe, alongside,
             own_arrays=active is None, validated=self._validated,
         )  # fmt: skip
+
+    def _refuse_unreset_step(self) -> None:
+        rows = np.flatnonzero(self._never_reset)
+        if rows.size == self.n:
+            raise ResetNeeded("step() before reset(): call reset() first, to start an episode")
+        listed = rows[:10].tolist()
+        more = f" and {rows.size - 10} more" if rows.size > 10 else ""
+        raise ResetNeeded(
+            f"step() before sub-env(s) {listed}{more} had an episode: the reset_mask of the resets so far left "
+            "them out; reset them (or all) before stepping"
+        )
 
     def _observe_stepped(self, lo: int, hi: int) -> None:
         """``_observe_rows`` of rows lo:hi after a step of every row."""
@@ -428,6 +444,9 @@ class RobotBatch:
         if self.slip:  # the wheels start rolling with the robot, without slip
             self.drive_state[rows] = self.simulator.rolling_drive_state(self.state[rows])
         self.steps[rows] = 0
+        if not self._all_reset:
+            self._never_reset[rows] = False
+            self._all_reset = not self._never_reset.any()
         if self.action_ring is not None:
             delay_rows(
                 self.action, self.action_ring, self.steps, self.kernel_table, ACTION_DELAY, mode, self._delayed_action

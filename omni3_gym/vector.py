@@ -229,6 +229,12 @@ class GoalConditionedVectorEnv(Omni3VectorEnv):
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
         return self.prototype.compute_reward(achieved_goal, desired_goal, info)
 
+    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        return self.prototype.compute_terminated(achieved_goal, desired_goal, info)
+
+    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        return self.prototype.compute_truncated(achieved_goal, desired_goal, info)
+
 
 class GoToPoseGoalVectorEnv(GoalConditionedVectorEnv):
     """Batched ``Omni3GoToPoseGoal-v0``; see ``omni3_gym.envs.GoToPoseGoalEnv``."""

@@ -44,6 +44,15 @@ def test_sb3_vec_env_equals_dummy_vec_env(env_id):
     assert dones_seen >= 2 * N
 
 
+def test_a_step_before_reset_is_refused_as_by_dummy_vec_env():
+    actions = np.zeros((2, 3), dtype=np.float32)
+    with pytest.raises(RuntimeError, match="needs reset"):  # SB3's Monitor, before Gymnasium's ResetNeeded
+        make_vec_env("Omni3GoToPose-v0", n_envs=2).step(actions)
+    for monitor in (False, True):
+        with pytest.raises(gym.error.ResetNeeded, match=r"step\(\) before reset\(\)"):
+            make_sb3_vec_env("Omni3GoToPose-v0", 2, monitor=monitor).step(actions)
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_sb3_vec_env_plays_the_native_vector_env_episodes(env_id):
     """Under a policy of the observation, both play the same episodes; NEXT_STEP only shifts them in time."""

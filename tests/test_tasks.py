@@ -186,6 +186,29 @@ def test_goal_env_reward_is_compute_reward_of_its_goals():
     np.testing.assert_array_equal(env.unwrapped.compute_reward(np.array(achieved), np.array(achieved), None), 0.0)
 
 
+@pytest.mark.parametrize("env_id", ["Omni3GoToPoseGoal-v0", "Omni3NavigationGoal-v0"])
+def test_goal_env_compute_terminated_and_truncated_agree_with_step(env_id):
+    """Gymnasium-Robotics' GoalEnv methods: a relabelled transition is terminal or truncated by its goals as the
+    step was; here never, a success included (the goal is relabelled to the achieved one)."""
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    achieved, desired = [], []
+    for _ in range(30):
+        obs, _, terminated, _, info = env.step(np.zeros(3, dtype=np.float32))
+        for goal in (obs["desired_goal"], obs["achieved_goal"]):
+            assert env.unwrapped.compute_terminated(obs["achieved_goal"], goal, info) is terminated is False
+            assert env.unwrapped.compute_truncated(obs["achieved_goal"], goal, info) is False
+        achieved.append(obs["achieved_goal"])
+        desired.append(obs["desired_goal"])
+    batch = env.unwrapped.compute_terminated(np.array(achieved), np.array(desired), [{}] * 30)
+    assert batch.dtype == np.bool_ and batch.shape == (30,) and not batch.any()
+    assert env.unwrapped.compute_truncated(np.array(achieved)[None], np.array(desired)[None], None).shape == (1, 30)
+    with pytest.raises(ValueError, match=r"achieved_goal \(30, \d\) and desired_goal \(29, \d\) do not broadcast"):
+        env.unwrapped.compute_terminated(np.array(achieved), np.array(desired[1:]), None)
+    with pytest.raises(ValueError, match=r"goals must have shape \(\.\.\., \d\)"):
+        env.unwrapped.compute_reward(np.zeros(7), np.zeros(7), None)
+
+
 def test_goal_env_success_does_not_end_the_episode():
     env = gym.make("Omni3GoToPoseGoal-v0")
     env.reset(options={"pose": [0, 0, 0], "goal": [0.01, 0, 0]})

@@ -133,6 +133,21 @@ def test_vector_errors_name_the_entry():
         gym.make_vec("Omni3GoToPose-v0", num_envs=0, vectorization_mode="vector_entry_point")
 
 
+def test_stepping_sub_envs_that_have_no_episode_is_refused():
+    """A step before the first reset would step robots at the origin toward a goal at the origin (a reward of 10
+    for a success no policy made); a first reset whose mask leaves sub-envs out leaves those without an episode."""
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    actions = np.zeros((3, 3), dtype=np.float32)
+    with pytest.raises(gym.error.ResetNeeded, match=r"step\(\) before reset\(\): call reset\(\) first"):
+        envs.step(actions)
+    envs.reset(seed=0, options={"reset_mask": [True, False, True]})
+    with pytest.raises(gym.error.ResetNeeded, match=r"sub-env\(s\) \[1\] had an episode: the reset_mask"):
+        envs.step(actions)
+    envs.reset(seed=0, options={"reset_mask": [False, True, False]})
+    _, reward, *_ = envs.step(actions)
+    assert np.all(reward < 0)
+
+
 def test_vector_render_draws_the_chosen_sub_env():
     import os
 

@@ -305,3 +305,17 @@ class GoalConditionedEnv(Omni3Env):
         """Reward from goals (..., goal size); a float for one pair, an array for a batch. ``info`` is unused."""
         reward, _ = self.task.reward_and_success(achieved_goal, desired_goal)
         return float(reward) if np.ndim(reward) == 0 else reward.astype(np.float32)
+
+    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Gymnasium-Robotics' ``GoalEnv`` termination from goals (..., goal size): never (no state of these
+        tasks is terminal, success included); a bool for one pair, a bool array for a batch."""
+        return self._never(achieved_goal, desired_goal)
+
+    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Gymnasium-Robotics' ``GoalEnv`` truncation from goals: never; the time limit, which the goals do not
+        hold, truncates the episode in ``step``."""
+        return self._never(achieved_goal, desired_goal)
+
+    def _never(self, achieved_goal: Any, desired_goal: Any) -> Any:
+        _, success = self.task.reward_and_success(achieved_goal, desired_goal)  # checks the goals' shapes
+        return False if np.ndim(success) == 0 else np.zeros_like(success)

@@ -34,6 +34,7 @@ class GoToPoseGoalEnv(GoalConditionedEnv):
     Never terminated: success does not end the episode (staying at the goal is what
     earns reward), and neither does leaving the arena (under -1 per step, an early end
     would reward leaving). Truncated after ``time_limit`` seconds (default 4 s: 200 steps at the default dt).
+    ``compute_terminated`` and ``compute_truncated`` (Gymnasium-Robotics' ``GoalEnv``) are False for any goals.
 
     ## Arguments
     As ``Omni3GoToPose-v0`` without ``reward_weights`` and the speed tolerance; ``time_limit`` (4 s).

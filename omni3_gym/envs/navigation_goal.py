@@ -28,6 +28,7 @@ class NavigationGoalEnv(GoalConditionedEnv):
 
     ## Episode End
     Never terminates (see ``omni3_gym.tasks.navigation_goal``); truncated after ``time_limit`` (10 s).
+    ``compute_terminated`` and ``compute_truncated`` (Gymnasium-Robotics' ``GoalEnv``) are False for any goals.
 
     ## Info
     As ``Omni3Navigation-v0``: ``is_success``, ``reward_goal``, ``position_error``, ``clearance``,

@@ -140,7 +140,12 @@ def goal_pairs(achieved_goal: Any, desired_goal: Any, size: int) -> tuple[np.nda
     g = np.asarray(desired_goal)
     if a.shape[-1:] != (size,) or g.shape[-1:] != (size,):
         raise ValueError(f"goals must have shape (..., {size}), got {a.shape} and {g.shape}")
-    shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
+    try:
+        shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
+    except ValueError:
+        raise ValueError(
+            f"achieved_goal {a.shape} and desired_goal {g.shape} do not broadcast to one batch of goal pairs"
+        ) from None
     a2 = np.ascontiguousarray(np.broadcast_to(a, shape + (size,)).reshape(-1, size), dtype=np.float32)
     g2 = np.ascontiguousarray(np.broadcast_to(g, shape + (size,)).reshape(-1, size), dtype=np.float32)
     return a2, g2, shape

@@ -241,8 +241,9 @@ class BaselinePolicy:
         pose_gains, path_gains, path_velocity_gains: the control laws' gains.
         model: ``"nominal"`` (default) controls with the nominal parameters; ``"robot"`` with each
             robot's own (randomised) row.
-        planner: navigation only: ``"potential_field"`` (default: on the range scan, what a policy sees)
-            or ``"grid"`` (on the map: a privileged reference); see ``omni3_gym.planner``.
+        planner: navigation only: ``"potential_field"`` (the default, None: on the range scan, what a policy
+            sees) or ``"grid"`` (on the map: a privileged reference); see ``omni3_gym.planner``. Another task
+            given a planner raises ``ValueError``.
     """
 
     def __init__(
@@ -252,7 +253,7 @@ class BaselinePolicy:
         path_gains: PathGains = PathGains(),
         path_velocity_gains: PathVelocityGains = PathVelocityGains(),
         model: str = "nominal",
-        planner: str = "potential_field",
+        planner: str | None = None,
     ) -> None:
         self.env = env.unwrapped
         self.pose_gains = as_parameters(PoseGains, pose_gains, "pose_gains")
@@ -263,9 +264,11 @@ class BaselinePolicy:
             raise ValueError(f"no baseline for task {task!r}")
         from omni3_gym.planner import PLANNERS, GridPlanner, PotentialField
 
-        if planner not in PLANNERS:
+        if planner is not None and planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
         self.planner: GridPlanner | PotentialField | None = None
+        if planner is not None and not task.startswith("navigation"):
+            raise ValueError(f"planner={planner!r}: planners are for the navigation tasks; {task} has none")
         if task.startswith("navigation"):
             self.planner = (
                 GridPlanner(self.env.task, self.env.batch.n) if planner == "grid" else PotentialField(self.env.task)

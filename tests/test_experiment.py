@@ -162,6 +162,47 @@ def test_evaluate_and_record_name_an_unknown_env_id_and_write_nothing(tmp_path, 
     assert list(tmp_path.iterdir()) == []
 
 
+def test_evaluate_refuses_a_planner_it_would_ignore_and_an_out_it_cannot_write_before_any_scenario(
+    tmp_path, capsys, monkeypatch
+):
+    ran = []
+    monkeypatch.setattr(evaluate_cli, "run_scenarios", lambda *args, **kwargs: ran.append(args))
+    baseline = ["--policy", "baseline", "--episodes", "2"]
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    cases = [
+        ([*baseline, "--env", "Omni3GoToPose-v0", "--planner", "grid"], "planners are for the navigation tasks"),
+        ([*baseline, "--env", "Omni3Navigation-v0", "--out", str(blocker / "e.json")], "cannot create the folder"),
+        ([*baseline, "--env", "Omni3Navigation-v0", "--out", str(tmp_path)], "is a folder; give a file name"),
+    ]
+    for argv, message in cases:
+        assert evaluate_cli.main(argv) == 2
+        assert message in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        evaluate_cli.main(["--run-dir", str(tmp_path), "--planner", "grid"])
+    assert stop.value.code == 2 and "--planner chooses the baseline's planner" in capsys.readouterr().err
+    assert ran == []
+
+
+def test_record_refuses_bad_scenarios_options_and_out_dir_before_writing(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    baseline = ["--policy", "baseline", "--env", "Omni3GoToPose-v0", "--no-video"]
+    out = ["--out-dir", str(tmp_path / "rec")]
+    for argv, message in [
+        ([*baseline, *out, "--scenarios", "-1"], "--scenarios are evaluation scenario numbers, 0 or more; got -1"),
+        ([*baseline, *out, "--scenarios", "0", "3", "0"], "--scenarios lists [0] more than once"),
+    ]:
+        with pytest.raises(SystemExit) as stop:
+            record_cli.main(argv)
+        assert stop.value.code == 2 and message in capsys.readouterr().err
+    assert record_cli.main([*baseline, *out, "--speed", "2"]) == 2
+    assert "unknown reset option(s) ['speed'] for go_to_pose" in capsys.readouterr().err
+    assert record_cli.main([*baseline, "--out-dir", str(blocker / "rec")]) == 2
+    assert f"--out-dir {blocker / 'rec'}: cannot create the folder" in capsys.readouterr().err
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["file"]
+
+
 def test_the_cli_reports_a_bad_config_and_exits_2(tmp_path, capsys):
     path = tmp_path / "bad.yaml"
     path.write_text("env: {id: Omni3GoToPose-v0}\nalgo: ppo\nlearning_rate: 0.1\n")
@@ -221,6 +262,8 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
         ("algo_kwargs: {batch_size: 1}", [], r"'algo_kwargs.batch_size' must be in \[2, inf\), got 1"),
         ("algo: sac\nalgo_kwargs: {tau: 0.0}", [], r"'algo_kwargs.tau' must be in \(0, 1\], got 0.0"),
         ("algo: sac\nalgo_kwargs: {gradient_steps: 0}", [], r"'algo_kwargs.gradient_steps' must be -1 .* got 0"),
+        ("", ["--seed", "-1"], r"'seed' must be in \[0, 2\*\*32 - 1\] \(NumPy's global seed\), got -1"),
+        ("seed: 4294967296", [], r"'seed' must be in \[0, 2\*\*32 - 1\] .* got 4294967296"),
     ],
 )
 def test_the_whole_config_is_checked_before_any_work(tmp_path, capsys, text, overrides, message):
@@ -232,6 +275,16 @@ def test_the_whole_config_is_checked_before_any_work(tmp_path, capsys, text, ove
     assert str(path) in err and "Traceback" not in err
     assert __import__("re").search(message, err), err
     assert not run.exists()
+
+
+@pytest.mark.parametrize("flags", [[], ["--seeds", "0-1"]])
+def test_a_run_folder_that_cannot_be_made_is_named_with_the_flag_to_change(tmp_path, capsys, flags):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    run = blocker / "run"  # under a file: no folder can be made there
+    assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), "--run-dir", str(run), *flags]) == 2
+    err = capsys.readouterr().err
+    assert f"--run-dir {run}: cannot create the folder (Not a directory)" in err, err
 
 
 def test_scientific_notation_is_a_number_in_the_file_and_in_set(tmp_path):

@@ -81,3 +81,31 @@ def test_the_export_cli_names_a_wrong_file_or_run(tmp_path, capsys):
     assert "must name a .onnx file" in capsys.readouterr().err
     assert export_cli.main(["--run-dir", str(tmp_path / "none"), "--out", str(tmp_path / "p.onnx")]) == 2
     assert "no such config file" in capsys.readouterr().err
+
+
+def test_an_export_that_fails_its_check_leaves_the_files_there_as_they_were(ppo_run, tmp_path):
+    from omni3_gym.experiment.export import export_run
+
+    out, scripted = tmp_path / "policy.onnx", tmp_path / "policy.pt"
+    out.write_bytes(b"an earlier export")
+    with pytest.raises(RuntimeError, match=r"differs from SB3's policy by .* \(> -1\) .* nothing was written"):
+        export_run(ppo_run, out, "final", scripted, tolerance=-1.0)  # no export passes a negative tolerance
+    assert out.read_bytes() == b"an earlier export"
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["policy.onnx"]  # no staged file, no TorchScript
+
+
+def test_the_export_cli_refuses_bad_flags_before_exporting(tmp_path, capsys):
+    out = str(tmp_path / "p.onnx")
+    for argv, message in [
+        (["--tolerance", "nan"], "--tolerance must be a finite number >= 0"),
+        (["--tolerance=-1e-5"], "--tolerance must be a finite number >= 0"),
+        (["--torchscript", out], f"--torchscript {out} would overwrite the ONNX export or its report"),
+        (["--torchscript", f"{out}.json"], "would overwrite the ONNX export or its report"),
+    ]:
+        with pytest.raises(SystemExit) as stop:
+            export_cli.main(["--run-dir", str(tmp_path), "--out", out, *argv])
+        assert stop.value.code == 2 and message in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert export_cli.main(["--run-dir", str(tmp_path), "--out", str(blocker / "p.onnx")]) == 2
+    assert f"--out {blocker / 'p.onnx'}: cannot create its folder {blocker}" in capsys.readouterr().err

@@ -25,6 +25,7 @@ def test_seed_lists_and_ranges():
     assert parse_seeds("0-2,10,1") == [0, 1, 2, 10]
     cases = [("a", "'a' is not a seed"), ("4-2", "is empty"), ("1,,2", "'' is not a seed")]
     cases.append(("-1", "'-1' is not a seed"))
+    cases.append(("0,4294967295-4294967296", r"'4294967295-4294967296' goes beyond the largest seed, 2\*\*32 - 1"))
     for bad, message in cases:
         with pytest.raises(ValueError, match=message):
             parse_seeds(bad)

@@ -32,10 +32,12 @@ from omni3_gym.experiment.evaluation import (
     run_scenarios,
     summarize,
     table,
+    writable_output,
     write_json,
 )
 from omni3_gym.experiment.imports import import_learners
 from omni3_gym.planner import PLANNERS
+from omni3_gym.vector import make_vector_env
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,8 +80,13 @@ def main(argv: list[str] | None = None) -> int:
         options["path"] = args.path
     if args.speed is not None:
         options["speed"] = args.speed
+    if args.planner and not (args.policy == "baseline" or args.compare):
+        parser.error("--planner chooses the baseline's planner: give it with --policy baseline or --compare")
     summaries: dict[str, dict[str, Any]] = {}
+    out = args.out or (args.run_dir / "eval.json" if args.run_dir else None)
     try:
+        if args.out is not None:  # checked before minutes of scenarios (a run folder's own is checked as it loads)
+            writable_output(args.out)
         if args.policy == "baseline":
             if not args.env:
                 parser.error("--policy baseline needs --env ID")
@@ -93,6 +100,9 @@ def main(argv: list[str] | None = None) -> int:
             env_id, env_kwargs = config["env"]["id"], {**config["env"]["kwargs"], **overrides}
             if args.env and args.env != env_id:
                 env_id, env_kwargs = args.env, dict(overrides)
+        for planner in args.planner or []:  # a planner the task has none of is refused before any scenario runs
+            baseline_act(make_vector_env(env_id, 1, **env_kwargs), planner=planner)
+        if args.policy == "run":
             episodes = run_scenarios(env_id, make_act, args.episodes, env_kwargs, options or None)
             summaries[model_label(args.run_dir, model_path, config["algo"])] = summarize(episodes)
         if args.policy == "baseline" or args.compare:
@@ -107,7 +117,6 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{env_id}, {args.episodes} scenarios" + (f", options {options}" if options else ""))
     print(table(summaries))
     # written only where asked (--out) or into the run folder evaluated; a baseline-only run writes nothing
-    out = args.out or (args.run_dir / "eval.json" if args.run_dir else None)
     if out is not None:
         write_json(out, {"env_id": env_id, "env_kwargs": env_kwargs, "options": options, "results": summaries})
         print(f"wrote {out}")

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
-    from omni3_gym.experiment.evaluation import DamagedFileError
+    from omni3_gym.experiment.evaluation import DamagedFileError, writable_output
     from omni3_gym.experiment.export import export_run
     from omni3_gym.experiment.imports import import_learners
 
@@ -29,10 +30,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--torchscript", type=Path, metavar="FILE.pt", help="also write a TorchScript module")
     parser.add_argument("--tolerance", type=float, default=1e-5, help="largest action difference accepted")
     args = parser.parse_args(argv)
-    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     if args.out.suffix != ".onnx":
         parser.error(f"--out must name a .onnx file, got {args.out}")
+    if not (math.isfinite(args.tolerance) and args.tolerance >= 0):
+        parser.error(f"--tolerance must be a finite number >= 0 (the largest action difference), got {args.tolerance}")
+    if args.torchscript is not None and args.torchscript.resolve() in (
+        args.out.resolve(),
+        Path(f"{args.out}.json").resolve(),
+    ):
+        parser.error(f"--torchscript {args.torchscript} would overwrite the ONNX export or its report; name another")
+    import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     try:
+        writable_output(args.out, "--out")  # before the minute an export and its check take
+        if args.torchscript is not None:
+            writable_output(args.torchscript, "--torchscript")
         report = export_run(args.run_dir, args.out, args.model, args.torchscript, args.tolerance)
     except (FileNotFoundError, ValueError, DamagedFileError, RuntimeError) as error:
         print(f"error: {error}", file=sys.stderr)

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, model_label
+from omni3_gym.experiment.evaluation import EVAL_SEED, baseline_act, load_run_policy, make_folder, model_label
 from omni3_gym.experiment.imports import import_learners
 from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
 from omni3_gym.vector import make_vector_env
@@ -36,6 +36,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--path")
     parser.add_argument("--speed", type=float)
     args = parser.parse_args(argv)
+    if min(args.scenarios) < 0:
+        parser.error(f"--scenarios are evaluation scenario numbers, 0 or more; got {min(args.scenarios)}")
+    repeated = sorted({k for k in args.scenarios if args.scenarios.count(k) > 1})
+    if repeated:
+        parser.error(f"--scenarios lists {repeated} more than once (each would overwrite its own files)")
     import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     options: dict[str, Any] = {}
     if args.path:
@@ -56,12 +61,15 @@ def main(argv: list[str] | None = None) -> int:
             policies.append((config["algo"], model_label(args.run_dir, model_path, config["algo"]), make_act))
         if args.policy == "baseline" or args.compare:
             policies.append(("baseline", "baseline", baseline_act))
-        make_vector_env(env_id, 1, **env_kwargs).close()  # the id and its arguments, before any folder is made
+        # the id, its arguments and the reset options, before any folder is made
+        probe = make_vector_env(env_id, 1, **env_kwargs)
+        probe.reset(seed=EVAL_SEED, options=options or None)
+        probe.close()
+        out_dir = args.out_dir or ((args.run_dir / "recordings") if args.run_dir else Path(f"recordings-{env_id}"))
+        make_folder(out_dir, "--out-dir")
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    out_dir = args.out_dir or ((args.run_dir / "recordings") if args.run_dir else Path(f"recordings-{env_id}"))
-    out_dir.mkdir(parents=True, exist_ok=True)
     for scenario in args.scenarios:
         episodes, labels = [], []
         for name, label, make_act in policies:

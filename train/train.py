@@ -29,7 +29,7 @@ from typing import Any
 def main(argv: list[str] | None = None) -> int:
     # imported here, so that Ctrl-C during the imports is handled as during the rest of the start-up
     from omni3_gym.experiment import config as config_module
-    from omni3_gym.experiment.evaluation import DamagedFileError
+    from omni3_gym.experiment.evaluation import DamagedFileError, OutputPathError
     from omni3_gym.experiment.imports import import_learners
     from omni3_gym.experiment.training import new_run_dir, train
 
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             run_dir = args.run_dir or new_run_dir(args.config)
         summary = train(config, run_dir, command, resume=bool(args.resume), progress_bar=not args.no_progress,
                         verbose=args.verbose)  # fmt: skip
-    except (config_module.ConfigError, DamagedFileError, FileExistsError, FileNotFoundError) as error:
+    except (config_module.ConfigError, DamagedFileError, OutputPathError, FileExistsError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     except OSError as error:  # a write that failed (a full disk): every file of the run is whole or absent
@@ -100,6 +100,7 @@ SEEDS_FILE = "seeds.json"
 def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, config_module: Any) -> int:
     """One run per seed in RUN_DIR/seed_<s>, each a ``train.py`` process (or Ray task); ``seeds.json``
     keeps the jobs so that ``--resume RUN_DIR`` continues the unfinished ones."""
+    from omni3_gym.experiment.evaluation import make_folder
     from omni3_gym.experiment.parallel import (
         Job,
         available_cores,
@@ -130,7 +131,7 @@ def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, conf
         run_dir = args.run_dir or new_run_dir(args.config)
         if run_dir.exists() and any(run_dir.iterdir()):
             raise FileExistsError(f"{run_dir} exists and is not empty; continue it with --resume {run_dir}")
-        run_dir.mkdir(parents=True, exist_ok=True)
+        make_folder(run_dir, "--run-dir")
         fresh_args = [str(args.config.resolve()), *(a for item in args.set for a in ("--set", item))]
         if args.timesteps is not None:
             fresh_args += ["--timesteps", str(args.timesteps)]

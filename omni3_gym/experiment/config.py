@@ -139,6 +139,9 @@ ALGO_KWARG_RANGES_OF: dict[str, dict[str, Interval]] = {"ppo": {"batch_size": In
 """Where an algorithm asks more than ``ALGO_KWARG_RANGES``: PPO normalises advantages over a minibatch, which
 takes two samples (SB3 asserts it)."""
 
+MAX_SEED = 2**32 - 1
+"""The largest seed a run takes: SB3 seeds NumPy's global generator with it, which takes 32 bits."""
+
 # key -> (type or types, nested schema or None); None types mean "any mapping passed through"
 _SCHEMA: dict[str, Any] = {
     "env": (dict, {"id": (str, None), "kwargs": (dict, None)}),
@@ -206,6 +209,8 @@ def validate(raw: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
             node = node[part]
         if node < 1:
             raise ConfigError(f"{source}: '{key}' must be >= 1, got {node!r}")
+    if not 0 <= config["seed"] <= MAX_SEED:
+        raise ConfigError(f"{source}: 'seed' must be in [0, 2**32 - 1] (NumPy's global seed), got {config['seed']!r}")
     import omni3_gym
 
     if config["env"]["id"] not in omni3_gym.ENV_IDS:

@@ -8,6 +8,7 @@ scenarios run at once in one native vector environment.
 from __future__ import annotations
 
 import json
+import os
 import pickle
 import zipfile
 from collections.abc import Callable
@@ -134,7 +135,7 @@ def model_label(run_dir: Path, model_path: Path, algo: str) -> str:
 def baseline_act(venv: Any, planner: str | None = None) -> Act:
     """The baseline controller's actions on ``venv``; ``planner`` names a navigation planner (default: the
     potential field, ``controllers.BaselinePolicy``)."""
-    policy = BaselinePolicy(venv) if planner is None else BaselinePolicy(venv, planner=planner)
+    policy = BaselinePolicy(venv, planner=planner)
     return lambda _obs: policy.actions()
 
 
@@ -298,6 +299,31 @@ def table(summaries: dict[str, dict[str, Any]]) -> str:
             continue
         lines.append(f"| {label} ({unit}) | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+class OutputPathError(ValueError):
+    """A file or folder named on a command line (``--out``, ``--out-dir``, ``--run-dir``) cannot be written."""
+
+
+def make_folder(path: Path, flag: str) -> None:
+    """Make the folder ``path`` (and its parents) given by ``flag``, or raise ``OutputPathError`` naming both."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputPathError(f"{flag} {path}: cannot create the folder ({error.strerror})") from None
+
+
+def writable_output(path: Path, flag: str = "--out") -> None:
+    """Check, before any work, that the file ``path`` can be written (its folder made if missing), or raise
+    ``OutputPathError`` naming ``flag``: an evaluation of minutes then does not end in a traceback."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputPathError(f"{flag} {path}: cannot create its folder {path.parent} ({error.strerror})") from None
+    if path.is_dir():
+        raise OutputPathError(f"{flag} {path} is a folder; give a file name")
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise OutputPathError(f"{flag} {path}: not writable")
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:

@@ -11,6 +11,7 @@ output of SAC, TD3 and TQC.
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from pathlib import Path
 from typing import Any
@@ -195,6 +196,11 @@ def sample_observations(config: dict[str, Any], act: Any, count: int = 1000, see
     return np.concatenate(gathered)[:count]
 
 
+def _staging(path: Path) -> Path:
+    """Where the file ``path`` is written before its check: a hidden sibling, renamed over it once checked."""
+    return path.with_name(f".{path.name}.partial")
+
+
 def export_run(
     run_dir: str | Path,
     out: str | Path,
@@ -205,7 +211,8 @@ def export_run(
 ) -> dict[str, Any]:
     """Export a run's policy to ONNX (and TorchScript), check it against SB3 on ``samples`` observations,
     and write ``<out>.json`` beside it (the env, the input layout, the check). A file that fails the
-    check is deleted and a ``RuntimeError`` raised."""
+    check is deleted and a ``RuntimeError`` raised, leaving the files already at ``out`` and ``torchscript``
+    as they were."""
     import onnxruntime
     import torch
 
@@ -217,31 +224,39 @@ def export_run(
     size = flat_size(model.observation_space)
     keys = observation_keys(model.observation_space)
     out = Path(out)
-    export_onnx(module, size, out)
-    session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    # written beside their names and renamed once checked: a failed check leaves an earlier export as it was
+    staged = {out: _staging(out)}
+    try:
+        export_onnx(module, size, staged[out])
+        session = onnxruntime.InferenceSession(str(staged[out]), providers=["CPUExecutionProvider"])
 
-    def reference_act(obs: Any) -> np.ndarray:
-        return sb3_actions(model, normalizer, flat_observation(obs, keys))
+        def reference_act(obs: Any) -> np.ndarray:
+            return sb3_actions(model, normalizer, flat_observation(obs, keys))
 
-    flat = sample_observations(config, reference_act, samples)
-    reference = sb3_actions(model, normalizer, flat)
-    differences = {"onnxruntime": float(np.max(np.abs(session.run(["action"], {"observation": flat})[0] - reference)))}
-    written = [out]
-    if torchscript is not None:
-        torchscript = export_torchscript(module, size, torchscript)
-        written.append(torchscript)
-        with torch.no_grad(), warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)  # torch.jit.load: see export_torchscript
-            scripted = torch.jit.load(str(torchscript))(torch.as_tensor(flat)).numpy()
-        differences["torchscript"] = float(np.max(np.abs(scripted - reference)))
-    worst = max(differences.values())
-    if not worst <= tolerance:
-        for path in written:
+        flat = sample_observations(config, reference_act, samples)
+        reference = sb3_actions(model, normalizer, flat)
+        differences = {
+            "onnxruntime": float(np.max(np.abs(session.run(["action"], {"observation": flat})[0] - reference)))
+        }
+        if torchscript is not None:
+            torchscript = Path(torchscript)
+            staged[torchscript] = export_torchscript(module, size, _staging(torchscript))
+            with torch.no_grad(), warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # torch.jit.load: see export_torchscript
+                scripted = torch.jit.load(str(staged[torchscript]))(torch.as_tensor(flat)).numpy()
+            differences["torchscript"] = float(np.max(np.abs(scripted - reference)))
+        worst = max(differences.values())
+        if not worst <= tolerance:
+            raise RuntimeError(
+                f"the export differs from SB3's policy by {worst:.3g} (> {tolerance:g}) on {samples} observations "
+                f"({differences}); nothing was written"
+            )
+        for final, path in staged.items():
+            os.replace(path, final)
+    finally:  # a failed check, an error or an interrupt: the staged files go
+        for path in staged.values():
             path.unlink(missing_ok=True)
-        raise RuntimeError(
-            f"the export differs from SB3's policy by {worst:.3g} (> {tolerance:g}) on {samples} observations "
-            f"({differences}); nothing was kept"
-        )
+    written = list(staged)
     report = {
         "run_dir": str(run_dir),
         "model": str(trained.path),

@@ -19,6 +19,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from omni3_gym.experiment.config import MAX_SEED
+
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
 
 
@@ -52,6 +54,8 @@ def parse_seeds(text: str) -> list[int]:
         high = int(match.group(2)) if match.group(2) is not None else low
         if high < low:
             raise ValueError(f"--seeds: the range {part!r} is empty (its end is below its start)")
+        if high > MAX_SEED:
+            raise ValueError(f"--seeds: {part!r} goes beyond the largest seed, 2**32 - 1 (NumPy's global seed)")
         seeds.extend(s for s in range(low, high + 1) if s not in seeds)
     return seeds
 

@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from omni3_gym.experiment import config as config_module
-from omni3_gym.experiment.evaluation import DamagedFileError, read_or_explain
+from omni3_gym.experiment.evaluation import DamagedFileError, make_folder, read_or_explain
 
 
 def versions() -> dict[str, str]:
@@ -280,7 +280,7 @@ def train(
                 f"{run_dir} exists and is not empty; a run never overwrites another: continue it with "
                 f"--resume {run_dir}, or give another --run-dir"
             )
-        run_dir.mkdir(parents=True, exist_ok=True)
+        make_folder(run_dir, "--run-dir")
         config_module.dump(config, run_dir / "config.yaml")
         (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
     with open(run_dir / "command.txt", "a") as f:

@@ -96,6 +96,15 @@ def test_every_config_trains_evaluates_and_records(config_path, tmp_path, capsys
     assert set(result["results"]) == {f"{result_algo(run)} (model.zip)", "baseline"}
     for summary in result["results"].values():
         assert summary["episodes"] == 3 and 0.0 <= summary["success_rate"] <= 1.0
+    # on an id of other observations, or with an argument the env lacks: named before any scenario runs
+    env_id = yaml.safe_load((run / "config.yaml").read_text())["env"]["id"]
+    other = "Omni3GoToPose-v0" if "PathFollowing" in env_id else "Omni3PathFollowing-v0"
+    capsys.readouterr()
+    for cli in (evaluate_cli, record_cli):
+        assert cli.main(["--run-dir", str(run), "--model", "final", "--env", other]) == 2
+        assert f"the run's policy ({env_id}) observes" in capsys.readouterr().err
+    assert evaluate_cli.main(["--run-dir", str(run), "--model", "final", "--set", "foo=1"]) == 2
+    assert "got unknown argument(s) ['foo']" in capsys.readouterr().err
     out = tmp_path / "rec"
     assert record_cli.main(["--run-dir", str(run), "--model", "final", "--out-dir", str(out), "--format", "gif"]) == 0
     assert (out / "scenario0.png").stat().st_size > 10_000

@@ -29,6 +29,7 @@ from omni3_gym.experiment.evaluation import (
     baseline_act,
     load_run_policy,
     model_label,
+    probe_env,
     run_scenarios,
     summarize,
     table,
@@ -37,7 +38,6 @@ from omni3_gym.experiment.evaluation import (
 )
 from omni3_gym.experiment.imports import import_learners
 from omni3_gym.planner import PLANNERS
-from omni3_gym.vector import make_vector_env
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,8 +100,13 @@ def main(argv: list[str] | None = None) -> int:
             env_id, env_kwargs = config["env"]["id"], {**config["env"]["kwargs"], **overrides}
             if args.env and args.env != env_id:
                 env_id, env_kwargs = args.env, dict(overrides)
-        for planner in args.planner or []:  # a planner the task has none of is refused before any scenario runs
-            baseline_act(make_vector_env(env_id, 1, **env_kwargs), planner=planner)
+        # the arguments, the options, the policy's spaces and the planners, before any scenario runs
+        probe = probe_env(env_id, env_kwargs, options or None)
+        if args.policy == "run":
+            make_act(probe)
+        for planner in args.planner or []:
+            baseline_act(probe, planner=planner)
+        probe.close()
         if args.policy == "run":
             episodes = run_scenarios(env_id, make_act, args.episodes, env_kwargs, options or None)
             summaries[model_label(args.run_dir, model_path, config["algo"])] = summarize(episodes)

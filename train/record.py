@@ -3,6 +3,7 @@
     python train/record.py --run-dir DIR [--model best|final|latest] [--scenarios 0 1] [--out-dir DIR]
                             [--format mp4|gif]
     python train/record.py --policy baseline --env Omni3PathFollowing-v0 --path circle --speed 0.3
+    python train/record.py --run-dir DIR --env Omni3GoToPoseRealistic-v0   (the run's policy on another id)
     add --compare to draw the baseline beside the run in the figure
 
 Scenario k is the evaluation scenario k (seed 10000 + k), as in evaluate.py.
@@ -16,10 +17,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from omni3_gym.experiment.evaluation import EVAL_SEED, baseline_act, load_run_policy, make_folder, model_label
+from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, make_folder, model_label, probe_env
 from omni3_gym.experiment.imports import import_learners
 from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
-from omni3_gym.vector import make_vector_env
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,12 +58,15 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error("give --run-dir DIR, or --policy baseline --env ID")
             make_act, config, model_path = load_run_policy(args.run_dir, args.model)
             env_id, env_kwargs = config["env"]["id"], config["env"]["kwargs"]
+            if args.env and args.env != env_id:  # the run's policy on another id (of the same spaces)
+                env_id, env_kwargs = args.env, {}
             policies.append((config["algo"], model_label(args.run_dir, model_path, config["algo"]), make_act))
         if args.policy == "baseline" or args.compare:
             policies.append(("baseline", "baseline", baseline_act))
-        # the id, its arguments and the reset options, before any folder is made
-        probe = make_vector_env(env_id, 1, **env_kwargs)
-        probe.reset(seed=EVAL_SEED, options=options or None)
+        # the id, its arguments, the reset options and the policy's spaces, before any folder is made
+        probe = probe_env(env_id, env_kwargs, options or None)
+        for _, _, make in policies:
+            make(probe)
         probe.close()
         out_dir = args.out_dir or ((args.run_dir / "recordings") if args.run_dir else Path(f"recordings-{env_id}"))
         make_folder(out_dir, "--out-dir")

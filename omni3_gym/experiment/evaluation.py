@@ -111,7 +111,17 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
     the model file used. Observations are normalised with the run's VecNormalize statistics."""
     model, normalizer, config, path = load_run(run_dir, which)
 
-    def make_act(_venv: Any) -> Act:
+    def make_act(venv: Any) -> Act:
+        for what, trained, given in [
+            ("observes", model.observation_space, venv.single_observation_space),
+            ("acts in", model.action_space, venv.single_action_space),
+        ]:
+            if _layout(trained) != _layout(given):
+                raise ValueError(
+                    f"the run's policy ({config['env']['id']}) {what} {_describe(trained)}, but this env's space is "
+                    f"{_describe(given)}: evaluate it on an id whose observations and actions have its shapes"
+                )
+
         def act(obs: Any) -> np.ndarray:
             if normalizer is not None:
                 obs = normalizer.normalize_obs(obs)
@@ -121,6 +131,33 @@ def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[
         return act
 
     return make_act, config, path
+
+
+def _layout(space: Any) -> Any:
+    """A space's shapes (by key for a dict space): what a policy's input and output must match."""
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.Dict):
+        return {key: _layout(sub) for key, sub in space.spaces.items()}
+    return (type(space).__name__, space.shape)
+
+
+def _describe(space: Any) -> str:
+    layout = _layout(space)
+    if isinstance(layout, dict):
+        return "Dict(" + ", ".join(f"{key}: {shape}" for key, (_, shape) in layout.items()) + ")"
+    return f"{layout[0]}{layout[1]}"
+
+
+def probe_env(env_id: str, env_kwargs: dict[str, Any], options: dict[str, Any] | None = None) -> Any:
+    """One sub-env of ``env_id`` made with ``env_kwargs`` and reset with ``options``, to check them before any
+    scenario runs; an unknown argument's ``TypeError`` comes back as a ``ValueError`` with its message."""
+    try:
+        venv = make_vector_env(env_id, 1, **env_kwargs)
+    except TypeError as error:  # the envs' own message, naming the argument (omni3_gym.envs.base)
+        raise ValueError(str(error)) from None
+    venv.reset(seed=EVAL_SEED, options=options)
+    return venv
 
 
 def model_label(run_dir: Path, model_path: Path, algo: str) -> str:

@@ -77,6 +77,23 @@ def test_a_plan_naming_a_missing_config_fails_before_any_work(tmp_path):
         benchmark.load_plan(path)
 
 
+def test_the_cli_names_a_bad_seed_and_an_out_or_doc_it_cannot_write_before_any_work(tmp_path, capsys):
+    path = tiny_plan(tmp_path)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(SystemExit) as stop:
+        benchmark_cli.main(["cell", "ppo", "go_to_pose", "abc", "--plan", str(path), "--out", str(tmp_path / "o")])
+    assert stop.value.code == 2 and "SEED a whole number or 'none'; got 'abc'" in capsys.readouterr().err
+    for argv, message in [
+        (["run", "--out", str(blocker / "out")], f"--out {blocker / 'out'}: cannot create the folder"),
+        (["cell", "ppo", "go_to_pose", "0", "--out", str(blocker / "out")], "cannot create the folder"),
+        (["report", "--doc", str(blocker / "b.md")], f"--doc {blocker / 'b.md'}: cannot create its folder {blocker}"),
+    ]:
+        assert benchmark_cli.main([*argv, "--plan", str(path)]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
 def test_rliable_aggregates_known_scores():
     runs = np.array([[1.0, 0.0], [1.0, 0.5], [1.0, 1.0], [1.0, 0.5]])
     scores = {"a": runs, benchmark.BASELINE: np.array([[0.5, 0.5]])}

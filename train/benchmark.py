@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import benchmark
     from omni3_gym.experiment.config import ConfigError
+    from omni3_gym.experiment.evaluation import OutputPathError, make_folder, writable_output
     from omni3_gym.experiment.imports import import_learners
     from omni3_gym.experiment.parallel import Job, python_command, report_failures, run_jobs
 
@@ -42,12 +43,19 @@ def main(argv: list[str] | None = None) -> int:
     import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.command == "cell":
+        if len(args.cell) != 3:
+            parser.error("cell takes ALGORITHM TASK SEED")
+        if args.cell[2] != "none" and not args.cell[2].isdigit():
+            parser.error(f"cell takes ALGORITHM TASK SEED, SEED a whole number or 'none'; got {args.cell[2]!r}")
     try:
         plan = benchmark.load_plan(args.plan)
         out = args.out.resolve()
+        if args.command == "report":
+            writable_output(args.doc, "--doc")
+        else:
+            make_folder(out, "--out")
         if args.command == "cell":
-            if len(args.cell) != 3:
-                parser.error("cell takes ALGORITHM TASK SEED")
             algorithm, task, seed_text = args.cell
             seed = None if seed_text == "none" else int(seed_text)
             result = benchmark.run_cell(plan, out, algorithm, task, seed)
@@ -64,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             for path in written:
                 print(f"wrote {path}")
             return 0
-    except ConfigError as error:
+    except (ConfigError, OutputPathError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     cells = [(benchmark.BASELINE, task, None) for task in plan.tasks] + plan.cells()

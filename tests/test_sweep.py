@@ -90,3 +90,28 @@ def test_two_workers_share_one_study_and_every_trial_runs_once(tmp_path, capsys)
     # run again: the study is full, nothing more is trained
     assert sweep_cli.main([str(CONFIG), "--trials", "5", "--space", str(space), "--dir", str(folder)]) == 0
     assert len(optuna.load_study(study_name=CONFIG.stem, storage=sweep.storage(folder, None)).trials) == 5
+
+
+def test_a_seed_storage_or_folder_that_cannot_serve_is_named_before_any_trial(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    folder = ["--trials", "2", "--dir", str(tmp_path / "d")]
+    for argv, message in [
+        (["--seed", "-1"], "--seed must be in [0, 2**32 - 1]"),
+        (
+            ["--seed", str(2**32 - 1), "--workers", "2"],
+            "--seed must be in [0, 2**32 - 2] (worker k's sampler: seed + k)",
+        ),
+    ]:
+        with pytest.raises(SystemExit) as stop:
+            sweep_cli.main([str(CONFIG), *folder, *argv])
+        assert stop.value.code == 2 and message in capsys.readouterr().err
+    for argv, message in [
+        (["--storage", "nodb://x"], "--storage nodb://x: a database URL must start with one of"),
+        (["--storage", f"sqlite:///{blocker}/x.db"], f"--storage sqlite:///{blocker}/x.db: cannot open the database"),
+        (["--storage", str(blocker / "journal.log")], f"cannot write the study's journal {blocker / 'journal.log'}"),
+        (["--dir", str(blocker / "d")], f"--dir {blocker / 'd'}: cannot create the folder"),
+    ]:
+        assert sweep_cli.main([str(CONFIG), *folder, *argv]) == 2
+        assert message in capsys.readouterr().err
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["file"]

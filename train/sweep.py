@@ -24,6 +24,7 @@ from pathlib import Path
 def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import config as config_module
     from omni3_gym.experiment import sweep
+    from omni3_gym.experiment.evaluation import OutputPathError, make_folder
     from omni3_gym.experiment.imports import import_learners
     from omni3_gym.experiment.parallel import Job, python_command, report_failures, run_jobs
 
@@ -43,6 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--trials must be >= 1, got {args.trials}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.seed is not None and not 0 <= args.seed <= config_module.MAX_SEED - (args.workers - 1):
+        parser.error(f"--seed must be in [0, 2**32 - {args.workers}] (worker k's sampler: seed + k), got {args.seed}")
     sweep_dir = (args.dir or Path("runs") / f"sweep-{args.config.stem}").resolve()
     space_file = args.space or sweep.space_path(args.config)
     try:
@@ -50,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
         base = config_module.load(args.config)
         if not args.worker:  # checked once, before any worker starts
             sweep.check_space(base, space, str(args.config))
+            if args.storage:  # a storage that cannot be opened, before the sweep folder is made
+                sweep.storage(sweep_dir, args.storage)
+            make_folder(sweep_dir, "--dir")
         if args.worker or args.workers == 1:
             sweep.work(args.config, space, sweep_dir, args.trials, args.storage, args.study, args.seed)
         else:
@@ -80,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         study = sweep.create_study(args.study or args.config.stem, sweep_dir, space, args.storage)
         best = sweep.export_best(args.config, study, sweep_dir / "best.yaml")
-    except config_module.ConfigError as error:
+    except (config_module.ConfigError, OutputPathError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     states: dict[str, int] = {}

@@ -170,10 +170,18 @@ def storage(sweep_dir: Path, url: str | None) -> Any:
     from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock
 
     path = _journal_path(sweep_dir, url)
-    if path is None:
-        return optuna.storages.RDBStorage(str(url))  # a database URL: _journal_path says so
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return optuna.storages.JournalStorage(JournalFileBackend(str(path), JournalFileOpenLock(str(path))))
+    if path is None:  # a database URL: _journal_path says so
+        try:
+            return optuna.storages.RDBStorage(str(url))
+        except Exception as error:  # SQLAlchemy's errors (no such driver, file or server): the URL is the cause
+            reason = str(error).splitlines()[0]
+            raise config_module.ConfigError(f"--storage {url}: cannot open the database ({reason})") from None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(JournalFileBackend(str(path), JournalFileOpenLock(str(path))))
+    except OSError as error:
+        flag = "--storage" if url else "--dir"
+        raise config_module.ConfigError(f"{flag}: cannot write the study's journal {path} ({error.strerror})") from None
 
 
 def _journal_path(sweep_dir: Path, url: str | None) -> Path | None:
@@ -181,6 +189,10 @@ def _journal_path(sweep_dir: Path, url: str | None) -> Path | None:
     when ``url`` names a database."""
     if url and url.startswith(DATABASE_SCHEMES):
         return None
+    if url and "://" in url:  # a URL of no database SQLAlchemy serves here, not a file named "x://y"
+        raise config_module.ConfigError(
+            f"--storage {url}: a database URL must start with one of {list(DATABASE_SCHEMES)}; a journal file is a path"
+        )
     return Path(url) if url else sweep_dir / "journal.log"
 
 

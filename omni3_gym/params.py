@@ -436,6 +436,12 @@ class LatencyParams:
                 raise ValueError(f"LatencyParams.{name} must be a whole number of steps, got {getattr(self, name)!r}")
 
 
+NOISE_LIMIT = 100.0
+"""The largest noise std or bias (m, rad, m/s, rad/s): a measurement's noise and bias together then reach the
+±1,000 bound of the observation spaces (``tasks.base.OBSERVATION_LIMIT``) only beyond seven standard deviations.
+(The odometry pose, which integrates the noise, drifts without bound over an unlimited episode.)"""
+
+
 @dataclass(frozen=True)
 class NoiseParams:
     """Sensor noise: white Gaussian per step (``*_std``) plus a bias per episode (``*_bias``, its std).
@@ -461,6 +467,13 @@ class NoiseParams:
 
     def __post_init__(self) -> None:
         _validate_numbers(self, (), tuple(f.name for f in dataclasses.fields(self)))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name.endswith(("_std", "_bias")) and value > NOISE_LIMIT:
+                raise ValueError(
+                    f"NoiseParams.{f.name} = {value!r} is beyond {NOISE_LIMIT:g} (in its unit): the noisy observations "
+                    f"would leave the observation space's ±{10 * NOISE_LIMIT:g} bound"
+                )
 
     @property
     def is_zero(self) -> bool:

@@ -87,7 +87,7 @@ def test_the_cli_names_a_bad_seed_and_an_out_or_doc_it_cannot_write_before_any_w
     for argv, message in [
         (["run", "--out", str(blocker / "out")], f"--out {blocker / 'out'}: cannot create the folder"),
         (["cell", "ppo", "go_to_pose", "0", "--out", str(blocker / "out")], "cannot create the folder"),
-        (["report", "--doc", str(blocker / "b.md")], f"--doc {blocker / 'b.md'}: cannot create its folder {blocker}"),
+        (["report", "--doc", str(blocker / "b.md")], f"--doc {blocker / 'b.md'}: its folder {blocker} is a file"),
     ]:
         assert benchmark_cli.main([*argv, "--plan", str(path)]) == 2
         assert message in capsys.readouterr().err

@@ -181,7 +181,7 @@ def test_evaluate_refuses_a_planner_it_would_ignore_and_an_out_it_cannot_write_b
     blocker.write_text("x")
     cases = [
         ([*baseline, "--env", "Omni3GoToPose-v0", "--planner", "grid"], "planners are for the navigation tasks"),
-        ([*baseline, "--env", "Omni3Navigation-v0", "--out", str(blocker / "e.json")], "cannot create the folder"),
+        ([*baseline, "--env", "Omni3Navigation-v0", "--out", str(blocker / "e.json")], f"folder {blocker} is a file"),
         ([*baseline, "--env", "Omni3Navigation-v0", "--out", str(tmp_path)], "is a folder; give a file name"),
     ]
     for argv, message in cases:

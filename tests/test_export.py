@@ -108,4 +108,4 @@ def test_the_export_cli_refuses_bad_flags_before_exporting(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert export_cli.main(["--run-dir", str(tmp_path), "--out", str(blocker / "p.onnx")]) == 2
-    assert f"--out {blocker / 'p.onnx'}: cannot create its folder {blocker}" in capsys.readouterr().err
+    assert f"--out {blocker / 'p.onnx'}: its folder {blocker} is a file" in capsys.readouterr().err

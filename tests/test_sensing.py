@@ -145,3 +145,20 @@ def test_standard_normals_are_standard_normal_in_the_bulk_and_the_tail():
     assert abs(np.mean(draws[tail] ** 2) - tail_square) < 0.5
     # the same seed, the same draws: a stream is all a robot's noise depends on
     np.testing.assert_array_equal(_draws(np.uint64(12345), 1000, 7)[0], draws[:1000])
+
+
+def test_noise_that_would_leave_the_observation_space_is_refused_set_or_drawn():
+    from omni3_gym.params import NOISE_LIMIT, NoiseParams
+    from omni3_gym.tasks.base import OBSERVATION_LIMIT
+
+    assert NOISE_LIMIT == OBSERVATION_LIMIT / 10  # noise and bias at the limit: the bound at 7 standard deviations
+    NoiseParams(position_std=NOISE_LIMIT, velocity_bias=NOISE_LIMIT, encoder_ticks=1e6)  # at the limit; ticks are not
+    with pytest.raises(ValueError, match=r"NoiseParams.position_std = 1000000.0 is beyond 100 .* ±1000 bound"):
+        gym.make("Omni3GoToPose-v0", noise={"position_std": 1e6})
+    with pytest.raises(ValueError, match=r"randomize\['wheel_speed_bias'\] reaches 200.0, which is invalid"):
+        gym.make("Omni3GoToPose-v0", randomize={"wheel_speed_bias": {"range": (0.0, 200.0)}})
+    env = gym.make("Omni3GoToPose-v0", noise={"position_std": NOISE_LIMIT, "position_bias": NOISE_LIMIT})
+    obs, _ = env.reset(seed=0)
+    for _ in range(200):
+        assert env.observation_space.contains(obs)
+        obs, *_ = env.step(env.action_space.sample())

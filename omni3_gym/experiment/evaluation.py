@@ -346,6 +346,8 @@ def make_folder(path: Path, flag: str) -> None:
     """Make the folder ``path`` (and its parents) given by ``flag``, or raise ``OutputPathError`` naming both."""
     try:
         path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputPathError(f"{flag} {path} is a file, not a folder") from None
     except OSError as error:
         raise OutputPathError(f"{flag} {path}: cannot create the folder ({error.strerror})") from None
 
@@ -355,6 +357,8 @@ def writable_output(path: Path, flag: str = "--out") -> None:
     ``OutputPathError`` naming ``flag``: an evaluation of minutes then does not end in a traceback."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputPathError(f"{flag} {path}: its folder {path.parent} is a file") from None
     except OSError as error:
         raise OutputPathError(f"{flag} {path}: cannot create its folder {path.parent} ({error.strerror})") from None
     if path.is_dir():

@@ -147,7 +147,7 @@ class RobotBatch:
             randomize = Randomization(randomize, simulator.drive)
         self.randomization = randomize
         self.randomization.check(self.parameters)
-        if simulator.drive.motorized and simulator.contact_code == kernels.RIGID:
+        if simulator.drive.motorized:
             # every robot the randomisation can draw, not only the nominal one the simulator checked
             corners, drawn = randomize.extremes(self.parameters, DAMPING_PARAMETERS, motorized=True)
             simulator.check_motor_stability(corners, [_drawn_robot(values) for values in drawn])

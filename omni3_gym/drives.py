@@ -167,9 +167,10 @@ DAMPING_PARAMETERS = (
 """The parameters ``motor_damping_rate`` and its stability bound depend on, each monotonically."""
 
 
-def motor_damping_rate(table: np.ndarray) -> np.ndarray:
+def motor_damping_rate(table: np.ndarray, slip: bool = False) -> np.ndarray:
     """(N,) 1/s: how fast the motors' back-EMF damps the velocity of each robot of ``table`` (N, N_COLUMNS) on
-    the rigid contact, below the current limit.
+    the rigid contact (``slip`` False), below the current limit; on the slip contact, the larger of that and a
+    slipping wheel's own rate.
 
     With the inductance neglected a wheel's torque is ``eta G k_t (V - k_e G psi_dot) / R - eta G² b psi_dot``
     (``kernels.motor_current``, ``motor_torque``): a damping ``c psi_dot`` with ``c = eta G² k_t k_e / R + eta G² b``
@@ -177,12 +178,17 @@ def motor_damping_rate(table: np.ndarray) -> np.ndarray:
     three wheels at 120° ``J^T J = diag(3/2, 3/2, 3 L²)`` at any heading, so the rates are those of the diagonal
     ``X^-1 c J^T J / r²``: ``3 c / (2 r² x11)`` for a translation, ``3 c L² / (r² x33)`` for a turn. This returns
     the larger. The other terms of eq. 2.15 (the coupling's rotation of the velocity, friction) damp nothing.
+
+    On the slip contact (``kernels.slip_substep``) a wheel that grips moves with the body, at those rates; one
+    that slips is a body of its own, whose spin (inertia ``I1`` with the rotor's, ``spin_inertia``) the motor
+    damps at ``c / spin_inertia``: 53.7 1/s for the ``robotino_gray`` preset's wheels, against 12.5 1/s gripping.
     """
     damping = table[:, Col.torque_per_amp] * table[:, Col.emf_per_rate] * table[:, Col.inv_resistance]
     damping = damping + table[:, Col.viscous_per_rate]
     per_r2 = damping * table[:, Col.inv_r] ** 2
     L = table[:, Col.L]
-    return np.maximum(1.5 * per_r2 / table[:, Col.x11], 3.0 * L * L * per_r2 / table[:, Col.x33])
+    rate = np.maximum(1.5 * per_r2 / table[:, Col.x11], 3.0 * L * L * per_r2 / table[:, Col.x33])
+    return np.maximum(rate, damping / table[:, Col.spin_inertia]) if slip else rate
 
 
 def motor_stability_limit(table: np.ndarray, integrator: str) -> np.ndarray:

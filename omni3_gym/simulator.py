@@ -187,7 +187,7 @@ class Simulator:
                     f"the slip contact takes the friction models {list(_SLIP_FRICTION)}, "
                     f"got friction={self.params.friction!r}"
                 )
-        if self.drive.motorized and self.contact_code == kernels.RIGID:
+        if self.drive.motorized:
             self.check_motor_stability(self.nominal_table(1))
         kernel_args = (
             FRICTION_MODELS[self.params.friction],
@@ -224,9 +224,9 @@ class Simulator:
         damping of a robot of ``table`` (N, N_COLUMNS) stably (``drives.motor_damping_rate``,
         ``motor_stability_limit``): beyond it the velocities oscillate with a growing amplitude, or are held
         at the current limit, and no result is a model of the robot. ``robots`` (N,) names the table's rows
-        in the message. The rigid contact's motor drives check their nominal robot when made, and ``RobotBatch``
-        the extremes of its randomisation."""
-        rate = drives.motor_damping_rate(table)
+        in the message. The motor drives check their nominal robot when made, and ``RobotBatch`` the extremes of
+        its randomisation."""
+        rate = drives.motor_damping_rate(table, slip=self.contact_code == kernels.SLIP)
         limit = drives.motor_stability_limit(table, self.integrator)
         worst = int(np.argmax(self.substep * rate / limit))
         if not self.substep * rate[worst] < limit[worst]:

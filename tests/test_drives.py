@@ -359,3 +359,33 @@ def test_a_control_period_the_speed_loop_does_not_fit_names_the_substeps_that_do
     with pytest.raises(ValueError, match=r"change substeps or the period$"):  # 0.025 s: no whole number of 0.01 s ticks
         Simulator(actuator="body_velocity", dt=0.025)
     assert Simulator(actuator="body_velocity", dt=0.04, substeps=4).update_every == 1
+
+
+def test_a_slipping_wheels_own_damping_bounds_the_slip_contacts_substep(monkeypatch):
+    """On the slip contact a wheel that slips is a body of its own, which its motor damps at c / spin_inertia
+    (53.7 1/s for the robotino_gray preset, 4.3 times its gripping rate). With the traction all but gone, its
+    spin decays below semi-implicit Euler's bound of 2 and grows (to the current limit) above it; the simulator
+    refuses such a substep, and the preset's own 1 ms substep passes."""
+    from omni3_gym.real import presets
+
+    kwargs = presets.simulator_kwargs("robotino_gray")
+    table = Simulator(**kwargs).nominal_table(1)
+    rate = motor_damping_rate(table, slip=True)[0]
+    assert rate == pytest.approx(53.687, abs=1e-3) and motor_damping_rate(table)[0] == pytest.approx(12.468, abs=1e-3)
+    free = {**kwargs, "robot": dataclasses.replace(kwargs["robot"], friction="none", traction_limit=1e-3)}
+    free.update(actuator="dc_motor", substeps=1)
+    free.pop("controller")
+
+    def wheel_after(h, steps=200):
+        env = gym.make("Omni3GoToPose-v0", **{**free, "dt": h}, time_limit=math.inf)
+        env.reset(seed=0, options={"pose": [0, 0, 0], "velocity": [0.5, 0, 0], "goal": [1.5, 1.5, 0]})
+        for _ in range(steps):
+            *_, info = env.step(np.zeros(3, dtype=np.float32))
+        return abs(info["wheel_speed"][0])  # from 12.5 rad/s
+
+    assert wheel_after(0.98 * HELD_CURRENT_STABILITY_LIMIT / rate) < 0.5
+    h_long = 1.02 * HELD_CURRENT_STABILITY_LIMIT / rate
+    with pytest.raises(ValueError, match=r"its motors damp its velocity at 53.69 1/s .* take substeps=2 or more"):
+        wheel_after(h_long)
+    monkeypatch.setattr(Simulator, "check_motor_stability", lambda self, table, robots=(): None)
+    assert wheel_after(h_long) > 20.0  # a limit cycle at the current limit: no model of the robot

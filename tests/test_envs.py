@@ -276,7 +276,16 @@ def test_time_limits_are_in_seconds_whatever_dt(env_id, seconds, dt):
     env = gym.make(env_id, dt=dt, substeps=max(1, round(dt / 0.01)))
     assert env.unwrapped.dt == dt and env.unwrapped.time_limit == seconds
     assert env.unwrapped.max_episode_steps == round(seconds / dt)
-    assert env.spec.max_episode_steps is None  # no step-counted TimeLimit from the registration
+    # no step-counted TimeLimit from the registration; the env's spec gives its own limit, for wrappers that read it
+    assert gym.spec(env_id).max_episode_steps is None and not isinstance(env, gym.wrappers.TimeLimit)
+    assert env.spec.max_episode_steps == round(seconds / dt)
+    timed = gym.wrappers.TimeAwareObservation(env, flatten=False, normalize_time=True)  # it reads that limit
+    timed.reset(seed=0)
+    for _ in range(round(seconds / dt)):
+        obs, _, terminated, truncated, _ = timed.step(np.zeros(3, dtype=np.float32))
+        if terminated or truncated:
+            break
+    assert truncated and not terminated and obs["time"][0] == 1.0  # 1 at the env's own truncation, at rest
     vec = gym.make_vec(
         env_id, num_envs=2, vectorization_mode="vector_entry_point", dt=dt, substeps=max(1, round(dt / 0.01))
     )

@@ -1,5 +1,6 @@
 """rl-baselines3-zoo trains on the registered ids with the shipped hyperparameters."""
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.slow
 def test_rl_zoo3_trains_ppo_on_go_to_pose(tmp_path):
-    pytest.importorskip("rl_zoo3")
+    # looked up, not imported: importing rl_zoo3 patches Gymnasium's TimeLimit for the rest of this process
+    # (its step then adds "TimeLimit.truncated" to every info), which the later tests would see
+    if importlib.util.find_spec("rl_zoo3") is None:
+        pytest.skip("rl_zoo3 is not installed")
     command = [
         sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "Omni3GoToPose-v0",
         "--gym-packages", "omni3_gym", "-conf", str(ROOT / "configs" / "rl_zoo3" / "ppo.yml"),

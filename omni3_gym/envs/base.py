@@ -15,6 +15,7 @@ from typing import Any, ClassVar, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from omni3_gym.batch import RobotBatch
 from omni3_gym.params import (
@@ -88,6 +89,7 @@ class Omni3Env(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1 / DEFAULT_DT)}  # noqa: RUF012
     task_class: ClassVar[type[Task]]
     default_time_limit: ClassVar[float]
+    _spec: EnvSpec | None = None
     """Episode length in seconds when ``time_limit`` is not given."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
@@ -157,6 +159,21 @@ class Omni3Env(gym.Env):
         self._make_row_views()
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._renderer: Any = None
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        """The ``EnvSpec`` ``gym.make`` gave, with ``max_episode_steps`` this env's own limit where the spec has
+        none (the registrations carry none: the limit is in seconds, ``time_limit``), so that wrappers that read
+        it (``TimeAwareObservation``) see the step at which this env truncates. ``gym.make`` adds no
+        ``TimeLimit`` from it; one made again from this spec truncates at the same step as the env."""
+        spec = self._spec
+        if spec is not None and spec.max_episode_steps is None and self.max_episode_steps is not None:
+            return dataclasses.replace(spec, max_episode_steps=self.max_episode_steps)
+        return spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = value
 
     def _check_delays(self, max_episode_steps: int | None = None) -> None:
         """A ValueError for a delay (given, or the largest ``randomize`` draws) as long as the episode (of

@@ -89,8 +89,8 @@ class Omni3Env(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1 / DEFAULT_DT)}  # noqa: RUF012
     task_class: ClassVar[type[Task]]
     default_time_limit: ClassVar[float]
-    _spec: EnvSpec | None = None
     """Episode length in seconds when ``time_limit`` is not given."""
+    _spec: EnvSpec | None = None  # what ``gym.make`` sets as ``spec``
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)

@@ -14,7 +14,7 @@ key for thousands of sub-envs each step would cost more than the physics).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -159,6 +159,8 @@ def make_sb3_vec_env(
 
     With ``monitor`` (default) it is wrapped in ``VecMonitor`` so episode returns and lengths are logged.
     """
+    if env_kwargs is not None and not isinstance(env_kwargs, Mapping):
+        raise TypeError(f"env_kwargs must be a mapping of the env's arguments, got {type(env_kwargs).__name__}")
     native = make_vector_env(env_id, n_envs, **(env_kwargs or {}))
     venv: VecEnv = Omni3SB3VecEnv(native, info_keys=info_keys)
     if seed is not None:

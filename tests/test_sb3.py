@@ -44,6 +44,11 @@ def test_sb3_vec_env_equals_dummy_vec_env(env_id):
     assert dones_seen >= 2 * N
 
 
+def test_env_kwargs_that_are_not_a_mapping_are_named():
+    with pytest.raises(TypeError, match="env_kwargs must be a mapping of the env's arguments, got list"):
+        make_sb3_vec_env("Omni3GoToPose-v0", 2, env_kwargs=[("dt", 0.02)])
+
+
 def test_a_step_before_reset_is_refused_as_by_dummy_vec_env():
     actions = np.zeros((2, 3), dtype=np.float32)
     with pytest.raises(RuntimeError, match="needs reset"):  # SB3's Monitor, before Gymnasium's ResetNeeded

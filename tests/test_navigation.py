@@ -141,8 +141,11 @@ def test_bad_arguments_are_named(kwargs, message):
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"obstacles": [[0.0, 0.0]]}, r"options\['obstacles\[0\]'\] must be a circle \(x, y, radius\) or a box"),
-        ({"obstacles": [[0.0, 0.0, -0.3]]}, r"options\['obstacles\[0\]'\] = \[0.0, 0.0, -0.3\]: sizes must be > 0 m"),
+        ({"obstacles": [[0.0, 0.0]]}, r"options\['obstacles'\]\[0\] must be a circle \(x, y, radius\) or a box"),
+        ({"obstacles": [{"box": [0, 0, 1, 1, 0]}]}, r"options\['obstacles'\]\[0\] must be a circle .* got \{'box'"),
+        ({"obstacles": [[0, 0, 0.3], "abc"]}, r"options\['obstacles'\]\[1\] must be a circle .* got 'abc'"),
+        ({"obstacles": [[0.0, 0.0, -0.3]]}, r"options\['obstacles'\]\[0\] = \[0.0, 0.0, -0.3\]: sizes must be > 0 m"),
+        ({"obstacles": [[0.0, 0.0, np.nan]]}, r"options\['obstacles'\]\[0\]\[2\] must be a finite real number"),
         ({"obstacles": [[9.0, 0.0, 0.3]]}, r"centred outside the arena"),
         ({"obstacles": "none"}, r"options\['obstacles'\] must be a list of circles"),
         ({"obstacles": [[0, 0, 0.1]] * 13}, r"has 13 obstacles; this env holds at most 12"),

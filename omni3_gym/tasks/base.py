@@ -95,24 +95,26 @@ heading, rad."""
 
 
 def option_vector(
-    options: Mapping[str, Any], key: str, size: int, bounds: tuple[float, ...] | None = None
+    options: Mapping[str, Any], key: str, size: int, bounds: tuple[float, ...] | None = None, name: str | None = None
 ) -> np.ndarray | None:
     """A float vector (size,) from ``reset(options=...)``, or None when absent.
 
     Each entry must be a real number (not a bool, complex or string), finite, and within ``bounds``
-    (one absolute bound per entry) where given; the error names the key and the entry.
+    (one absolute bound per entry) where given; the error names the key (as ``name``, by default
+    ``options['key']``) and the entry.
     """
     if key not in options or options[key] is None:
         return None
     given = options[key]
+    name = f"options[{key!r}]" if name is None else name
     entries = list(given) if isinstance(given, (list, tuple, np.ndarray)) else None
     if entries is None or np.ndim(given) != 1 or len(entries) != size:
-        raise ValueError(f"options[{key!r}] must be a sequence of {size} numbers, got {given!r}")
+        raise ValueError(f"{name} must be a sequence of {size} numbers, got {given!r}")
     for k, entry in enumerate(entries):
         if not is_real_number(entry) or not math.isfinite(entry):
-            raise ValueError(f"options[{key!r}][{k}] must be a finite real number, got {entry!r}")
+            raise ValueError(f"{name}[{k}] must be a finite real number, got {entry!r}")
         if bounds is not None and abs(entry) > bounds[k]:
-            raise ValueError(f"options[{key!r}][{k}] = {entry!r} is beyond its bound of ±{bounds[k]:g}")
+            raise ValueError(f"{name}[{k}] = {entry!r} is beyond its bound of ±{bounds[k]:g}")
     return np.asarray(entries, dtype=np.float64)
 
 

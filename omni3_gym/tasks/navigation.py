@@ -331,19 +331,19 @@ class Navigation(Task):
                 "(the upper end of num_obstacles)"
             )
         for k, entry in enumerate(given):
-            key = f"obstacles[{k}]"
-            values = option_vector({key: entry}, key, len(entry) if isinstance(entry, Sequence | np.ndarray) else 0)
-            if values is None or len(values) not in (3, 5):
+            name = f"options['obstacles'][{k}]"
+            size = len(entry) if isinstance(entry, Sequence | np.ndarray) and not isinstance(entry, str) else 0
+            if size not in (3, 5):
                 raise ValueError(
-                    f"options[{key!r}] must be a circle (x, y, radius) or a box (x, y, half_length, half_width, "
-                    f"angle), got {entry!r}"
+                    f"{name} must be a circle (x, y, radius) or a box (x, y, half_length, half_width, angle), "
+                    f"got {entry!r}"
                 )
+            values = option_vector({"obstacle": entry}, "obstacle", size, name=name)
+            assert values is not None  # the entry is there
             if abs(values[0]) > self.half_arena or abs(values[1]) > self.half_arena:
-                raise ValueError(
-                    f"options[{key!r}] = {entry!r} is centred outside the arena (|x|, |y| <= {self.half_arena} m)"
-                )
+                raise ValueError(f"{name} = {entry!r} is centred outside the arena (|x|, |y| <= {self.half_arena} m)")
             if np.any(values[2:4] <= 0.0):
-                raise ValueError(f"options[{key!r}] = {entry!r}: sizes must be > 0 m")
+                raise ValueError(f"{name} = {entry!r}: sizes must be > 0 m")
             out[k] = geometry.circle(*values) if len(values) == 3 else geometry.box(*values)
         return len(given)
 

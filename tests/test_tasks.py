@@ -158,6 +158,9 @@ def test_path_options_are_checked():
         ({"family": "circle", "rotation": float("nan")}, r"options\['path'\]\['rotation'\] must be a finite angle"),
         ({"family": "circle", "offset": "x"}, r"options\['path'\]\['offset'\] must be two finite numbers"),
         ({"family": "circle", "reverse": "no"}, r"options\['path'\]\['reverse'\] must be True or False, got 'no'"),
+        ({"points": "abc"}, r"options\['path'\]\['points'\] must be a finite \(P, 2\) array .* got 'abc'"),
+        ({"points": [[0, 0], [1, 0], [1]]}, r"options\['path'\]\['points'\] must be a finite \(P, 2\) array"),
+        ({"family": "rounded_square", "corner_radius": 1.5}, r"'corner_radius' must be in \(0, side / 2\], got 1.5"),
     ]:
         with pytest.raises(ValueError, match=message):
             env.reset(options={"path": path})

@@ -330,11 +330,17 @@ class PathFollowing(Task):
             if len(entries) != 2 or not all(is_real_number(e) and math.isfinite(e) for e in entries):
                 raise ValueError(f"options['path']['offset'] must be two finite numbers (x, y) in m, got {offset!r}")
         if "points" in spec:
-            points = np.asarray(spec.pop("points"), dtype=np.float64)
+            given = spec.pop("points")
             if spec:
                 raise ValueError(f"unknown key(s) {sorted(spec)} in options['path'] with 'points'")
+            try:
+                points = np.asarray(given, dtype=np.float64)
+            except (TypeError, ValueError):  # strings, ragged rows, objects
+                points = np.empty((0, 0))
             if points.ndim != 2 or points.shape[1] != 2 or len(points) < 3 or not np.all(np.isfinite(points)):
-                raise ValueError("options['path']['points'] must be a finite (P, 2) array with P >= 3")
+                raise ValueError(
+                    f"options['path']['points'] must be a finite (P, 2) array of x, y in m with P >= 3, got {given!r}"
+                )
             polyline, _, length = paths._resample(points, PATH_POINTS)
         else:
             family = spec.pop("family", None)

@@ -102,7 +102,9 @@ def rounded_square(side: float = 2.0, corner_radius: float = 0.3) -> np.ndarray:
 
 def _rounded_square_exact(side: float, corner_radius: float, points: int) -> tuple[np.ndarray, np.ndarray, float]:
     if not 0.0 < corner_radius <= side / 2:
-        raise ValueError(f"corner_radius must be in (0, side/2], got {corner_radius!r} for side {side!r}")
+        raise ValueError(
+            f"path parameter 'corner_radius' must be in (0, side / 2], got {corner_radius!r} for side {side!r}"
+        )
     out = np.empty((points, 2))
     arc = np.empty(points)
     length = _rounded_square_kernel(float(side), float(corner_radius), out, arc)

@@ -8,7 +8,8 @@ The physics and the task are the single environment's own (``RobotBatch``); this
 class adds the time limit and Gymnasium 1.x NEXT_STEP autoreset: the step after
 an episode ends ignores that sub-env's action, resets it and returns the reset
 observation with reward 0 and both flags false. ``reset(seed=s)`` seeds sub-env
-``i`` with ``s + i``, so it plays the episodes of a single env seeded ``s + i``.
+``i`` with ``s + i``, so it plays the episodes of a single env seeded ``s + i``. A step
+before every sub-env has had a reset raises ``gymnasium.error.ResetNeeded``.
 """
 
 from __future__ import annotations

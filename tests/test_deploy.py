@@ -28,8 +28,10 @@ def test_the_observer_gives_the_envs_observation_exactly(env_id):
 
 
 def test_the_observer_names_what_is_wrong():
-    with pytest.raises(ValueError, match="path_following task"):
+    with pytest.raises(ValueError, match="path_following task, whose observation holds a path the env keeps"):
         Observer("Omni3PathFollowing-v0")
+    with pytest.raises(ValueError, match="navigation task, whose observation holds a range scan of obstacles"):
+        Observer("Omni3Navigation-v0")
     observer = Observer("Omni3GoToPoseRealistic-v0")
     with pytest.raises(RuntimeError, match="reset"):
         observer([0, 0, 0], [0, 0, 0], [0, 0, 0])

@@ -102,10 +102,8 @@ def main() -> None:
     parser.add_argument("--cores", choices=("1", "2", "both"), default="both")
     parser.add_argument("--num-envs", type=int, default=1, help="above 1, probe the native vector env of N")
     args = parser.parse_args()
-    if args.num_envs < 1:
-        parser.error(f"--num-envs must be >= 1, got {args.num_envs}")
-    if args.warm_repeats < 1:
-        parser.error(f"--warm-repeats must be >= 1, got {args.warm_repeats}")
+    common.check_ids(parser, args.ids)
+    common.check_at_least_one(parser, num_envs=args.num_envs, warm_repeats=args.warm_repeats)
     available = sorted(os.sched_getaffinity(0))
     settings = {"1": [1], "2": [2], "both": [1, 2]}[args.cores]
     if max(settings) > len(available):

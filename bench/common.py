@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import statistics
@@ -16,6 +17,22 @@ def pin_one_core() -> None:
     """Run this process on one CPU so figures are per-core."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+
+def check_ids(parser: argparse.ArgumentParser, ids: list[str] | None) -> None:
+    """``--ids`` must name registered ids of this checkout (its ``omni3_gym.ENV_IDS``): a parser error otherwise."""
+    import omni3_gym
+
+    unknown = [env_id for env_id in ids or [] if env_id not in omni3_gym.ENV_IDS]
+    if unknown:
+        parser.error(f"--ids: unknown id(s) {unknown}; omni3_gym's ids: {list(omni3_gym.ENV_IDS)}")
+
+
+def check_at_least_one(parser: argparse.ArgumentParser, **values: int | None) -> None:
+    """Each given count (``--n``, ``--steps``...) must be >= 1: a parser error naming the flag otherwise."""
+    for name, value in values.items():
+        if value is not None and value < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1, got {value}")
 
 
 def median_seconds(fn: Callable[[], object], calls: int, repeats: int = 7, warmup: int = 1) -> float:

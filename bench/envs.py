@@ -86,6 +86,7 @@ def main() -> None:
     parser.add_argument("--single-only", action="store_true", help="only the single-env comparison")
     parser.add_argument("--navigation-only", action="store_true", help="only the navigation target (part 4)")
     args = parser.parse_args()
+    common.check_ids(parser, args.ids)
     repeats = 3 if args.quick else 5
     single_steps = 5_000 if args.quick else 40_000
     print(f"machine: {common.machine()}; one core")

@@ -33,6 +33,9 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
 HERE = Path(__file__).resolve().parents[1]
 
 
@@ -152,6 +155,8 @@ def main() -> None:
     parser.add_argument("--single", action="store_true", help="time the single env gym.make(id) instead")
     parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    common.check_ids(parser, args.ids)
+    common.check_at_least_one(parser, n=args.n, steps=args.steps, repeats=args.repeats, threads=args.threads)
     if args.single:
         if args.threads != 1 or args.resets:
             parser.error("--single times one env: leave --threads at 1 and --resets at 0")

@@ -86,3 +86,18 @@ def test_the_parallel_ceiling_of_the_physics_step_runs_two_probes_together():
 
     ratio, steal = common.parallel_ceiling(iterations=500_000, physics=True)  # five steps a probe
     assert 0.2 < ratio < 4.0 and 0.0 <= steal <= 1.0
+
+
+def test_the_bench_scripts_name_an_unknown_id_and_a_count_below_one_before_any_work():
+    import subprocess
+
+    bench = Path(__file__).resolve().parents[1] / "bench"
+    for script, flags, message in [
+        ("vector_speed.py", ["--ids", "Nope-v0"], "--ids: unknown id(s) ['Nope-v0']; omni3_gym's ids:"),
+        ("vector_speed.py", ["--n", "0"], "--n must be >= 1, got 0"),
+        ("vector_speed.py", ["--threads", "0"], "--threads must be >= 1, got 0"),
+        ("envs.py", ["--ids", "Omni3GoToPose-v9"], "--ids: unknown id(s) ['Omni3GoToPose-v9']"),
+        ("cold_start.py", ["--cores", "1", "--warm-repeats", "0"], "--warm-repeats must be >= 1, got 0"),
+    ]:
+        result = subprocess.run([sys.executable, str(bench / script), *flags], capture_output=True, text=True)
+        assert result.returncode == 2 and message in result.stderr, (script, result.stderr[-500:])

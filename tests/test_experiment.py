@@ -296,6 +296,23 @@ def test_a_run_folder_that_cannot_be_made_is_named_with_the_flag_to_change(tmp_p
     assert f"--run-dir {run}: cannot create the folder (Not a directory)" in err, err
 
 
+def test_a_her_start_before_the_first_episode_ends_is_a_config_error(tmp_path, capsys):
+    """SB3's HER raises mid-run when it samples before an episode has ended; measured: learning_starts 156 runs
+    with 4 sub-envs of 40-step episodes, 155 does not. A run that never samples (too short) is let through."""
+    config = ROOT / "configs" / "sac_her_go_to_pose_goal.yaml"  # dt 0.1 s: 40 steps in its 4 s, 4 sub-envs
+    run = tmp_path / "run"
+    cases = [
+        (["--set", "algo_kwargs.learning_starts=155"], "must be at least (episode steps - 1) x n_envs = (40 - 1) x 4"),
+        (["--set", "env.kwargs.time_limit=.inf"], "Omni3GoToPoseGoal-v0's never end here (time_limit is infinite)"),
+    ]
+    for flags, message in cases:
+        assert train_cli.main([str(config), "--run-dir", str(run), *flags]) == 2
+        assert message in capsys.readouterr().err
+    assert not run.exists()
+    short = config_module.load(config, ["env.kwargs.time_limit=.inf", "total_timesteps=2000"])  # starts at 2,000
+    config_module.check_runnable(short, str(config))
+
+
 def test_scientific_notation_is_a_number_in_the_file_and_in_set(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("env: {id: Omni3GoToPose-v0}\nalgo: ppo\nalgo_kwargs: {learning_rate: 3e-4}\n")

@@ -419,4 +419,30 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
     except (TypeError, ValueError) as error:
         cause = error.__cause__ or error  # gym.make re-raises a TypeError with its own suffix
         raise ConfigError(f"{source}: 'env.kwargs' are not accepted by {config['env']['id']}: {cause}") from None
+    own_limit = getattr(env.unwrapped, "max_episode_steps", None)  # the env's time limit, in steps
+    limits = [k for k in (own_limit, config["env"]["kwargs"].get("max_episode_steps")) if k]
     env.close()
+    if config["algo_kwargs"].get("replay_buffer_class") == "her":
+        _check_her_start(config, min(limits) if limits else None, signature, source)
+
+
+def _check_her_start(config: dict[str, Any], episode_steps: int | None, signature: Any, source: str) -> None:
+    """HER samples from finished episodes only (SB3 raises a RuntimeError mid-run otherwise). The goal envs
+    never terminate, so the ``n_envs`` sub-envs finish their first episodes together, at total step
+    ``episode_steps * n_envs``, and SB3 first samples at the first total step beyond ``learning_starts``:
+    ``learning_starts >= (episode_steps - 1) * n_envs`` (measured both sides of it in this package's run)."""
+    path = "algo_kwargs.learning_starts"
+    starts = config["algo_kwargs"].get("learning_starts", signature.parameters["learning_starts"].default)
+    if config["total_timesteps"] <= starts:
+        return  # no sample is ever drawn
+    if episode_steps is None:
+        raise ConfigError(
+            f"{source}: HER ('algo_kwargs.replay_buffer_class: her') samples finished episodes, and "
+            f"{config['env']['id']}'s never end here (time_limit is infinite): give a time_limit in env.kwargs"
+        )
+    least = (episode_steps - 1) * config["n_envs"]
+    if starts < least:
+        raise ConfigError(
+            f"{source}: '{path}' must be at least (episode steps - 1) x n_envs = ({episode_steps} - 1) x "
+            f"{config['n_envs']} = {least} with HER, whose first sample needs a finished episode; got {starts}"
+        )

@@ -272,6 +272,11 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
         ("algo: sac\nalgo_kwargs: {tau: 0.0}", [], r"'algo_kwargs.tau' must be in \(0, 1\], got 0.0"),
         ("algo: sac\nalgo_kwargs: {gradient_steps: 0}", [], r"'algo_kwargs.gradient_steps' must be -1 .* got 0"),
         ("", ["--seed", "-1"], r"'seed' must be in \[0, 2\*\*32 - 1\] \(NumPy's global seed\), got -1"),
+        ("algo_kwargs: {policy_kwargs: {net_arc: [64]}}", [], r"'algo_kwargs.policy_kwargs.net_arc' .* 'net_arch'\?"),
+        ("algo: tqc\nalgo_kwargs: {top_quantiles_to_drop_per_net: 25}", [], r"below n_quantiles \(25\), got 25"),
+        ("algo: sac\nalgo_kwargs: {train_freq: [1, epoch]}", [], r"\[n, episode\] with n >= 1, got \[1, 'epoch'\]"),
+        ("algo: sac\nalgo_kwargs: {train_freq: [1, episode]}", [], r"takes with one env only: set n_envs to 1"),
+        ("normalize: {clip_obs: 0}", [], r"'normalize.clip_obs' must be a finite number > 0, got 0"),
         ("seed: 4294967296", [], r"'seed' must be in \[0, 2\*\*32 - 1\] .* got 4294967296"),
     ],
 )
@@ -294,6 +299,14 @@ def test_a_run_folder_that_cannot_be_made_is_named_with_the_flag_to_change(tmp_p
     assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), "--run-dir", str(run), *flags]) == 2
     err = capsys.readouterr().err
     assert f"--run-dir {run}: cannot create the folder (Not a directory)" in err, err
+
+
+def test_an_episodic_train_freq_reaches_sb3_as_the_tuple_it_takes():
+    config = config_module.load(
+        ROOT / "configs" / "sac_go_to_pose.yaml", ["n_envs=1", "algo_kwargs.train_freq=[2, episode]"]
+    )
+    config_module.check_runnable(config, "sac_go_to_pose.yaml")
+    assert config_module.sb3_kwargs(config)["train_freq"] == (2, "episode")  # a YAML list, which SB3 refuses
 
 
 def test_a_her_start_before_the_first_episode_ends_is_a_config_error(tmp_path, capsys):

@@ -199,6 +199,10 @@ def validate(raw: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
     config = _merge(DEFAULTS, raw)
     if config["normalize"] is True:
         config["normalize"] = dict(DEFAULTS["normalize"])
+    if isinstance(config["normalize"], dict):
+        clip = config["normalize"].get("clip_obs", DEFAULTS["normalize"]["clip_obs"])
+        if not (math.isfinite(clip) and clip > 0):  # VecNormalize clips to [-clip, clip]: 0 zeroes every observation
+            raise ConfigError(f"{source}: 'normalize.clip_obs' must be a finite number > 0, got {clip!r}")
     if not config["env"]["id"]:
         raise ConfigError(f"{source}: 'env.id' is required")
     if config["algo"] not in ALGORITHMS:
@@ -319,6 +323,8 @@ def sb3_kwargs(config: dict[str, Any], n_actions: int = 3) -> dict[str, Any]:
             "silu": nn.SiLU,
         }
         policy_kwargs["activation_fn"] = table[policy_kwargs["activation_fn"]]
+    if isinstance(kwargs.get("train_freq"), list):  # YAML has no tuples; SB3 takes (2, "episode") as a tuple only
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
     if kwargs.get("replay_buffer_class") == "her":
         from stable_baselines3 import HerReplayBuffer
 
@@ -414,6 +420,24 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
                 raise ConfigError(f"{source}: '{path}' must be {interval}, got {value!r}")
             if key == "gradient_steps" and value != -1 and value < 1:
                 raise ConfigError(f"{source}: '{path}' must be -1 (one per step collected) or >= 1, got {value!r}")
+    _check_policy_kwargs(config, algo_class, source)
+    train_freq = config["algo_kwargs"].get("train_freq")
+    if isinstance(train_freq, list) and not (
+        len(train_freq) == 2
+        and isinstance(train_freq[0], int)
+        and not isinstance(train_freq[0], bool)
+        and train_freq[0] >= 1
+        and train_freq[1] in ("step", "episode")
+    ):
+        raise ConfigError(
+            f"{source}: 'algo_kwargs.train_freq' must be a number of steps, or [n, step] or [n, episode] with n >= 1, "
+            f"got {train_freq!r}"
+        )
+    if isinstance(train_freq, list) and train_freq[1] == "episode" and config["n_envs"] != 1:
+        raise ConfigError(  # SB3 asserts it once the first rollout starts
+            f"{source}: 'algo_kwargs.train_freq' {train_freq!r} counts episodes, which SB3 takes with one env only: "
+            f"set n_envs to 1 (it is {config['n_envs']}), or count steps"
+        )
     try:
         env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
     except (TypeError, ValueError) as error:
@@ -424,6 +448,33 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
     env.close()
     if config["algo_kwargs"].get("replay_buffer_class") == "her":
         _check_her_start(config, min(limits) if limits else None, signature, source)
+
+
+def _check_policy_kwargs(config: dict[str, Any], algo_class: Any, source: str) -> None:
+    """``algo_kwargs.policy_kwargs`` keys against the policy class's constructor (SB3 raises a TypeError as it
+    builds the model otherwise), and TQC's ``top_quantiles_to_drop_per_net`` below its ``n_quantiles`` (beyond
+    it, the target's slice of quantiles counts from the end and TQC trains on a wrong target without a word)."""
+    policy_kwargs = config["algo_kwargs"].get("policy_kwargs", {})
+    policy_class = algo_class.policy_aliases[config["policy"]]
+    parameters = inspect.signature(policy_class.__init__).parameters
+    given_by_sb3 = {"self", "observation_space", "action_space", "lr_schedule"}
+    known = sorted(set(parameters) - given_by_sb3)
+    for key in policy_kwargs:
+        if key not in parameters or key in given_by_sb3:
+            close = difflib.get_close_matches(str(key), known, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ConfigError(
+                f"{source}: unknown key 'algo_kwargs.policy_kwargs.{key}' for {config['algo']}'s "
+                f"{config['policy']}{hint} (known: {known})"
+            )
+    if config["algo"] == "tqc":
+        drop = config["algo_kwargs"].get("top_quantiles_to_drop_per_net", 2)
+        quantiles = policy_kwargs.get("n_quantiles", parameters["n_quantiles"].default)
+        if isinstance(drop, int) and isinstance(quantiles, int) and drop >= quantiles:
+            raise ConfigError(
+                f"{source}: 'algo_kwargs.top_quantiles_to_drop_per_net' must be below n_quantiles ({quantiles}), "
+                f"got {drop}"
+            )
 
 
 def _check_her_start(config: dict[str, Any], episode_steps: int | None, signature: Any, source: str) -> None:

@@ -277,6 +277,8 @@ def test_an_interrupted_run_resumes_to_the_same_total(tmp_path):
         ("algo: sac\nalgo_kwargs: {train_freq: [1, epoch]}", [], r"\[n, episode\] with n >= 1, got \[1, 'epoch'\]"),
         ("algo: sac\nalgo_kwargs: {train_freq: [1, episode]}", [], r"takes with one env only: set n_envs to 1"),
         ("normalize: {clip_obs: 0}", [], r"'normalize.clip_obs' must be a finite number > 0, got 0"),
+        ("algo: sac\nalgo_kwargs: {ent_coef: auto0.1}", [], r"'auto' or 'auto_<start>', got 'auto0.1'"),
+        ("algo: sac\nalgo_kwargs: {target_entropy: high}", [], r"must be a number or 'auto', got 'high'"),
         ("seed: 4294967296", [], r"'seed' must be in \[0, 2\*\*32 - 1\] .* got 4294967296"),
     ],
 )

@@ -433,6 +433,14 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
             f"{source}: 'algo_kwargs.train_freq' must be a number of steps, or [n, step] or [n, episode] with n >= 1, "
             f"got {train_freq!r}"
         )
+    ent_coef = config["algo_kwargs"].get("ent_coef")
+    if isinstance(ent_coef, str) and not re.fullmatch(r"auto(_[0-9]*\.?[0-9]+(e-?[0-9]+)?)?", ent_coef):
+        raise ConfigError(
+            f"{source}: 'algo_kwargs.ent_coef' must be a number, 'auto' or 'auto_<start>', got {ent_coef!r}"
+        )
+    target_entropy = config["algo_kwargs"].get("target_entropy")
+    if isinstance(target_entropy, str) and target_entropy != "auto":
+        raise ConfigError(f"{source}: 'algo_kwargs.target_entropy' must be a number or 'auto', got {target_entropy!r}")
     if isinstance(train_freq, list) and train_freq[1] == "episode" and config["n_envs"] != 1:
         raise ConfigError(  # SB3 asserts it once the first rollout starts
             f"{source}: 'algo_kwargs.train_freq' {train_freq!r} counts episodes, which SB3 takes with one env only: "

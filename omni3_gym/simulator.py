@@ -70,6 +70,16 @@ _SLIP_FRICTION = ("none", *IMPLICIT_FRICTION)
 _STATE_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot", "psi1", "psi2", "psi3")
 
 
+def batch_shape(**arrays: np.ndarray) -> tuple[int, ...]:
+    """The leading (batch) shape the arrays' leading axes broadcast to, each array's last axis left out; a
+    ValueError naming every array and its shape where they do not broadcast."""
+    try:
+        return np.broadcast_shapes(*(array.shape[:-1] for array in arrays.values()))
+    except ValueError:
+        shapes = ", ".join(f"{name} {array.shape}" for name, array in arrays.items())
+        raise ValueError(f"{shapes} do not broadcast to one batch: give one row per robot, or one for all") from None
+
+
 def make_state(pose: ArrayLike, velocity: ArrayLike | None = None, wheel_angle: ArrayLike | None = None) -> np.ndarray:
     """Pack pose (..., 3), velocity (..., 3) and wheel angles (..., 3) into a state (..., 9)."""
     pose = np.asarray(pose, dtype=np.float64)
@@ -77,8 +87,10 @@ def make_state(pose: ArrayLike, velocity: ArrayLike | None = None, wheel_angle: 
         raise ValueError(f"pose must have shape (..., 3), got {pose.shape}")
     velocity = np.zeros_like(pose) if velocity is None else np.asarray(velocity, dtype=np.float64)
     wheel_angle = np.zeros_like(pose) if wheel_angle is None else np.asarray(wheel_angle, dtype=np.float64)
-    shape = np.broadcast_shapes(pose.shape, velocity.shape, wheel_angle.shape)
-    out = np.empty(shape[:-1] + (STATE_SIZE,))
+    for name, array in (("velocity", velocity), ("wheel_angle", wheel_angle)):
+        if array.shape[-1:] != (3,):
+            raise ValueError(f"{name} must have shape (..., 3), got {array.shape}")
+    out = np.empty(batch_shape(pose=pose, velocity=velocity, wheel_angle=wheel_angle) + (STATE_SIZE,))
     out[..., POSE] = pose
     out[..., VELOCITY] = velocity
     out[..., WHEEL_ANGLE] = wheel_angle
@@ -382,7 +394,7 @@ class Simulator:
             raise ValueError(f"state must have shape (..., {STATE_SIZE}), got {state.shape}")
         if command.shape[-1:] != (3,):
             raise ValueError(f"command must have shape (..., 3), got {command.shape}")
-        shape = np.broadcast_shapes(state.shape[:-1], command.shape[:-1])
+        shape = batch_shape(state=state, command=command)
         new = np.ascontiguousarray(np.broadcast_to(state, shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)).copy()
         flat_command = np.ascontiguousarray(np.broadcast_to(command, shape + (3,)).reshape(-1, 3))
         if drive_state is None and (self.drive.kernel_code != kernels.IDEAL or self.contact_code == kernels.SLIP):
@@ -396,7 +408,7 @@ class Simulator:
         out = [np.asarray(state, dtype=np.float64)]
         drive_state = None
         if self.drive.kernel_code != kernels.IDEAL or self.contact_code == kernels.SLIP:
-            shape = np.broadcast_shapes(out[0].shape[:-1], commands.shape[1:-1])
+            shape = batch_shape(state=out[0], command=np.broadcast_to(0.0, commands.shape[1:]))  # T may be 0
             drive_state = self.rolling_drive_state(
                 np.broadcast_to(out[0], shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)
             )

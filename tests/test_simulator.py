@@ -329,3 +329,21 @@ def test_step_inplace_names_an_array_of_the_wrong_type_or_shape_before_compiled_
         with pytest.raises(ValueError, match=message):
             call()
     np.testing.assert_array_equal(state, 0.0)  # nothing was stepped
+
+
+def test_the_pure_step_rollout_and_make_state_name_shapes_that_do_not_broadcast():
+    sim = Simulator()
+    state = make_state(np.zeros((4, 3)))
+    one_per_robot = r"give one row per robot, or one for all$"
+    with pytest.raises(
+        ValueError, match=r"^state \(4, 9\), command \(3, 3\) do not broadcast to one batch: " + one_per_robot
+    ):
+        sim.step(state, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"^state \(4, 9\), command \(2, 3\) do not broadcast"):
+        sim.rollout(state, np.zeros((5, 2, 3)))
+    assert sim.rollout(state, np.zeros((0, 4, 3))).shape == (1, 4, 9)  # no command: the start alone
+    assert sim.step(state, np.zeros(3)).shape == (4, 9)  # one command for every robot
+    with pytest.raises(ValueError, match=r"^pose \(2, 3\), velocity \(3, 3\), wheel_angle \(2, 3\) do not broadcast"):
+        make_state(np.zeros((2, 3)), velocity=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"^velocity must have shape \(\.\.\., 3\), got \(2, 2\)$"):
+        make_state(np.zeros((2, 3)), velocity=np.zeros((2, 2)))

@@ -70,14 +70,14 @@ _SLIP_FRICTION = ("none", *IMPLICIT_FRICTION)
 _STATE_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot", "psi1", "psi2", "psi3")
 
 
-def batch_shape(**arrays: np.ndarray) -> tuple[int, ...]:
+def batch_shape(hint: str = "give one row per robot, or one for all", **arrays: np.ndarray) -> tuple[int, ...]:
     """The leading (batch) shape the arrays' leading axes broadcast to, each array's last axis left out; a
-    ValueError naming every array and its shape where they do not broadcast."""
+    ValueError naming every array and its shape, then ``hint``, where they do not broadcast."""
     try:
         return np.broadcast_shapes(*(array.shape[:-1] for array in arrays.values()))
     except ValueError:
         shapes = ", ".join(f"{name} {array.shape}" for name, array in arrays.items())
-        raise ValueError(f"{shapes} do not broadcast to one batch: give one row per robot, or one for all") from None
+        raise ValueError(f"{shapes} do not broadcast to one batch: {hint}") from None
 
 
 def make_state(pose: ArrayLike, velocity: ArrayLike | None = None, wheel_angle: ArrayLike | None = None) -> np.ndarray:

@@ -206,7 +206,8 @@ def test_goal_env_compute_terminated_and_truncated_agree_with_step(env_id):
     batch = env.unwrapped.compute_terminated(np.array(achieved), np.array(desired), [{}] * 30)
     assert batch.dtype == np.bool_ and batch.shape == (30,) and not batch.any()
     assert env.unwrapped.compute_truncated(np.array(achieved)[None], np.array(desired)[None], None).shape == (1, 30)
-    with pytest.raises(ValueError, match=r"achieved_goal \(30, \d\) and desired_goal \(29, \d\) do not broadcast"):
+    mismatch = r"achieved_goal \(30, \d\), desired_goal \(29, \d\) do not broadcast to one batch: give one desired"
+    with pytest.raises(ValueError, match=mismatch):
         env.unwrapped.compute_terminated(np.array(achieved), np.array(desired[1:]), None)
     with pytest.raises(ValueError, match=r"goals must have shape \(\.\.\., \d\)"):
         env.unwrapped.compute_reward(np.zeros(7), np.zeros(7), None)

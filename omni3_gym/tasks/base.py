@@ -27,7 +27,7 @@ from gymnasium import spaces
 from omni3_gym.jit import inlined
 from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams, is_real_number
-from omni3_gym.simulator import STATE_SIZE
+from omni3_gym.simulator import STATE_SIZE, batch_shape
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
 FIRST_TERM = 3
@@ -142,12 +142,7 @@ def goal_pairs(achieved_goal: Any, desired_goal: Any, size: int) -> tuple[np.nda
     g = np.asarray(desired_goal)
     if a.shape[-1:] != (size,) or g.shape[-1:] != (size,):
         raise ValueError(f"goals must have shape (..., {size}), got {a.shape} and {g.shape}")
-    try:
-        shape = np.broadcast_shapes(a.shape, g.shape)[:-1]
-    except ValueError:
-        raise ValueError(
-            f"achieved_goal {a.shape} and desired_goal {g.shape} do not broadcast to one batch of goal pairs"
-        ) from None
+    shape = batch_shape("give one desired goal per achieved one, or one for all", achieved_goal=a, desired_goal=g)
     a2 = np.ascontiguousarray(np.broadcast_to(a, shape + (size,)).reshape(-1, size), dtype=np.float32)
     g2 = np.ascontiguousarray(np.broadcast_to(g, shape + (size,)).reshape(-1, size), dtype=np.float32)
     return a2, g2, shape

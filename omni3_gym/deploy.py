@@ -49,11 +49,8 @@ class Observer:
         self._env: Any = cast(Any, gym.make(env_id, **env_kwargs).unwrapped)  # the package's own env class
         self.task = self._env.task
         if self.task.name not in _GOAL_TASKS:
-            keeps = (
-                "a range scan of obstacles the env keeps"
-                if self.task.name.startswith("navigation")
-                else ("a path the env keeps")
-            )
+            navigation = self.task.name.startswith("navigation")
+            keeps = "a range scan of obstacles the env keeps" if navigation else "a path the env keeps"
             raise ValueError(
                 f"Observer builds go-to-pose observations ({', '.join(_GOAL_TASKS)}); {env_id} is a "
                 f"{self.task.name} task, whose observation holds {keeps}"

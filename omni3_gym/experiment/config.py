@@ -422,17 +422,23 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
                 raise ConfigError(f"{source}: '{path}' must be -1 (one per step collected) or >= 1, got {value!r}")
     _check_policy_kwargs(config, algo_class, source)
     train_freq = config["algo_kwargs"].get("train_freq")
-    if isinstance(train_freq, list) and not (
-        len(train_freq) == 2
-        and isinstance(train_freq[0], int)
-        and not isinstance(train_freq[0], bool)
-        and train_freq[0] >= 1
-        and train_freq[1] in ("step", "episode")
-    ):
-        raise ConfigError(
-            f"{source}: 'algo_kwargs.train_freq' must be a number of steps, or [n, step] or [n, episode] with n >= 1, "
-            f"got {train_freq!r}"
-        )
+    if isinstance(train_freq, list):
+        if not (
+            len(train_freq) == 2
+            and isinstance(train_freq[0], int)
+            and not isinstance(train_freq[0], bool)
+            and train_freq[0] >= 1
+            and train_freq[1] in ("step", "episode")
+        ):
+            raise ConfigError(
+                f"{source}: 'algo_kwargs.train_freq' must be a number of steps, or [n, step] or [n, episode] with "
+                f"n >= 1, got {train_freq!r}"
+            )
+        if train_freq[1] == "episode" and config["n_envs"] != 1:
+            raise ConfigError(  # SB3 asserts it once the first rollout starts
+                f"{source}: 'algo_kwargs.train_freq' {train_freq!r} counts episodes, which SB3 takes with one env "
+                f"only: set n_envs to 1 (it is {config['n_envs']}), or count steps"
+            )
     ent_coef = config["algo_kwargs"].get("ent_coef")
     if isinstance(ent_coef, str) and not re.fullmatch(r"auto(_[0-9]*\.?[0-9]+(e-?[0-9]+)?)?", ent_coef):
         raise ConfigError(
@@ -441,11 +447,6 @@ def check_runnable(config: dict[str, Any], source: str = "<config>") -> None:
     target_entropy = config["algo_kwargs"].get("target_entropy")
     if isinstance(target_entropy, str) and target_entropy != "auto":
         raise ConfigError(f"{source}: 'algo_kwargs.target_entropy' must be a number or 'auto', got {target_entropy!r}")
-    if isinstance(train_freq, list) and train_freq[1] == "episode" and config["n_envs"] != 1:
-        raise ConfigError(  # SB3 asserts it once the first rollout starts
-            f"{source}: 'algo_kwargs.train_freq' {train_freq!r} counts episodes, which SB3 takes with one env only: "
-            f"set n_envs to 1 (it is {config['n_envs']}), or count steps"
-        )
     try:
         env = gym.make(config["env"]["id"], **config["env"]["kwargs"])
     except (TypeError, ValueError) as error:
@@ -476,7 +477,10 @@ def _check_policy_kwargs(config: dict[str, Any], algo_class: Any, source: str) -
                 f"{config['policy']}{hint} (known: {known})"
             )
     if config["algo"] == "tqc":
-        drop = config["algo_kwargs"].get("top_quantiles_to_drop_per_net", 2)
+        algo_defaults = inspect.signature(algo_class.__init__).parameters
+        drop = config["algo_kwargs"].get(
+            "top_quantiles_to_drop_per_net", algo_defaults["top_quantiles_to_drop_per_net"].default
+        )
         quantiles = policy_kwargs.get("n_quantiles", parameters["n_quantiles"].default)
         if isinstance(drop, int) and isinstance(quantiles, int) and drop >= quantiles:
             raise ConfigError(

@@ -22,10 +22,10 @@ _DENSE = 2048  # samples of a curve before resampling at equal arc length
 
 
 @compiled
-def _resample_kernel(curve, points, out, arc):  # pragma: no cover - compiled
-    """Points at equal arc length along the closed polyline ``curve`` (M, 2); returns the length."""
+def _resample_kernel(curve, points, out, arc, cumulative):  # pragma: no cover - compiled
+    """Points at equal arc length along the closed polyline ``curve`` (M, 2); returns the length.
+    ``cumulative`` (M + 1,) is scratch, given by the caller: an allocation here compiles one of its own."""
     m = curve.shape[0]
-    cumulative = np.empty(m + 1)
     cumulative[0] = 0.0
     for i in range(m):
         j = i + 1 if i + 1 < m else 0
@@ -50,7 +50,8 @@ def _resample(curve: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray, f
     """Closed polyline ``curve`` (M, 2) resampled at ``points`` equal arc lengths: (points, arc length, length)."""
     out = np.empty((points, 2))
     arc = np.empty(points)
-    length = _resample_kernel(np.ascontiguousarray(curve, dtype=np.float64), points, out, arc)
+    curve = np.ascontiguousarray(curve, dtype=np.float64)
+    length = _resample_kernel(curve, points, out, arc, np.empty(curve.shape[0] + 1))
     return out, arc, float(length)
 
 
@@ -119,8 +120,10 @@ def _rounded_square_kernel(side, rc, out, arc):  # pragma: no cover - compiled
     quarter = 0.5 * np.pi * rc
     length = 4.0 * straight + 4.0 * quarter
     n = out.shape[0]
-    side_cos = np.cos(np.arange(4) * (0.5 * np.pi))
-    side_sin = np.sin(np.arange(4) * (0.5 * np.pi))
+    # the four sides' directions, as scalars: NumPy's array functions compile functions of their own
+    quarter_turn = 0.5 * np.pi
+    side_cos = (math.cos(0.0), math.cos(quarter_turn), math.cos(2.0 * quarter_turn), math.cos(3.0 * quarter_turn))
+    side_sin = (math.sin(0.0), math.sin(quarter_turn), math.sin(2.0 * quarter_turn), math.sin(3.0 * quarter_turn))
     for p in range(n):
         s = length * p / n
         arc[p] = s
@@ -161,28 +164,26 @@ def random_curve(
     amplitude *= roughness / max(np.abs(amplitude).sum(), 1e-12)
     phase = rng.uniform(0.0, 2 * np.pi, size=k.size)
     curve = np.empty((_DENSE, 2))
-    _star_curve(k.astype(np.float64), amplitude, phase, float(radius), _unit_circle(_DENSE), curve)
+    work = np.empty((k.size, 2))
+    _star_curve(k.astype(np.float64), amplitude, phase, float(radius), _unit_circle(_DENSE), work, curve)
     return curve
 
 
 @compiled
-def _star_curve(k, amplitude, phase, radius, unit_circle, out):  # pragma: no cover - compiled
+def _star_curve(k, amplitude, phase, radius, unit_circle, work, out):  # pragma: no cover - compiled
     """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at the n angles t_i = 2 pi i / n of ``unit_circle``
-    (n, 2: cos t, sin t). cos(k t_i) is the table's entry k i mod n, so no trigonometric call per point."""
+    (n, 2: cos t, sin t). cos(k t_i) is the table's entry k i mod n, so no trigonometric call per point.
+    ``work`` (H, 2) is scratch for each phase's cosine and sine, given by the caller (arrays made here,
+    and NumPy's array functions, each compile a function of their own on first use)."""
     n = out.shape[0]
     harmonics = k.shape[0]
-    cos_phase, sin_phase = np.cos(phase), np.sin(phase)
-    step = np.empty(harmonics, dtype=np.int64)
-    index = np.zeros(harmonics, dtype=np.int64)  # k_h i mod n, advanced by k_h per point
     for h in range(harmonics):
-        step[h] = as_int(k[h]) % n
+        work[h, 0], work[h, 1] = math.cos(phase[h]), math.sin(phase[h])
     for i in range(n):
         rho = 1.0
         for h in range(harmonics):
-            j = index[h]
-            rho += amplitude[h] * (unit_circle[j, 0] * cos_phase[h] - unit_circle[j, 1] * sin_phase[h])
-            j += step[h]
-            index[h] = j - n if j >= n else j
+            j = (as_int(k[h]) * i) % n
+            rho += amplitude[h] * (unit_circle[j, 0] * work[h, 0] - unit_circle[j, 1] * work[h, 1])
         out[i, 0] = radius * rho * unit_circle[i, 0]
         out[i, 1] = radius * rho * unit_circle[i, 1]
 
@@ -358,6 +359,8 @@ def _sample_rows_kernel(
     n_points = out.shape[1]
     n_harmonics = harmonics.shape[0]
     dense = np.empty((dense_circle.shape[0], 2))
+    cumulative = np.empty(dense_circle.shape[0] + 1)
+    work = np.empty((harmonics.shape[0], 2))
     shape = np.empty((n_points, 2))
     arc = np.empty(n_points)
     amplitude = np.empty(n_harmonics)
@@ -389,7 +392,7 @@ def _sample_rows_kernel(
         elif code == ROUNDED_SQUARE:
             lengths[r] = _rounded_square_kernel(scale, corner_radius, shape, arc)
         else:
-            _star_curve(harmonics, amplitude, phase, scale, dense_circle, dense)
-            lengths[r] = _resample_kernel(dense, n_points, shape, arc)
+            _star_curve(harmonics, amplitude, phase, scale, dense_circle, work, dense)
+            lengths[r] = _resample_kernel(dense, n_points, shape, arc, cumulative)
         _place_kernel(source, factor, math.cos(angle), math.sin(angle), 0.0, 0.0, reverse, out[i])
         headings[r] = math.atan2(out[i, 1, 1] - out[i, 0, 1], out[i, 1, 0] - out[i, 0, 0])

@@ -695,31 +695,6 @@ def validate_batch(table, drive, state, command, active, drive_state):  # pragma
     return OK, -1
 
 
-@helper
-def active_rows(active):  # pragma: no cover - compiled
-    """Indices (M,) int64 of the True entries of ``active`` (N,) bool: ``np.flatnonzero``, whose
-    compiled form costs a second more on first use."""
-    m = 0
-    for i in range(active.shape[0]):
-        m += 1 if active[i] else 0
-    rows = np.empty(m, dtype=np.int64)
-    m = 0
-    for i in range(active.shape[0]):
-        if active[i]:
-            rows[m] = i
-            m += 1
-    return rows
-
-
-@helper
-def first_nonfinite_row(bad, rows):  # pragma: no cover - compiled
-    """Flat index into the state of the first non-finite or diverged entry flagged in ``bad``, or -1."""
-    for p in range(rows.shape[0]):
-        if bad[p] >= 0:
-            return rows[p] * 9 + bad[p]
-    return -1
-
-
 PARALLEL_MIN_ROWS = 64
 """Below this many rows per thread one thread steps the batch: handing out the blocks costs more than it saves."""
 
@@ -738,17 +713,27 @@ def _make_stepper(code: int, integrator: int, drive: int):
 
     @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
-        rows = active_rows(active)
-        n_rows = rows.shape[0]
-        bad = np.empty(n_rows, dtype=np.int64)
+        n = state.shape[0]
         implicit = _implicit_law(code)
         period = h * update_every
-        # consecutive rows two at a time, so that the processor overlaps their independent work
+        first_bad = -1  # the flat state index of the first row, in row order, that left the finite
+        # consecutive active rows two at a time, so that the processor overlaps their independent work
         # (the friction solve is a sequential sweep); an odd last row is paired with a copy of itself.
-        # Written out here rather than called: an inlined call would copy all of it in numba's IR
-        for p in range((n_rows + 1) // 2):
-            a = rows[2 * p]
-            b = rows[2 * p + 1] if 2 * p + 1 < n_rows else a
+        # The rows are found by scanning rather than listed in an array: an array made here would
+        # compile an allocation of its own on first use. Written out here rather than called: an
+        # inlined call would copy all of it in numba's IR
+        a = 0
+        while True:
+            while a < n and not active[a]:
+                a += 1
+            if a >= n:
+                break
+            b = a + 1
+            while b < n and not active[b]:
+                b += 1
+            last = b >= n
+            if last:
+                b = a
             kp_a, kp_b = row_of(table, a), row_of(table, b)
             # the states and commands as numbers, not row views: a view costs a reference count
             # increment and decrement (atomic) per robot
@@ -787,13 +772,17 @@ def _make_stepper(code: int, integrator: int, drive: int):
                 qa, sa, ca = _finish_substep(kp_a, integrator, implicit, h, qa, va)
                 qb, sb, cb = _finish_substep(kp_b, integrator, implicit, h, qb, vb)
             _store_row(state, a, qa)
-            bad[2 * p] = _first_diverged(qa)
+            j = _first_diverged(qa)
+            if j >= 0 and first_bad < 0:
+                first_bad = a * 9 + j
             if b != a:
                 _store_row(state, b, qb)
-                bad[2 * p + 1] = _first_diverged(qb)
-        index = first_nonfinite_row(bad, rows)
-        if index >= 0:
-            return NONFINITE_RESULT, index
+                j = _first_diverged(qb)
+                if j >= 0 and first_bad < 0:
+                    first_bad = b * 9 + j
+            a = n if last else b + 1
+        if first_bad >= 0:
+            return NONFINITE_RESULT, first_bad
         return OK, -1
 
     return stepper

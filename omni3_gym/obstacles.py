@@ -365,17 +365,16 @@ def sample_scenario(
 @compiled
 def sample_scenarios(
     uniforms, rows, obstacles, half_arena, count_range, box_fraction, circle_radius, box_half, radius, clearance,
-    min_goal_distance, cell, starts, goals, statuses, grid, field, queue,
+    min_goal_distance, cell, start_given, goal_given, starts, goals, statuses, grid, field, queue,
 ):  # pragma: no cover  # fmt: skip
-    """``sample_scenario`` for many rows, each drawing its layout, start and goal: row ``rows[k]`` of
-    ``obstacles`` (N, M, OBSTACLE_SIZE) is cleared and drawn from ``uniforms[k]`` (R, U), writing ``starts[k]``
-    (R, 3), ``goals[k]`` (R, 2) and ``statuses[k]`` (R,), the count of obstacles or a negative status."""
-    start_drawn = np.full(3, np.nan)
-    goal_drawn = np.full(2, np.nan)
+    """``sample_scenario`` for many rows, each drawing its layout: row ``rows[k]`` of ``obstacles``
+    (N, M, OBSTACLE_SIZE) is cleared and drawn from ``uniforms[k]`` (R, U), writing ``starts[k]`` (R, 3),
+    ``goals[k]`` (R, 2) and ``statuses[k]`` (R,), the count of obstacles or a negative status. ``start_given``
+    (3,) and ``goal_given`` (2,) are ``sample_scenario``'s, for every row (first entry NaN: drawn)."""
     for r in range(rows.shape[0]):
         layout = obstacles[rows[r]]
         layout[:] = 0.0
         statuses[r] = sample_scenario(
             uniforms[r], layout, -1, half_arena, count_range, box_fraction, circle_radius, box_half, radius,
-            clearance, min_goal_distance, cell, start_drawn, goal_drawn, starts[r], goals[r], grid, field, queue,
+            clearance, min_goal_distance, cell, start_given, goal_given, starts[r], goals[r], grid, field, queue,
         )[0]  # fmt: skip

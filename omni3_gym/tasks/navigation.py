@@ -425,8 +425,8 @@ class Navigation(Task):
         starts, goals = np.zeros((n, 3)), np.zeros((n, 2))
         statuses = np.empty(n, dtype=np.int64)
         geometry.sample_scenarios(
-            uniforms, rows, buffers["obstacles"], *self._layout_settings(), starts, goals, statuses,
-            *self._reachability,
+            uniforms, rows, buffers["obstacles"], *self._layout_settings(), np.full(3, np.nan), np.full(2, np.nan),
+            starts, goals, statuses, *self._reachability,
         )  # fmt: skip
         # the rare row whose layouts used up its uniforms: more from its generator, as reset_row draws them (the
         # first attempt, already made above, left the row's obstacles as reset_row's first attempt does)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.jit import as_int, compiled
+from omni3_gym.jit import as_int, compiled, larger
 
 DEFAULT_POINTS = 1024
 _DENSE = 2048  # samples of a curve before resampling at equal arc length
@@ -145,7 +145,7 @@ def _rounded_square_kernel(side, rc, out, arc):  # pragma: no cover - compiled
             bx, by = half, -half + rc + s
         else:
             angle = s / rc
-            bx, by = half - rc + rc * np.cos(angle), half - rc + rc * np.sin(angle)
+            bx, by = half - rc + rc * math.cos(angle), half - rc + rc * math.sin(angle)
         out[p, 0] = c * bx - d * by
         out[p, 1] = d * bx + c * by
     return length
@@ -329,10 +329,16 @@ def sample_rows_into(
     points = out.shape[1]
     lengths, headings = np.empty(len(rows)), np.empty(len(rows))
     unit_eight, _, eight_length = _unit_figure_eight(points)
+    harmonics = len(_RANDOM_HARMONICS)
+    # the kernel's scratch, made here: an array made in compiled code compiles an allocation of its own
+    scratch = (
+        np.empty((_DENSE, 2)), np.empty(_DENSE + 1), np.empty((harmonics, 2)), np.empty((points, 2)),
+        np.empty(points), np.empty(harmonics), np.empty(harmonics),
+    )  # fmt: skip
     _sample_rows_kernel(
         codes, scales, uniforms, _writable_unit_circle(points), unit_eight, eight_length,
         _unit_circle(_DENSE), _RANDOM_HARMONICS, float(_DEFAULTS["random"]["roughness"]),
-        float(_DEFAULTS["rounded_square"]["corner_radius"]), out, rows, lengths, headings,
+        float(_DEFAULTS["rounded_square"]["corner_radius"]), out, rows, lengths, headings, scratch,
     )  # fmt: skip
     return lengths, headings
 
@@ -353,18 +359,15 @@ def _sample_rows_kernel(
     rows,
     lengths,
     headings,
+    scratch,
 ):  # pragma: no cover - compiled
     """``sample_rows_into``'s work; every value by the operations of ``sample_into``'s, in their order
-    (``Generator.uniform(low, high)`` is ``low + (high - low) u``)."""
-    n_points = out.shape[1]
+    (``Generator.uniform(low, high)`` is ``low + (high - low) u``). ``scratch``: the dense curve (D, 2), its
+    cumulative length (D + 1,), the phases' cosines and sines (H, 2), the shape (P, 2) and its arc lengths
+    (P,), the amplitudes (H,) and the phases (H,)."""
     n_harmonics = harmonics.shape[0]
-    dense = np.empty((dense_circle.shape[0], 2))
-    cumulative = np.empty(dense_circle.shape[0] + 1)
-    work = np.empty((harmonics.shape[0], 2))
-    shape = np.empty((n_points, 2))
-    arc = np.empty(n_points)
-    amplitude = np.empty(n_harmonics)
-    phase = np.empty(n_harmonics)
+    dense, cumulative, work, shape, arc, amplitude, phase = scratch
+    n_points = shape.shape[0]
     two_pi = np.pi - -np.pi
     for r in range(rows.shape[0]):
         i, code, scale = rows[r], codes[r], scales[r]
@@ -374,7 +377,7 @@ def _sample_rows_kernel(
             for h in range(n_harmonics):
                 amplitude[h] = (-1.0 + 2.0 * uniforms[r, h]) / (harmonics[h] * harmonics[h])
                 total += abs(amplitude[h])
-            factor = roughness / max(total, 1e-12)
+            factor = roughness / larger(total, 1e-12)
             for h in range(n_harmonics):
                 amplitude[h] *= factor
                 phase[h] = 0.0 + two_pi * uniforms[r, n_harmonics + h]

@@ -164,7 +164,7 @@ def random_curve(
     amplitude *= roughness / max(np.abs(amplitude).sum(), 1e-12)
     phase = rng.uniform(0.0, 2 * np.pi, size=k.size)
     curve = np.empty((_DENSE, 2))
-    work = np.empty((k.size, 2))
+    work = np.empty((k.size, 4))
     _star_curve(k.astype(np.float64), amplitude, phase, float(radius), _unit_circle(_DENSE), work, curve)
     return curve
 
@@ -173,17 +173,21 @@ def random_curve(
 def _star_curve(k, amplitude, phase, radius, unit_circle, work, out):  # pragma: no cover - compiled
     """rho(t) = radius (1 + sum a_h cos(k_h t + c_h)) at the n angles t_i = 2 pi i / n of ``unit_circle``
     (n, 2: cos t, sin t). cos(k t_i) is the table's entry k i mod n, so no trigonometric call per point.
-    ``work`` (H, 2) is scratch for each phase's cosine and sine, given by the caller (arrays made here,
-    and NumPy's array functions, each compile a function of their own on first use)."""
+    ``work`` (H, 4) is scratch, given by the caller: per harmonic the phase's cosine and sine, then k i mod n
+    and its step k mod n, as floats (an array made here, or NumPy's array functions, would each compile a
+    function of their own on first use)."""
     n = out.shape[0]
     harmonics = k.shape[0]
     for h in range(harmonics):
         work[h, 0], work[h, 1] = math.cos(phase[h]), math.sin(phase[h])
+        work[h, 2], work[h, 3] = 0.0, float(as_int(k[h]) % n)
     for i in range(n):
         rho = 1.0
         for h in range(harmonics):
-            j = (as_int(k[h]) * i) % n
+            j = as_int(work[h, 2])
             rho += amplitude[h] * (unit_circle[j, 0] * work[h, 0] - unit_circle[j, 1] * work[h, 1])
+            j += as_int(work[h, 3])
+            work[h, 2] = float(j - n if j >= n else j)
         out[i, 0] = radius * rho * unit_circle[i, 0]
         out[i, 1] = radius * rho * unit_circle[i, 1]
 
@@ -332,7 +336,7 @@ def sample_rows_into(
     harmonics = len(_RANDOM_HARMONICS)
     # the kernel's scratch, made here: an array made in compiled code compiles an allocation of its own
     scratch = (
-        np.empty((_DENSE, 2)), np.empty(_DENSE + 1), np.empty((harmonics, 2)), np.empty((points, 2)),
+        np.empty((_DENSE, 2)), np.empty(_DENSE + 1), np.empty((harmonics, 4)), np.empty((points, 2)),
         np.empty(points), np.empty(harmonics), np.empty(harmonics),
     )  # fmt: skip
     _sample_rows_kernel(
@@ -363,7 +367,7 @@ def _sample_rows_kernel(
 ):  # pragma: no cover - compiled
     """``sample_rows_into``'s work; every value by the operations of ``sample_into``'s, in their order
     (``Generator.uniform(low, high)`` is ``low + (high - low) u``). ``scratch``: the dense curve (D, 2), its
-    cumulative length (D + 1,), the phases' cosines and sines (H, 2), the shape (P, 2) and its arc lengths
+    cumulative length (D + 1,), ``_star_curve``'s work (H, 4), the shape (P, 2) and its arc lengths
     (P,), the amplitudes (H,) and the phases (H,)."""
     n_harmonics = harmonics.shape[0]
     dense, cumulative, work, shape, arc, amplitude, phase = scratch

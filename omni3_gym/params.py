@@ -441,6 +441,10 @@ NOISE_LIMIT = 100.0
 ±1,000 bound of the observation spaces (``tasks.base.OBSERVATION_LIMIT``) only beyond seven standard deviations.
 (The odometry pose, which integrates the noise, drifts without bound over an unlimited episode.)"""
 
+ENCODER_TICKS_LIMIT = 2**31
+"""The finest encoder ``NoiseParams.encoder_ticks`` takes (ticks per revolution), some thousand times a real one's:
+a wheel angle of a million radians is still a whole count of ticks well within a float's exact integers."""
+
 
 @dataclass(frozen=True)
 class NoiseParams:
@@ -474,6 +478,11 @@ class NoiseParams:
                     f"NoiseParams.{f.name} = {value!r} is beyond {NOISE_LIMIT:g} (in its unit): the noisy observations "
                     f"would leave the observation space's ±{10 * NOISE_LIMIT:g} bound"
                 )
+        if self.encoder_ticks != int(self.encoder_ticks) or self.encoder_ticks > ENCODER_TICKS_LIMIT:
+            raise ValueError(
+                f"NoiseParams.encoder_ticks must be a whole number of ticks per revolution, 0 (no quantisation) to "
+                f"{ENCODER_TICKS_LIMIT:,}, got {self.encoder_ticks!r}"
+            )
 
     @property
     def is_zero(self) -> bool:

@@ -148,11 +148,15 @@ def test_standard_normals_are_standard_normal_in_the_bulk_and_the_tail():
 
 
 def test_noise_that_would_leave_the_observation_space_is_refused_set_or_drawn():
-    from omni3_gym.params import NOISE_LIMIT, NoiseParams
+    from omni3_gym.params import ENCODER_TICKS_LIMIT, NOISE_LIMIT, NoiseParams
     from omni3_gym.tasks.base import OBSERVATION_LIMIT
 
     assert NOISE_LIMIT == OBSERVATION_LIMIT / 10  # noise and bias at the limit: the bound at 7 standard deviations
     NoiseParams(position_std=NOISE_LIMIT, velocity_bias=NOISE_LIMIT, encoder_ticks=1e6)  # at the limit; ticks are not
+    NoiseParams(encoder_ticks=ENCODER_TICKS_LIMIT)
+    for ticks in (0.5, 3.7, ENCODER_TICKS_LIMIT + 1):
+        with pytest.raises(ValueError, match=r"NoiseParams.encoder_ticks must be a whole number of ticks"):
+            gym.make("Omni3GoToPose-v0", noise={"encoder_ticks": ticks})
     with pytest.raises(ValueError, match=r"NoiseParams.position_std = 1000000.0 is beyond 100 .* ±1000 bound"):
         gym.make("Omni3GoToPose-v0", noise={"position_std": 1e6})
     with pytest.raises(ValueError, match=r"randomize\['wheel_speed_bias'\] reaches 200.0, which is invalid"):

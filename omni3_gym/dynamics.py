@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 from omni3_gym import rosenberg
 from omni3_gym.kinematics import world_jacobian, world_jacobian_rate
 from omni3_gym.params import RobotParams
+from omni3_gym.shapes import triples
 
 _ISOTROPIC = {"coulomb_isotropic", "tanh_isotropic", "implicit_isotropic"}
 _TANH = {"tanh", "tanh_isotropic"}
@@ -39,8 +40,7 @@ def input_matrix() -> np.ndarray:
 
 def constraint(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """A (..., 3, 6) and b (..., 3) of the second-order constraint ``A q_ddot = b`` (eq. 2.14)."""
-    pose = np.asarray(pose, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
+    pose, velocity = triples(pose=pose, velocity=velocity)
     theta = pose[..., 2]
     jac = world_jacobian(theta, params.L)
     A = np.concatenate([np.broadcast_to(-params.r * np.eye(3), jac.shape), jac], axis=-1)  # eq. 2.14 (1)
@@ -50,8 +50,7 @@ def constraint(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> tup
 
 def wheel_rates(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> np.ndarray:
     """psi_dot (..., 3) in rad/s, from ``r psi_dot = J(theta) q2_dot`` (eq. 2.7)."""
-    pose = np.asarray(pose, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
+    pose, velocity = triples(pose=pose, velocity=velocity)
     return (world_jacobian(pose[..., 2], params.L) @ velocity[..., None])[..., 0] / params.r
 
 
@@ -68,8 +67,7 @@ def friction_forces(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -
     ``coulomb`` is eq. 2.13 as written (sgn per world axis). The implicit models
     return the same sliding law; their sticking is resolved by the stepper.
     """
-    pose = np.asarray(pose, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
+    pose, velocity = triples(pose=pose, velocity=velocity)
     shape = np.broadcast_shapes(pose.shape, velocity.shape)
     Q = np.zeros(shape[:-1] + (6,))
     if params.friction == "none":
@@ -103,9 +101,7 @@ def forward_dynamics(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, 
     wheels' spin inertia coupling translation and yaw; it is perpendicular to the
     velocity and does no work.
     """
-    pose = np.asarray(pose, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
-    torque = np.asarray(torque, dtype=np.float64)
+    pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
     Q = friction_forces(params, pose, velocity)
     jac = world_jacobian(pose[..., 2], params.L)
     wheel = (np.swapaxes(jac, -1, -2) @ (torque + Q[..., :3])[..., None])[..., 0] / params.r  # -K^T (F1 + tau)
@@ -121,9 +117,7 @@ def wheel_accelerations(
     params: RobotParams, pose: ArrayLike, velocity: ArrayLike, acceleration: ArrayLike
 ) -> np.ndarray:
     """psi_ddot (..., 3) rad/s² from the q1 line of eq. 2.15: ``A1^-1 b - K q2dd``."""
-    pose = np.asarray(pose, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
-    acceleration = np.asarray(acceleration, dtype=np.float64)
+    pose, velocity, acceleration = triples(pose=pose, velocity=velocity, acceleration=acceleration)
     theta = pose[..., 2]
     jac_dot = world_jacobian_rate(theta, velocity[..., 2], params.L)
     jac = world_jacobian(theta, params.L)
@@ -134,7 +128,7 @@ def forward_dynamics_rosenberg(
     params: RobotParams, pose: ArrayLike, velocity: ArrayLike, torque: ArrayLike
 ) -> np.ndarray:
     """All six accelerations (..., 6) = [psi_ddot, q2_ddot] through the generic theorem 2.1."""
-    torque = np.asarray(torque, dtype=np.float64)
+    pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
     A, b = constraint(params, pose, velocity)
     F = friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]  # eq. 2.12
     return rosenberg.embed(mass_matrix(params), A, b, F, l=3)  # eq. 2.15
@@ -142,7 +136,7 @@ def forward_dynamics_rosenberg(
 
 def forward_dynamics_kkt(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, torque: ArrayLike) -> np.ndarray:
     """All six accelerations (..., 6) by a Lagrange-multiplier solve of the 6-coordinate system."""
-    torque = np.asarray(torque, dtype=np.float64)
+    pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
     A, b = constraint(params, pose, velocity)
     F = friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]
     return rosenberg.lagrange_multiplier_solve(mass_matrix(params), A, b, F)
@@ -154,9 +148,7 @@ def inverse_dynamics(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, 
     ``tau = r J^-T (X q2dd - F2 - coupling) - F1``, with friction by ``params.friction``
     (its sliding law at the given velocity). No torque limit is applied.
     """
-    pose = np.asarray(pose, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
-    acceleration = np.asarray(acceleration, dtype=np.float64)
+    pose, velocity, acceleration = triples(pose=pose, velocity=velocity, acceleration=acceleration)
     Q = friction_forces(params, pose, velocity)
     coupling = (
         params.coupling_inertia
@@ -172,7 +164,7 @@ def inverse_dynamics(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, 
 
 def kinetic_energy(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> np.ndarray:
     """T = 1/2 q_dot^T M q_dot over all six coordinates, J, shape (...)."""
-    velocity = np.asarray(velocity, dtype=np.float64)
+    pose, velocity = triples(pose=pose, velocity=velocity)
     psi_dot = wheel_rates(params, pose, velocity)
     return 0.5 * (
         params.total_mass * (velocity[..., 0] ** 2 + velocity[..., 1] ** 2)

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omni3_gym.params import RobotParams
+from omni3_gym.shapes import angles_and_triples, triples
 
 SQRT3_2 = np.sqrt(3.0) / 2.0
 
@@ -71,23 +72,21 @@ def world_jacobian_rate(theta: ArrayLike, theta_dot: ArrayLike, L: float) -> np.
 
 def world_to_body(theta: ArrayLike, world_velocity: ArrayLike) -> np.ndarray:
     """Body twist from world twist, eq. 2.5: ``R(theta)^-1 @ v``. Shapes (...,) and (..., 3)."""
-    theta = np.asarray(theta, dtype=np.float64)
-    v = np.asarray(world_velocity, dtype=np.float64)
+    theta, (v,) = angles_and_triples("theta", theta, world_velocity=world_velocity)
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
 
 
 def body_to_world(theta: ArrayLike, body_velocity: ArrayLike) -> np.ndarray:
     """World twist from body twist: ``R(theta) @ v_body``. Shapes (...,) and (..., 3)."""
-    theta = np.asarray(theta, dtype=np.float64)
-    v = np.asarray(body_velocity, dtype=np.float64)
+    theta, (v,) = angles_and_triples("theta", theta, body_velocity=body_velocity)
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
 
 
 def wheel_speeds_from_body(params: RobotParams, body_velocity: ArrayLike) -> np.ndarray:
     """psi_dot (..., 3) rad/s from a body twist (..., 3), eq. 2.4."""
-    v = np.asarray(body_velocity, dtype=np.float64)
+    (v,) = triples(body_velocity=body_velocity)
     return v @ body_jacobian(params.L).T / params.r
 
 
@@ -101,11 +100,13 @@ def body_velocity_from_wheel_speeds(params: RobotParams, wheel_speed: ArrayLike)
 
     ``J_R^T J_R = diag(3/2, 3/2, 3 L²)``, so ``J_R^-1 = diag(2/3, 2/3, 1/(3 L²)) J_R^T``.
     """
-    w = np.asarray(wheel_speed, dtype=np.float64) * params.r
+    (w,) = triples(wheel_speed=wheel_speed)
+    w = w * params.r
     inverse = np.diag([2.0 / 3.0, 2.0 / 3.0, 1.0 / (3.0 * params.L**2)]) @ body_jacobian(params.L).T
     return w @ inverse.T
 
 
 def velocity_from_wheel_speeds(params: RobotParams, theta: ArrayLike, wheel_speed: ArrayLike) -> np.ndarray:
     """Exact inverse of eq. 2.7: world twist (..., 3) from heading (...,) and psi_dot (..., 3)."""
+    angles_and_triples("theta", theta, wheel_speed=wheel_speed)  # named as given, not as the body twist
     return body_to_world(theta, body_velocity_from_wheel_speeds(params, wheel_speed))

@@ -44,6 +44,7 @@ from omni3_gym.params import (
     as_robot_params,
     is_integer,
 )
+from omni3_gym.shapes import batch_shape, triples
 
 STATE_SIZE = 9
 _FLOAT64 = np.dtype(np.float64)
@@ -70,26 +71,12 @@ _SLIP_FRICTION = ("none", *IMPLICIT_FRICTION)
 _STATE_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot", "psi1", "psi2", "psi3")
 
 
-def batch_shape(hint: str = "give one row per robot, or one for all", **arrays: np.ndarray) -> tuple[int, ...]:
-    """The leading (batch) shape the arrays' leading axes broadcast to, each array's last axis left out; a
-    ValueError naming every array and its shape, then ``hint``, where they do not broadcast."""
-    try:
-        return np.broadcast_shapes(*(array.shape[:-1] for array in arrays.values()))
-    except ValueError:
-        shapes = ", ".join(f"{name} {array.shape}" for name, array in arrays.items())
-        raise ValueError(f"{shapes} do not broadcast to one batch: {hint}") from None
-
-
 def make_state(pose: ArrayLike, velocity: ArrayLike | None = None, wheel_angle: ArrayLike | None = None) -> np.ndarray:
     """Pack pose (..., 3), velocity (..., 3) and wheel angles (..., 3) into a state (..., 9)."""
-    pose = np.asarray(pose, dtype=np.float64)
-    if pose.shape[-1:] != (3,):
-        raise ValueError(f"pose must have shape (..., 3), got {pose.shape}")
-    velocity = np.zeros_like(pose) if velocity is None else np.asarray(velocity, dtype=np.float64)
-    wheel_angle = np.zeros_like(pose) if wheel_angle is None else np.asarray(wheel_angle, dtype=np.float64)
-    for name, array in (("velocity", velocity), ("wheel_angle", wheel_angle)):
-        if array.shape[-1:] != (3,):
-            raise ValueError(f"{name} must have shape (..., 3), got {array.shape}")
+    (pose,) = triples(pose=pose)
+    velocity = np.zeros_like(pose) if velocity is None else velocity
+    wheel_angle = np.zeros_like(pose) if wheel_angle is None else wheel_angle
+    pose, velocity, wheel_angle = triples(pose=pose, velocity=velocity, wheel_angle=wheel_angle)
     out = np.empty(batch_shape(pose=pose, velocity=velocity, wheel_angle=wheel_angle) + (STATE_SIZE,))
     out[..., POSE] = pose
     out[..., VELOCITY] = velocity

@@ -27,7 +27,8 @@ from gymnasium import spaces
 from omni3_gym.jit import inlined
 from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams, is_real_number
-from omni3_gym.simulator import STATE_SIZE, batch_shape
+from omni3_gym.shapes import batch_shape
+from omni3_gym.simulator import STATE_SIZE
 
 REWARD, TERMINATED, SUCCESS = 0, 1, 2
 FIRST_TERM = 3

@@ -1,0 +1,63 @@
+"""Checks of the batched arrays the public functions take: a wrong shape is named with its argument.
+
+Every array of the package has a leading batch shape ``...`` and a last axis of fixed size (3 for a pose, a twist,
+wheel speeds or torques). NumPy's own messages for such misuse name neither argument ("operands could not be
+broadcast together with shapes (4,3) (2,3)", "index 2 is out of bounds"), or none is raised at all: an array
+(..., 2) taken as a pose reads its heading from the wrong place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+ONE_ROW_EACH = "give one row per robot, or one for all"
+
+
+def batch_shape(hint: str = ONE_ROW_EACH, **arrays: np.ndarray) -> tuple[int, ...]:
+    """The leading (batch) shape the arrays' leading axes broadcast to, each array's last axis left out; a
+    ValueError naming every array and its shape, then ``hint``, where they do not broadcast."""
+    try:
+        return np.broadcast_shapes(*(array.shape[:-1] for array in arrays.values()))
+    except ValueError:
+        shapes = ", ".join(f"{name} {array.shape}" for name, array in arrays.items())
+        raise ValueError(f"{shapes} do not broadcast to one batch: {hint}") from None
+
+
+def triples(**arrays: ArrayLike) -> list[np.ndarray]:
+    """The arrays as float64, each checked to be (..., 3) and all their batches to broadcast together.
+
+    A ValueError names the argument whose shape is wrong ("velocity must have shape (..., 3), got (4, 2)"), or
+    every argument with its shape where the batches do not broadcast (``batch_shape``); a TypeError names one
+    that is not numbers.
+    """
+    out = []
+    for name, value in arrays.items():
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name} must be an array of numbers (..., 3), got {value!r}") from None
+        if array.shape[-1:] != (3,):
+            raise ValueError(f"{name} must have shape (..., 3), got {array.shape}")
+        out.append(array)
+    batch_shape(ONE_ROW_EACH, **dict(zip(arrays, out, strict=True)))
+    return out
+
+
+def angles_and_triples(angle_name: str, angle: ArrayLike, **arrays: ArrayLike) -> tuple[np.ndarray, list[np.ndarray]]:
+    """``angle`` (...,) and ``triples(**arrays)``, all broadcast to their one batch shape (a ValueError names every
+    argument with its shape where they do not broadcast)."""
+    triple_arrays = triples(**arrays)
+    try:
+        angles = np.asarray(angle, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{angle_name} must be an array of numbers (...,), got {angle!r}") from None
+    try:
+        shape = np.broadcast_shapes(angles.shape, *(array.shape[:-1] for array in triple_arrays))
+    except ValueError:
+        shapes = ", ".join(f"{name} {array.shape}" for name, array in zip(arrays, triple_arrays, strict=True))
+        raise ValueError(
+            f"{angle_name} {angles.shape}, {shapes} do not broadcast to one batch: "
+            "give one angle per row, or one for all"
+        ) from None
+    return np.broadcast_to(angles, shape), [np.broadcast_to(array, shape + (3,)) for array in triple_arrays]

@@ -50,7 +50,13 @@ def constraint(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> tup
 
 def wheel_rates(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> np.ndarray:
     """psi_dot (..., 3) in rad/s, from ``r psi_dot = J(theta) q2_dot`` (eq. 2.7)."""
-    pose, velocity = triples(pose=pose, velocity=velocity)
+    return _wheel_rates(params, *triples(pose=pose, velocity=velocity))
+
+
+# the public functions check their arguments once (``shapes.triples``); these take them checked
+
+
+def _wheel_rates(params: RobotParams, pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     return (world_jacobian(pose[..., 2], params.L) @ velocity[..., None])[..., 0] / params.r
 
 
@@ -67,12 +73,15 @@ def friction_forces(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -
     ``coulomb`` is eq. 2.13 as written (sgn per world axis). The implicit models
     return the same sliding law; their sticking is resolved by the stepper.
     """
-    pose, velocity = triples(pose=pose, velocity=velocity)
+    return _friction_forces(params, *triples(pose=pose, velocity=velocity))
+
+
+def _friction_forces(params: RobotParams, pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     shape = np.broadcast_shapes(pose.shape, velocity.shape)
     Q = np.zeros(shape[:-1] + (6,))
     if params.friction == "none":
         return Q
-    psi_dot = wheel_rates(params, pose, velocity)
+    psi_dot = _wheel_rates(params, pose, velocity)
     Q[..., :3] = -params.f1 * _sign_law(params, params.r * psi_dot)  # eq. 2.13, wheels
     if params.friction == "implicit_limit_surface":
         # the sliding wrench, normal to the limit surface along the twist
@@ -102,7 +111,7 @@ def forward_dynamics(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, 
     velocity and does no work.
     """
     pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
-    Q = friction_forces(params, pose, velocity)
+    Q = _friction_forces(params, pose, velocity)
     jac = world_jacobian(pose[..., 2], params.L)
     wheel = (np.swapaxes(jac, -1, -2) @ (torque + Q[..., :3])[..., None])[..., 0] / params.r  # -K^T (F1 + tau)
     coupling = (
@@ -130,7 +139,7 @@ def forward_dynamics_rosenberg(
     """All six accelerations (..., 6) = [psi_ddot, q2_ddot] through the generic theorem 2.1."""
     pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
     A, b = constraint(params, pose, velocity)
-    F = friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]  # eq. 2.12
+    F = _friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]  # eq. 2.12
     return rosenberg.embed(mass_matrix(params), A, b, F, l=3)  # eq. 2.15
 
 
@@ -138,7 +147,7 @@ def forward_dynamics_kkt(params: RobotParams, pose: ArrayLike, velocity: ArrayLi
     """All six accelerations (..., 6) by a Lagrange-multiplier solve of the 6-coordinate system."""
     pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
     A, b = constraint(params, pose, velocity)
-    F = friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]
+    F = _friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]
     return rosenberg.lagrange_multiplier_solve(mass_matrix(params), A, b, F)
 
 
@@ -149,7 +158,7 @@ def inverse_dynamics(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, 
     (its sliding law at the given velocity). No torque limit is applied.
     """
     pose, velocity, acceleration = triples(pose=pose, velocity=velocity, acceleration=acceleration)
-    Q = friction_forces(params, pose, velocity)
+    Q = _friction_forces(params, pose, velocity)
     coupling = (
         params.coupling_inertia
         * velocity[..., 2, None]
@@ -165,7 +174,7 @@ def inverse_dynamics(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, 
 def kinetic_energy(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> np.ndarray:
     """T = 1/2 q_dot^T M q_dot over all six coordinates, J, shape (...)."""
     pose, velocity = triples(pose=pose, velocity=velocity)
-    psi_dot = wheel_rates(params, pose, velocity)
+    psi_dot = _wheel_rates(params, pose, velocity)
     return 0.5 * (
         params.total_mass * (velocity[..., 0] ** 2 + velocity[..., 1] ** 2)
         + params.yaw_inertia * velocity[..., 2] ** 2

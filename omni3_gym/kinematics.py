@@ -73,26 +73,25 @@ def world_jacobian_rate(theta: ArrayLike, theta_dot: ArrayLike, L: float) -> np.
 def world_to_body(theta: ArrayLike, world_velocity: ArrayLike) -> np.ndarray:
     """Body twist from world twist, eq. 2.5: ``R(theta)^-1 @ v``. Shapes (...,) and (..., 3)."""
     theta, (v,) = angles_and_triples("theta", theta, world_velocity=world_velocity)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+    return _world_to_body(theta, v)
 
 
 def body_to_world(theta: ArrayLike, body_velocity: ArrayLike) -> np.ndarray:
     """World twist from body twist: ``R(theta) @ v_body``. Shapes (...,) and (..., 3)."""
     theta, (v,) = angles_and_triples("theta", theta, body_velocity=body_velocity)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+    return _body_to_world(theta, v)
 
 
 def wheel_speeds_from_body(params: RobotParams, body_velocity: ArrayLike) -> np.ndarray:
     """psi_dot (..., 3) rad/s from a body twist (..., 3), eq. 2.4."""
     (v,) = triples(body_velocity=body_velocity)
-    return v @ body_jacobian(params.L).T / params.r
+    return _wheel_speeds_from_body(params, v)
 
 
 def wheel_speeds(params: RobotParams, theta: ArrayLike, world_velocity: ArrayLike) -> np.ndarray:
     """psi_dot (..., 3) rad/s from heading (...,) rad and world twist (..., 3), eq. 2.7."""
-    return wheel_speeds_from_body(params, world_to_body(theta, world_velocity))
+    theta, (v,) = angles_and_triples("theta", theta, world_velocity=world_velocity)
+    return _wheel_speeds_from_body(params, _world_to_body(theta, v))
 
 
 def body_velocity_from_wheel_speeds(params: RobotParams, wheel_speed: ArrayLike) -> np.ndarray:
@@ -101,12 +100,33 @@ def body_velocity_from_wheel_speeds(params: RobotParams, wheel_speed: ArrayLike)
     ``J_R^T J_R = diag(3/2, 3/2, 3 L²)``, so ``J_R^-1 = diag(2/3, 2/3, 1/(3 L²)) J_R^T``.
     """
     (w,) = triples(wheel_speed=wheel_speed)
-    w = w * params.r
-    inverse = np.diag([2.0 / 3.0, 2.0 / 3.0, 1.0 / (3.0 * params.L**2)]) @ body_jacobian(params.L).T
-    return w @ inverse.T
+    return _body_velocity_from_wheel_speeds(params, w)
 
 
 def velocity_from_wheel_speeds(params: RobotParams, theta: ArrayLike, wheel_speed: ArrayLike) -> np.ndarray:
     """Exact inverse of eq. 2.7: world twist (..., 3) from heading (...,) and psi_dot (..., 3)."""
-    angles_and_triples("theta", theta, wheel_speed=wheel_speed)  # named as given, not as the body twist
-    return body_to_world(theta, body_velocity_from_wheel_speeds(params, wheel_speed))
+    theta, (w,) = angles_and_triples("theta", theta, wheel_speed=wheel_speed)
+    return _body_to_world(theta, _body_velocity_from_wheel_speeds(params, w))
+
+
+# the public functions check their arguments once (``shapes``); these take them checked, of one batch shape
+
+
+def _world_to_body(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+
+
+def _body_to_world(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+
+
+def _wheel_speeds_from_body(params: RobotParams, v: np.ndarray) -> np.ndarray:
+    return v @ body_jacobian(params.L).T / params.r
+
+
+def _body_velocity_from_wheel_speeds(params: RobotParams, wheel_speed: np.ndarray) -> np.ndarray:
+    w = wheel_speed * params.r
+    inverse = np.diag([2.0 / 3.0, 2.0 / 3.0, 1.0 / (3.0 * params.L**2)]) @ body_jacobian(params.L).T
+    return w @ inverse.T

@@ -40,7 +40,8 @@ def triples(**arrays: ArrayLike) -> list[np.ndarray]:
         if array.shape[-1:] != (3,):
             raise ValueError(f"{name} must have shape (..., 3), got {array.shape}")
         out.append(array)
-    batch_shape(ONE_ROW_EACH, **dict(zip(arrays, out, strict=True)))
+    if any(array.shape != out[0].shape for array in out[1:]):  # the common case, equal shapes, costs no more
+        batch_shape(ONE_ROW_EACH, **dict(zip(arrays, out, strict=True)))
     return out
 
 
@@ -52,6 +53,8 @@ def angles_and_triples(angle_name: str, angle: ArrayLike, **arrays: ArrayLike) -
         angles = np.asarray(angle, dtype=np.float64)
     except (TypeError, ValueError):
         raise TypeError(f"{angle_name} must be an array of numbers (...,), got {angle!r}") from None
+    if all(array.shape[:-1] == angles.shape for array in triple_arrays):
+        return angles, triple_arrays
     try:
         shape = np.broadcast_shapes(angles.shape, *(array.shape[:-1] for array in triple_arrays))
     except ValueError:

@@ -22,16 +22,14 @@ from typing import Any, cast
 import numpy as np
 
 from omni3_gym.sensing import MEASUREMENT_SIZE
+from omni3_gym.shapes import real_array
 from omni3_gym.tasks.base import RESET, STEP
 
 _GOAL_TASKS = ("go_to_pose", "go_to_pose_goal")
 
 
 def _finite_vector(name: str, value: Any) -> np.ndarray:
-    raw = np.asarray(value)
-    if raw.dtype.kind not in "fiu":  # bools, complex numbers, strings, objects: nothing to convert silently
-        raise ValueError(f"{name} must hold 3 real numbers, got {value!r}")
-    array = raw.astype(np.float64)
+    array = real_array(name, value, "(3,)")
     if array.shape != (3,):
         raise ValueError(f"{name} must have 3 entries, got shape {array.shape}")
     if not np.all(np.isfinite(array)):

@@ -24,19 +24,28 @@ def batch_shape(hint: str = ONE_ROW_EACH, **arrays: np.ndarray) -> tuple[int, ..
         raise ValueError(f"{shapes} do not broadcast to one batch: {hint}") from None
 
 
+def real_array(name: str, value: ArrayLike, expected: str) -> np.ndarray:
+    """``value`` as a float64 array; a ValueError naming ``name`` and the ``expected`` shape unless it holds real
+    numbers (bools, complex numbers, strings and ragged lists are not converted silently)."""
+    try:
+        raw = np.asarray(value)
+    except ValueError:  # a ragged list
+        raw = np.asarray(None)
+    if raw.dtype.kind not in "fiu":
+        raise ValueError(f"{name} must hold real numbers {expected}, got {value!r}")
+    return raw.astype(np.float64, copy=False)
+
+
 def triples(**arrays: ArrayLike) -> list[np.ndarray]:
     """The arrays as float64, each checked to be (..., 3) and all their batches to broadcast together.
 
     A ValueError names the argument whose shape is wrong ("velocity must have shape (..., 3), got (4, 2)"), or
-    every argument with its shape where the batches do not broadcast (``batch_shape``); a TypeError names one
-    that is not numbers.
+    every argument with its shape where the batches do not broadcast (``batch_shape``), or one that is not real
+    numbers (``real_array``).
     """
     out = []
     for name, value in arrays.items():
-        try:
-            array = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise TypeError(f"{name} must be an array of numbers (..., 3), got {value!r}") from None
+        array = real_array(name, value, "(..., 3)")
         if array.shape[-1:] != (3,):
             raise ValueError(f"{name} must have shape (..., 3), got {array.shape}")
         out.append(array)
@@ -49,10 +58,7 @@ def angles_and_triples(angle_name: str, angle: ArrayLike, **arrays: ArrayLike) -
     """``angle`` (...,) and ``triples(**arrays)``, all broadcast to their one batch shape (a ValueError names every
     argument with its shape where they do not broadcast)."""
     triple_arrays = triples(**arrays)
-    try:
-        angles = np.asarray(angle, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"{angle_name} must be an array of numbers (...,), got {angle!r}") from None
+    angles = real_array(angle_name, angle, "(...,)")
     if all(array.shape[:-1] == angles.shape for array in triple_arrays):
         return angles, triple_arrays
     try:

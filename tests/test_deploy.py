@@ -42,9 +42,9 @@ def test_the_observer_names_what_is_wrong():
         observer([0, 0, 0], [np.nan, 0, 0], [0, 0, 0])
     with pytest.raises(ValueError, match="goal must be finite"):
         observer.reset(goal=[np.inf, 0, 0])
-    with pytest.raises(ValueError, match="pose must hold 3 real numbers, got 'abc'"):
+    with pytest.raises(ValueError, match=r"pose must hold real numbers \(3,\), got 'abc'"):
         observer("abc", [0, 0, 0], [0, 0, 0])
-    with pytest.raises(ValueError, match=r"action must hold 3 real numbers, got \[True, False, True\]"):
+    with pytest.raises(ValueError, match=r"action must hold real numbers \(3,\), got \[True, False, True\]"):
         observer.command([True, False, True])
     obs = observer([0, 0, 0], [0, 0, 0], [0, 0, 0])
     assert obs.shape == (12,) and obs.dtype == np.float32 and obs[0] == pytest.approx(1.0)  # goal 1 m ahead

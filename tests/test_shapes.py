@@ -28,7 +28,19 @@ PARAMS = RobotParams()
         ),
         (
             lambda: dynamics.kinetic_energy(PARAMS, "abc", [0.0] * 3),
-            r"pose must be an array of numbers \(\.\.\., 3\), got 'abc'",
+            r"pose must hold real numbers \(\.\.\., 3\), got 'abc'",
+        ),
+        (
+            lambda: dynamics.forward_dynamics(PARAMS, [0.0] * 3, [0.0] * 3, [True, False, True]),
+            r"torque must hold real numbers \(\.\.\., 3\), got \[True, False, True\]",
+        ),
+        (
+            lambda: kinematics.wheel_speeds(PARAMS, 1j, [0.0] * 3),
+            r"theta must hold real numbers \(\.\.\.,\), got 1j",
+        ),
+        (
+            lambda: make_state([[0.0, 0.0, 0.0], [0.0, 0.0]]),
+            r"pose must hold real numbers \(\.\.\., 3\), got \[\[0.0, 0.0, 0.0\], \[0.0, 0.0\]\]",
         ),
         (
             lambda: kinematics.world_to_body(np.zeros(5), np.zeros((4, 3))),
@@ -49,7 +61,7 @@ PARAMS = RobotParams()
     ],
 )
 def test_a_wrong_argument_is_named(call, message):
-    with pytest.raises((ValueError, TypeError), match=message):
+    with pytest.raises(ValueError, match=message):
         call()
 
 

@@ -40,7 +40,13 @@ def input_matrix() -> np.ndarray:
 
 def constraint(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """A (..., 3, 6) and b (..., 3) of the second-order constraint ``A q_ddot = b`` (eq. 2.14)."""
-    pose, velocity = triples(pose=pose, velocity=velocity)
+    return _constraint(params, *triples(pose=pose, velocity=velocity))
+
+
+# the public functions check their arguments once (``shapes.triples``); these take them checked
+
+
+def _constraint(params: RobotParams, pose: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     theta = pose[..., 2]
     jac = world_jacobian(theta, params.L)
     A = np.concatenate([np.broadcast_to(-params.r * np.eye(3), jac.shape), jac], axis=-1)  # eq. 2.14 (1)
@@ -51,9 +57,6 @@ def constraint(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> tup
 def wheel_rates(params: RobotParams, pose: ArrayLike, velocity: ArrayLike) -> np.ndarray:
     """psi_dot (..., 3) in rad/s, from ``r psi_dot = J(theta) q2_dot`` (eq. 2.7)."""
     return _wheel_rates(params, *triples(pose=pose, velocity=velocity))
-
-
-# the public functions check their arguments once (``shapes.triples``); these take them checked
 
 
 def _wheel_rates(params: RobotParams, pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -138,7 +141,7 @@ def forward_dynamics_rosenberg(
 ) -> np.ndarray:
     """All six accelerations (..., 6) = [psi_ddot, q2_ddot] through the generic theorem 2.1."""
     pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
-    A, b = constraint(params, pose, velocity)
+    A, b = _constraint(params, pose, velocity)
     F = _friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]  # eq. 2.12
     return rosenberg.embed(mass_matrix(params), A, b, F, l=3)  # eq. 2.15
 
@@ -146,7 +149,7 @@ def forward_dynamics_rosenberg(
 def forward_dynamics_kkt(params: RobotParams, pose: ArrayLike, velocity: ArrayLike, torque: ArrayLike) -> np.ndarray:
     """All six accelerations (..., 6) by a Lagrange-multiplier solve of the 6-coordinate system."""
     pose, velocity, torque = triples(pose=pose, velocity=velocity, torque=torque)
-    A, b = constraint(params, pose, velocity)
+    A, b = _constraint(params, pose, velocity)
     F = _friction_forces(params, pose, velocity) + (input_matrix() @ torque[..., None])[..., 0]
     return rosenberg.lagrange_multiplier_solve(mass_matrix(params), A, b, F)
 

@@ -17,10 +17,16 @@ ONE_ROW_EACH = "give one row per robot, or one for all"
 def batch_shape(hint: str = ONE_ROW_EACH, **arrays: np.ndarray) -> tuple[int, ...]:
     """The leading (batch) shape the arrays' leading axes broadcast to, each array's last axis left out; a
     ValueError naming every array and its shape, then ``hint``, where they do not broadcast."""
+    return _common_batch(hint, {name: (array.shape[:-1], array.shape) for name, array in arrays.items()})
+
+
+def _common_batch(hint: str, batches: dict[str, tuple[tuple[int, ...], tuple[int, ...]]]) -> tuple[int, ...]:
+    """The shape the batches broadcast to, from each argument's name -> (its batch shape, its shape as given); a
+    ValueError naming every argument with its shape as given, then ``hint``, where they do not broadcast."""
     try:
-        return np.broadcast_shapes(*(array.shape[:-1] for array in arrays.values()))
+        return np.broadcast_shapes(*(batch for batch, _ in batches.values()))
     except ValueError:
-        shapes = ", ".join(f"{name} {array.shape}" for name, array in arrays.items())
+        shapes = ", ".join(f"{name} {given}" for name, (_, given) in batches.items())
         raise ValueError(f"{shapes} do not broadcast to one batch: {hint}") from None
 
 
@@ -61,12 +67,7 @@ def angles_and_triples(angle_name: str, angle: ArrayLike, **arrays: ArrayLike) -
     angles = real_array(angle_name, angle, "(...,)")
     if all(array.shape[:-1] == angles.shape for array in triple_arrays):
         return angles, triple_arrays
-    try:
-        shape = np.broadcast_shapes(angles.shape, *(array.shape[:-1] for array in triple_arrays))
-    except ValueError:
-        shapes = ", ".join(f"{name} {array.shape}" for name, array in zip(arrays, triple_arrays, strict=True))
-        raise ValueError(
-            f"{angle_name} {angles.shape}, {shapes} do not broadcast to one batch: "
-            "give one angle per row, or one for all"
-        ) from None
+    batches = {angle_name: (angles.shape, angles.shape)}  # a batch of angles: no last axis to leave out
+    batches |= {name: (array.shape[:-1], array.shape) for name, array in zip(arrays, triple_arrays, strict=True)}
+    shape = _common_batch("give one angle per row, or one for all", batches)
     return np.broadcast_to(angles, shape), [np.broadcast_to(array, shape + (3,)) for array in triple_arrays]

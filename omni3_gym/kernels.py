@@ -718,7 +718,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
         period = h * update_every
         first_bad = -1  # the flat state index of the first row, in row order, that left the finite
         # consecutive active rows two at a time, so that the processor overlaps their independent work
-        # (the friction solve is a sequential sweep); an odd last row is paired with a copy of itself.
+        # (the friction solve is a sequential sweep); an odd last row is paired with itself.
         # The rows are found by scanning rather than listed in an array: an array made here would
         # compile an allocation of its own on first use. Written out here rather than called: an
         # inlined call would copy all of it in numba's IR
@@ -739,8 +739,9 @@ def _make_stepper(code: int, integrator: int, drive: int):
             # increment and decrement (atomic) per robot
             command_a = (command[a, 0], command[a, 1], command[a, 2])
             command_b = (command[b, 0], command[b, 1], command[b, 2])
-            drive_a = drive_state[a]
-            drive_b = drive_state[b] if b != a else drive_state[a].copy()
+            # an odd last row's second copy shares its drive's row, updated once a substep (below): the copy
+            # would compute the same values from the same inputs. A copied row would compile an allocation
+            drive_a, drive_b = drive_state[a], drive_state[b]
             if drive == MOTOR:
                 for k in range(3):
                     drive_a[VOLTAGE + k] = command_a[k]
@@ -754,7 +755,8 @@ def _make_stepper(code: int, integrator: int, drive: int):
                     # written out per robot: a loop over the pair choosing each robot's row views counted a
                     # reference up and down for every choice
                     _drive_update(kp_a, drive, h, period, tick, qa, sa, ca, command_a, drive_a)
-                    _drive_update(kp_b, drive, h, period, tick, qb, sb, cb, command_b, drive_b)
+                    if b != a:
+                        _drive_update(kp_b, drive, h, period, tick, qb, sb, cb, command_b, drive_b)
                 held_a = _held(drive, drive_a, command_a[0], command_a[1], command_a[2])
                 held_b = _held(drive, drive_b, command_b[0], command_b[1], command_b[2])
                 # a branch on a constant: numba drops the other before inlining, so it costs no compile time

@@ -149,6 +149,30 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
     assert not np.array_equal(paired[active], state[active])
 
 
+@pytest.mark.parametrize(("actuator", "motor"), [("wheel_velocity", {}), ("dc_motor", {"inductance": 2e-3})])
+def test_an_odd_last_row_updates_its_drive_once(actuator, motor):
+    # the paired stepper steps an odd last row beside itself: its drive's state (the PI loop's integrals and
+    # voltages, the currents where the inductance is kept) must advance once a substep, not once for each
+    sim = Simulator(actuator=actuator, motor=motor)
+    n = 3
+    rng = np.random.default_rng(11)
+    state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
+    command = rng.uniform(-8.0, 8.0, size=(n, 3))
+    active = np.ones(n, dtype=bool)
+    table = sim.nominal_table(n)
+    code, integ, drive, h, substeps, update_every, iterations = sim._kernel_args
+    paired, alone = state.copy(), state.copy()
+    drive_paired, drive_alone = np.zeros((n, kernels.DRIVE_STATE_SIZE)), np.zeros((n, kernels.DRIVE_STATE_SIZE))
+    for _ in range(10):
+        sim.step_inplace(paired, command, active, table, drive_paired)
+        _one_at_a_time(
+            table, code, integ, drive, h, substeps, update_every, iterations, alone, command, drive_alone, active
+        )
+    np.testing.assert_array_equal(drive_paired, drive_alone)
+    np.testing.assert_array_equal(paired, alone)
+    assert np.all(drive_alone[:, kernels.CURRENT if motor else kernels.INTEGRAL] != 0.0)
+
+
 @pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
 def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
     monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)  # split however cheap the step

@@ -142,6 +142,11 @@ class FunctionBusy(Exception):
 _locks_held = 0  # how many functions this process is compiling under their locks
 
 
+def locks_held() -> int:
+    """How many functions this process is compiling under their locks (``SharedCompileCache``)."""
+    return _locks_held
+
+
 class SharedCompileCache(caching.FunctionCache):
     """numba's on-disk cache of one function, with a lock that every process using the cache folder shares.
 

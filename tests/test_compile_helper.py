@@ -227,3 +227,34 @@ def test_the_helper_starts_with_the_batch_only_on_a_fresh_cache(tmp_path):
         result = json.loads(out.strip().splitlines()[-1])
         assert result["compiled"] == 0
         assert isinstance(result["helper"], int) if fresh else result["helper"] is None
+
+
+STOPPED = """
+import json, os, signal, threading, time
+import gymnasium as gym
+import omni3_gym
+from omni3_gym import compile_helper
+# a training run's handler, which the helper must not run (it would save a checkpoint of its own)
+signal.signal(signal.SIGTERM, lambda *_: open(f"handled-{os.getpid()}", "w").close())
+if THREAD:
+    threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
+env = gym.make("Omni3GoToPose-v0")
+helper = compile_helper._own_helper()
+running = helper.poll() is None
+compile_helper.stop()
+print(json.dumps({"kind": type(helper).__name__, "running": running, "code": helper.returncode}), flush=True)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("thread", [False, True])
+def test_the_helper_is_a_fork_unless_a_python_thread_runs_and_stops_on_sigterm(tmp_path, thread):
+    """On a fresh cache the helper is a fork of the process, which starts compiling at once; with another Python
+    thread running it is a new interpreter. Either way the parent's SIGTERM ends it as the default handler
+    does (not by the parent's own handler, which the fork inherited)."""
+    process = _run(STOPPED.replace("THREAD", str(thread)), tmp_path, OMNI3_GYM_COMPILE_HELPER="1")
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 0, err
+    result = json.loads(out.strip().splitlines()[-1])
+    assert result == {"kind": "Popen" if thread else "ForkedHelper", "running": True, "code": -15}
+    assert not list(tmp_path.glob("handled-*"))

@@ -173,14 +173,21 @@ def can_fork() -> bool:
     )
 
 
+_ENDING = {signal.SIGTERM, signal.SIGINT}
+
+
 def _fork(payload: bytes) -> None:
     global _helper, _helper_owner
+    # blocked across the fork: a signal that reached the child before it reset the parent's handlers would run
+    # them (a training run's saves a checkpoint) and be lost; blocked, it waits for the child's default handlers
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _ENDING)
     try:
         with warnings.catch_warnings():
             # Python 3.12+ warns of a fork with any thread running; the C pools above are safe (``can_fork``)
             warnings.simplefilter("ignore", DeprecationWarning)
             pid = os.fork()
     except OSError:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
         _start(payload)
         return
     if pid == 0:  # pragma: no cover - the child, which coverage does not follow
@@ -191,16 +198,18 @@ def _fork(payload: bytes) -> None:
             code = 0
         finally:
             os._exit(code)  # nothing of the parent's: no atexit handler, no flush of its buffers
+    signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     _helper, _helper_owner = ForkedHelper(pid), os.getpid()
 
 
 def _become_helper() -> None:  # pragma: no cover - runs in the forked child
     """Make a forked child the helper a new interpreter would be: silent, with no helper of its own, and
     ended by SIGTERM and SIGINT as the default handlers end a process (not by the parent's handlers, such as
-    a training run's, which save a checkpoint)."""
+    a training run's, which save a checkpoint): they are reset, then unblocked (``_fork`` blocked them)."""
     global _helper, _helper_owner, _offered
-    for number in (signal.SIGTERM, signal.SIGINT):
+    for number in _ENDING:
         signal.signal(number, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _ENDING)
     devnull = os.open(os.devnull, os.O_RDWR)
     for descriptor in (0, 1, 2):
         os.dup2(devnull, descriptor)
@@ -245,6 +254,7 @@ def stop() -> None:
             helper.wait(timeout=5.0)
         except subprocess.TimeoutExpired:  # pragma: no cover - a helper that ignores SIGTERM
             helper.kill()
+            helper.wait(timeout=5.0)
     if os.path.exists(_payload_path):  # a helper stopped before it read its configuration
         os.unlink(_payload_path)
 

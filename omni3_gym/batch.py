@@ -24,7 +24,7 @@ from omni3_gym.jit import CHECK_CALLS, compiled, entry_point
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
-from omni3_gym.sensing import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense
+from omni3_gym.sensing import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense_kernel
 from omni3_gym.simulator import STATE_SIZE, Simulator
 from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED, Task
 
@@ -189,6 +189,7 @@ class RobotBatch:
         # and so does the slip contact: the wheels' speeds are then their own, not eq. 2.7's of the state
         self.slip = simulator.contact_code == kernels.SLIP
         self.sensing = noisy or self.odometry or capacity["observation_delay"] > 1 or self.slip
+        self._sense = sense_kernel(self.odometry, self.slip)
         self.sensor_state = new_sensor_state(n)
         self.rng_state = np.zeros(n, dtype=np.uint64)
         self.measured = np.zeros((n, MEASUREMENT_SIZE)) if self.sensing else self.state
@@ -387,8 +388,9 @@ class RobotBatch:
                 (entries.get(kernel) or self._entry(kernel, args))(*args)
         if _MEASURE in parts:
             if self.sensing:
+                sense = self._sense
                 args = (
-                    table, state, mode_rows, self.simulator.dt, self.odometry, rng_state, sensor_state, measured,
+                    table, state, mode_rows, self.simulator.dt, rng_state, sensor_state, measured,
                     self._own_wheel_rates(rows), new_normals(),
                 )  # fmt: skip
                 (entries.get(sense) or self._entry(sense, args))(*args)

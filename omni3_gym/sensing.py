@@ -1,6 +1,6 @@
 """What the policy measures: sensor noise, encoder quantisation, odometry, per robot and compiled.
 
-``sense`` turns the true state (N, 9) into a measurement (N, 9) in the layout the tasks observe::
+``sense_kernel``'s kernel turns the true state (N, 9) into a measurement (N, 9) in the layout the tasks observe::
 
     [x, y, theta, x_dot, y_dot, theta_dot, rim1, rim2, rim3]
      m  m  rad    m/s    m/s    rad/s      m/s (r psi_dot, eq. 2.7)
@@ -27,6 +27,7 @@ Each robot draws from its own generator (splitmix64, seeded at reset from the ro
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -149,125 +150,144 @@ def _with(triple, k, value):  # pragma: no cover - compiled
     return triple[0], triple[1], value
 
 
-@compiled
-def sense(table, state, mode, dt, odometry, rng_state, sensor_state, measured, own_rates, normals):  # pragma: no cover
-    """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first.
+def _make_sense(odometry: bool, slip: bool) -> Any:
+    """The sensors' kernel with dead-reckoning ``odometry`` or not, and the wheel speeds of the ``slip`` contact
+    or the rigid one's: constants of the compiled function, so that a configuration compiles only the branches
+    it takes (numba caches each pair apart)."""
 
-    ``own_rates`` (N, 3) rad/s are the wheels' speeds under the slip contact; empty (0, 3) under the rigid
-    one, whose wheel speeds follow from the state by eq. 2.7. ``normals`` (MEASUREMENT_SIZE + 1,) is scratch
-    (``new_normals``): allocated by the caller, as an allocation here would cost its own compilation."""
-    for i in range(state.shape[0]):
-        if mode[i] == SKIP:
-            continue
-        # the parameter and sensor rows by index, not as views: a view per robot cost a reference count
-        # increment and decrement each
-        p = row_index(table, i)
-        stds = (
-            table[p, Col.position_std],
-            table[p, Col.position_std],
-            table[p, Col.heading_std],
-            table[p, Col.velocity_std],
-            table[p, Col.velocity_std],
-            table[p, Col.yaw_rate_std],
-            table[p, Col.wheel_speed_std],
-            table[p, Col.wheel_speed_std],
-            table[p, Col.wheel_speed_std],
-        )
-        x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
-        s, c = math.sin(th), math.cos(th)
-        L, r, inv_r = table[p, Col.L], table[p, Col.r], table[p, Col.inv_r]
-        ticks = table[p, Col.encoder_ticks]
-        tick = 2.0 * math.pi / ticks if ticks > 0.0 else 0.0
-        if mode[i] == RESET:
-            biases = (
-                table[p, Col.position_bias],
-                table[p, Col.position_bias],
-                table[p, Col.heading_bias],
-                table[p, Col.velocity_bias],
-                table[p, Col.velocity_bias],
-                table[p, Col.yaw_rate_bias],
-                table[p, Col.wheel_speed_bias],
-                table[p, Col.wheel_speed_bias],
-                table[p, Col.wheel_speed_bias],
-                table[p, Col.gyro_bias],
+    @compiled
+    def sense(table, state, mode, dt, rng_state, sensor_state, measured, own_rates, normals):  # pragma: no cover
+        """Measure every row not SKIPped into ``measured`` (N, 9); RESET rows draw their biases first.
+
+        ``own_rates`` (N, 3) rad/s are the wheels' speeds under the slip contact (empty (0, 3) under the rigid
+        one, whose wheel speeds follow from the state by eq. 2.7). ``normals`` (MEASUREMENT_SIZE + 1,) is scratch
+        (``new_normals``): allocated by the caller, as an allocation here would cost its own compilation."""
+        for i in range(state.shape[0]):
+            if mode[i] == SKIP:
+                continue
+            # the parameter and sensor rows by index, not as views: a view per robot cost a reference count
+            # increment and decrement each
+            p = row_index(table, i)
+            stds = (
+                table[p, Col.position_std],
+                table[p, Col.position_std],
+                table[p, Col.heading_std],
+                table[p, Col.velocity_std],
+                table[p, Col.velocity_std],
+                table[p, Col.yaw_rate_std],
+                table[p, Col.wheel_speed_std],
+                table[p, Col.wheel_speed_std],
+                table[p, Col.wheel_speed_std],
             )
+            x, y, th, xd, yd, thd = state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5]
+            s, c = math.sin(th), math.cos(th)
+            L, r, inv_r = table[p, Col.L], table[p, Col.r], table[p, Col.inv_r]
+            ticks = table[p, Col.encoder_ticks]
+            tick = 2.0 * math.pi / ticks if ticks > 0.0 else 0.0
+            if mode[i] == RESET:
+                biases = (
+                    table[p, Col.position_bias],
+                    table[p, Col.position_bias],
+                    table[p, Col.heading_bias],
+                    table[p, Col.velocity_bias],
+                    table[p, Col.velocity_bias],
+                    table[p, Col.yaw_rate_bias],
+                    table[p, Col.wheel_speed_bias],
+                    table[p, Col.wheel_speed_bias],
+                    table[p, Col.wheel_speed_bias],
+                    table[p, Col.gyro_bias],
+                )
+                standard_normals(rng_state, i, normals)
+                for k in range(MEASUREMENT_SIZE + 1):
+                    sensor_state[i, BIAS + k] = biases[k] * normals[k]
+                for k in range(3):
+                    angle = state[i, 6 + k]
+                    sensor_state[i, LAST_ANGLE + k] = _quantise(angle, tick) if tick > 0.0 else angle
+                sensor_state[i, ODOMETRY_POSE] = x
+                sensor_state[i, ODOMETRY_POSE + 1] = y
+                sensor_state[i, ODOMETRY_POSE + 2] = th
+                sensor_state[i, LAST_HEADING] = th
             standard_normals(rng_state, i, normals)
-            for k in range(MEASUREMENT_SIZE + 1):
-                sensor_state[i, BIAS + k] = biases[k] * normals[k]
+            # wheel speeds: true (eq. 2.7, or the slip contact's own), or tick counts over the period
+            if slip:
+                rates = (own_rates[i, 0], own_rates[i, 1], own_rates[i, 2])
+                u1, u2, u3 = r * rates[0], r * rates[1], r * rates[2]
+            else:
+                u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
+                rates = (u1 * inv_r, u2 * inv_r, u3 * inv_r)
+            increments = (0.0, 0.0, 0.0)
             for k in range(3):
                 angle = state[i, 6 + k]
-                sensor_state[i, LAST_ANGLE + k] = _quantise(angle, tick) if tick > 0.0 else angle
-            sensor_state[i, ODOMETRY_POSE] = x
-            sensor_state[i, ODOMETRY_POSE + 1] = y
-            sensor_state[i, ODOMETRY_POSE + 2] = th
-            sensor_state[i, LAST_HEADING] = th
-        standard_normals(rng_state, i, normals)
-        # wheel speeds: true (eq. 2.7, or the slip contact's own), or tick counts over the period
-        if own_rates.shape[0] > 0:
-            rates = (own_rates[i, 0], own_rates[i, 1], own_rates[i, 2])
-            u1, u2, u3 = r * rates[0], r * rates[1], r * rates[2]
-        else:
-            u1, u2, u3 = rim_speeds(s, c, L, xd, yd, thd)
-            rates = (u1 * inv_r, u2 * inv_r, u3 * inv_r)
-        increments = (0.0, 0.0, 0.0)
-        for k in range(3):
-            angle = state[i, 6 + k]
-            if tick > 0.0:
-                angle = _quantise(angle, tick)
-            if mode[i] == RESET:
-                increment = rates[k] * dt
                 if tick > 0.0:
-                    increment = round(increment / tick) * tick
-            else:
-                increment = angle - sensor_state[i, LAST_ANGLE + k]
-            increments = _with(increments, k, increment)
-            sensor_state[i, LAST_ANGLE + k] = angle
-        for k in range(3):
-            # exact (eq. 2.7's rim speed itself) when there is nothing to add
-            rim = r * (increments[k] / dt) if tick > 0.0 else (u1, u2, u3)[k]
-            measured[i, 6 + k] = rim + r * (sensor_state[i, BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
-        # pose
-        if odometry:
-            if mode[i] != RESET:
-                gyro_noise = sensor_state[i, BIAS + GYRO_BIAS] + table[p, Col.gyro_std] * normals[9]
-                gyro = (th - sensor_state[i, LAST_HEADING]) / dt + gyro_noise
-                turn = gyro * dt
-                # body displacement of the wheel increments: J_R^-1 = diag(2/3, 2/3, 1/(3 L²)) J_R^T (eq. 2.4)
-                j11, j12, j21, j22, j31, j32 = jacobian_rows(0.0, 1.0)
-                d1, d2, d3 = r * increments[0], r * increments[1], r * increments[2]
-                bx = (2.0 / 3.0) * (j11 * d1 + j21 * d2 + j31 * d3)
-                by = (2.0 / 3.0) * (j12 * d1 + j22 * d2 + j32 * d3)
-                if abs(turn) > 1e-9:
-                    a, b = math.sin(turn) / turn, (1.0 - math.cos(turn)) / turn
+                    angle = _quantise(angle, tick)
+                if mode[i] == RESET:
+                    increment = rates[k] * dt
+                    if tick > 0.0:
+                        increment = round(increment / tick) * tick
                 else:
-                    a, b = 1.0 - turn * turn / 6.0, 0.5 * turn
-                ox, oy = a * bx - b * by, b * bx + a * by  # along the arc, in the frame at the period's start
-                h0 = sensor_state[i, ODOMETRY_POSE + 2]
-                cs, sn = math.cos(h0), math.sin(h0)
-                sensor_state[i, ODOMETRY_POSE] += cs * ox - sn * oy
-                sensor_state[i, ODOMETRY_POSE + 1] += sn * ox + cs * oy
-                sensor_state[i, ODOMETRY_POSE + 2] = h0 + turn
-            measured[i, 0] = sensor_state[i, ODOMETRY_POSE]
-            measured[i, 1] = sensor_state[i, ODOMETRY_POSE + 1]
-            measured[i, 2] = sensor_state[i, ODOMETRY_POSE + 2]
-        else:
-            measured[i, 0] = x + sensor_state[i, BIAS] + stds[0] * normals[0]
-            measured[i, 1] = y + sensor_state[i, BIAS + 1] + stds[1] * normals[1]
-            measured[i, 2] = th + sensor_state[i, BIAS + 2] + stds[2] * normals[2]
-        sensor_state[i, LAST_HEADING] = th
-        # velocity: noise in the robot frame (eq. 2.5), the result in the world with the measured heading
-        nx = sensor_state[i, BIAS + 3] + stds[3] * normals[3]
-        ny = sensor_state[i, BIAS + 4] + stds[4] * normals[4]
-        th_m = measured[i, 2]
-        sm, cm = math.sin(th_m), math.cos(th_m)
-        if th_m == th:  # R(th_m) R(th)^T is the identity: the true velocity stays exact
-            measured[i, 3] = xd + (cm * nx - sm * ny)
-            measured[i, 4] = yd + (sm * nx + cm * ny)
-        else:
-            vx, vy = c * xd + s * yd + nx, -s * xd + c * yd + ny
-            measured[i, 3] = cm * vx - sm * vy
-            measured[i, 4] = sm * vx + cm * vy
-        measured[i, 5] = thd + sensor_state[i, BIAS + 5] + stds[5] * normals[5]
+                    increment = angle - sensor_state[i, LAST_ANGLE + k]
+                increments = _with(increments, k, increment)
+                sensor_state[i, LAST_ANGLE + k] = angle
+            for k in range(3):
+                # exact (eq. 2.7's rim speed itself) when there is nothing to add
+                rim = r * (increments[k] / dt) if tick > 0.0 else (u1, u2, u3)[k]
+                measured[i, 6 + k] = rim + r * (sensor_state[i, BIAS + 6 + k] + stds[6 + k] * normals[6 + k])
+            # pose
+            if odometry:
+                if mode[i] != RESET:
+                    gyro_noise = sensor_state[i, BIAS + GYRO_BIAS] + table[p, Col.gyro_std] * normals[9]
+                    gyro = (th - sensor_state[i, LAST_HEADING]) / dt + gyro_noise
+                    turn = gyro * dt
+                    # body displacement of the wheel increments: J_R^-1 = diag(2/3, 2/3, 1/(3 L²)) J_R^T (eq. 2.4)
+                    j11, j12, j21, j22, j31, j32 = jacobian_rows(0.0, 1.0)
+                    d1, d2, d3 = r * increments[0], r * increments[1], r * increments[2]
+                    bx = (2.0 / 3.0) * (j11 * d1 + j21 * d2 + j31 * d3)
+                    by = (2.0 / 3.0) * (j12 * d1 + j22 * d2 + j32 * d3)
+                    if abs(turn) > 1e-9:
+                        a, b = math.sin(turn) / turn, (1.0 - math.cos(turn)) / turn
+                    else:
+                        a, b = 1.0 - turn * turn / 6.0, 0.5 * turn
+                    ox, oy = a * bx - b * by, b * bx + a * by  # along the arc, in the frame at the period's start
+                    h0 = sensor_state[i, ODOMETRY_POSE + 2]
+                    cs, sn = math.cos(h0), math.sin(h0)
+                    sensor_state[i, ODOMETRY_POSE] += cs * ox - sn * oy
+                    sensor_state[i, ODOMETRY_POSE + 1] += sn * ox + cs * oy
+                    sensor_state[i, ODOMETRY_POSE + 2] = h0 + turn
+                measured[i, 0] = sensor_state[i, ODOMETRY_POSE]
+                measured[i, 1] = sensor_state[i, ODOMETRY_POSE + 1]
+                measured[i, 2] = sensor_state[i, ODOMETRY_POSE + 2]
+            else:
+                measured[i, 0] = x + sensor_state[i, BIAS] + stds[0] * normals[0]
+                measured[i, 1] = y + sensor_state[i, BIAS + 1] + stds[1] * normals[1]
+                measured[i, 2] = th + sensor_state[i, BIAS + 2] + stds[2] * normals[2]
+            sensor_state[i, LAST_HEADING] = th
+            # velocity: noise in the robot frame (eq. 2.5), the result in the world with the measured heading
+            nx = sensor_state[i, BIAS + 3] + stds[3] * normals[3]
+            ny = sensor_state[i, BIAS + 4] + stds[4] * normals[4]
+            th_m = measured[i, 2]
+            sm, cm = math.sin(th_m), math.cos(th_m)
+            if th_m == th:  # R(th_m) R(th)^T is the identity: the true velocity stays exact
+                measured[i, 3] = xd + (cm * nx - sm * ny)
+                measured[i, 4] = yd + (sm * nx + cm * ny)
+            else:
+                vx, vy = c * xd + s * yd + nx, -s * xd + c * yd + ny
+                measured[i, 3] = cm * vx - sm * vy
+                measured[i, 4] = sm * vx + cm * vy
+            measured[i, 5] = thd + sensor_state[i, BIAS + 5] + stds[5] * normals[5]
+
+    return sense
+
+
+_SENSE: dict[tuple[bool, bool], Any] = {}
+
+
+def sense_kernel(odometry: bool, slip: bool) -> Any:
+    """The compiled sensors (``_make_sense``) of a configuration, made on first use: called as
+    ``sense(table, state, mode, dt, rng_state, sensor_state, measured, own_rates, normals)``."""
+    key = (bool(odometry), bool(slip))
+    if key not in _SENSE:
+        _SENSE[key] = _make_sense(*key)
+    return _SENSE[key]
 
 
 def new_sensor_state(n: int) -> np.ndarray:
@@ -275,5 +295,5 @@ def new_sensor_state(n: int) -> np.ndarray:
 
 
 def new_normals() -> np.ndarray:
-    """The scratch of ``sense``: one draw per measured quantity and the gyro's."""
+    """The scratch of the sensors (``sense_kernel``): one draw per measured quantity and the gyro's."""
     return np.empty(MEASUREMENT_SIZE + 1)

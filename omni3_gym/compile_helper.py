@@ -27,6 +27,7 @@ whatever handlers its parent set, and what it computes is thrown away (its array
 from __future__ import annotations
 
 import atexit
+import gc
 import os
 import pickle
 import signal
@@ -214,9 +215,22 @@ def _become_helper() -> None:  # pragma: no cover - runs in the forked child
     for descriptor in (0, 1, 2):
         os.dup2(devnull, descriptor)
     os.close(devnull)
+    # the parent's open files are not the helper's: a pipe's reader would wait for the helper's end to see the
+    # end of the file, a listening socket would stay taken. Frozen first, the parent's objects are never
+    # collected here, so none closes a number the helper has opened since
+    gc.freeze()
+    os.closerange(3, _open_files_limit())
     os.environ[SWITCH] = "0"
     os.environ["OMNI3_GYM_QUIET"] = "1"
     _helper, _helper_owner, _offered = None, 0, None
+
+
+def _open_files_limit() -> int:  # pragma: no cover - runs in the forked child
+    """One past the highest file descriptor this process may hold."""
+    try:
+        return int(os.sysconf("SC_OPEN_MAX"))
+    except (ValueError, OSError):
+        return 65536
 
 
 def _start(payload: bytes) -> None:

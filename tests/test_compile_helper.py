@@ -258,3 +258,27 @@ def test_the_helper_is_a_fork_unless_a_python_thread_runs_and_stops_on_sigterm(t
     result = json.loads(out.strip().splitlines()[-1])
     assert result == {"kind": "Popen" if thread else "ForkedHelper", "running": True, "code": -15}
     assert not list(tmp_path.glob("handled-*"))
+
+
+PIPE = """
+import json, os, select
+import gymnasium as gym
+import omni3_gym
+from omni3_gym import compile_helper
+read, write = os.pipe()  # a file of the parent's, open when the helper forks
+env = gym.make("Omni3GoToPose-v0")
+running = compile_helper.running()
+os.close(write)
+ended = bool(select.select([read], [], [], 1.0)[0]) and os.read(read, 1) == b""
+print(json.dumps({"kind": type(compile_helper._own_helper()).__name__, "running": running, "ended": ended}), flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_a_forked_helper_holds_none_of_its_parents_files(tmp_path):
+    """The reader of a pipe whose writer the parent closes sees the end of the file at once, while the forked
+    helper still compiles (it closed its copy of the writer)."""
+    process = _run(PIPE, tmp_path, OMNI3_GYM_COMPILE_HELPER="1")
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 0, err
+    assert json.loads(out.strip().splitlines()[-1]) == {"kind": "ForkedHelper", "running": True, "ended": True}

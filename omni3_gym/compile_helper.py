@@ -206,8 +206,9 @@ def _fork(payload: bytes) -> None:
 def _become_helper() -> None:  # pragma: no cover - runs in the forked child
     """Make a forked child the helper a new interpreter would be: silent, with no helper of its own, and
     ended by SIGTERM and SIGINT as the default handlers end a process (not by the parent's handlers, such as
-    a training run's, which save a checkpoint): they are reset, then unblocked (``_fork`` blocked them)."""
-    global _helper, _helper_owner, _offered
+    a training run's, which save a checkpoint): they are reset, then unblocked (``_fork`` blocked them). The
+    parent's helper variables need no reset: ``_own_helper`` knows the parent's by its process id, and with
+    ``SWITCH`` at 0 no batch offered here starts one."""
     for number in _ENDING:
         signal.signal(number, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _ENDING)
@@ -222,7 +223,6 @@ def _become_helper() -> None:  # pragma: no cover - runs in the forked child
     os.closerange(3, _open_files_limit())
     os.environ[SWITCH] = "0"
     os.environ["OMNI3_GYM_QUIET"] = "1"
-    _helper, _helper_owner, _offered = None, 0, None
 
 
 def _open_files_limit() -> int:  # pragma: no cover - runs in the forked child

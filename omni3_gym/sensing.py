@@ -26,6 +26,7 @@ Each robot draws from its own generator (splitmix64, seeded at reset from the ro
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -278,16 +279,11 @@ def _make_sense(odometry: bool, slip: bool) -> Any:
     return sense
 
 
-_SENSE: dict[tuple[bool, bool], Any] = {}
-
-
+@functools.cache
 def sense_kernel(odometry: bool, slip: bool) -> Any:
-    """The compiled sensors (``_make_sense``) of a configuration, made on first use: called as
+    """The compiled sensors (``_make_sense``) of a configuration, made once: called as
     ``sense(table, state, mode, dt, rng_state, sensor_state, measured, own_rates, normals)``."""
-    key = (bool(odometry), bool(slip))
-    if key not in _SENSE:
-        _SENSE[key] = _make_sense(*key)
-    return _SENSE[key]
+    return _make_sense(bool(odometry), bool(slip))
 
 
 def new_sensor_state(n: int) -> np.ndarray:

@@ -23,6 +23,7 @@ is saved, and one that misses meanwhile waits, then loads what the first saved (
 from __future__ import annotations
 
 import functools
+import gc
 import hashlib
 import operator
 import os
@@ -273,19 +274,39 @@ def _type_key(value: Any) -> Any:
     return type(value)
 
 
+def _is_package_compilation(ev: Any) -> bool:
+    module = getattr(getattr(ev.data.get("dispatcher"), "py_func", None), "__module__", "") or ""
+    return module.startswith("omni3_gym")
+
+
 class _CompileNotice(event.Listener):
     """When numba compiles one of the package's functions: one line to stderr (the first time in the process),
-    a compile helper started if there is none (``compile_helper``), and the function's lock released if
-    its compilation failed."""
+    a compile helper started if there is none (``compile_helper``), the cyclic garbage collector paused, and
+    the function's lock released if its compilation failed.
+
+    The collector is off from the start of the outermost compilation of a package function to its end (those
+    it compiles in turn included), and back on after it if it was on before. numba's compiler makes hundreds
+    of thousands of objects, and the collector's passes over them took 8-11 % of realistic goal-conditioned
+    navigation's first step on one core (1.4-2.2 s of 15-20 s, timed by ``gc.callbacks``); with the pause,
+    0.6-0.9 s, paid when the collector is on again, and the first step took 0.94 of its time before (median
+    of 8 alternated pairs). The collector being process-wide, other Python threads allocate uncollected
+    meanwhile: for seconds, and for that first step some 13 MB more at its peak.
+    """
 
     def __init__(self) -> None:
         self.shown = False
+        self.depth = 0  # package compilations under way in this process, nested ones included
+        self.paused_collector = False  # whether the outermost of them turned the collector off
 
     def on_start(self, ev: Any) -> None:
-        module = getattr(getattr(ev.data.get("dispatcher"), "py_func", None), "__module__", "") or ""
-        if not module.startswith("omni3_gym"):
+        if not _is_package_compilation(ev):
             return
+        # before the pause: a helper forked here starts with the collector as it was, and no compilation
         compile_helper.on_compile()
+        if self.depth == 0 and gc.isenabled():
+            gc.disable()
+            self.paused_collector = True
+        self.depth += 1
         if not self.shown and not os.environ.get("OMNI3_GYM_QUIET"):
             self.shown = True
             sys.stderr.write(
@@ -295,6 +316,12 @@ class _CompileNotice(event.Listener):
             sys.stderr.flush()
 
     def on_end(self, ev: Any) -> None:
+        if not _is_package_compilation(ev):
+            return
+        self.depth = max(self.depth - 1, 0)  # no start counted if ``on_compile`` raised
+        if self.depth == 0 and self.paused_collector:
+            self.paused_collector = False
+            gc.enable()
         # a successful compilation keeps its lock until numba has saved it (``SharedCompileCache.save_overload``);
         # a failed one has added no overload (numba's own ``Event.is_failed`` says the opposite of its name)
         dispatcher = ev.data.get("dispatcher")

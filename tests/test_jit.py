@@ -4,6 +4,7 @@ points (``jit.entry_point``)."""
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import re
@@ -129,6 +130,67 @@ def test_a_checked_entry_point_names_an_argument_of_another_type(monkeypatch, st
     entry = entry_point(count_steps, (np.zeros(4, dtype=np.int64), np.full(4, STEP, dtype=np.int8)))
     with pytest.raises(TypeError, match=re.escape(named)):
         entry(steps, mode)
+
+
+def _package_pair():
+    """A package function calling another, new to numba (so both compile, the second inside the first)."""
+
+    def inner(x):  # pragma: no cover - compiled
+        return x + 1.0
+
+    inner.__module__ = "omni3_gym._collector_probe"
+    inner_compiled = numba.njit(inner)
+
+    def outer(x):  # pragma: no cover - compiled
+        return inner_compiled(x) * 2.0
+
+    outer.__module__ = "omni3_gym._collector_probe"
+    return numba.njit(outer)
+
+
+class _CollectorStates(numba.core.event.Listener):
+    """Whether the collector was on at each start and end of a compilation (after the package's listener,
+    registered first)."""
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[str, str, bool]] = []
+
+    def on_start(self, ev):
+        self.seen.append(("start", ev.data["dispatcher"].py_func.__name__, gc.isenabled()))
+
+    def on_end(self, ev):
+        self.seen.append(("end", ev.data["dispatcher"].py_func.__name__, gc.isenabled()))
+
+
+@pytest.mark.parametrize("enabled_before", [True, False])
+def test_the_collector_is_paused_while_package_functions_compile_and_left_as_it_was(enabled_before):
+    states = _CollectorStates()
+    numba.core.event.register("numba:compile", states)
+    was = gc.isenabled()
+    try:
+        (gc.enable if enabled_before else gc.disable)()
+        assert _package_pair()(1.0) == 4.0
+        after = gc.isenabled()
+    finally:
+        numba.core.event.unregister("numba:compile", states)
+        (gc.enable if was else gc.disable)()
+    assert states.seen == [
+        ("start", "outer", False),
+        ("start", "inner", False),
+        ("end", "inner", False),
+        ("end", "outer", enabled_before),
+    ]
+    assert after is enabled_before
+
+
+def test_a_compilation_outside_the_package_leaves_the_collector_on():
+    states = _CollectorStates()
+    numba.core.event.register("numba:compile", states)
+    try:
+        assert numba.njit(lambda x: x - 1.0)(1.0) == 0.0
+    finally:
+        numba.core.event.unregister("numba:compile", states)
+    assert [enabled for _, _, enabled in states.seen] == [True, True]
 
 
 @pytest.mark.parametrize("env_id", ["Omni3GoToPose-v0", "Omni3NavigationGoalRealistic-v0"])

@@ -235,9 +235,18 @@ def _open_files_limit() -> int:  # pragma: no cover - runs in the forked child
 
 def _start(payload: bytes) -> None:
     global _helper, _helper_owner, _payload_path
-    descriptor, path = tempfile.mkstemp(prefix="omni3-gym-compile-", suffix=".pkl")
-    with os.fdopen(descriptor, "wb") as file:
-        file.write(payload)
+    # a helper that cannot start (a full or unwritable temporary folder) leaves the compilation to this process:
+    # raised here, the error would fail the compilation numba is starting, and so the user's reset or step
+    try:
+        descriptor, path = tempfile.mkstemp(prefix="omni3-gym-compile-", suffix=".pkl")
+    except OSError:
+        return
+    try:
+        with os.fdopen(descriptor, "wb") as file:
+            file.write(payload)
+    except OSError:
+        os.unlink(path)
+        return
     root = str(Path(__file__).resolve().parent.parent)
     # ``-c`` puts the working folder first on sys.path: the package this process runs goes before it
     code = f"import sys; sys.path.insert(0, {root!r}); from omni3_gym.compile_helper import main; main({path!r})"

@@ -318,7 +318,7 @@ class _CompileNotice(event.Listener):
     def on_end(self, ev: Any) -> None:
         if not _is_package_compilation(ev):
             return
-        self.depth = max(self.depth - 1, 0)  # no start counted if ``on_compile`` raised
+        self.depth -= 1
         if self.depth == 0 and self.paused_collector:
             self.paused_collector = False
             gc.enable()

@@ -282,3 +282,37 @@ def test_a_forked_helper_holds_none_of_its_parents_files(tmp_path):
     out, err = process.communicate(timeout=300)
     assert process.returncode == 0, err
     assert json.loads(out.strip().splitlines()[-1]) == {"kind": "ForkedHelper", "running": True, "ended": True}
+
+
+@pytest.mark.parametrize("failing", ["mkstemp", "write"])
+def test_a_helper_that_cannot_write_its_configuration_leaves_the_compilation_here(monkeypatch, tmp_path, failing):
+    """A full temporary folder: no helper starts, no file is left, and nothing is raised into the compilation
+    numba is starting (which would fail the user's reset or step)."""
+    monkeypatch.setattr(compile_helper, "_helper", None)
+    monkeypatch.setattr(compile_helper.tempfile, "tempdir", str(tmp_path))
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    if failing == "mkstemp":
+        monkeypatch.setattr(compile_helper.tempfile, "mkstemp", full)
+    else:
+        real_fdopen = os.fdopen
+
+        class FullFile:
+            def __init__(self, descriptor, mode):
+                self.file = real_fdopen(descriptor, mode)
+
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc):
+                self.file.close()
+
+            def write(self, data):
+                full()
+
+        monkeypatch.setattr(compile_helper.os, "fdopen", FullFile)
+    compile_helper._start(b"configuration")
+    assert compile_helper._helper is None
+    assert list(tmp_path.iterdir()) == []

@@ -5,6 +5,7 @@ points (``jit.entry_point``)."""
 from __future__ import annotations
 
 import gc
+import json
 import math
 import os
 import re
@@ -191,6 +192,70 @@ def test_a_compilation_outside_the_package_leaves_the_collector_on():
     finally:
         numba.core.event.unregister("numba:compile", states)
     assert [enabled for _, _, enabled in states.seen] == [True, True]
+
+
+def test_the_typing_memo_serves_package_compilations_and_no_other():
+    """The memo is filled by a package function's compilation and answers the next one's repeated calls;
+    a compilation outside the package neither reads nor fills it."""
+    memo = omni3_gym.jit.TYPING_MEMO
+    memo.signatures.clear()  # a cache: emptied, it is filled again as numba is asked
+    hits = memo.hits
+    assert numba.njit(lambda x: x * 3.0 + 1.0)(2.0) == 7.0
+    assert (len(memo.signatures), memo.hits) == (0, hits)
+    assert _package_pair()(1.0) == 4.0  # x + 1.0, then * 2.0
+    assert len(memo.signatures) >= 2
+    filled, hits = len(memo.signatures), memo.hits
+    assert _package_pair()(2.0) == 6.0  # the same operations on the same types: answered from the memo
+    assert len(memo.signatures) == filled
+    assert memo.hits >= hits + 2
+
+
+TYPING_PROBE = """
+import hashlib, json, sys
+import gymnasium as gym
+import numpy as np
+import omni3_gym
+from omni3_gym import jit, obstacles
+if sys.argv[1] == "numba":  # numba's own typing at every call site
+    from numba.core.types.functions import BaseFunction
+    BaseFunction.get_call_type = jit.TYPING_MEMO._numba_get_call_type
+env = gym.make("Omni3GoToPoseRealistic-v0")
+env.reset(seed=0)
+env.step(env.action_space.sample())
+grid, field, queue = obstacles.reachability_scratch(2.0, 0.1)
+unset = np.full(3, np.nan)
+status = obstacles.sample_scenario(
+    np.random.default_rng(0).random(400), np.zeros((8, obstacles.OBSTACLE_SIZE)), -1, 2.0, np.array([1.0, 4.0]),
+    0.5, np.array([0.1, 0.3]), np.array([0.1, 0.3]), 0.2, 0.05, 0.5, 0.1, unset, unset[:2], np.zeros(3),
+    np.zeros(2), grid, field, queue,
+)
+code = {
+    f"{d.py_func.__module__}.{d.py_func.__qualname__}{sig}": hashlib.sha256(d.inspect_llvm(sig).encode()).hexdigest()
+    for d in jit.DISPATCHERS for sig in d.signatures
+}
+print(json.dumps({"code": code, "hits": jit.TYPING_MEMO.hits, "status": list(status)}))
+"""
+
+
+@pytest.mark.slow
+def test_the_typing_memo_leaves_the_compiled_code_as_numba_types_it(tmp_path):
+    """A realistic env's kernels (stepper, drive, delay rings, sensors, task) and the scenario sampler compiled
+    on an empty cache with the memo and with numba's own typing at every call site: the same LLVM IR,
+    function by function (numba's IR is the same from one process to the next)."""
+    runs = {}
+    for typing in ("memo", "numba"):
+        env = dict(
+            os.environ, NUMBA_CACHE_DIR=str(tmp_path / typing), OMNI3_GYM_QUIET="1", OMNI3_GYM_COMPILE_HELPER="0"
+        )
+        out = subprocess.run(
+            [sys.executable, "-c", TYPING_PROBE, typing], env=env, capture_output=True, text=True, check=True
+        )
+        runs[typing] = json.loads(out.stdout)
+    assert runs["memo"]["hits"] > 1000  # the memo answered most calls: the comparison is not vacuous
+    assert runs["numba"]["hits"] == 0
+    assert runs["memo"]["status"] == runs["numba"]["status"]
+    assert len(runs["memo"]["code"]) > 20
+    assert runs["memo"]["code"] == runs["numba"]["code"]
 
 
 @pytest.mark.parametrize("env_id", ["Omni3GoToPose-v0", "Omni3NavigationGoalRealistic-v0"])

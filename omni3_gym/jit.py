@@ -15,6 +15,9 @@ kernels, which takes seconds; later processes load them from numba's cache. Whil
 one line goes to stderr, once per process (``OMNI3_GYM_QUIET=1`` silences it), and a second process
 compiles the step's kernels meanwhile (``compile_helper``).
 
+While the package's functions compile, numba's typing of each call (an operator, an indexing, an intrinsic) is
+answered from a memo where the same call was typed before (``TypingMemo``): the compiled code is numba's own.
+
 Processes that share a cache folder compile each function once: a process that misses the cache takes
 that function's lock (a file beside numba's index) before compiling it and releases it once the result
 is saved, and one that misses meanwhile waits, then loads what the first saved (``SharedCompileCache``).

@@ -347,11 +347,12 @@ class TypingMemo:
     every one that does not fit (a float addition tries NumPy's array rule first). A compilation of the package
     makes some 5,400 such calls, of which all but about 250 repeat one already made; answered from here, the
     first step of realistic goal-conditioned navigation took 0.73-0.92 of its time on one core (median 0.85, 4
-    alternated pairs) and about 0.8 on two. The answer is numba's own: a miss asks numba, and only a signature is kept (a failure is asked again).
-    A function type's templates are fixed when it is made (numba gives a function new overloads by making a new
-    type), and the templates' own caches (an overload's compiled implementation, an intrinsic's lowering) are
-    filled by the first call, as numba would fill them. The memo is read and filled only while one of the
-    package's functions compiles (``_CompileNotice.depth``): other code's compilations are numba's alone.
+    alternated pairs) and about 0.8 on two. The answer is numba's own: a miss asks numba, and only a signature
+    is kept (a failure is asked again). A function type's templates are fixed when it is made (numba gives a
+    function new overloads by making a new type), and the templates' own caches (an overload's compiled
+    implementation, an intrinsic's lowering) are filled by the first call, as numba would fill them. The memo is
+    read and filled only while one of the package's functions compiles (``_CompileNotice.depth``): other code's
+    compilations are numba's alone.
     """
 
     def __init__(self, notice: _CompileNotice) -> None:

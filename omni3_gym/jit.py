@@ -364,7 +364,9 @@ class TypingMemo:
         self._numba_get_call_type = BaseFunction.get_call_type
         memo = self
 
-        def get_call_type(function_type: Any, context: Any, args: Any, kws: Any) -> Any:
+        def get_call_type(function_type: Any, context: Any, args: Any, kws: Any, *more: Any, **named: Any) -> Any:
+            if more or named:  # a numba whose typing takes more than the memo knows of: numba's own way
+                return memo._numba_get_call_type(function_type, context, args, kws, *more, **named)
             return memo.call_type(function_type, context, args, kws)
 
         get_call_type.__wrapped__ = self._numba_get_call_type  # type: ignore[attr-defined]

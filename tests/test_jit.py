@@ -210,6 +210,25 @@ def test_the_typing_memo_serves_package_compilations_and_no_other():
     assert memo.hits >= hits + 2
 
 
+def test_a_typing_call_of_another_form_goes_to_numba_as_it_was_made(monkeypatch):
+    """A call with arguments the memo does not know of (a later numba's) reaches numba's own typing unchanged."""
+    from numba.core.types.functions import BaseFunction
+
+    memo = omni3_gym.jit.TYPING_MEMO
+    calls = []
+    monkeypatch.setattr(memo, "_numba_get_call_type", lambda *args, **named: calls.append((args, named)) or "typed")
+    monkeypatch.setattr(memo.notice, "depth", 1)
+    from numba.core.typing.templates import AbstractTemplate
+
+    class Probe(AbstractTemplate):
+        key = "omni3_gym.typing_probe"
+
+    function_type = numba.types.Function(Probe)
+    assert BaseFunction.get_call_type(function_type, "context", ("float64",), {}, "more", flag=True) == "typed"
+    assert calls == [((function_type, "context", ("float64",), {}, "more"), {"flag": True})]
+    assert not any(key[0] is function_type and key[1] == "context" for key in memo.signatures)
+
+
 TYPING_PROBE = """
 import hashlib, json, sys
 import gymnasium as gym

@@ -1,12 +1,13 @@
 """The registered ids with default arguments, bit for bit as they were before drives, latency and noise.
 
-The fixture was recorded at commit 561ada4 by ``tests/fixtures/record_rollouts.py``; these tests run the
+The ideal ids' fixture was recorded at commit 561ada4 by ``tests/fixtures/record_rollouts.py``; these tests run the
 same recorder on today's code and require every array to be identical.
 """
 
 import numpy as np
 import pytest
 
+from tests.fixtures import record_every_id as later_recorder
 from tests.fixtures import record_rollouts as recorder
 
 FIXTURE = np.load(recorder.OUT)
@@ -51,3 +52,24 @@ def test_baseline_controller_is_bit_identical(env_id):
 
 def test_simulator_rollouts_are_bit_identical_for_every_friction_law_and_integrator():
     assert_arrays_identical("simulator/", recorder.simulator_rollouts())
+
+
+# every other id (the realistic ones and navigation), recorded at 9d729c3 by ``tests/fixtures/record_every_id.py``
+LATER_FIXTURE = np.load(later_recorder.OUT)
+
+
+def assert_later_arrays_identical(prefix: str, arrays: dict) -> None:
+    expected = sorted(k[len(prefix) :] for k in LATER_FIXTURE.files if k.startswith(prefix))
+    assert expected, prefix
+    missing = sorted(set(expected) - set(arrays))
+    assert not missing, missing
+    assert set(arrays) - set(expected) <= {"info/TimeLimit.truncated"}
+    for key in expected:
+        np.testing.assert_array_equal(arrays[key], LATER_FIXTURE[prefix + key], err_msg=prefix + key, strict=True)
+
+
+@pytest.mark.parametrize("env_id", later_recorder.IDS)
+def test_every_other_id_is_bit_identical(env_id):
+    assert_later_arrays_identical(f"single/{env_id}/", recorder.single_rollout(env_id, {}, seed=3))
+    assert_later_arrays_identical(f"vector/{env_id}/", recorder.vector_rollout(env_id, seed=11))
+    assert_later_arrays_identical(f"baseline/{env_id}/", recorder.baseline_rollout(env_id, seed=5))

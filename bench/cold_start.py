@@ -8,8 +8,8 @@ Cold: a subprocess with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new f
 kernel the id uses compiles, as on a fresh install. Warm: the same with the cache that run left,
 the median of ``--warm-repeats`` runs. Each figure is the time from before ``gym.make`` to after the
 first ``step``; the import of the package is timed apart. ``--cores 1`` pins the probes to one core,
-where no compile helper starts (``omni3_gym.compile_helper``); ``--cores 2`` leaves them both cores, so the
-helper compiles beside the probe; ``both`` (the default) gives the two, probe by probe, in alternation. The ids
+``--cores 2`` leaves them both cores (numba and LLVM compile on one thread, but the process's other threads
+and the system get the second); ``both`` (the default) gives the two, probe by probe, in alternation. The ids
 run one after the other. The machine's speed drifts by 20-40 % from minute to minute here, so each probe also
 times a fixed pure-Python loop (``common.REFERENCE_LOOP``, before and after) and the cold figure is given in
 those units too: compare revisions by that column, run alternately. ``--num-envs N`` (N > 1) probes
@@ -77,7 +77,6 @@ print(json.dumps(result | {"functions": own.most_common()}))
 
 def probe(env_id: str, cache_dir: str, cores: set[int], num_envs: int = 1) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMNI3_GYM_QUIET="1")
-    env.pop("OMNI3_GYM_COMPILE_HELPER", None)
     # run from the cache folder: with ``-c`` the working directory comes first on sys.path, and a checkout
     # there would shadow the one under test (``PYTHONPATH=OLD_CHECKOUT python bench/cold_start.py``)
     out = subprocess.run(

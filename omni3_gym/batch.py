@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 from gymnasium.error import ResetNeeded
 
-from omni3_gym import compile_helper, kernels
+from omni3_gym import kernels
 from omni3_gym.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
-from omni3_gym.jit import CHECK_CALLS, compiled, entry_point
+from omni3_gym.jit import CHECK_CALLS, compile_notice, compiled, entry_point
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
@@ -97,10 +97,6 @@ def _drawn_robot(values: Mapping[str, float]) -> str:
     return "the robot the randomisation draws with " + ", ".join(
         f"{name}={value:.6g}" for name, value in values.items()
     )
-
-
-_CONSTRAIN, _MEASURE, _EVALUATE = "constrain", "measure", "evaluate"
-_OBSERVE = (_CONSTRAIN, _MEASURE, _EVALUATE)  # the parts of ``_observe_rows``, in order
 
 
 class RobotBatch:
@@ -214,56 +210,10 @@ class RobotBatch:
         # compiles; with the kernel calls checked (the test suite) they are checked too, so that a batch breaking
         # that would fail there
         self._validated = os.environ.get(CHECK_CALLS) != "1"
-        # the actions' conversion, which the first step of every configuration compiles, not in the cache: a fresh
-        # cache, where this batch's first use will compile
-        compile_helper.offer(self, start=not action_to_command._cache.saved_any())
+        self._first_calls = {"reset", "step"}  # which of the two may still compile (``jit.compile_notice``)
 
     def __getstate__(self) -> dict[str, Any]:
         return {**self.__dict__, "_entries": {}}  # entry points do not pickle: a copy finds its own
-
-    def configuration(self) -> dict[str, Any]:
-        """The arguments of the smallest batch that compiles this one's kernels: what a compile helper makes its
-        batch from. ``n`` is 1 for a batch of one and 2 for more (two robots or more step with the paired
-        stepper, one alone with its own: ``kernels._batch_stepper``)."""
-        return {
-            "simulator": self.simulator, "task": self.task, "n": 1 if self.n == 1 else 2,
-            "parameters": self.parameters, "randomize": self.randomization, "odometry": self.odometry,
-        }  # fmt: skip
-
-    def first_use_stages(self) -> list[Callable[[], object]]:
-        """The parts of a first reset and step that call kernels, each on this batch's own arrays, in the order
-        a compile helper runs them (``compile_helper``); their results are meaningless (the arrays may hold no
-        episode) and may be rejected.
-
-        A first reset runs the task's reset (not listed: it draws an episode), the constraint, the sensors and
-        the task's score; a first step then the info, the drive's commands and the physics.
-        The helper takes them from the last, so that it compiles what the main process reaches last while the
-        main process compiles from the first; but where the task's reset compiles kernels of its own
-        (``Task.reset_compiles``: 2-4 s of paths or scenarios on this machine), the main process would reach
-        the sensors only after them, and the helper takes the sensors first.
-        """
-        rows, mode = slice(0, self.n), self._stepping
-
-        def measure() -> None:
-            self._observe_rows(rows, mode, (_MEASURE,))
-
-        stages: list[Callable[[], object]] = [
-            lambda: self.simulator.step_inplace(
-                self.state,
-                self.command,
-                self._all_rows,
-                self.kernel_table,
-                self.drive_state,
-                lambda lo, hi: None,
-                validated=self._validated,
-            ),
-            lambda: self._apply_action(self._given_action, mode),
-            self.info_arrays if self.n > 1 else self.single_info,
-            lambda: self._observe_rows(rows, mode, (_EVALUATE,)),
-        ]
-        if self.task.reset_compiles:
-            return [measure, *stages, lambda: self._observe_rows(rows, mode, (_CONSTRAIN,))]
-        return [*stages, measure, lambda: self._observe_rows(rows, mode, (_CONSTRAIN,))]
 
     @property
     def torque(self) -> np.ndarray:
@@ -293,6 +243,14 @@ class RobotBatch:
     ) -> None:
         """Apply the clipped ``action`` through the drive over dt to the rows in ``active`` (default all); score.
         ``alongside()``, work on rows that are not stepped, runs while the workers step (``Simulator.step_inplace``)."""
+        if "step" in self._first_calls:  # the first step compiles the drive, the physics and the info
+            self._first_calls.discard("step")
+            with compile_notice():
+                self._step(action, active, alongside)
+        else:
+            self._step(action, active, alongside)
+
+    def _step(self, action: Any, active: np.ndarray | None, alongside: Callable[[], object] | None) -> None:
         if not self._all_reset:
             self._refuse_unreset_step()
         a = self.as_actions(action)
@@ -360,10 +318,10 @@ class RobotBatch:
             self.n, self.simulator.num_threads, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), timing
         )
 
-    def _observe_rows(self, rows: slice, mode: np.ndarray, parts: tuple[str, ...] = _OBSERVE) -> None:
+    def _observe_rows(self, rows: slice, mode: np.ndarray) -> None:
         """Measure and score the block ``rows`` of the batch: every kernel works row by row, so a block is
-        the same computation on views of every array (a shared one-row table is passed whole). ``parts``
-        (of ``_OBSERVE``: the task's constraint, the sensors, the score) are all but in ``first_use_stages``."""
+         the same computation on views of every array (a shared one-row table is passed whole). ``parts``
+        ."""
         ring = self.observation_ring
         whole = rows.start == 0 and rows.stop == self.n
         if whole:  # the whole batch: its arrays, not views (a single env's step), and the kernels' entry points
@@ -381,25 +339,22 @@ class RobotBatch:
             rng_state, sensor_state, steps = self.rng_state[rows], self.sensor_state[rows], self.steps[rows]
             ring = ring[rows] if ring is not None else None
         entries = self._entries if whole else _DISPATCH
-        if _CONSTRAIN in parts:
-            contacts = self.task.constrain_call(state, buffers, mode_rows)
-            if contacts is not None:
-                kernel, args = contacts
-                (entries.get(kernel) or self._entry(kernel, args))(*args)
-        if _MEASURE in parts:
-            if self.sensing:
-                sense = self._sense
-                args = (
-                    table, state, mode_rows, self.simulator.dt, rng_state, sensor_state, measured,
-                    self._own_wheel_rates(rows), new_normals(),
-                )  # fmt: skip
-                (entries.get(sense) or self._entry(sense, args))(*args)
-            if ring is not None:
-                args = (measured, ring, steps, table, OBSERVATION_DELAY, mode_rows, measurement)
-                (entries.get(delay_rows) or self._entry(delay_rows, args))(*args)
-        if _EVALUATE in parts:
-            kernel, args = self.task.evaluate_call(state, measurement, action, table, buffers, mode_rows, obs, metrics)
+        contacts = self.task.constrain_call(state, buffers, mode_rows)
+        if contacts is not None:
+            kernel, args = contacts
             (entries.get(kernel) or self._entry(kernel, args))(*args)
+        if self.sensing:
+            sense = self._sense
+            args = (
+                table, state, mode_rows, self.simulator.dt, rng_state, sensor_state, measured,
+                self._own_wheel_rates(rows), new_normals(),
+            )  # fmt: skip
+            (entries.get(sense) or self._entry(sense, args))(*args)
+        if ring is not None:
+            args = (measured, ring, steps, table, OBSERVATION_DELAY, mode_rows, measurement)
+            (entries.get(delay_rows) or self._entry(delay_rows, args))(*args)
+        kernel, args = self.task.evaluate_call(state, measurement, action, table, buffers, mode_rows, obs, metrics)
+        (entries.get(kernel) or self._entry(kernel, args))(*args)
 
     def step_and_reset(
         self, action: Any, active: np.ndarray, rows: np.ndarray, rngs: Sequence[np.random.Generator]
@@ -416,7 +371,12 @@ class RobotBatch:
         Each generator draws the task's episode first, then the row's randomised parameters, then
         the seed of its sensor noise, so that what an option or a setting adds changes nothing before it.
         """
-        self._reset_rows(rows, rngs, options)
+        if "reset" in self._first_calls:  # the first reset compiles the task's episodes, sensors and score
+            self._first_calls.discard("reset")
+            with compile_notice():
+                self._reset_rows(rows, rngs, options)
+        else:
+            self._reset_rows(rows, rngs, options)
 
     def _reset_rows(
         self,

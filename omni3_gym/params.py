@@ -279,6 +279,10 @@ HOBBY_BASE = RobotParams(r=0.05, L=0.125, m1=0.1, I1=1.3e-3, m2=2.0, I2=0.02, f1
 
 PRESETS: dict[str, RobotParams] = {"robotino": ROBOTINO, "hobby": HOBBY_BASE}
 
+CALIBRATED_NAMES = ("robotino_gray", "robotino_green", "robotino_table")
+"""The names of ``omni3_gym.real.presets.CALIBRATED`` (which builds on this module), for the error of a calibrated
+robot passed as ``robot=``."""
+
 
 def as_robot_params(robot: RobotParams | Mapping[str, Any] | str | None) -> RobotParams:
     """Accept a ``RobotParams``, a mapping of its fields, a preset name or ``None`` (default)."""
@@ -288,9 +292,7 @@ def as_robot_params(robot: RobotParams | Mapping[str, Any] | str | None) -> Robo
         return robot
     if isinstance(robot, str):
         if robot not in PRESETS:
-            from omni3_gym.real.presets import CALIBRATED  # here only: it builds on this module
-
-            if robot in CALIBRATED:  # a whole robot (drive, controller, slip contact), not only its body
+            if robot in CALIBRATED_NAMES:  # a whole robot (drive, controller, slip contact), not only its body
                 raise ValueError(
                     f"{robot!r} is a calibrated robot, which sets the drive and controller too: pass "
                     f"**omni3_gym.real.presets.simulator_kwargs({robot!r}) to gym.make instead of robot="

@@ -120,7 +120,7 @@ class Simulator:
     update_every: int = field(init=False, repr=False)
     contact_code: int = field(init=False, repr=False)
     _kernel_args: tuple = field(init=False, repr=False, compare=False)
-    _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+    _own_arrays: dict = field(init=False, repr=False, compare=False, default_factory=dict)
     # the steppers' entry points (``own_arrays``), which do not pickle: a copy finds its own on its first step
     _entries: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
@@ -247,15 +247,15 @@ class Simulator:
         """(n, N_COLUMNS) rows of the nominal parameters (cached; read, do not write). The kernels take
         a table of one row as one row for all robots: ``nominal_table(1)`` serves any batch."""
         key = ("table", n)
-        if key not in self._cache:
-            self._cache[key] = self.nominal.table(n, self.drive.motorized)
-        return self._cache[key]
+        if key not in self._own_arrays:
+            self._own_arrays[key] = self.nominal.table(n, self.drive.motorized)
+        return self._own_arrays[key]
 
     def _all_active(self, n: int) -> np.ndarray:
         key = ("active", n)
-        if key not in self._cache:
-            self._cache[key] = np.ones(n, dtype=bool)
-        return self._cache[key]
+        if key not in self._own_arrays:
+            self._own_arrays[key] = np.ones(n, dtype=bool)
+        return self._own_arrays[key]
 
     @property
     def substep(self) -> float:
@@ -329,16 +329,16 @@ class Simulator:
                     f"the slip contact keeps the wheel speeds in drive_state: pass drive_state (N, {DRIVE_STATE_SIZE})"
                 )
             key = ("drive_state", n)
-            if key not in self._cache:
-                self._cache[key] = new_drive_state(n)
-            drive_state = self._cache[key]
+            if key not in self._own_arrays:
+                self._own_arrays[key] = new_drive_state(n)
+            drive_state = self._own_arrays[key]
         if self.num_threads > 1:
             timing_key = ("timing", n)
-            if timing_key not in self._cache:
-                self._cache[timing_key] = kernels.StageTiming()
+            if timing_key not in self._own_arrays:
+                self._own_arrays[timing_key] = kernels.StageTiming()
             status, index = kernels.step_batch_threaded(
                 table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code,
-                self._cache[timing_key], after_block, alongside, not validated,
+                self._own_arrays[timing_key], after_block, alongside, not validated,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
             # ``kernels.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
@@ -349,7 +349,7 @@ class Simulator:
                 status, index = kernels.validate_batch(table, drive, state, command, active, drive_state)
             if status == kernels.OK:
                 args = (table, h, substeps, update_every, iterations, state, command, drive_state, active)
-                steppers = self._entries if own_arrays else self._cache
+                steppers = self._entries if own_arrays else self._own_arrays
                 stepper = steppers.get(("stepper", n > 1))
                 if stepper is None:
                     stepper = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)

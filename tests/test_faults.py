@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from omni3_gym.experiment import checkpoints, training
 from omni3_gym.experiment import config as config_module
-from omni3_gym.experiment import training
 from omni3_gym.experiment.evaluation import DamagedFileError, load_run_policy, run_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +42,7 @@ def ppo_config(total: int) -> dict:
 
 
 def checkpoint_steps(run: Path) -> list[int]:
-    found = training.latest_checkpoint(run)
+    found = checkpoints.latest_checkpoint(run)
     names = sorted((run / "checkpoints").glob("model_*_steps.zip")) if found else []
     return sorted(int(p.name.split("_")[1]) for p in names)
 
@@ -98,7 +98,7 @@ def test_signals_at_random_points_then_resume_lose_no_checkpoint(tmp_path, ignor
 
 
 def _latest_files(run: Path) -> dict[str, Path]:
-    files = training.checkpoint_files(run / "checkpoints", training.latest_checkpoint(run)[1])
+    files = checkpoints.checkpoint_files(run / "checkpoints", checkpoints.latest_checkpoint(run)[1])
     return {"model": files.model, "statistics": files.statistics, "replay buffer": files.replay_buffer}
 
 
@@ -147,7 +147,7 @@ def test_a_full_disk_fails_the_run_and_leaves_the_earlier_checkpoints_whole(tmp_
     steps = checkpoint_steps(run)
     assert steps  # the checkpoints written before the disk filled
     for k in steps:  # each whole: the model's archive is intact and its statistics are beside it
-        files = training.checkpoint_files(run / "checkpoints", k)
+        files = checkpoints.checkpoint_files(run / "checkpoints", k)
         with zipfile.ZipFile(files.model) as archive:
             assert archive.testzip() is None
         assert files.statistics.exists()

@@ -1,10 +1,9 @@
-"""The package's numba cache (a cached kernel is not reused after a change elsewhere in the package),
-its intrinsics for ``max``, ``min`` and ``int`` (the builtins' values, bit for bit), and the kernels' entry
-points (``jit.entry_point``)."""
+"""The package's compilation: numba's public API only (no private name, no fork, no collector pause), caches
+that cannot be written (read-only, full) and ``NUMBA_DISABLE_JIT=1``, the intrinsics for ``max``, ``min`` and
+``int`` (the builtins' values, bit for bit), and the kernels' entry points (``jit.entry_point``)."""
 
 from __future__ import annotations
 
-import gc
 import json
 import math
 import os
@@ -12,6 +11,7 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numba
@@ -23,37 +23,191 @@ from omni3_gym.jit import CHECK_CALLS, as_int, entry_point, larger, smaller
 from omni3_gym.latency import count_steps
 from omni3_gym.tasks.base import RESET, SKIP, STEP
 
+PACKAGE = Path(omni3_gym.__file__).parent
+
+PRIVATE_NUMBA = (
+    "_locator_classes", "CacheImpl", "FunctionCache", "_cache", "numba.core.event", "core import caching",
+    "event.register", "get_call_type", "no_cfunc_wrapper", "no_cpython_wrapper", "llvm.prefetch", "cgutils",
+    "os.fork", "gc.disable", "gc.enable", "import gc", "Purpose",
+)  # fmt: skip
+
+
+def test_the_package_uses_no_private_numba_name_nor_forks_nor_pauses_the_collector():
+    found = [
+        f"{path.relative_to(PACKAGE)}: {name}"
+        for path in sorted(PACKAGE.rglob("*.py"))
+        for name in PRIVATE_NUMBA
+        if re.search(rf"(?<![A-Za-z0-9]){re.escape(name)}(?![A-Za-z0-9_])", path.read_text())
+    ]
+    assert not found, found
+
+
 PROBE = """
-import numpy as np
-from omni3_gym import drives
-from omni3_gym.params import ParameterSet
-table = ParameterSet().table(1)
-command = np.zeros((1, 3))
-drives.action_to_command(np.ones((1, 3)), table, drives.SCALE_VOLTAGE, np.zeros((1, 3)), command)
-print(command[0, 0])
+import json, warnings
+import numpy as np, gymnasium as gym
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    import omni3_gym
+    env = gym.make("Omni3GoToPose-v0")
+    env.reset(seed=0)
+    rewards = [float(env.step(np.array([0.5, -0.2, 0.1], dtype=np.float32))[1]) for _ in range(5)]
+print(json.dumps({"rewards": rewards, "warnings": [f"{w.category.__name__}: {w.message}" for w in caught]}))
 """
 
 
-def _probe(root: Path) -> str:
-    env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=str(root / "cache"), OMNI3_GYM_QUIET="1")
-    out = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=root, capture_output=True, text=True, check=True)
-    return out.stdout.strip()
+def _run_probe(env: dict, root: Path) -> dict:
+    run = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=root, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout.strip().splitlines()[-1])
 
 
-def test_a_new_parameter_column_elsewhere_recompiles_the_cached_kernels(tmp_path):
-    """``action_to_command`` (drives.py) freezes the column number of ``supply_voltage`` (params.py). A
-    column added to params.py, drives.py untouched: numba alone would load the cached kernel and read
-    the new column (99 V); stamped with the package's sources it compiles again and reads 24 V."""
-    shutil.copytree(
-        Path(omni3_gym.__file__).parent, tmp_path / "omni3_gym", ignore=shutil.ignore_patterns("__pycache__")
+def _reference_rewards(tmp_path: Path) -> list[float]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "writable"), OMNI3_GYM_QUIET="1")
+    result = _run_probe(env, tmp_path)
+    assert result["warnings"] == []
+    return result["rewards"]
+
+
+def _mount_namespaces() -> bool:
+    return shutil.which("unshare") is not None and subprocess.run(["unshare", "-m", "true"]).returncode == 0
+
+
+needs_mounts = pytest.mark.skipif(not _mount_namespaces(), reason="needs `unshare -m` (a private mount namespace)")
+
+
+def _copy_of_the_package(tmp_path: Path) -> Path:
+    tree = tmp_path / "tree"
+    shutil.copytree(PACKAGE, tree / "omni3_gym", ignore=shutil.ignore_patterns("__pycache__"))
+    return tree
+
+
+@pytest.mark.slow
+@needs_mounts
+def test_a_read_only_tree_and_home_compile_in_memory_with_one_warning(tmp_path):
+    """As on a robot's read-only root: numba finds no folder to cache in; the package compiles in memory."""
+    tree, home = _copy_of_the_package(tmp_path), tmp_path / "home"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    env |= {"HOME": str(home), "PYTHONPATH": str(tree), "OMNI3_GYM_QUIET": "1"}
+    script = f'mount -o bind,ro {tmp_path} {tmp_path} && exec {sys.executable} -c "$0"'
+    run = subprocess.run(
+        ["unshare", "-m", "sh", "-c", script, PROBE], env=env, cwd=home, capture_output=True, text=True, timeout=300
     )
-    assert _probe(tmp_path) == "24.0"
-    params = tmp_path / "omni3_gym" / "params.py"
-    text = params.read_text()
-    marker = "    supply_voltage: float = 24.0"
-    assert marker in text
-    params.write_text(text.replace(marker, "    extra_column: float = 99.0  # V\n" + marker))
-    assert _probe(tmp_path) == "24.0"
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["rewards"] == _reference_rewards(tmp_path)
+    assert len(result["warnings"]) == 1, result["warnings"]
+    assert result["warnings"][0].startswith("CacheUnavailableWarning: omni3_gym: numba has no writable cache folder")
+    assert "compiling in memory" in result["warnings"][0]
+
+
+@pytest.mark.slow
+@needs_mounts
+def test_a_full_cache_folder_compiles_in_memory_with_one_warning(tmp_path):
+    """A cache folder on a full file system (a 64 kB tmpfs, filled): the package compiles in memory."""
+    cache = tmp_path / "full"
+    cache.mkdir()
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), OMNI3_GYM_QUIET="1")
+    fill = f"mount -t tmpfs -o size=64k tmpfs {cache} && (head -c 1000000 /dev/zero > {cache}/filler || true)"
+    script = f'{fill} && exec {sys.executable} -c "$0"'
+    run = subprocess.run(
+        ["unshare", "-m", "sh", "-c", script, PROBE], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["rewards"] == _reference_rewards(tmp_path)
+    assert len(result["warnings"]) == 1, result["warnings"]
+    assert "cannot be written (No space left on device)" in result["warnings"][0]
+
+
+DISABLED_ROLLOUT = """
+import json, warnings
+import numpy as np, gymnasium as gym
+warnings.simplefilter("ignore", RuntimeWarning)  # NumPy scalars warn where the noise's hash wraps around on purpose
+import omni3_gym
+out = {}
+for env_id in ("Omni3GoToPose-v0", "Omni3PathFollowingRealistic-v0"):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=1)
+    rows = [obs.tolist()]
+    for t in range(4):
+        obs, reward, *_ = env.step(np.array([0.6, -0.3, 0.2], dtype=np.float32) * (t + 1) / 4)
+        rows.append(obs.tolist() + [float(reward)])
+    out[env_id] = rows
+print(json.dumps(out))
+"""
+
+
+def test_numba_disabled_runs_the_physics_as_python_with_the_compiled_results(tmp_path):
+    """``NUMBA_DISABLE_JIT=1``: every kernel runs as plain Python (a debugger can step through it), and a short
+    rollout of an ideal and a realistic id gives the compiled rollout's numbers."""
+    results = {}
+    for disabled in ("1", "0"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=disabled, OMNI3_GYM_QUIET="1", NUMBA_CACHE_DIR=str(tmp_path))
+        run = subprocess.run(
+            [sys.executable, "-c", DISABLED_ROLLOUT], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert run.returncode == 0, run.stderr
+        results[disabled] = json.loads(run.stdout.strip().splitlines()[-1])
+    for env_id, rows in results["1"].items():
+        for t, (row, compiled_row) in enumerate(zip(rows, results["0"][env_id], strict=True)):
+            np.testing.assert_allclose(row, compiled_row, rtol=1e-12, atol=1e-12, err_msg=f"{env_id}, step {t}")
+
+
+def test_the_package_has_no_import_circle():
+    """Imports inside functions counted too: the package's modules import one another as a tree of layers."""
+    from tests.support.imports import import_circles
+
+    assert import_circles(PACKAGE) == []
+
+
+def test_precompile_fills_the_cache_that_a_later_process_loads(tmp_path):
+    """``python -m omni3_gym.precompile --ids ...`` compiles into numba's cache; a later process then compiles
+    nothing (every kernel of its first reset and step loads)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), OMNI3_GYM_QUIET="1")
+    run = subprocess.run(
+        [sys.executable, "-m", "omni3_gym.precompile", "--ids", "Omni3GoToPose-v0"],
+        env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "Omni3GoToPose-v0" in run.stdout
+    probe = textwrap.dedent("""
+        import gymnasium as gym, omni3_gym
+        from omni3_gym import jit
+        env = gym.make("Omni3GoToPose-v0"); env.reset(seed=0); env.step(env.action_space.sample())
+        envs = gym.make_vec("Omni3GoToPose-v0", 3, vectorization_mode="vector_entry_point")
+        envs.reset(seed=0); envs.step(envs.action_space.sample())
+        print(sum(sum(d.stats.cache_misses.values()) for d in jit.DISPATCHERS),
+              sum(sum(d.stats.cache_hits.values()) for d in jit.DISPATCHERS))
+    """)
+    run = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    misses, hits = map(int, run.stdout.split())
+    assert (misses, hits > 0) == (0, True)
+    cleared = subprocess.run(
+        [sys.executable, "-m", "omni3_gym.precompile", "--clear"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert cleared.returncode == 0, cleared.stderr
+    assert int(cleared.stdout.split()[1]) > 0
+    assert not list(tmp_path.rglob("*.nbi"))
+
+
+def test_precompile_refuses_an_unknown_id_by_name():
+    run = subprocess.run(
+        [sys.executable, "-m", "omni3_gym.precompile", "--ids", "Omni3Nope-v0"], capture_output=True, text=True
+    )
+    assert run.returncode == 2
+    assert "unknown id(s) ['Omni3Nope-v0']" in run.stderr
+
+
+def test_the_groups_of_a_parallel_precompile_share_no_task():
+    from omni3_gym.precompile import groups
+
+    first, rest = groups(omni3_gym.ENV_IDS)
+    assert first == ["Omni3GoToPose-v0", "Omni3GoToPoseRealistic-v0"]
+    tasks = [{env_id.split("-")[0].removesuffix("Realistic") for env_id in group} for group in rest]
+    assert all(len(t) == 1 for t in tasks) and len({next(iter(t)) for t in tasks}) == len(tasks)
+    assert sorted(first + [i for group in rest for i in group]) == sorted(omni3_gym.ENV_IDS)
 
 
 @numba.njit
@@ -102,9 +256,9 @@ def test_as_int_leaves_an_integer_as_it_is():
 
 
 def test_an_entry_point_computes_what_the_dispatcher_computes(monkeypatch):
-    """Unchecked (as outside the tests), the entry point is numba's own compiled code, and does what a call
+    """Unchecked (as users run it), the entry point is numba's own compiled code, and does what a call
     through the dispatcher does."""
-    monkeypatch.delenv(CHECK_CALLS)
+    monkeypatch.delenv(CHECK_CALLS, raising=False)
     mode = np.array([STEP, SKIP, RESET, STEP], dtype=np.int8)
     through_entry, through_dispatch = np.arange(4), np.arange(4)
     entry = entry_point(count_steps, (through_entry, mode))
@@ -125,179 +279,13 @@ def test_an_entry_point_computes_what_the_dispatcher_computes(monkeypatch):
     ],
 )
 def test_a_checked_entry_point_names_an_argument_of_another_type(monkeypatch, steps, mode, named):
-    """Checked (as in the tests), a call with an array of another dtype or layout than the bound one is a
+    """Checked (``tests/test_checked_calls.py``), a call with an array of another dtype or layout than the bound one
+    is a
     TypeError naming the argument, not a wrong reading of its memory."""
     monkeypatch.setenv(CHECK_CALLS, "1")
     entry = entry_point(count_steps, (np.zeros(4, dtype=np.int64), np.full(4, STEP, dtype=np.int8)))
     with pytest.raises(TypeError, match=re.escape(named)):
         entry(steps, mode)
-
-
-def _package_pair():
-    """A package function calling another, new to numba (so both compile, the second inside the first)."""
-
-    def inner(x):  # pragma: no cover - compiled
-        return x + 1.0
-
-    inner.__module__ = "omni3_gym._collector_probe"
-    inner_compiled = numba.njit(inner)
-
-    def outer(x):  # pragma: no cover - compiled
-        return inner_compiled(x) * 2.0
-
-    outer.__module__ = "omni3_gym._collector_probe"
-    return numba.njit(outer)
-
-
-class _CollectorStates(numba.core.event.Listener):
-    """Whether the collector was on at each start and end of a compilation (after the package's listener,
-    registered first)."""
-
-    def __init__(self) -> None:
-        self.seen: list[tuple[str, str, bool]] = []
-
-    def on_start(self, ev):
-        self.seen.append(("start", ev.data["dispatcher"].py_func.__name__, gc.isenabled()))
-
-    def on_end(self, ev):
-        self.seen.append(("end", ev.data["dispatcher"].py_func.__name__, gc.isenabled()))
-
-
-@pytest.mark.parametrize("enabled_before", [True, False])
-def test_the_collector_is_paused_while_package_functions_compile_and_left_as_it_was(enabled_before):
-    states = _CollectorStates()
-    numba.core.event.register("numba:compile", states)
-    was = gc.isenabled()
-    try:
-        (gc.enable if enabled_before else gc.disable)()
-        assert _package_pair()(1.0) == 4.0
-        after = gc.isenabled()
-    finally:
-        numba.core.event.unregister("numba:compile", states)
-        (gc.enable if was else gc.disable)()
-    assert states.seen == [
-        ("start", "outer", False),
-        ("start", "inner", False),
-        ("end", "inner", False),
-        ("end", "outer", enabled_before),
-    ]
-    assert after is enabled_before
-
-
-def test_a_compilation_outside_the_package_leaves_the_collector_on():
-    states = _CollectorStates()
-    numba.core.event.register("numba:compile", states)
-    try:
-        assert numba.njit(lambda x: x - 1.0)(1.0) == 0.0
-    finally:
-        numba.core.event.unregister("numba:compile", states)
-    assert [enabled for _, _, enabled in states.seen] == [True, True]
-
-
-def test_the_typing_memo_serves_package_compilations_and_no_other():
-    """The memo is filled by a package function's compilation and answers the next one's repeated calls;
-    a compilation outside the package neither reads nor fills it."""
-    memo = omni3_gym.jit.TYPING_MEMO
-    memo.signatures.clear()  # a cache: emptied, it is filled again as numba is asked
-    hits = memo.hits
-    assert numba.njit(lambda x: x * 3.0 + 1.0)(2.0) == 7.0
-    assert (len(memo.signatures), memo.hits) == (0, hits)
-    assert _package_pair()(1.0) == 4.0  # x + 1.0, then * 2.0
-    assert len(memo.signatures) >= 2
-    filled, hits = len(memo.signatures), memo.hits
-    assert _package_pair()(2.0) == 6.0  # the same operations on the same types: answered from the memo
-    assert len(memo.signatures) == filled
-    assert memo.hits >= hits + 2
-
-
-def test_a_typing_call_of_another_form_goes_to_numba_as_it_was_made(monkeypatch):
-    """A call with arguments the memo does not know of (a later numba's) reaches numba's own typing unchanged."""
-    from numba.core.types.functions import BaseFunction
-
-    memo = omni3_gym.jit.TYPING_MEMO
-    calls = []
-    monkeypatch.setattr(memo, "_numba_get_call_type", lambda *args, **named: calls.append((args, named)) or "typed")
-    monkeypatch.setattr(memo.notice, "depth", 1)
-    from numba.core.typing.templates import AbstractTemplate
-
-    class Probe(AbstractTemplate):
-        key = "omni3_gym.typing_probe"
-
-    function_type = numba.types.Function(Probe)
-    assert BaseFunction.get_call_type(function_type, "context", ("float64",), {}, "more", flag=True) == "typed"
-    assert calls == [((function_type, "context", ("float64",), {}, "more"), {"flag": True})]
-    assert not any(key[0] is function_type and key[1] == "context" for key in memo.signatures)
-
-
-TYPING_PROBE = """
-import hashlib, json, sys
-import gymnasium as gym
-import numpy as np
-import omni3_gym
-from omni3_gym import jit, obstacles
-if sys.argv[1] == "numba":  # numba's own typing at every call site
-    from numba.core.types.functions import BaseFunction
-    BaseFunction.get_call_type = jit.TYPING_MEMO._numba_get_call_type
-env = gym.make("Omni3GoToPoseRealistic-v0")
-env.reset(seed=0)
-env.step(env.action_space.sample())
-grid, field, queue = obstacles.reachability_scratch(2.0, 0.1)
-unset = np.full(3, np.nan)
-status = obstacles.sample_scenario(
-    np.random.default_rng(0).random(400), np.zeros((8, obstacles.OBSTACLE_SIZE)), -1, 2.0, np.array([1.0, 4.0]),
-    0.5, np.array([0.1, 0.3]), np.array([0.1, 0.3]), 0.2, 0.05, 0.5, 0.1, unset, unset[:2], np.zeros(3),
-    np.zeros(2), grid, field, queue,
-)
-code = {
-    f"{d.py_func.__module__}.{d.py_func.__qualname__}{sig}": hashlib.sha256(d.inspect_llvm(sig).encode()).hexdigest()
-    for d in jit.DISPATCHERS for sig in d.signatures
-}
-print(json.dumps({"code": code, "hits": jit.TYPING_MEMO.hits, "status": list(status)}))
-"""
-
-
-@pytest.mark.slow
-def test_the_typing_memo_leaves_the_compiled_code_as_numba_types_it(tmp_path):
-    """A realistic env's kernels (stepper, drive, delay rings, sensors, task) and the scenario sampler compiled
-    on an empty cache with the memo and with numba's own typing at every call site: the same LLVM IR,
-    function by function (numba's IR is the same from one process to the next)."""
-    runs = {}
-    for typing in ("memo", "numba"):
-        env = dict(
-            os.environ, NUMBA_CACHE_DIR=str(tmp_path / typing), OMNI3_GYM_QUIET="1", OMNI3_GYM_COMPILE_HELPER="0"
-        )
-        out = subprocess.run(
-            [sys.executable, "-c", TYPING_PROBE, typing], env=env, capture_output=True, text=True, check=True
-        )
-        runs[typing] = json.loads(out.stdout)
-    assert runs["memo"]["hits"] > 1000  # the memo answered most calls: the comparison is not vacuous
-    assert runs["numba"]["hits"] == 0
-    assert runs["memo"]["status"] == runs["numba"]["status"]
-    assert len(runs["memo"]["code"]) > 20
-    assert runs["memo"]["code"] == runs["numba"]["code"]
-
-
-@pytest.mark.parametrize("env_id", ["Omni3GoToPose-v0", "Omni3NavigationGoalRealistic-v0"])
-def test_a_single_env_steps_its_kernels_at_their_entry_points(env_id):
-    """A single env's step calls its kernels on the batch's own arrays at their entry points: the drive's
-    commands, the stepper, the task's score and the info, and, in a realistic env, the delay rings and the
-    sensors (here checked against the bound types on every call, as in every test of the suite)."""
-    import gymnasium as gym
-
-    env = gym.make(env_id)
-    env.reset(seed=0)
-    for _ in range(5):
-        env.step(env.action_space.sample())
-    batch = env.unwrapped.batch
-    names = {kernel.py_func.__name__ for kernel in batch._entries}
-    expected = {"action_to_command", "single_info_kernel", batch.task.evaluate_call(
-        batch.state, batch.measurement, batch.action, batch.kernel_table, batch.buffers, batch.mode, batch.obs,
-        batch.metrics,
-    )[0].py_func.__name__}  # fmt: skip
-    if "Realistic" in env_id:
-        expected |= {"count_steps", "delay_rows", "sense", "resolve_contacts"}
-    assert names == expected
-    assert set(batch.simulator._entries) == {("stepper", False)}  # the one-robot stepper
 
 
 UNCHECKED_STEPS = """
@@ -318,7 +306,7 @@ print(len(kernels.validate_batch.signatures))
 @pytest.mark.parametrize("checked", [False, True])
 def test_a_batch_skips_the_check_of_its_own_valid_inputs_unless_the_calls_are_checked(checked):
     """A batch's commands and states are valid by construction, so its steps never call (nor compile)
-    ``kernels.validate_batch``; under ``OMNI3_GYM_CHECK_CALLS=1`` (this suite) they are checked as well."""
+    ``kernels.validate_batch``; under ``OMNI3_GYM_CHECK_CALLS=1`` they are checked as well."""
     env = {key: value for key, value in os.environ.items() if key != CHECK_CALLS} | {"OMNI3_GYM_QUIET": "1"}
     if checked:
         env[CHECK_CALLS] = "1"

@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from omni3_gym.controllers import BaselinePolicy
+from omni3_gym.experiment.checkpoints import checkpoint_files, latest_checkpoint
 from omni3_gym.vector import make_vector_env
 
 EVAL_SEED = 10_000
@@ -67,7 +68,6 @@ def load_run(run_dir: str | Path, which: str = "best") -> TrainedRun:
 
     run_dir = Path(run_dir)
     config = config_module.load(run_dir / "config.yaml")
-    from omni3_gym.experiment.training import checkpoint_files, latest_checkpoint
 
     if which not in ("best", "final", "latest"):
         raise ValueError(f"which must be 'best', 'final' or 'latest', got {which!r}")

@@ -23,16 +23,16 @@ from __future__ import annotations
 import json
 import os
 import platform
-import re
 import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from omni3_gym.experiment import config as config_module
+from omni3_gym.experiment.checkpoints import checkpoint_files, latest_checkpoint
 from omni3_gym.experiment.evaluation import DamagedFileError, make_folder, read_or_explain
 
 
@@ -62,36 +62,6 @@ def new_run_dir(config_path: Path, root: Path = Path("runs")) -> Path:
         candidate = Path(f"{base}-{k}")
         k += 1
     return candidate
-
-
-class CheckpointFiles(NamedTuple):
-    """The files of the checkpoint at one step count, in a run's ``checkpoints/`` folder."""
-
-    model: Path
-    statistics: Path  # VecNormalize
-    replay_buffer: Path  # off-policy algorithms
-
-
-def checkpoint_files(checkpoints: Path, steps: int) -> CheckpointFiles:
-    """The checkpoint files of ``steps``, named as SB3's CheckpointCallback names them
-    (``latest_checkpoint`` finds the newest)."""
-    return CheckpointFiles(
-        checkpoints / f"model_{steps}_steps.zip",
-        checkpoints / f"model_vecnormalize_{steps}_steps.pkl",
-        checkpoints / f"model_replay_buffer_{steps}_steps.pkl",
-    )
-
-
-def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
-    found = []
-    for path in (run_dir / "checkpoints").glob("model_*_steps.zip"):
-        match = re.fullmatch(r"model_(\d+)_steps\.zip", path.name)
-        if match:
-            found.append((int(match.group(1)), path))
-    if not found:
-        return None
-    steps, path = max(found)
-    return path, steps
 
 
 class _StopOnSignal:

@@ -26,7 +26,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from omni3_gym.params import F1_SCALES, MISALIGNMENTS, DCMotorParams, ParameterSet, RobotParams, SpeedControllerParams
+from omni3_gym.params import (
+    CALIBRATED_NAMES,
+    F1_SCALES,
+    MISALIGNMENTS,
+    DCMotorParams,
+    ParameterSet,
+    RobotParams,
+    SpeedControllerParams,
+)
 from omni3_gym.real.logs import SPEED_SAMPLE_STEP
 from omni3_gym.simulator import DEFAULT_DT
 
@@ -103,12 +111,10 @@ ROBOTINO_TABLE = _surface(
 drifts with its wheel speeds, through the truncated setpoints (held out: steady currents within 6 %, final
 position within 5 % of the distance)."""
 
-CALIBRATED: dict[str, ParameterSet] = {
-    "robotino_gray": ROBOTINO_GRAY,
-    "robotino_green": ROBOTINO_GREEN,
-    "robotino_table": ROBOTINO_TABLE,
-}
-"""The calibrated presets by name."""
+CALIBRATED: dict[str, ParameterSet] = dict(
+    zip(CALIBRATED_NAMES, (ROBOTINO_GRAY, ROBOTINO_GREEN, ROBOTINO_TABLE), strict=True)
+)
+"""The calibrated presets by name (``params.CALIBRATED_NAMES``)."""
 
 
 def calibrated(name: str) -> ParameterSet:

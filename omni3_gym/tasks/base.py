@@ -156,10 +156,6 @@ class Task(ABC):
     term_names: tuple[str, ...]
     error_names: tuple[str, ...]
     option_keys: frozenset[str] = frozenset({"pose", "velocity"})
-    reset_compiles: bool = False
-    """Whether the task's reset runs compiled kernels of its own (paths, scenarios): on a fresh cache its first
-    reset then compiles for seconds before the sensors and the score, and a compile helper takes the sensors
-    first (``RobotBatch.first_use_stages``)."""
 
     def __init__(self, params: RobotParams, dt: float) -> None:
         self.params = params

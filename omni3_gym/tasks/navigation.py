@@ -199,7 +199,6 @@ class Navigation(Task):
     """
 
     name = "navigation"
-    reset_compiles = True  # drawing a scenario compiles its sampler and reachability grid
     term_names: tuple[str, ...] = TERM_NAMES
     error_names = ERROR_NAMES
     option_keys = frozenset({"pose", "velocity", "goal", "obstacles"})

@@ -11,7 +11,6 @@ import numpy as np
 from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams, is_real_number
-from omni3_gym.prefetch import prefetch_point
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
     FIRST_TERM,
@@ -20,7 +19,6 @@ from omni3_gym.tasks.base import (
     REWARD,
     SKIP,
     START_SPEED_LIMIT,
-    STEP,
     SUCCESS,
     TERMINATED,
     Task,
@@ -49,7 +47,6 @@ SEARCH_WINDOW = 16  # most path segments walked either way from the last closest
 PATH_POINTS = 512
 MIN_PATH_LENGTH = 0.01
 """m: the shortest path a reset option may give (a shorter one's points are too close for a direction)."""
-PREFETCH_DISTANCE = 4  # robots
 FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "circle": {"radius": (0.8, 1.5)},
     "figure_eight": {"size": (1.2, 2.0)},
@@ -138,13 +135,6 @@ def path_following_kernel(
     n_terms = weights.shape[0]
     n_rows = state.shape[0]
     for i in range(n_rows):
-        ahead = i + PREFETCH_DISTANCE
-        if ahead < n_rows and mode[ahead] == STEP:  # the points this later robot will read, from where it was last step
-            prefetch_point(path, ahead, index[ahead])
-            points_per_metre = n_points / length[ahead]
-            for m in range(lookahead.shape[0]):
-                j = as_int((s_proj[ahead] + lookahead[m]) * points_per_metre)
-                prefetch_point(path, ahead, j % n_points)
         if mode[i] == SKIP:
             continue
         L = row_of(table, i)[Col.L]
@@ -242,7 +232,6 @@ class PathFollowing(Task):
     """
 
     name = "path_following"
-    reset_compiles = True  # drawing a path compiles its curve's kernels
     term_names = TERM_NAMES
     error_names = ERROR_NAMES
     option_keys = frozenset({"pose", "velocity", "path", "speed"})

@@ -19,6 +19,7 @@ from omni3_gym.tasks.base import (
     REWARD,
     SKIP,
     START_SPEED_LIMIT,
+    STEP,
     SUCCESS,
     TERMINATED,
     Task,
@@ -45,6 +46,11 @@ DEFAULT_WEIGHTS = {
 TRACKING_SCALE = 0.02  # m
 SEARCH_WINDOW = 16  # most path segments walked either way from the last closest one per step
 PATH_POINTS = 512
+READ_AHEAD = 4
+"""Robots: the kernel reads the points of the robot this far ahead before scoring the current one. A path table
+(N x 512 points) is larger than the L2 cache and each robot's body too long for the processor to reach the next
+robot's loads by itself; read early, their cache lines arrive while the current robot is scored. The kernel returns
+the sum of what it read ahead, so that the reads are kept; callers ignore it."""
 MIN_PATH_LENGTH = 0.01
 """m: the shortest path a reset option may give (a shorter one's points are too close for a direction)."""
 FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
@@ -134,7 +140,14 @@ def path_following_kernel(
     n_points = path.shape[1]
     n_terms = weights.shape[0]
     n_rows = state.shape[0]
+    read_ahead = 0.0
     for i in range(n_rows):
+        ahead = i + READ_AHEAD
+        if ahead < n_rows and mode[ahead] == STEP:  # a later robot's points, from where it was last step
+            read_ahead += path[ahead, index[ahead], 0]
+            points_per_metre = n_points / length[ahead]
+            for m in range(lookahead.shape[0]):
+                read_ahead += path[ahead, as_int((s_proj[ahead] + lookahead[m]) * points_per_metre) % n_points, 0]
         if mode[i] == SKIP:
             continue
         L = row_of(table, i)[Col.L]
@@ -214,6 +227,7 @@ def path_following_kernel(
         metrics[i, e0 + 1] = abs(eth)
         metrics[i, e0 + 2] = progress[i] / (laps * total)
         metrics[i, e0 + 3] = v_along
+    return read_ahead
 
 
 class PathFollowing(Task):

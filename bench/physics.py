@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 
 from omni3_gym import (  # noqa: E402
     Simulator,
+    codes,
     kernels,  # noqa: E402
     make_state,
     sensing,
@@ -50,12 +51,12 @@ def main() -> None:
 
     # one robot, the compiled step of one state without the batch wrapper
     state1 = make_state([0.0, 0.0, 0.1], [0.3, -0.2, 1.0])
-    row, code, integ = sim.nominal_table(1)[0], sim.params.friction_code, kernels.INTEGRATORS[sim.integrator]
+    row, code, integ = sim.nominal_table(1)[0], sim.params.friction_code, codes.INTEGRATORS[sim.integrator]
     h, n, iters = sim.substep, sim.substeps, sim.friction_iterations
     command, drive_state = np.array([0.3, -0.1, 0.2]), np.zeros(kernels.DRIVE_STATE_SIZE)
 
     def one_robot() -> None:
-        kernels.step_one(row, code, integ, kernels.IDEAL, h, n, 1, iters, state1, command, drive_state)
+        kernels.step_one(row, code, integ, codes.IDEAL, h, n, 1, iters, state1, command, drive_state)
 
     t_kernel = common.median_seconds(one_robot, 20000 if not args.quick else 2000, repeats)
     print(f"one robot, compiled step_one: {t_kernel * 1e6:.3f} µs per step ({1 / t_kernel:,.0f} steps/s)")

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 from gymnasium.error import ResetNeeded
 
-from omni3_gym import kernels
+from omni3_gym import codes, kernels
+from omni3_gym.codes import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED
 from omni3_gym.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
 from omni3_gym.jit import CHECK_CALLS, compile_notice, compiled, entry_point
 from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
@@ -26,7 +27,7 @@ from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
 from omni3_gym.randomization import Randomization
 from omni3_gym.sensing import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense_kernel
 from omni3_gym.simulator import STATE_SIZE, Simulator
-from omni3_gym.tasks.base import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED, Task
+from omni3_gym.tasks.base import Task
 
 
 @compiled
@@ -52,7 +53,7 @@ def info_kernel(
         else:
             w0, w1, w2 = kernels.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = w0, w1, w2
-        if drive == kernels.IDEAL:
+        if drive == codes.IDEAL:
             for k in range(3):
                 wheel_torque[i, k] = command[i, k]
         else:
@@ -71,7 +72,7 @@ def single_info_kernel(table, drive, state, command, drive_state, own_rates, out
     torques, then for a motor drive the currents and the held voltages (V): one call of few arguments, the
     rows' views made here rather than in Python, for a single env's step."""
     info_kernel(table, drive, state, command, drive_state, own_rates, out[0:1], out[1:2], out[2:3], out[3:4], out[4:5])
-    if drive != kernels.IDEAL:
+    if drive != codes.IDEAL:
         for k in range(3):
             out[5, k] = drive_state[0, kernels.VOLTAGE + k]
 
@@ -183,7 +184,7 @@ class RobotBatch:
         )
         # a delayed observation is a delayed measurement, so a delay switches the sensing on too
         # and so does the slip contact: the wheels' speeds are then their own, not eq. 2.7's of the state
-        self.slip = simulator.contact_code == kernels.SLIP
+        self.slip = simulator.contact_code == codes.SLIP
         self.sensing = noisy or self.odometry or capacity["observation_delay"] > 1 or self.slip
         self._sense = sense_kernel(self.odometry, self.slip)
         self.sensor_state = new_sensor_state(n)
@@ -218,7 +219,7 @@ class RobotBatch:
     @property
     def torque(self) -> np.ndarray:
         """(N, 3) N·m: the wheel torques at the end of the last step (the commands, for the ideal drive)."""
-        if self.drive.kernel_code == kernels.IDEAL:
+        if self.drive.kernel_code == codes.IDEAL:
             return self.command
         return self.info_arrays()["wheel_torque"]
 
@@ -462,7 +463,7 @@ class RobotBatch:
         info: dict[str, Any] = {
             "pose": block[0], "velocity": block[1], "wheel_speed": block[2], "wheel_torque": block[3],
         }  # fmt: skip
-        if self.drive.kernel_code != kernels.IDEAL:
+        if self.drive.kernel_code != codes.IDEAL:
             info["motor_voltage"], info["motor_current"] = block[5], block[4]
         if self.sensing or self.observation_ring is not None:
             block[6] = self.measurement[0, :3]
@@ -479,7 +480,7 @@ class RobotBatch:
         # come from recycled heap memory, a large block costs a page fault per 4 KiB on every step
         n = self.n
         pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
-        motorized = self.drive.kernel_code != kernels.IDEAL
+        motorized = self.drive.kernel_code != codes.IDEAL
         motor_current = np.empty((n, 3)) if motorized else _NO_RATES
         own_rates = self._own_wheel_rates()
         if self.simulator.num_threads <= 1:  # the whole batch's own arrays: the kernel's entry point

@@ -21,9 +21,9 @@ from typing import Any, cast
 
 import numpy as np
 
+from omni3_gym.codes import RESET, STEP
 from omni3_gym.sensing import MEASUREMENT_SIZE
 from omni3_gym.shapes import real_array
-from omni3_gym.tasks.base import RESET, STEP
 
 _GOAL_TASKS = ("go_to_pose", "go_to_pose_goal")
 

@@ -24,12 +24,10 @@ from typing import ClassVar
 import numpy as np
 
 from omni3_gym import kernels
+from omni3_gym.codes import IDEAL, MOTOR, SCALE_BODY_TWIST, SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, VELOCITY
 from omni3_gym.jit import compiled, larger, smaller
 from omni3_gym.kernels import jacobian_rows, row_of
 from omni3_gym.params import Col
-
-# how a wheel command is scaled from an action entry, per drive (the kernel code decides its meaning)
-SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, SCALE_BODY_TWIST = 0, 1, 2, 3
 
 
 @compiled
@@ -83,7 +81,7 @@ class Drive:
 
 class IdealDrive(Drive):
     name = "ideal"
-    kernel_code = kernels.IDEAL
+    kernel_code = IDEAL
     scaling = SCALE_TORQUE
     motorized = False
     action_unit = "N·m / tau_max"
@@ -92,14 +90,14 @@ class IdealDrive(Drive):
 
 class DCMotorDrive(Drive):
     name = "dc_motor"
-    kernel_code = kernels.MOTOR
+    kernel_code = MOTOR
     scaling = SCALE_VOLTAGE
     action_unit = "V / supply_voltage (duty cycle)"
 
 
 class WheelVelocityDrive(Drive):
     name = "wheel_velocity"
-    kernel_code = kernels.VELOCITY
+    kernel_code = VELOCITY
     scaling = SCALE_WHEEL_SPEED
     action_unit = "rad/s / max_wheel_speed"
     groups = frozenset({"robot", "motor", "controller", "latency", "noise"})
@@ -107,7 +105,7 @@ class WheelVelocityDrive(Drive):
 
 class BodyVelocityDrive(Drive):
     name = "body_velocity"
-    kernel_code = kernels.VELOCITY
+    kernel_code = VELOCITY
     scaling = SCALE_BODY_TWIST
     action_unit = "(m/s, m/s, rad/s) / (max_body_speed, max_body_speed, max_yaw_rate)"
     groups = frozenset({"robot", "motor", "controller", "latency", "noise"})

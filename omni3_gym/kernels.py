@@ -41,42 +41,42 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from omni3_gym.codes import (
+    BAD_COMMAND,
+    BAD_SHAPE,
+    BAD_STATE,
+    BAD_TORQUE,
+    COULOMB_ISO,
+    IDEAL,
+    IMPLICIT,
+    IMPLICIT_ISO,
+    IMPLICIT_LIMIT,
+    MOTOR,
+    NONE,
+    NONFINITE_RESULT,
+    OK,
+    RIGID,
+    RK4,
+    SHAPE_OF_ACTIVE,
+    SHAPE_OF_COMMAND,
+    SHAPE_OF_DRIVE_STATE,
+    SHAPE_OF_STATE,
+    SHAPE_OF_TABLE,
+    SLIP,
+    TANH,
+    TANH_ISO,
+    TORQUE_LIMIT,
+    VELOCITY,
+)
 from omni3_gym.jit import compiled, helper, inlined, larger, smaller
-from omni3_gym.params import CONTACT_MODELS, FRICTION_MODELS, N_COLUMNS, Col
+from omni3_gym.params import N_COLUMNS, Col
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 
-# friction codes, by name from params.FRICTION_MODELS
-NONE, COULOMB, COULOMB_ISO, TANH, TANH_ISO, IMPLICIT, IMPLICIT_ISO, IMPLICIT_LIMIT = (
-    FRICTION_MODELS[name]
-    for name in (
-        "none",
-        "coulomb",
-        "coulomb_isotropic",
-        "tanh",
-        "tanh_isotropic",
-        "implicit",
-        "implicit_isotropic",
-        "implicit_limit_surface",
-    )
-)
-# integrator codes
-SEMI_IMPLICIT_EULER, RK4 = 0, 1
-INTEGRATORS: dict[str, int] = {"semi_implicit_euler": SEMI_IMPLICIT_EULER, "rk4": RK4}
-
-# drive codes: what a wheel's command is (the body-velocity drive maps to VELOCITY before the kernel)
-IDEAL, MOTOR, VELOCITY = 0, 1, 2
-# contact codes, by name from params.CONTACT_MODELS
-RIGID, SLIP = CONTACT_MODELS["rigid"], CONTACT_MODELS["slip"]
 # drive state per robot, (N, DRIVE_STATE_SIZE): PI integrators (V), held motor voltages (V), currents (A),
 # and the wheel speeds (rad/s), which are state of their own under the slip contact only
 INTEGRAL, VOLTAGE, CURRENT, WHEEL_RATE = 0, 3, 6, 9
 DRIVE_STATE_SIZE = 12
-
-# step status codes
-OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND, BAD_SHAPE = 0, 1, 2, 3, 4, 5, 6
-# which array has the wrong shape, the index of a BAD_SHAPE status (compiled code reads past no array's end)
-SHAPE_OF_STATE, SHAPE_OF_COMMAND, SHAPE_OF_ACTIVE, SHAPE_OF_TABLE, SHAPE_OF_DRIVE_STATE = 0, 1, 2, 3, 4
 
 _jit = compiled
 # the stages of a step: inlined by numba itself so that LLVM optimises each substep as one block

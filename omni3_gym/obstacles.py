@@ -24,19 +24,13 @@ import math
 
 import numpy as np
 
+from omni3_gym.codes import BOX, CIRCLE, GOAL_BLOCKED, NO_SCENARIO, OUT_OF_UNIFORMS, START_BLOCKED
 from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 
 KIND, X, Y, A, B, COS, SIN, BOUND = range(8)
 OBSTACLE_SIZE = 8
-CIRCLE, BOX = 1.0, 2.0
 
 NO_HIT = math.inf
-
-# statuses of ``sample_scenario`` (>= 0: success, the number of uniforms used)
-OUT_OF_UNIFORMS = -1
-START_BLOCKED = -2
-GOAL_BLOCKED = -3
-NO_SCENARIO = -4
 
 MAX_LAYOUTS = 20  # obstacle layouts tried before a sampler gives up
 MAX_STARTS = 20  # starts tried per layout

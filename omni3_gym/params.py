@@ -18,17 +18,10 @@ from typing import Any, TypeGuard
 
 import numpy as np
 
-FRICTION_MODELS: dict[str, int] = {
-    "none": 0,
-    "coulomb": 1,
-    "coulomb_isotropic": 2,
-    "tanh": 3,
-    "tanh_isotropic": 4,
-    "implicit": 5,
-    "implicit_isotropic": 6,
-    "implicit_limit_surface": 7,
-}
-"""Friction model names and the integer codes the compiled kernels use.
+from omni3_gym import codes
+
+FRICTION_MODELS = codes.FRICTION_MODELS
+"""Friction model names and the integer codes the compiled kernels use (``codes``).
 
 - ``none``: no friction.
 - ``coulomb``: eq. 2.13 exactly: ``-f sgn(v)`` on each wheel spin, on world x, on
@@ -105,7 +98,7 @@ F1_SCALES = ("f1_scale_1", "f1_scale_2", "f1_scale_3")
 
 _NONNEGATIVE_FIELDS = ("f1", "f2", "f3", "traction_limit", *F1_SCALES)
 
-CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
+CONTACT_MODELS = codes.CONTACT_MODELS
 
 MISALIGNMENTS = ("misalignment_1", "misalignment_2", "misalignment_3")
 """The slip contact's wheel misalignments, rad: each wheel's drive direction turned (anticlockwise seen

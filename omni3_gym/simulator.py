@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni3_gym import drives, kernels
+from omni3_gym import codes, drives, kernels
 from omni3_gym.drives import Drive, as_drive, new_drive_state, unread_group_message
 from omni3_gym.jit import entry_point
 from omni3_gym.kernels import DRIVE_STATE_SIZE
@@ -154,8 +154,8 @@ class Simulator:
             if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
             object.__setattr__(self, name, int(value))
-        if self.integrator not in kernels.INTEGRATORS:
-            raise ValueError(f"integrator must be one of {sorted(kernels.INTEGRATORS)}, got {self.integrator!r}")
+        if self.integrator not in codes.INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(codes.INTEGRATORS)}, got {self.integrator!r}")
         update_every = self._substeps_per_tick(self.substeps)
         if update_every is None:
             fitting = self._fitting_substeps(1)
@@ -167,7 +167,7 @@ class Simulator:
             )
         object.__setattr__(self, "update_every", update_every)
         object.__setattr__(self, "contact_code", CONTACT_MODELS[self.params.contact])
-        solved = self.params.friction in IMPLICIT_FRICTION or self.contact_code == kernels.SLIP
+        solved = self.params.friction in IMPLICIT_FRICTION or self.contact_code == codes.SLIP
         if not solved and self.friction_iterations != DEFAULT_FRICTION_ITERATIONS:
             raise ValueError(
                 f"friction_iterations sets the sweeps of the solve of the implicit friction laws "
@@ -175,7 +175,7 @@ class Simulator:
                 f"contact has none, so it would change nothing: choose one of those laws, or leave "
                 f"friction_iterations out"
             )
-        if self.contact_code == kernels.SLIP:
+        if self.contact_code == codes.SLIP:
             if self.integrator != "semi_implicit_euler":
                 raise ValueError(
                     "the slip contact is integrated by semi-implicit Euler (its traction is stiff): pass "
@@ -190,7 +190,7 @@ class Simulator:
             self.check_motor_stability(self.nominal_table(1))
         kernel_args = (
             FRICTION_MODELS[self.params.friction],
-            kernels.INTEGRATORS[self.integrator],
+            codes.INTEGRATORS[self.integrator],
             self.drive.kernel_code,
             self.dt / self.substeps,
             self.substeps,
@@ -202,7 +202,7 @@ class Simulator:
     def _substeps_per_tick(self, substeps: int) -> int | None:
         """The substeps per tick of the velocity drives' PI loop with ``substeps`` a control period (1 for
         the other drives), or None where ``controller.period`` is not a whole number of them dividing ``substeps``."""
-        if self.drive.kernel_code != kernels.VELOCITY:
+        if self.drive.kernel_code != codes.VELOCITY:
             return 1
         ratio = self.controller.period / (self.dt / substeps)
         update_every = round(ratio)
@@ -225,7 +225,7 @@ class Simulator:
         at the current limit, and no result is a model of the robot. ``robots`` (N,) names the table's rows
         in the message. The motor drives check their nominal robot when made, and ``RobotBatch`` the extremes of
         its randomisation."""
-        rate = drives.motor_damping_rate(table, slip=self.contact_code == kernels.SLIP)
+        rate = drives.motor_damping_rate(table, slip=self.contact_code == codes.SLIP)
         limit = drives.motor_stability_limit(table, self.integrator)
         worst = int(np.argmax(self.substep * rate / limit))
         if not self.substep * rate[worst] < limit[worst]:
@@ -322,9 +322,9 @@ class Simulator:
                 f"{float(table[robot, column])!r}"
             )
         if drive_state is None:
-            if self.drive.kernel_code != kernels.IDEAL:
+            if self.drive.kernel_code != codes.IDEAL:
                 raise ValueError(f"the {self.drive.name} drive has state: pass drive_state (N, {DRIVE_STATE_SIZE})")
-            if self.contact_code == kernels.SLIP:
+            if self.contact_code == codes.SLIP:
                 raise ValueError(
                     f"the slip contact keeps the wheel speeds in drive_state: pass drive_state (N, {DRIVE_STATE_SIZE})"
                 )
@@ -344,10 +344,10 @@ class Simulator:
             # ``kernels.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
             # costs a microsecond): a single env's step is mostly such Python calls
             code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
-            status = kernels.OK
+            status = codes.OK
             if not validated:
                 status, index = kernels.validate_batch(table, drive, state, command, active, drive_state)
-            if status == kernels.OK:
+            if status == codes.OK:
                 args = (table, h, substeps, update_every, iterations, state, command, drive_state, active)
                 steppers = self._entries if own_arrays else self._own_arrays
                 stepper = steppers.get(("stepper", n > 1))
@@ -355,12 +355,12 @@ class Simulator:
                     stepper = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
                     steppers["stepper", n > 1] = entry_point(stepper, args) if own_arrays else stepper
                 status, index = stepper(*args)
-            if status == kernels.OK:
+            if status == codes.OK:
                 if after_block is not None:
                     after_block(0, n)
                 if alongside is not None:
                     alongside()
-        if status != kernels.OK:
+        if status != codes.OK:
             self._raise(status, index, state, command, table, active, drive_state)
 
     def step(
@@ -384,7 +384,7 @@ class Simulator:
         shape = batch_shape(state=state, command=command)
         new = np.ascontiguousarray(np.broadcast_to(state, shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)).copy()
         flat_command = np.ascontiguousarray(np.broadcast_to(command, shape + (3,)).reshape(-1, 3))
-        if drive_state is None and (self.drive.kernel_code != kernels.IDEAL or self.contact_code == kernels.SLIP):
+        if drive_state is None and (self.drive.kernel_code != codes.IDEAL or self.contact_code == codes.SLIP):
             drive_state = self.rolling_drive_state(new)
         self.step_inplace(new, flat_command, None, table, drive_state)
         return new.reshape(shape + (STATE_SIZE,))
@@ -394,7 +394,7 @@ class Simulator:
         commands = np.asarray(commands, dtype=np.float64)
         out = [np.asarray(state, dtype=np.float64)]
         drive_state = None
-        if self.drive.kernel_code != kernels.IDEAL or self.contact_code == kernels.SLIP:
+        if self.drive.kernel_code != codes.IDEAL or self.contact_code == codes.SLIP:
             shape = batch_shape(state=out[0], command=np.broadcast_to(0.0, commands.shape[1:]))  # T may be 0
             drive_state = self.rolling_drive_state(
                 np.broadcast_to(out[0], shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)
@@ -406,7 +406,7 @@ class Simulator:
     def wheel_speeds(self, state: ArrayLike, drive_state: np.ndarray | None = None) -> np.ndarray:
         """psi_dot (..., 3) rad/s of states (..., 9): eq. 2.7 under the rigid contact; under the slip
         contact the wheels' own speeds, kept in ``drive_state`` (..., DRIVE_STATE_SIZE)."""
-        if self.contact_code == kernels.SLIP:
+        if self.contact_code == codes.SLIP:
             if drive_state is None:
                 raise ValueError("under the slip contact the wheel speeds are in drive_state: pass it")
             return np.array(drive_state[..., kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3])
@@ -433,29 +433,29 @@ class Simulator:
         active: np.ndarray | None = None,
         drive_state: np.ndarray | None = None,
     ) -> None:
-        if status == kernels.BAD_SHAPE:
+        if status == codes.BAD_SHAPE:
             n = state.shape[0]
             expected = {
-                kernels.SHAPE_OF_STATE: ("state", state, f"(N, {STATE_SIZE})"),
-                kernels.SHAPE_OF_COMMAND: ("command", command, f"({n}, 3), one row per state row"),
-                kernels.SHAPE_OF_ACTIVE: ("active", active, f"({n},)"),
-                kernels.SHAPE_OF_TABLE: (
+                codes.SHAPE_OF_STATE: ("state", state, f"(N, {STATE_SIZE})"),
+                codes.SHAPE_OF_COMMAND: ("command", command, f"({n}, 3), one row per state row"),
+                codes.SHAPE_OF_ACTIVE: ("active", active, f"({n},)"),
+                codes.SHAPE_OF_TABLE: (
                     "table",
                     table,
                     f"(1, {N_COLUMNS})" + (f" or ({n}, {N_COLUMNS})" if n > 1 else ""),
                 ),
-                kernels.SHAPE_OF_DRIVE_STATE: ("drive_state", drive_state, f"({n}, {DRIVE_STATE_SIZE})"),
+                codes.SHAPE_OF_DRIVE_STATE: ("drive_state", drive_state, f"({n}, {DRIVE_STATE_SIZE})"),
             }
             name, array, shape = expected[index]
             raise ValueError(f"{name} must have shape {shape}, got {getattr(array, 'shape', None)}")
-        if status in (kernels.BAD_TORQUE, kernels.TORQUE_LIMIT, kernels.BAD_COMMAND):
+        if status in (codes.BAD_TORQUE, codes.TORQUE_LIMIT, codes.BAD_COMMAND):
             robot, wheel = divmod(index, 3)
             row = table[robot if table.shape[0] > 1 else 0]
             value = float(command[robot, wheel])
             where = f"wheel {wheel + 1} of robot {robot}"
-            if status == kernels.BAD_TORQUE:
+            if status == codes.BAD_TORQUE:
                 raise ValueError(f"torque[{robot}, {wheel}] ({where}) is not finite: {value!r}")
-            if status == kernels.TORQUE_LIMIT:
+            if status == codes.TORQUE_LIMIT:
                 raise ValueError(
                     f"torque[{robot}, {wheel}] = {value!r} N·m exceeds tau_max = {row[Col.tau_max]} N·m "
                     f"({where}); clip it before stepping"
@@ -467,7 +467,7 @@ class Simulator:
                 f"{row[Col.supply_voltage]} V ({where})"
             )
         robot, entry = divmod(index, STATE_SIZE)
-        if status == kernels.BAD_STATE:
+        if status == codes.BAD_STATE:
             raise ValueError(
                 f"state[{robot}, {entry}] ({_STATE_NAMES[entry]} of robot {robot}) is not finite: "
                 f"{float(state[robot, entry])!r}"

@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 import omni3_gym
+from omni3_gym.codes import RESET, SKIP, STEP
 from omni3_gym.jit import CHECK_CALLS, as_int, entry_point, larger, smaller
 from omni3_gym.latency import count_steps
-from omni3_gym.tasks.base import RESET, SKIP, STEP
 
 PACKAGE = Path(omni3_gym.__file__).parent
 

@@ -12,7 +12,7 @@ import numba as nb
 import numpy as np
 import pytest
 
-from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, kernels, make_state
+from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, codes, kernels, make_state
 from omni3_gym import dynamics as dyn
 from omni3_gym.numpy_reference import implicit_friction_numpy, step_numpy
 from omni3_gym.params import IMPLICIT_FRICTION, ParameterSet, kernel_row
@@ -138,7 +138,7 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
             table, code, integ, drive, h, substeps, update_every, iterations, alone, command, drive_alone, active
         )
         assert single_stepper(table, h, substeps, update_every, iterations, single, command, drive_single, active) == (
-            kernels.OK,
+            codes.OK,
             -1,
         )
     np.testing.assert_array_equal(paired, alone)

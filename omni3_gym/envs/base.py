@@ -18,6 +18,7 @@ from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
 from omni3_gym.batch import RobotBatch
+from omni3_gym.codes import TERMINATED
 from omni3_gym.params import (
     PARAMETER_GROUPS,
     DCMotorParams,
@@ -32,7 +33,7 @@ from omni3_gym.params import (
 )
 from omni3_gym.randomization import Randomization
 from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
-from omni3_gym.tasks.base import TERMINATED, Task
+from omni3_gym.tasks.base import Task
 
 TRAIL_LENGTH = 250  # positions kept for drawing the trail (5 s at the default dt)
 

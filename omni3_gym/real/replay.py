@@ -20,7 +20,7 @@ from os import PathLike
 
 import numpy as np
 
-from omni3_gym import kernels, kinematics
+from omni3_gym import codes, kernels, kinematics
 from omni3_gym.drives import new_drive_state
 from omni3_gym.params import PRESETS, ParameterSet, as_robot_params
 from omni3_gym.real.logs import GEAR_RATIO, MOTOR_SIGN, RobotinoRun
@@ -110,7 +110,7 @@ def replay_batch(
     state = np.zeros((n, STATE_SIZE))
     drive_state = new_drive_state(n)
     table = np.ascontiguousarray(table, dtype=np.float64)
-    slip = simulator.contact_code == kernels.SLIP
+    slip = simulator.contact_code == codes.SLIP
     states = np.empty((steps + 1, n, STATE_SIZE))
     rates = np.zeros((steps + 1, n, 3))
     currents = np.zeros((steps + 1, n, 3))

@@ -24,16 +24,12 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from omni3_gym.codes import FIRST_TERM
 from omni3_gym.jit import inlined
 from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams, is_real_number
 from omni3_gym.shapes import batch_shape
 from omni3_gym.simulator import STATE_SIZE
-
-REWARD, TERMINATED, SUCCESS = 0, 1, 2
-FIRST_TERM = 3
-# what evaluate does with a row: leave it, score the step just taken, or observe a fresh reset
-SKIP, STEP, RESET = 0, 1, 2
 
 # observation scales: body speeds in m/s are order one, a yaw rate of 5 rad/s maps to 1
 YAW_RATE_SCALE = 0.2

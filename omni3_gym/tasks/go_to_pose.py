@@ -8,17 +8,12 @@ from typing import Any
 
 import numpy as np
 
+from omni3_gym.codes import FIRST_TERM, RESET, REWARD, SKIP, SUCCESS, TERMINATED
 from omni3_gym.jit import compiled, inlined
 from omni3_gym.kernels import row_of
 from omni3_gym.params import Col, RobotParams
 from omni3_gym.tasks.base import (
-    FIRST_TERM,
     POSE_LIMIT,
-    RESET,
-    REWARD,
-    SKIP,
-    SUCCESS,
-    TERMINATED,
     Task,
     check_positive,
     check_weights,

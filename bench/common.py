@@ -100,8 +100,8 @@ import os, sys, time
 if hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {int(sys.argv[1])})
 import numpy as np
-from omni3_gym.drives import new_drive_state
-from omni3_gym.simulator import Simulator
+from omni3_gym.actuators.drives import new_drive_state
+from omni3_gym.physics.simulator import Simulator
 simulator = Simulator(actuator="body_velocity")  # the realistic ids' drive: the motors and the PI loop
 robots = 2048
 state, drive_state = np.zeros((robots, 9)), new_drive_state(robots)

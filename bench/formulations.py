@@ -27,10 +27,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 import numpy as np  # noqa: E402
 
-from omni3_gym import RobotParams, kernels  # noqa: E402
-from omni3_gym import dynamics as dyn  # noqa: E402
-from omni3_gym.newton_euler import newton_euler_accelerations  # noqa: E402
+from omni3_gym import RobotParams
 from omni3_gym.params import ParameterSet  # noqa: E402
+from omni3_gym.physics import kernels
+from omni3_gym.reference import dynamics as dyn
+from omni3_gym.reference.newton_euler import newton_euler_accelerations  # noqa: E402
 
 BATCH = 4096
 

@@ -15,7 +15,7 @@ import gymnasium as gym  # noqa: E402
 import imageio.v3 as iio  # noqa: E402
 
 import omni3_gym  # noqa: E402, F401
-from omni3_gym.controllers import BaselinePolicy  # noqa: E402
+from omni3_gym.baselines.controllers import BaselinePolicy  # noqa: E402
 
 
 def frame(env_id: str, options: dict, steps: int, path: Path) -> None:

@@ -22,14 +22,10 @@ common.pin_one_core()
 import numba as nb  # noqa: E402
 import numpy as np  # noqa: E402
 
-from omni3_gym import (  # noqa: E402
-    Simulator,
-    codes,
-    kernels,  # noqa: E402
-    make_state,
-    sensing,
-)
-from omni3_gym.numpy_reference import step_numpy  # noqa: E402
+from omni3_gym import Simulator, codes, make_state  # noqa: E402
+from omni3_gym.physics import kernels  # noqa: E402
+from omni3_gym.reference.numpy_reference import step_numpy  # noqa: E402
+from omni3_gym.sensing import sensors as sensing  # noqa: E402
 
 
 @nb.njit(cache=True)

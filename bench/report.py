@@ -26,10 +26,10 @@ import numpy as np  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
 from omni3_gym import RobotParams, Simulator, make_state  # noqa: E402
-from omni3_gym import dynamics as dyn  # noqa: E402
-from omni3_gym.controllers import torques_for  # noqa: E402
-from omni3_gym.kinematics import body_to_world, world_jacobian  # noqa: E402
+from omni3_gym.baselines.controllers import torques_for  # noqa: E402
 from omni3_gym.params import FRICTION_MODELS  # noqa: E402
+from omni3_gym.reference import dynamics as dyn
+from omni3_gym.reference.kinematics import body_to_world, world_jacobian  # noqa: E402
 
 P = RobotParams()
 FRICTIONLESS = P.replace(friction="none")
@@ -469,7 +469,7 @@ def markdown(data: dict[str, Any], figs: dict[str, str], seconds: float) -> str:
         "The same accelerations of 4,096 random states (Coulomb friction of eq. 2.13, random torques), computed",
         "by the generic theorem-2.1 embedding, by the robot's closed-form fast path, by a Lagrange-multiplier",
         "(KKT) solve of the full six-coordinate system and by Newton-Euler from the wheel contact forces",
-        "(`omni3_gym/newton_euler.py`, which uses neither M, A, b nor J). Measured side by side in this run:",
+        "(`omni3_gym/reference/newton_euler.py`, which uses neither M, A, b nor J). Measured side by side in this run:",
         "",
         formulations.table(data["formulations"]),
         "",

@@ -55,7 +55,7 @@ def physics_split_anatomy(env: Any, rounds: int = 60) -> dict[str, float]:
     def block(lo: int, hi: int) -> tuple[float, float]:
         begun = time.perf_counter()
         rows = table[lo:hi] if table.shape[0] > 1 else table
-        omni3_gym.kernels.step_batch(
+        omni3_gym.physics.kernels.step_batch(
             rows, *kernel_args, state[lo:hi], command[lo:hi], drive_state[lo:hi], active[lo:hi], sim.contact_code
         )  # type: ignore[call-arg]  # the codes and sizes unpacked
         return begun, time.perf_counter()
@@ -65,7 +65,9 @@ def physics_split_anatomy(env: Any, rounds: int = 60) -> dict[str, float]:
         begun, done = block(0, state.shape[0])
         one.append(done - begun)
         called = time.perf_counter()
-        (_, (a0, a1)), (_, (b0, b1)) = omni3_gym.kernels.in_row_blocks(state.shape[0], 2, block)  # no timing: split
+        (_, (a0, a1)), (_, (b0, b1)) = omni3_gym.physics.kernels.in_row_blocks(
+            state.shape[0], 2, block
+        )  # no timing: split
         returned = time.perf_counter()
         total.append(returned - called)
         first.append(a1 - a0)

@@ -22,7 +22,7 @@ from typing import Any, cast
 import numpy as np
 
 from omni3_gym.codes import RESET, STEP
-from omni3_gym.sensing import MEASUREMENT_SIZE
+from omni3_gym.sensing.sensors import MEASUREMENT_SIZE
 from omni3_gym.shapes import real_array
 
 _GOAL_TASKS = ("go_to_pose", "go_to_pose_goal")
@@ -91,7 +91,7 @@ class Observer:
         """The drive's wheel commands (3,) for ``action`` (3,), clipped to [-1, 1] as the env clips it, by
         the env's own kernel: N·m (``ideal``), V (``dc_motor``), rad/s at the wheel (``wheel_velocity``;
         ``body_velocity``: the twist's wheel speeds by eq. 2.4)."""
-        from omni3_gym.drives import action_to_command
+        from omni3_gym.actuators.drives import action_to_command
 
         a = _finite_vector("action", action).reshape(1, 3)
         clipped, command = np.zeros((1, 3)), np.zeros((1, 3))

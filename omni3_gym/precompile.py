@@ -89,7 +89,12 @@ def precompile(env_ids: Sequence[str], jobs: int = 1) -> dict[str, float]:
     return timings
 
 
-COMPILED_MODULES = ("omni3_gym.envs", "omni3_gym.controllers", "omni3_gym.planner", "omni3_gym.real")
+COMPILED_MODULES = (
+    "omni3_gym.envs",
+    "omni3_gym.baselines.controllers",
+    "omni3_gym.baselines.planner",
+    "omni3_gym.real",
+)
 """Modules that import, between them, every module of the package that defines compiled functions."""
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.drives import Drive, unread_group_message
+from omni3_gym.actuators.drives import Drive, unread_group_message
 from omni3_gym.params import COLUMN_GROUP, SIGNED_COLUMNS, Col, ParameterSet, derive_columns
 
 INTEGER_COLUMNS = frozenset({"action_delay", "observation_delay", "encoder_ticks"})

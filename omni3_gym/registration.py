@@ -14,11 +14,11 @@ import gymnasium as gym
 # time limit in seconds (``time_limit``; 10 s, 60 s and 4 s), so that a change of dt keeps the duration;
 # ``gym.make(id, max_episode_steps=N)`` adds Gymnasium's TimeLimit of N steps on top.
 _TASKS: dict[str, tuple[str, str]] = {
-    "Omni3GoToPose": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.vector:GoToPoseVectorEnv"),
-    "Omni3PathFollowing": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.vector:PathFollowingVectorEnv"),
-    "Omni3GoToPoseGoal": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.vector:GoToPoseGoalVectorEnv"),
-    "Omni3Navigation": ("omni3_gym.envs:NavigationEnv", "omni3_gym.vector:NavigationVectorEnv"),
-    "Omni3NavigationGoal": ("omni3_gym.envs:NavigationGoalEnv", "omni3_gym.vector:NavigationGoalVectorEnv"),
+    "Omni3GoToPose": ("omni3_gym.envs:GoToPoseEnv", "omni3_gym.envs.vector:GoToPoseVectorEnv"),
+    "Omni3PathFollowing": ("omni3_gym.envs:PathFollowingEnv", "omni3_gym.envs.vector:PathFollowingVectorEnv"),
+    "Omni3GoToPoseGoal": ("omni3_gym.envs:GoToPoseGoalEnv", "omni3_gym.envs.vector:GoToPoseGoalVectorEnv"),
+    "Omni3Navigation": ("omni3_gym.envs:NavigationEnv", "omni3_gym.envs.vector:NavigationVectorEnv"),
+    "Omni3NavigationGoal": ("omni3_gym.envs:NavigationGoalEnv", "omni3_gym.envs.vector:NavigationGoalVectorEnv"),
 }
 
 REALISTIC_NOISE: dict[str, float] = {

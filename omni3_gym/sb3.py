@@ -5,7 +5,7 @@ SB3's own protocol: ``reset()`` returns observations only, ``step_wait`` returns
 sub-env's info dict carries ``terminal_observation`` (the last observation before
 that reset) and ``TimeLimit.truncated``, as ``DummyVecEnv`` does. The physics,
 the task, the time limit and the seeding are the native vector environment's
-(``omni3_gym.vector``), so both produce the same numbers.
+(``omni3_gym.envs.vector``), so both produce the same numbers.
 
 Info dicts carry ``is_success`` and ``TimeLimit.truncated`` always, and the
 further keys of the single env's ``info`` named in ``info_keys`` (building every
@@ -22,8 +22,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
+from omni3_gym.envs.vector import Omni3VectorEnv, make_vector_env
 from omni3_gym.params import is_integer
-from omni3_gym.vector import Omni3VectorEnv, make_vector_env
 
 
 class Omni3SB3VecEnv(VecEnv):

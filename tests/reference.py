@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from omni3_gym.dynamics import forward_dynamics
-from omni3_gym.kinematics import world_jacobian
 from omni3_gym.params import RobotParams
+from omni3_gym.reference.dynamics import forward_dynamics
+from omni3_gym.reference.kinematics import world_jacobian
 
 
 def reference_rollout(params: RobotParams, state: np.ndarray, torques: np.ndarray, dt: float) -> np.ndarray:

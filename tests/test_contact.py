@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from omni3_gym import kinematics
 from omni3_gym.params import MISALIGNMENTS, ROBOTINO, WHEEL_POSITIONS, Col, DCMotorParams, ParameterSet
+from omni3_gym.physics.simulator import Simulator
 from omni3_gym.randomization import Randomization
-from omni3_gym.simulator import Simulator
+from omni3_gym.reference import kinematics
 
 
 def _simulator(robot, h, actuator=None, iterations=200, **kwargs):

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from omni3_gym import RobotParams
-from omni3_gym.controllers import BaselinePolicy, PoseGains, go_to_pose_torque, torques_for
-from omni3_gym.dynamics import forward_dynamics
+from omni3_gym.baselines.controllers import BaselinePolicy, PoseGains, go_to_pose_torque, torques_for
+from omni3_gym.envs.vector import make_vector_env
 from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
-from omni3_gym.vector import make_vector_env
+from omni3_gym.reference.dynamics import forward_dynamics
 
 
 def test_baseline_reaches_every_goal_of_fifty_scenarios():

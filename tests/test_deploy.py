@@ -64,7 +64,7 @@ def test_commands_and_twists_are_the_envs():
     row = batch.nominal_row
     np.testing.assert_allclose(twist, [0.5 * row[Col.max_body_speed], -row[Col.max_body_speed], row[Col.max_yaw_rate]])
     # the wheel setpoints of that twist, by eq. 2.4 (kinematics' own function)
-    from omni3_gym import kinematics
+    from omni3_gym.reference import kinematics
 
     np.testing.assert_allclose(
         observer.command([0.5, -1.0, 2.0]), kinematics.wheel_speeds_from_body(env.unwrapped.params, twist), atol=1e-12

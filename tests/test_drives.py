@@ -7,8 +7,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from omni3_gym import RobotParams, Simulator, kernels, make_state
-from omni3_gym.drives import (
+from omni3_gym import RobotParams, Simulator, make_state
+from omni3_gym.actuators.drives import (
     DRIVES,
     HELD_CURRENT_STABILITY_LIMIT,
     RK4_STABILITY_LIMIT,
@@ -16,6 +16,7 @@ from omni3_gym.drives import (
     motor_damping_rate,
 )
 from omni3_gym.params import Col, DCMotorParams, ParameterSet, SpeedControllerParams
+from omni3_gym.physics import kernels
 
 FRICTIONLESS = RobotParams(friction="none", f1=0.0, f2=0.0, f3=0.0)
 

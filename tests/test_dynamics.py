@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams
-from omni3_gym import dynamics as dyn
-from omni3_gym.kinematics import world_jacobian
+from omni3_gym.reference import dynamics as dyn
+from omni3_gym.reference.kinematics import world_jacobian
 
 LAWS = ["none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic"]
 

@@ -21,7 +21,7 @@ import pytest
 import omni3_gym
 from omni3_gym.codes import RESET, SKIP, STEP
 from omni3_gym.jit import CHECK_CALLS, as_int, entry_point, larger, smaller
-from omni3_gym.latency import count_steps
+from omni3_gym.sensing.latency import count_steps
 
 PACKAGE = Path(omni3_gym.__file__).parent
 
@@ -290,7 +290,7 @@ def test_a_checked_entry_point_names_an_argument_of_another_type(monkeypatch, st
 
 UNCHECKED_STEPS = """
 import numpy as np, gymnasium as gym, omni3_gym
-from omni3_gym import kernels
+from omni3_gym.physics import kernels
 env = gym.make("Omni3GoToPoseRealistic-v0")
 env.reset(seed=0)
 env.step(np.zeros(3, dtype=np.float32))

@@ -12,10 +12,11 @@ import numba as nb
 import numpy as np
 import pytest
 
-from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, codes, kernels, make_state
-from omni3_gym import dynamics as dyn
-from omni3_gym.numpy_reference import implicit_friction_numpy, step_numpy
+from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, codes, make_state
 from omni3_gym.params import IMPLICIT_FRICTION, ParameterSet, kernel_row
+from omni3_gym.physics import kernels
+from omni3_gym.reference import dynamics as dyn
+from omni3_gym.reference.numpy_reference import implicit_friction_numpy, step_numpy
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -226,7 +227,7 @@ def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_faile
 FORKED = """
 import os, sys
 import numpy as np, gymnasium as gym
-from omni3_gym import kernels
+from omni3_gym.physics import kernels
 kernels.ALWAYS_SPLIT = True  # split every stage: the pool's workers exist before the fork
 envs = gym.make_vec("Omni3GoToPose-v0", num_envs=300, vectorization_mode="vector_entry_point", num_threads=2)
 envs.reset(seed=0)

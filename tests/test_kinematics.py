@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from omni3_gym import RobotParams
-from omni3_gym import kinematics as kin
+from omni3_gym.reference import kinematics as kin
 
 P = RobotParams()
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import omni3_gym
-from omni3_gym import obstacles as geometry
-from omni3_gym.controllers import BaselinePolicy
+from omni3_gym.baselines.controllers import BaselinePolicy
 from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
+from omni3_gym.tasks import obstacles as geometry
 from tests.resets import assert_resets_rows_as_row_by_row
 from tests.rollouts import random_rollout_counts
 
@@ -247,7 +247,7 @@ def test_unknown_planner_is_named():
 
 
 def test_frame_shows_obstacles_beams_and_goal():
-    from omni3_gym.rendering import BEAM_HIT, GOAL, OBSTACLE
+    from omni3_gym.envs.rendering import BEAM_HIT, GOAL, OBSTACLE
 
     env = gym.make("Omni3Navigation-v0", render_mode="rgb_array", render_size=400)
     env.reset(seed=0, options=corridor())

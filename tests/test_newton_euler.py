@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from omni3_gym import HOBBY_BASE, RobotParams
-from omni3_gym.dynamics import forward_dynamics_kkt, forward_dynamics_rosenberg
-from omni3_gym.kinematics import body_jacobian
-from omni3_gym.newton_euler import WHEEL_ANGLES, newton_euler_accelerations
+from omni3_gym.reference.dynamics import forward_dynamics_kkt, forward_dynamics_rosenberg
+from omni3_gym.reference.kinematics import body_jacobian
+from omni3_gym.reference.newton_euler import WHEEL_ANGLES, newton_euler_accelerations
 
 
 @pytest.mark.parametrize("robot", [RobotParams(friction="coulomb"), HOBBY_BASE.replace(friction="tanh_isotropic")])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from omni3_gym import obstacles as geometry
+from omni3_gym.tasks import obstacles as geometry
 
 NAN3, NAN2 = np.full(3, np.nan), np.full(2, np.nan)
 

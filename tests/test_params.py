@@ -27,7 +27,7 @@ def test_derived_quantities_by_hand():
 
 
 def test_reduced_inertia_is_the_rosenberg_x_matrix():
-    from omni3_gym.kinematics import world_jacobian
+    from omni3_gym.reference.kinematics import world_jacobian
 
     p = HOBBY_BASE
     for theta in np.linspace(-3, 3, 7):

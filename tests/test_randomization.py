@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from omni3_gym import ROBOTINO, Simulator
-from omni3_gym.batch import RobotBatch
+from omni3_gym.envs.batch import RobotBatch
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
 from omni3_gym.randomization import PRESETS, Randomization
 from omni3_gym.tasks.go_to_pose import GoToPose

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from omni3_gym import obstacles as geometry
-from omni3_gym.range_sensor import RangeSensorParams, scan_rows
+from omni3_gym.sensing.range_sensor import RangeSensorParams, scan_rows
+from omni3_gym.tasks import obstacles as geometry
 
 
 def ray_circle(origin, direction, centre, radius):

@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omni3_gym import kinematics
 from omni3_gym.params import F1_SCALES, MISALIGNMENTS, ROBOTINO, ParameterSet
 from omni3_gym.real import (
     LogFormatError,
@@ -26,6 +25,7 @@ from omni3_gym.real import (
     presets,
     replay,
 )
+from omni3_gym.reference import kinematics
 
 DATA = Path(__file__).parent / "fixtures" / "robotino"
 

@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from omni3_gym.rendering import BODY, WHEEL_DRIVE_DIRECTIONS, wheel_positions
+from omni3_gym.envs.rendering import BODY, WHEEL_DRIVE_DIRECTIONS, wheel_positions
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from omni3_gym.rosenberg import embed, lagrange_multiplier_solve
+from omni3_gym.reference.rosenberg import embed, lagrange_multiplier_solve
 
 
 def random_system(rng, batch, n, l):

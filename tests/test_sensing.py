@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from omni3_gym import ROBOTINO, sensing
-from omni3_gym.kinematics import wheel_speeds
+from omni3_gym import ROBOTINO
+from omni3_gym.reference.kinematics import wheel_speeds
+from omni3_gym.sensing import sensors as sensing
 
 GROUPS = {  # noise field -> how to read the measured value and the true value from a step
     "position_std": lambda m, s: (m[:, 0], s[:, 0]),

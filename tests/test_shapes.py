@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from omni3_gym import dynamics, kinematics
 from omni3_gym.params import RobotParams
+from omni3_gym.physics.simulator import make_state
+from omni3_gym.reference import dynamics, kinematics
 from omni3_gym.shapes import angles_and_triples, triples
-from omni3_gym.simulator import make_state
 
 PARAMS = RobotParams()
 

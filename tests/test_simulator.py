@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from omni3_gym import RobotParams, Simulator, make_state
-from omni3_gym import dynamics as dyn
-from omni3_gym import simulator as simmod
 from omni3_gym.params import Col
+from omni3_gym.physics import simulator as simmod
+from omni3_gym.reference import dynamics as dyn
 from tests.reference import reference_rollout
 
 FRICTIONLESS = RobotParams(friction="none")
@@ -84,7 +84,7 @@ def test_kinetic_energy_change_equals_motor_work():
 def test_constraint_holds_at_every_step():
     sim = Simulator(robot=RobotParams(friction="coulomb"))
     states = sim.rollout(make_state([0, 0, 0]), random_torques(300, seed=4))
-    from omni3_gym.kinematics import world_jacobian
+    from omni3_gym.reference.kinematics import world_jacobian
 
     wheel_speed = sim.wheel_speeds(states)
     residual = sim.params.r * wheel_speed - (world_jacobian(states[:, 2], sim.params.L) @ states[:, 3:6, None])[..., 0]

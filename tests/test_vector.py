@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from omni3_gym import ENV_IDS, REALISTIC_IDS, kernels
-from omni3_gym.vector import Omni3VectorEnv
+from omni3_gym import ENV_IDS, REALISTIC_IDS
+from omni3_gym.envs.vector import Omni3VectorEnv
+from omni3_gym.physics import kernels
 from tests.trees import assert_identical as compare
 
 N = 6

@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from omni3_gym.baselines.planner import PLANNERS
 from omni3_gym.experiment.config import parse_yaml
 from omni3_gym.experiment.evaluation import (
     baseline_act,
@@ -37,7 +38,6 @@ from omni3_gym.experiment.evaluation import (
     write_json,
 )
 from omni3_gym.experiment.imports import import_learners
-from omni3_gym.planner import PLANNERS
 
 
 def main(argv: list[str] | None = None) -> int:

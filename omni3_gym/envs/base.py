@@ -17,8 +17,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
-from omni3_gym.batch import RobotBatch
 from omni3_gym.codes import TERMINATED
+from omni3_gym.envs.batch import RobotBatch
 from omni3_gym.params import (
     PARAMETER_GROUPS,
     DCMotorParams,
@@ -31,8 +31,14 @@ from omni3_gym.params import (
     given_fields,
     is_real_number,
 )
+from omni3_gym.physics.simulator import (
+    DEFAULT_DT,
+    DEFAULT_FRICTION_ITERATIONS,
+    DEFAULT_INTEGRATOR,
+    DEFAULT_SUBSTEPS,
+    Simulator,
+)
 from omni3_gym.randomization import Randomization
-from omni3_gym.simulator import DEFAULT_DT, DEFAULT_FRICTION_ITERATIONS, DEFAULT_INTEGRATOR, DEFAULT_SUBSTEPS, Simulator
 from omni3_gym.tasks.base import Task
 
 TRAIL_LENGTH = 250  # positions kept for drawing the trail (5 s at the default dt)
@@ -285,7 +291,7 @@ class Omni3Env(gym.Env):
 
     def render_row(self, batch: RobotBatch, row: int, trail: Any) -> np.ndarray | None:
         """Draw environment ``row`` of ``batch`` (this env's own, or a vector env's) in this env's render mode."""
-        from omni3_gym.rendering import Renderer
+        from omni3_gym.envs.rendering import Renderer
 
         if self._renderer is None:
             self._renderer = Renderer(self.render_size, str(self.render_mode), self.metadata["render_fps"])

@@ -14,7 +14,7 @@ class NavigationEnv(Omni3Env):
     drawn anew each episode (``difficulty``: "sparse" 3-5, "medium" 8-12, "cluttered" 16-24 of them).
     The robot, a disc of ``robot_radius`` (0.185 m) on the thesis's dynamics, starts at rest and must
     bring its centre within 10 cm of a goal position at least ``min_goal_distance`` (2 m) away, which is
-    reachable (checked on a 10 cm occupancy grid: ``omni3_gym.obstacles``). An omnidirectional base can
+    reachable (checked on a 10 cm occupancy grid: ``omni3_gym.tasks.obstacles``). An omnidirectional base can
     slide past an obstacle without turning; the heading is free.
 
     ## Action Space

@@ -162,7 +162,7 @@ def write_report(
         + (" (all of them)." if done_cells == total_cells else "; the others are still to run (see below)."),
         f"Each run trains `configs/<algorithm>_<task>.yaml` with the plan's budget (`{Path(plan.source).name}`) "
         f"and its final model is evaluated on {plan.episodes} fixed scenarios (those of `train/evaluate.py`, "
-        "the same for every run); the baseline controller (`omni3_gym.controllers.BaselinePolicy`) is "
+        "the same for every run); the baseline controller (`omni3_gym.baselines.controllers.BaselinePolicy`) is "
         "evaluated on the same scenarios, once per task (it is deterministic).",
         "",
         f"**Machine.** {payload['machine']}." + (f" {note}" if note else ""),

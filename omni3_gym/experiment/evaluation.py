@@ -17,9 +17,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from omni3_gym.controllers import BaselinePolicy
+from omni3_gym.baselines.controllers import BaselinePolicy
+from omni3_gym.envs.vector import make_vector_env
 from omni3_gym.experiment.checkpoints import checkpoint_files, latest_checkpoint
-from omni3_gym.vector import make_vector_env
 
 EVAL_SEED = 10_000
 Act = Callable[[Any], np.ndarray]

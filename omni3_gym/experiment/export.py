@@ -183,7 +183,7 @@ def sb3_actions(model: Any, normalizer: Any | None, flat: np.ndarray) -> np.ndar
 def sample_observations(config: dict[str, Any], act: Any, count: int = 1000, seed: int = 20_000) -> np.ndarray:
     """``count`` observations (flat, float32) from the run's env driven by ``act``: 100 episodes at once,
     every step's observations kept, until ``count`` are gathered."""
-    from omni3_gym.vector import make_vector_env
+    from omni3_gym.envs.vector import make_vector_env
 
     venv = make_vector_env(config["env"]["id"], 100, **config["env"]["kwargs"])
     keys = observation_keys(venv.single_observation_space)

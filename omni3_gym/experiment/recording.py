@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from omni3_gym.envs.vector import make_vector_env
 from omni3_gym.experiment.evaluation import EVAL_SEED, Act
-from omni3_gym.vector import make_vector_env
 
 
 def rollout(
@@ -86,10 +86,10 @@ def write_video(path: Path, frames: list[Any], fps: float) -> None:
 
 
 def draw_obstacles(ax: Any, obstacles: np.ndarray, half_arena: float) -> None:
-    """Obstacle rows (``omni3_gym.obstacles``) and the arena's walls on a matplotlib axis, in metres."""
+    """Obstacle rows (``omni3_gym.tasks.obstacles``) and the arena's walls on a matplotlib axis, in metres."""
     from matplotlib.patches import Circle, Polygon, Rectangle
 
-    from omni3_gym.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
+    from omni3_gym.tasks.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
 
     ax.add_patch(Rectangle((-half_arena, -half_arena), 2 * half_arena, 2 * half_arena, fill=False, lw=2, color="0.3"))
     for ob in obstacles:

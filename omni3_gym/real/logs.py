@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from omni3_gym import kinematics
 from omni3_gym.params import RobotParams
+from omni3_gym.reference import kinematics
 
 GEAR_RATIO = 16.0
 """Motor : wheel, the Robotino's gear (``DCMotorParams.gear_ratio``)."""

@@ -35,8 +35,8 @@ from omni3_gym.params import (
     RobotParams,
     SpeedControllerParams,
 )
+from omni3_gym.physics.simulator import DEFAULT_DT
 from omni3_gym.real.logs import SPEED_SAMPLE_STEP
-from omni3_gym.simulator import DEFAULT_DT
 
 # shared by the surfaces: one robot, one controller
 _MOTOR = DCMotorParams(rotor_inertia=5.64e-06)

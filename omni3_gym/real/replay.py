@@ -20,11 +20,13 @@ from os import PathLike
 
 import numpy as np
 
-from omni3_gym import codes, kernels, kinematics
-from omni3_gym.drives import new_drive_state
+from omni3_gym import codes
+from omni3_gym.actuators.drives import new_drive_state
 from omni3_gym.params import PRESETS, ParameterSet, as_robot_params
+from omni3_gym.physics import kernels
+from omni3_gym.physics.simulator import STATE_SIZE, Simulator
 from omni3_gym.real.logs import GEAR_RATIO, MOTOR_SIGN, RobotinoRun
-from omni3_gym.simulator import STATE_SIZE, Simulator
+from omni3_gym.reference import kinematics
 
 REPLAY_STEP = 0.01
 """s, about the step of the replay's grid (the signals are recorded on it)."""

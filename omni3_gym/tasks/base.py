@@ -26,10 +26,10 @@ from gymnasium import spaces
 
 from omni3_gym.codes import FIRST_TERM
 from omni3_gym.jit import inlined
-from omni3_gym.kernels import rim_speeds
 from omni3_gym.params import RobotParams, is_real_number
+from omni3_gym.physics.kernels import rim_speeds
+from omni3_gym.physics.simulator import STATE_SIZE
 from omni3_gym.shapes import batch_shape
-from omni3_gym.simulator import STATE_SIZE
 
 # observation scales: body speeds in m/s are order one, a yaw rate of 5 rad/s maps to 1
 YAW_RATE_SCALE = 0.2

@@ -22,9 +22,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from omni3_gym.batch import RobotBatch
 from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, NavigationEnv, NavigationGoalEnv, PathFollowingEnv
 from omni3_gym.envs.base import TRAIL_LENGTH, GoalConditionedEnv, Omni3Env
+from omni3_gym.envs.batch import RobotBatch
 from omni3_gym.params import is_integer
 
 

@@ -12,7 +12,7 @@ angles are integrated alongside by the same integrator.
 One call of ``Simulator.step`` advances by the control period ``dt``, split into
 ``substeps`` equal substeps, with the drive's commands held (zero-order hold).
 The plain NumPy twin of the step, the reference the kernels are tested against,
-is ``omni3_gym.numpy_reference``.
+is ``omni3_gym.reference.numpy_reference``.
 """
 
 from __future__ import annotations
@@ -25,11 +25,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni3_gym import codes, drives, kernels
-from omni3_gym.drives import Drive, as_drive, new_drive_state, unread_group_message
+from omni3_gym import codes
+from omni3_gym.actuators import drives
+from omni3_gym.actuators.drives import Drive, as_drive, new_drive_state, unread_group_message
 from omni3_gym.jit import entry_point
-from omni3_gym.kernels import DRIVE_STATE_SIZE
-from omni3_gym.kinematics import wheel_speeds
 from omni3_gym.params import (
     CONTACT_MODELS,
     FRICTION_MODELS,
@@ -44,6 +43,9 @@ from omni3_gym.params import (
     as_robot_params,
     is_integer,
 )
+from omni3_gym.physics import kernels
+from omni3_gym.physics.kernels import DRIVE_STATE_SIZE
+from omni3_gym.reference.kinematics import wheel_speeds
 from omni3_gym.shapes import batch_shape, triples
 
 STATE_SIZE = 9

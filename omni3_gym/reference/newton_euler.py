@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni3_gym.dynamics import friction_forces
 from omni3_gym.params import RobotParams
+from omni3_gym.reference.dynamics import friction_forces
 
 WHEEL_ANGLES = np.radians([60.0, 180.0, 300.0])
 

@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from omni3_gym.jit import as_int, compiled, inlined, larger, smaller
-from omni3_gym.obstacles import BOUND, NO_HIT, OBSTACLE_SIZE, X, Y, ray_shape, ray_walls
 from omni3_gym.params import is_integer, is_real_number
-from omni3_gym.sensing import standard_normals, uniform_open
+from omni3_gym.sensing.sensors import standard_normals, uniform_open
+from omni3_gym.tasks.obstacles import BOUND, NO_HIT, OBSTACLE_SIZE, X, Y, ray_shape, ray_walls
 
 FULL_CIRCLE = 2.0 * math.pi
 

@@ -179,8 +179,8 @@ class Renderer:
         return np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)).copy()
 
     def _draw_obstacles(self, obstacles: np.ndarray, to_px, scale: float, half_arena: float) -> None:  # noqa: ANN001
-        """Circles and boxes (``omni3_gym.obstacles`` rows) and the arena's walls."""
-        from omni3_gym.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
+        """Circles and boxes (``omni3_gym.tasks.obstacles`` rows) and the arena's walls."""
+        from omni3_gym.tasks.obstacles import CIRCLE, COS, KIND, SIN, A, B, X, Y
 
         pg = self.pygame
         surf = self.surface

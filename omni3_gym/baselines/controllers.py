@@ -24,8 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.dynamics import inverse_dynamics
-from omni3_gym.kinematics import wheel_speeds, wheel_speeds_from_body, world_to_body
 from omni3_gym.params import (
     COLUMN_GROUP,
     Col,
@@ -36,6 +34,8 @@ from omni3_gym.params import (
     as_parameters,
     is_real_number,
 )
+from omni3_gym.reference.dynamics import inverse_dynamics
+from omni3_gym.reference.kinematics import wheel_speeds, wheel_speeds_from_body, world_to_body
 
 
 @dataclass(frozen=True)
@@ -242,7 +242,7 @@ class BaselinePolicy:
         model: ``"nominal"`` (default) controls with the nominal parameters; ``"robot"`` with each
             robot's own (randomised) row.
         planner: navigation only: ``"potential_field"`` (the default, None: on the range scan, what a policy
-            sees) or ``"grid"`` (on the map: a privileged reference); see ``omni3_gym.planner``. Another task
+            sees) or ``"grid"`` (on the map: a privileged reference); see ``omni3_gym.baselines.planner``. Another task
             given a planner raises ``ValueError``.
     """
 
@@ -262,7 +262,7 @@ class BaselinePolicy:
         task = self.env.task.name
         if task not in ("go_to_pose", "go_to_pose_goal", "path_following", "navigation", "navigation_goal"):
             raise ValueError(f"no baseline for task {task!r}")
-        from omni3_gym.planner import PLANNERS, GridPlanner, PotentialField
+        from omni3_gym.baselines.planner import PLANNERS, GridPlanner, PotentialField
 
         if planner is not None and planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
-from omni3_gym.obstacles import cell_of, distance_field, free_cells, grid_size
+from omni3_gym.tasks.obstacles import cell_of, distance_field, free_cells, grid_size
 
 DEFAULT_LOOKAHEAD = 8  # cells: 0.8 m on the default 0.1 m grid
 PLANNERS = ("potential_field", "grid")

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni3_gym import rosenberg
-from omni3_gym.kinematics import world_jacobian, world_jacobian_rate
 from omni3_gym.params import RobotParams
+from omni3_gym.reference import rosenberg
+from omni3_gym.reference.kinematics import world_jacobian, world_jacobian_rate
 from omni3_gym.shapes import triples
 
 _ISOTROPIC = {"coulomb_isotropic", "tanh_isotropic", "implicit_isotropic"}

@@ -23,11 +23,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from omni3_gym import kernels
 from omni3_gym.codes import IDEAL, MOTOR, SCALE_BODY_TWIST, SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, VELOCITY
 from omni3_gym.jit import compiled, larger, smaller
-from omni3_gym.kernels import jacobian_rows, row_of
 from omni3_gym.params import Col
+from omni3_gym.physics import kernels
+from omni3_gym.physics.kernels import jacobian_rows, row_of
 
 
 @compiled

@@ -18,15 +18,16 @@ from typing import Any
 import numpy as np
 from gymnasium.error import ResetNeeded
 
-from omni3_gym import codes, kernels
+from omni3_gym import codes
+from omni3_gym.actuators.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
 from omni3_gym.codes import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED
-from omni3_gym.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
 from omni3_gym.jit import CHECK_CALLS, compile_notice, compiled, entry_point
-from omni3_gym.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
+from omni3_gym.physics import kernels
+from omni3_gym.physics.simulator import STATE_SIZE, Simulator
 from omni3_gym.randomization import Randomization
-from omni3_gym.sensing import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense_kernel
-from omni3_gym.simulator import STATE_SIZE, Simulator
+from omni3_gym.sensing.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
+from omni3_gym.sensing.sensors import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense_kernel
 from omni3_gym.tasks.base import Task
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from omni3_gym.dynamics import forward_dynamics
-from omni3_gym.kinematics import world_jacobian
 from omni3_gym.params import IMPLICIT_FRICTION, RobotParams
-from omni3_gym.simulator import POSE, VELOCITY, WHEEL_ANGLE, Simulator
+from omni3_gym.physics.simulator import POSE, VELOCITY, WHEEL_ANGLE, Simulator
+from omni3_gym.reference.dynamics import forward_dynamics
+from omni3_gym.reference.kinematics import world_jacobian
 
 
 def implicit_friction_numpy(

@@ -1,0 +1,1 @@
+"""Model-based controllers and planners that trained policies are compared against."""

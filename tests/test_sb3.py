@@ -9,7 +9,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from omni3_gym import ENV_IDS
 from omni3_gym.sb3 import Omni3SB3VecEnv, make_sb3_vec_env
-from tests.trees import assert_identical as same
+from tests.support.trees import assert_identical as same
 
 N = 6
 KWARGS = {"max_episode_steps": 60}

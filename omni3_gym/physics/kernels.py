@@ -2,7 +2,7 @@
 
 The same closed form as ``dynamics.forward_dynamics`` (eq. 2.15), written per
 robot with scalars so that one robot's step costs a few hundred nanoseconds and
-a batch is a loop over robots. ``tests/test_kernels.py`` holds every function
+a batch is a loop over robots. ``tests/physics/test_kernels.py`` holds every function
 here against the NumPy reference.
 
 Each robot's parameters are its own row of the parameter table (``params.Col``

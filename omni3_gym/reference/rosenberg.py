@@ -17,7 +17,7 @@ and ``q1dd = A1^-1 b - K q2dd`` give
 
 so the term is ``- M21 A1^-1 b`` in the q2 line, and the q1 line is
 ``q1dd = A1^-1 b - K q2dd`` with that same bracket: the ``+`` in the seed's q1 line
-is a misprint. ``tests/test_rosenberg.py`` checks this against a
+is a misprint. ``tests/reference/test_rosenberg.py`` checks this against a
 Lagrange-multiplier solve on a system with ``M12 != 0``.
 """
 

@@ -197,8 +197,8 @@ class Task(ABC):
         """``reset_row`` for each row ``rows[k]`` (R,) with ``rngs[k]``: the start states (R, 9). A task overrides
         it to make each row's draws in a few generator calls and to compute the rest for all rows at once, with
         each generator drawing what ``reset_row`` draws from it, so that the result is ``reset_row``'s to the bit
-        (go-to-pose, path following, navigation: ``tests/test_tasks.py`` and ``tests/test_navigation.py`` hold them
-        to it)."""
+        (go-to-pose, path following, navigation: ``tests/tasks/test_tasks.py`` and
+        ``tests/tasks/test_navigation.py`` hold them to it)."""
         states = np.empty((len(rows), STATE_SIZE))
         for k, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
             states[k] = self.reset_row(rng, buffers, int(i), options)

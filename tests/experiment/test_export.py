@@ -13,7 +13,7 @@ from omni3_gym.experiment.export import flat_observation, sample_observations, s
 from omni3_gym.experiment.training import train
 
 onnxruntime = pytest.importorskip("onnxruntime")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "train"))
 
 import export as export_cli  # noqa: E402

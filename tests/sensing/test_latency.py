@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from tests.trees import assert_identical
+from tests.support.trees import assert_identical
 
 
 def run(env_id, actions, seed=0, **kwargs):

@@ -9,7 +9,7 @@ from omni3_gym.experiment import config as config_module
 from omni3_gym.experiment import sweep
 
 optuna = pytest.importorskip("optuna")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "train"))
 
 import sweep as sweep_cli  # noqa: E402

@@ -21,7 +21,7 @@ from omni3_gym.experiment import checkpoints, training
 from omni3_gym.experiment import config as config_module
 from omni3_gym.experiment.evaluation import DamagedFileError, load_run_policy, run_scenarios
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = {
     "n_envs": 4,
     "eval": {"freq": 256, "episodes": 2},

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from omni3_gym.tasks import paths
-from tests.resets import assert_resets_rows_as_row_by_row
+from tests.support.resets import assert_resets_rows_as_row_by_row
 
 
 def test_robot_at_the_goal_at_rest_succeeds_and_terminates():

@@ -12,8 +12,8 @@ import omni3_gym
 from omni3_gym.baselines.controllers import BaselinePolicy
 from omni3_gym.experiment.evaluation import baseline_act, run_scenarios, summarize
 from omni3_gym.tasks import obstacles as geometry
-from tests.resets import assert_resets_rows_as_row_by_row
-from tests.rollouts import random_rollout_counts
+from tests.support.resets import assert_resets_rows_as_row_by_row
+from tests.support.rollouts import random_rollout_counts
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 ZERO = np.zeros(3, dtype=np.float32)

@@ -8,7 +8,7 @@ from omni3_gym import RobotParams, Simulator, make_state
 from omni3_gym.params import Col
 from omni3_gym.physics import simulator as simmod
 from omni3_gym.reference import dynamics as dyn
-from tests.reference import reference_rollout
+from tests.support.reference import reference_rollout
 
 FRICTIONLESS = RobotParams(friction="none")
 

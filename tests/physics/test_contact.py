@@ -222,7 +222,7 @@ def test_envs_take_the_slip_contact(env_id):
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    from tests.trees import assert_identical
+    from tests.support.trees import assert_identical
 
     check_env(gym.make(env_id, **SLIP_ENV).unwrapped, skip_render_check=True)
     kwargs = {"max_episode_steps": 40, **SLIP_ENV}

@@ -8,7 +8,7 @@ from gymnasium.vector import AutoresetMode
 from omni3_gym import ENV_IDS, REALISTIC_IDS
 from omni3_gym.envs.vector import Omni3VectorEnv
 from omni3_gym.physics import kernels
-from tests.trees import assert_identical as compare
+from tests.support.trees import assert_identical as compare
 
 N = 6
 STEPS = 500

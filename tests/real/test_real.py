@@ -27,7 +27,7 @@ from omni3_gym.real import (
 )
 from omni3_gym.reference import kinematics
 
-DATA = Path(__file__).parent / "fixtures" / "robotino"
+DATA = Path(__file__).parents[1] / "fixtures" / "robotino"
 
 
 def test_direction_run_units_lengths_and_known_values():
@@ -221,7 +221,7 @@ def test_replay_names_what_is_wrong_with_its_arguments():
         replay(run, dead_time="60 ms")  # type: ignore[arg-type]
 
 
-CALIBRATION = Path(__file__).parents[1] / "docs" / "real_robot" / "calibration.json"
+CALIBRATION = Path(__file__).parents[2] / "docs" / "real_robot" / "calibration.json"
 
 
 @pytest.mark.parametrize("name", sorted(presets.CALIBRATED))

@@ -18,7 +18,7 @@ from omni3_gym.physics import kernels
 from omni3_gym.reference import dynamics as dyn
 from omni3_gym.reference.numpy_reference import implicit_friction_numpy, step_numpy
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("law", ["none", "coulomb", "coulomb_isotropic", "tanh", "tanh_isotropic"])

@@ -13,7 +13,7 @@ import yaml
 
 from omni3_gym.experiment import config as config_module
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # the run configs: not the benchmark's plan, nor the sweeps' search spaces beside the configs
 CONFIGS = sorted(
     p for p in (ROOT / "configs").glob("*.yaml") if p.name != "benchmark.yaml" and not p.name.endswith(".sweep.yaml")

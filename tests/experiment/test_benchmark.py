@@ -14,7 +14,7 @@ from omni3_gym.experiment import benchmark
 from omni3_gym.experiment.config import ConfigError
 
 pytest.importorskip("rliable")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "train"))
 
 import benchmark as benchmark_cli  # noqa: E402

@@ -11,8 +11,8 @@ import pytest
 
 import omni3_gym
 from omni3_gym import ENV_IDS, IDEAL_IDS, Simulator, make_state
-from tests.rollouts import random_rollout_counts
-from tests.trees import assert_identical as assert_same
+from tests.support.rollouts import random_rollout_counts
+from tests.support.trees import assert_identical as assert_same
 
 
 def rollout(env, actions, seed):

@@ -8,13 +8,11 @@ import pytest
 
 from omni3_gym.experiment.parallel import parse_seeds
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "train"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from test_experiment import small  # noqa: E402
 
 import train as train_cli  # noqa: E402
+from tests.experiment.test_experiment import small  # noqa: E402
 
 CONFIG = ROOT / "configs" / "ppo_go_to_pose.yaml"
 

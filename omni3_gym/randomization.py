@@ -211,10 +211,6 @@ class Randomization:
     def __bool__(self) -> bool:
         return bool(self.distributions)
 
-    def check_drive(self, drive: Drive) -> None:
-        """A ValueError if a drawn parameter is one ``drive`` does not read (``Randomization(spec, drive)``)."""
-        _check_read(self.distributions, drive)
-
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(self.distributions)
@@ -282,3 +278,12 @@ class Randomization:
         block[:, self._columns] = values
         derive_columns(block, motorized)
         table[rows] = block
+
+
+def drawn_robot_name(values: Mapping[str, float]) -> str:
+    """A robot of the randomisation by its drawn values (``Randomization.extremes``), for a message."""
+    if not values:
+        return "the robot"
+    return "the robot the randomisation draws with " + ", ".join(
+        f"{name}={value:.6g}" for name, value in values.items()
+    )

@@ -36,7 +36,6 @@ class Omni3SB3VecEnv(VecEnv):
 
     def __init__(self, vector_env: Omni3VectorEnv, info_keys: Sequence[str] = ()) -> None:
         self.native = vector_env
-        self.prototype = vector_env.prototype
         known = set(vector_env.batch.term_columns) | set(vector_env.batch.error_columns)
         known |= {"pose", "velocity", "wheel_speed", "wheel_torque"}
         unknown = sorted(set(info_keys) - known)
@@ -122,19 +121,19 @@ class Omni3SB3VecEnv(VecEnv):
 
     # --- attributes and methods of the (identical) sub-environments ----------------------------
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self.prototype, attr_name)
+        value = getattr(self.native, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         """Sub-environments share one configuration: only a value for all of them can be set."""
         if len(list(self._get_indices(indices))) != self.num_envs:
             raise ValueError("the sub-environments share one configuration; set_attr applies to all of them")
-        setattr(self.prototype, attr_name, value)
+        setattr(self.native, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        method = getattr(self.prototype, method_name)
+        method = getattr(self.native, method_name)
         result = method(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 
@@ -144,7 +143,7 @@ class Omni3SB3VecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             return [None for _ in range(self.num_envs)]
-        return [self.prototype.render_row(self.native.batch, i, ()) for i in range(self.num_envs)]
+        return [self.native.render_row(i) for i in range(self.num_envs)]
 
 
 def make_sb3_vec_env(

@@ -4,11 +4,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from omni3_gym import ROBOTINO, Simulator
-from omni3_gym.envs.batch import RobotBatch
+from omni3_gym import ROBOTINO
 from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet
 from omni3_gym.randomization import PRESETS, Randomization
-from omni3_gym.tasks.go_to_pose import GoToPose
 
 
 def test_a_batch_of_different_robots_steps_each_exactly_as_a_single_env_of_that_robot():
@@ -143,11 +141,6 @@ def test_a_preset_randomises_what_the_drive_has_and_a_mapping_may_name_nothing_m
             "Omni3GoToPose-v0", 2, vectorization_mode="vector_entry_point", actuator="dc_motor",
             randomize={"integral_gain": {"scale": (0.9, 1.1)}},
         )  # fmt: skip
-    # one made without a drive is checked where it meets one
-    simulator = Simulator()
-    task = GoToPose(simulator.params, simulator.dt)
-    with pytest.raises(ValueError, match=r"randomize\['back_emf_constant'\] sets the DC motors"):
-        RobotBatch(simulator, task, 2, randomize=Randomization("robotino"))
 
 
 def test_a_preset_keeps_a_value_given_beside_it_and_a_mapping_replaces_it():

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import inspect
-import math
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
@@ -19,56 +17,16 @@ from gymnasium.envs.registration import EnvSpec
 
 from omni3_gym.codes import TERMINATED
 from omni3_gym.envs.batch import RobotBatch
-from omni3_gym.params import (
-    PARAMETER_GROUPS,
-    DCMotorParams,
-    LatencyParams,
-    NoiseParams,
-    ParameterSet,
-    RobotParams,
-    SpeedControllerParams,
-    as_parameters,
-    given_fields,
-    is_real_number,
-)
+from omni3_gym.envs.configuration import EnvConfig, configure
 from omni3_gym.physics.simulator import (
     DEFAULT_DT,
     DEFAULT_FRICTION_ITERATIONS,
     DEFAULT_INTEGRATOR,
     DEFAULT_SUBSTEPS,
-    Simulator,
 )
-from omni3_gym.randomization import Randomization
 from omni3_gym.tasks.base import Task
 
 TRAIL_LENGTH = 250  # positions kept for drawing the trail (5 s at the default dt)
-
-
-def split_task_kwargs(task_class: type[Task], kwargs: dict[str, Any], owner: str) -> dict[str, Any]:
-    """The keyword arguments the task accepts; any other name raises a TypeError naming it."""
-    accepted = set(inspect.signature(task_class.__init__).parameters) - {"self", "params", "dt"}
-    unknown = sorted(set(kwargs) - accepted)
-    if unknown:
-        hints = []
-        for group, cls in PARAMETER_GROUPS.items():
-            named = [name for name in unknown if name in {f.name for f in dataclasses.fields(cls)}]
-            if named:
-                example = ", ".join(f"{name!r}: ..." for name in named)
-                kind = f"is a {group} parameter" if len(named) == 1 else f"are {group} parameters"
-                hints.append(f"{', '.join(named)} {kind}: pass {group}={{{example}}}")
-        hint = "; " + "; ".join(hints) if hints else ""
-        raise TypeError(f"{owner} got unknown argument(s) {unknown}{hint}; task arguments: {sorted(accepted)}")
-    return kwargs
-
-
-def episode_limit(time_limit: Any, dt: float) -> tuple[float, int | None]:
-    """``(time_limit, max_episode_steps)``: the episode's length in seconds and in control periods of
-    ``dt`` (rounded, at least one); ``math.inf`` for no limit, ``(inf, None)``."""
-    if not is_real_number(time_limit) or math.isnan(time_limit) or time_limit <= 0:
-        raise ValueError(f"time_limit must be a number of seconds > 0 (math.inf for none), got {time_limit!r}")
-    if math.isinf(time_limit):
-        return math.inf, None
-    return float(time_limit), max(1, round(time_limit / dt))
 
 
 DRIVE_OPTIONS = """\
@@ -86,8 +44,41 @@ DRIVE_OPTIONS = """\
 """The section "Drive, latency, sensing, randomisation" of every env's docstring, where it says
 ``{drive_options}``: the options are the base class's, so they are written once."""
 
-MAX_RENDER_SIZE = 4096
-"""Pixels a side of a rendered frame at most: a 4096² RGB frame is 50 MB (100,000 a side ran SDL out of memory)."""
+ACTION_SPACE = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+"""Every env's action: one entry per wheel, scaled by the drive."""
+
+
+class BatchFrames:
+    """Draws one row of a batch (a single env's, or a vector env's) in a configuration's render mode; the window
+    or surface is made on the first frame."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self._renderer: Any = None
+
+    def draw(self, batch: RobotBatch, row: int, trail: Any) -> np.ndarray | None:
+        from omni3_gym.envs.rendering import Renderer
+
+        config = self.config
+        if self._renderer is None:
+            self._renderer = Renderer(config.render_size, str(config.render_mode), 1.0 / config.dt)
+        frame = self._renderer.draw(
+            params=config.params,
+            state=batch.state[row],
+            torque=batch.torque[row],
+            targets=config.task.render_targets(batch.buffers, row),
+            trail=trail,
+            half_width=config.task.view_bounds(batch.buffers, row),
+        )
+        return frame if config.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_renderer": None}  # a window or surface does not travel; it is made again
 
 
 class Omni3Env(gym.Env):
@@ -126,46 +117,27 @@ class Omni3Env(gym.Env):
         time_limit: float | None = None,
         **task_kwargs: Any,
     ) -> None:
-        self.simulator = Simulator(
-            robot, dt, substeps, integrator, friction_iterations, actuator, motor, controller, num_threads
-        )
-        self.time_limit, self.max_episode_steps = episode_limit(
-            self.default_time_limit if time_limit is None else time_limit, self.simulator.dt
-        )
-        self.params = self.simulator.params
-        delays = {"action_delay": action_delay, "observation_delay": observation_delay}
-        latency = LatencyParams(**{name: 0 if value is None else value for name, value in delays.items()})
-        # what was set beside randomize=, which a preset's absolute range must not overwrite unseen
-        given = given_fields(RobotParams, robot) | frozenset(
-            name for name, value in delays.items() if value is not None
-        )
-        for cls, values in ((DCMotorParams, motor), (SpeedControllerParams, controller), (NoiseParams, noise)):
-            given |= given_fields(cls, values)
-        noise = as_parameters(NoiseParams, noise, "noise")
-        if not isinstance(odometry, bool):
-            raise TypeError(f"odometry must be True or False, got {odometry!r}")
-        self.parameters = ParameterSet(self.params, self.simulator.motor, self.simulator.controller, latency, noise)
-        self.randomization = Randomization(randomize, self.simulator.drive, given)
-        self._check_delays()
-        self.odometry = odometry
-        self.task = self.task_class(
-            self.params, self.simulator.dt, **split_task_kwargs(self.task_class, task_kwargs, type(self).__name__)
-        )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        whole = isinstance(render_size, int) and not isinstance(render_size, bool)
-        if not whole or not 64 <= render_size <= MAX_RENDER_SIZE:
-            raise ValueError(f"render_size must be an integer in [64, {MAX_RENDER_SIZE}] (pixels), got {render_size!r}")
-        self.render_mode = render_mode
-        self.render_size = render_size
-        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.simulator.dt}
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self.observation_space = self.task.observation_space()
-        self._batch = RobotBatch(self.simulator, self.task, 1, self.parameters, self.randomization, odometry)
+        config = configure(
+            self.task_class, self.default_time_limit, type(self).__name__,
+            robot=robot, dt=dt, substeps=substeps, integrator=integrator, friction_iterations=friction_iterations,
+            actuator=actuator, motor=motor, controller=controller, action_delay=action_delay,
+            observation_delay=observation_delay, noise=noise, odometry=odometry, randomize=randomize,
+            num_threads=num_threads, render_mode=render_mode, render_size=render_size, time_limit=time_limit,
+            **task_kwargs,
+        )  # fmt: skip
+        self.config = config
+        self.simulator, self.task, self.params = config.simulator, config.task, config.params
+        self.parameters, self.randomization, self.odometry = config.parameters, config.randomization, config.odometry
+        self.time_limit, self.max_episode_steps = config.time_limit, config.max_episode_steps
+        self.render_mode, self.render_size = config.render_mode, config.render_size
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / config.dt}
+        self.action_space = ACTION_SPACE
+        self.observation_space = config.task.observation_space()
+        self._batch = RobotBatch(config, 1)
         self._row0 = np.zeros(1, dtype=np.int64)
         self._make_row_views()
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
-        self._renderer: Any = None
+        self._frames = BatchFrames(config)
 
     @property  # type: ignore[override]
     def spec(self) -> EnvSpec | None:
@@ -181,27 +153,6 @@ class Omni3Env(gym.Env):
     @spec.setter
     def spec(self, value: EnvSpec | None) -> None:
         self._spec = value
-
-    def _check_delays(self, max_episode_steps: int | None = None) -> None:
-        """A ValueError for a delay (given, or the largest ``randomize`` draws) as long as the episode (of
-        ``max_episode_steps`` steps, by default the env's own): no action would act, or no observation after the
-        reset arrive, before it ends."""
-        steps = self.max_episode_steps if max_episode_steps is None else max_episode_steps
-        if steps is None:
-            return
-        effects = {
-            "action_delay": "no action would reach the wheels",
-            "observation_delay": "no measurement would reach the policy after the reset observation",
-        }
-        for name, effect in effects.items():
-            delay = int(self.randomization.largest(name, self.parameters))
-            if delay >= steps:
-                given = f"randomize[{name!r}] reaches" if name in self.randomization.names else f"{name} ="
-                limit = f"time_limit={self.time_limit:g} s" if steps == self.max_episode_steps else "max_episode_steps"
-                raise ValueError(
-                    f"{given} {delay} steps, not shorter than the episode ({steps} steps of {self.simulator.dt:g} s, "
-                    f"{limit}): {effect} before it ends"
-                )
 
     # --- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -291,37 +242,19 @@ class Omni3Env(gym.Env):
 
     def render_row(self, batch: RobotBatch, row: int, trail: Any) -> np.ndarray | None:
         """Draw environment ``row`` of ``batch`` (this env's own, or a vector env's) in this env's render mode."""
-        from omni3_gym.envs.rendering import Renderer
-
-        if self._renderer is None:
-            self._renderer = Renderer(self.render_size, str(self.render_mode), self.metadata["render_fps"])
-        frame = self._renderer.draw(
-            params=self.params,
-            state=batch.state[row],
-            torque=batch.torque[row],
-            targets=self.task.render_targets(batch.buffers, row),
-            trail=trail,
-            half_width=self.task.view_bounds(batch.buffers, row),
-        )
-        return frame if self.render_mode == "rgb_array" else None
+        return self._frames.draw(batch, row, trail)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # a window or surface does not travel; it is made again on render()
-        return state
+        self._frames.close()
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._make_row_views()  # a copied view is a copy: views of the copy's own batch
 
 
-class GoalConditionedEnv(Omni3Env):
-    """Base of the goal-conditioned envs (dict observations for HER): the task's goal-only reward."""
+class GoalRewards:
+    """``compute_reward``, ``compute_terminated`` and ``compute_truncated`` of a goal-conditioned task (dict
+    observations, for HER's replay buffers), for the single and the vector env alike."""
 
     task: Any  # a task with ``reward_and_success(achieved_goal, desired_goal)``
 
@@ -343,3 +276,7 @@ class GoalConditionedEnv(Omni3Env):
     def _never(self, achieved_goal: Any, desired_goal: Any) -> Any:
         _, success = self.task.reward_and_success(achieved_goal, desired_goal)  # checks the goals' shapes
         return False if np.ndim(success) == 0 else np.zeros_like(success)
+
+
+class GoalConditionedEnv(GoalRewards, Omni3Env):
+    """Base of the goal-conditioned envs (dict observations for HER): the task's goal-only reward."""

@@ -19,16 +19,15 @@ import numpy as np
 from gymnasium.error import ResetNeeded
 
 from omni3_gym import codes
-from omni3_gym.actuators.drives import DAMPING_PARAMETERS, action_to_command, new_drive_state
+from omni3_gym.actuators.drives import action_to_command, new_drive_state
 from omni3_gym.codes import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED
+from omni3_gym.envs.configuration import EnvConfig
 from omni3_gym.jit import CHECK_CALLS, compile_notice, compiled, entry_point
-from omni3_gym.params import COLUMN_GROUP, Col, ParameterSet, is_integer
+from omni3_gym.params import COLUMN_GROUP, Col, is_integer
 from omni3_gym.physics import kernels
-from omni3_gym.physics.simulator import STATE_SIZE, Simulator
-from omni3_gym.randomization import Randomization
+from omni3_gym.physics.simulator import STATE_SIZE
 from omni3_gym.sensing.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.sensing.sensors import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense_kernel
-from omni3_gym.tasks.base import Task
 
 
 @compiled
@@ -92,25 +91,14 @@ class _Dispatch(dict):  # type: ignore[type-arg]
 _DISPATCH = _Dispatch()
 
 
-def _drawn_robot(values: Mapping[str, float]) -> str:
-    """A robot of the randomisation by its drawn values (``Randomization.extremes``), for a message."""
-    if not values:
-        return "the robot"
-    return "the robot the randomisation draws with " + ", ".join(
-        f"{name}={value:.6g}" for name, value in values.items()
-    )
-
-
 class RobotBatch:
     """N robots under one task. All arrays have a leading axis of N.
 
     Args:
-        simulator: the physics and the drive (batch-wide settings).
-        task: the task.
+        config: the environment's configuration (``envs.configuration.configure``), validated there: the simulator
+            (physics, drive), the task, the nominal parameters, the randomisation drawn at each reset and whether
+            the task observes the pose integrated from encoders and gyro (``sensing``).
         n: the number of robots.
-        parameters: the nominal parameters of every group (default: the simulator's, no latency, no noise).
-        randomize: ``randomization.Randomization`` (or its ``randomize=`` spec) drawn at each reset.
-        odometry: the task observes the pose integrated from encoders and gyro (``sensing``).
 
     Attributes:
         state: (N, 9) simulator state, ``simulator.STATE_SIZE`` layout.
@@ -124,32 +112,16 @@ class RobotBatch:
         action: (N, 3) the clipped actions of the last step; command: (N, 3) the drive's commands applied.
     """
 
-    def __init__(
-        self,
-        simulator: Simulator,
-        task: Task,
-        n: int,
-        parameters: ParameterSet | None = None,
-        randomize: Randomization | Any = None,
-        odometry: bool = False,
-    ) -> None:
+    def __init__(self, config: EnvConfig, n: int) -> None:
         if not is_integer(n) or n < 1:
             raise ValueError(f"the number of environments must be an integer >= 1, got {n!r}")
-        self.simulator = simulator
-        self.task = task
+        self.config = config
+        simulator = self.simulator = config.simulator
+        task = self.task = config.task
         self.n = int(n)
-        self.parameters = parameters if parameters is not None else simulator.nominal
-        if isinstance(randomize, Randomization):
-            randomize.check_drive(simulator.drive)
-        else:
-            randomize = Randomization(randomize, simulator.drive)
-        self.randomization = randomize
-        self.randomization.check(self.parameters)
-        if simulator.drive.motorized:
-            # every robot the randomisation can draw, not only the nominal one the simulator checked
-            corners, drawn = randomize.extremes(self.parameters, DAMPING_PARAMETERS, motorized=True)
-            simulator.check_motor_stability(corners, [_drawn_robot(values) for values in drawn])
-        self.odometry = bool(odometry)
+        self.parameters = config.parameters
+        self.randomization = config.randomization
+        self.odometry = config.odometry
         drive = simulator.drive
         self.drive = drive
         self.nominal_row = self.parameters.row(drive.motorized)

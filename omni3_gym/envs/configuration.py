@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from omni3_gym.actuators.drives import DAMPING_PARAMETERS
 from omni3_gym.params import (
     PARAMETER_GROUPS,
     DCMotorParams,
@@ -29,7 +30,7 @@ from omni3_gym.physics.simulator import (
     DEFAULT_SUBSTEPS,
     Simulator,
 )
-from omni3_gym.randomization import DAMPING_PARAMETERS, Randomization, drawn_robot_name
+from omni3_gym.randomization import Randomization, drawn_robot_name
 from omni3_gym.tasks.base import Task
 
 RENDER_MODES = ("human", "rgb_array")
@@ -183,11 +184,6 @@ def configure(
         raise TypeError(f"odometry must be True or False, got {odometry!r}")
     parameters = ParameterSet(simulator.params, simulator.motor, simulator.controller, latency, noise_params)
     randomization = Randomization(randomize, simulator.drive, given)
-    randomization.check(parameters)
-    if simulator.drive.motorized:
-        # every robot the randomisation can draw, not only the nominal one the simulator checked
-        corners, drawn = randomization.extremes(parameters, DAMPING_PARAMETERS, motorized=True)
-        simulator.check_motor_stability(corners, [drawn_robot_name(values) for values in drawn])
     _check_delays(randomization, parameters, simulator.dt, time_limit, max_episode_steps)
     task = task_class(simulator.params, simulator.dt, **split_task_kwargs(task_class, task_kwargs, owner))
     if render_mode is not None and render_mode not in RENDER_MODES:
@@ -195,6 +191,11 @@ def configure(
     whole = isinstance(render_size, int) and not isinstance(render_size, bool)
     if not whole or not 64 <= render_size <= MAX_RENDER_SIZE:
         raise ValueError(f"render_size must be an integer in [64, {MAX_RENDER_SIZE}] (pixels), got {render_size!r}")
+    randomization.check(parameters)
+    if simulator.drive.motorized:
+        # every robot the randomisation can draw, not only the nominal one the simulator checked
+        corners, drawn = randomization.extremes(parameters, DAMPING_PARAMETERS, motorized=True)
+        simulator.check_motor_stability(corners, [drawn_robot_name(values) for values in drawn])
     return EnvConfig(
         simulator, task, parameters, randomization, odometry, time_limit, max_episode_steps, render_mode, render_size
     )

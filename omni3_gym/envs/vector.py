@@ -23,9 +23,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from omni3_gym.envs import GoToPoseEnv, GoToPoseGoalEnv, NavigationEnv, NavigationGoalEnv, PathFollowingEnv
-from omni3_gym.envs.base import TRAIL_LENGTH, GoalConditionedEnv, Omni3Env
+from omni3_gym.envs.base import ACTION_SPACE, TRAIL_LENGTH, BatchFrames, GoalRewards, Omni3Env
 from omni3_gym.envs.batch import RobotBatch
-from omni3_gym.params import is_integer
+from omni3_gym.envs.configuration import configure
+from omni3_gym.params import RobotParams, is_integer
+from omni3_gym.tasks.base import Task
 
 
 class Omni3VectorEnv(VectorEnv):
@@ -48,27 +50,19 @@ class Omni3VectorEnv(VectorEnv):
     def __init__(
         self, num_envs: int, *, max_episode_steps: int | None = None, render_index: int = 0, **env_kwargs: Any
     ) -> None:
-        self.prototype = self.env_class(**env_kwargs)  # validates the arguments and composes simulator and task
-        proto = self.prototype
-        self.batch = RobotBatch(
-            proto.simulator, proto.task, num_envs, proto.parameters, proto.randomization, proto.odometry
-        )
+        single = self.env_class
+        config = configure(single.task_class, single.default_time_limit, single.__name__, **env_kwargs)
+        self.config = config = config.with_step_limit(max_episode_steps)
+        self.batch = RobotBatch(config, num_envs)
         self.num_envs = self.batch.n
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
-        ):
-            raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
-        limits = [k for k in (max_episode_steps, proto.max_episode_steps) if k is not None]
-        self.max_episode_steps = min(limits) if limits else None
-        if self.max_episode_steps != proto.max_episode_steps:  # a shorter episode: the delays against it too
-            proto._check_delays(self.max_episode_steps)
+        self.max_episode_steps = config.max_episode_steps
         if not 0 <= render_index < self.num_envs:
             raise ValueError(f"render_index must be in [0, {self.num_envs}), got {render_index!r}")
         self.render_index = render_index
-        self.render_mode = self.prototype.render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.prototype.metadata["render_fps"]}
-        self.single_observation_space = self.prototype.observation_space
-        self.single_action_space = self.prototype.action_space
+        self.render_mode = config.render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / config.dt}
+        self.single_observation_space = config.task.observation_space()
+        self.single_action_space = ACTION_SPACE
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
@@ -76,19 +70,21 @@ class Omni3VectorEnv(VectorEnv):
         self.autoreset = np.zeros(self.num_envs, dtype=bool)
         self._mask_names: tuple[str, ...] | None = None  # of the info's keys (``_info``)
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
+        self._frames = BatchFrames(config)
 
     @property
-    def params(self):
-        return self.prototype.params
+    def params(self) -> RobotParams:
+        """The nominal robot."""
+        return self.config.params
 
     @property
-    def task(self):
-        return self.prototype.task
+    def task(self) -> Task:
+        return self.config.task
 
     @property
     def dt(self) -> float:
         """The control period, s."""
-        return self.prototype.dt
+        return self.config.dt
 
     @property
     def drawn_parameters(self) -> dict[str, np.ndarray]:
@@ -129,8 +125,7 @@ class Omni3VectorEnv(VectorEnv):
                 raise ValueError(f"options['reset_mask'] must be {self.num_envs} booleans, got shape {mask.shape}")
             rows = np.flatnonzero(mask)
         self.seed_rows(seed, rows)
-        options = self.task.check_options(options)
-        self.batch.reset_rows(rows, [self.rngs[i] for i in rows], options)
+        self.batch.reset_rows(rows, [self.rngs[i] for i in rows], self.task.check_options(options))
         self.elapsed[rows] = 0
         self.autoreset[rows] = False
         if self.render_index in rows:
@@ -189,10 +184,14 @@ class Omni3VectorEnv(VectorEnv):
         """
         if self.render_mode is None:
             return None
-        return self.prototype.render_row(self.batch, self.render_index, self._trail)
+        return self.render_row(self.render_index, self._trail)
+
+    def render_row(self, row: int, trail: Any = ()) -> np.ndarray | None:
+        """Draw sub-env ``row`` in the render mode (an SB3 VecEnv's ``get_images`` draws each)."""
+        return self._frames.draw(self.batch, row, trail)
 
     def close_extras(self, **kwargs: Any) -> None:
-        self.prototype.close()
+        self._frames.close()
 
 
 def make_vector_env(env_id: str, num_envs: int, **env_kwargs: Any) -> Omni3VectorEnv:
@@ -222,19 +221,8 @@ class PathFollowingVectorEnv(Omni3VectorEnv):
     env_class = PathFollowingEnv
 
 
-class GoalConditionedVectorEnv(Omni3VectorEnv):
-    """A batched goal-conditioned env: its single env's ``compute_reward``, for HER's replay buffers."""
-
-    prototype: GoalConditionedEnv
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.prototype.compute_reward(achieved_goal, desired_goal, info)
-
-    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.prototype.compute_terminated(achieved_goal, desired_goal, info)
-
-    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.prototype.compute_truncated(achieved_goal, desired_goal, info)
+class GoalConditionedVectorEnv(GoalRewards, Omni3VectorEnv):
+    """A batched goal-conditioned env: its task's ``compute_reward``, for HER's replay buffers."""
 
 
 class GoToPoseGoalVectorEnv(GoalConditionedVectorEnv):

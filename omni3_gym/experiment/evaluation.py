@@ -187,7 +187,7 @@ def run_scenarios(
     """Run scenarios ``seed + k`` for k < ``episodes`` to their first end; per-episode metrics."""
     venv = make_vector_env(env_id, episodes, **(env_kwargs or {}))
     native = venv
-    params, dt = native.params, native.prototype.simulator.dt
+    params, dt = native.params, native.dt
     act = make_act(native)
     obs, info = venv.reset(seed=seed, options=options)
     n = episodes

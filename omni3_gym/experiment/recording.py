@@ -31,7 +31,7 @@ def rollout(
     native = venv
     act = make_act(native)
     obs, info = venv.reset(seed=[EVAL_SEED + scenario], options=options)
-    dt = native.prototype.simulator.dt
+    dt = native.dt
     error_keys = list(native.batch.error_columns)
     records: list[dict[str, float]] = []
     images = [venv.render()] if frames else []

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -86,7 +85,6 @@ def make_state(pose: ArrayLike, velocity: ArrayLike | None = None, wheel_angle: 
     return out
 
 
-@dataclass(frozen=True)
 class Simulator:
     """Steps batches of robots; holds no state of its own.
 
@@ -105,37 +103,63 @@ class Simulator:
             found the split faster (``kernels.StageTiming``); the result does not depend on it.
 
     Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
-    every robot has the nominal parameters given here.
+    every robot has the nominal parameters given here. Its settings are read-only once made (make another
+    simulator for others); it keeps, privately, the arrays and entry points of its calls on arrays not its own.
     """
 
-    robot: Any = None
-    dt: float = DEFAULT_DT
-    substeps: int = DEFAULT_SUBSTEPS
-    integrator: str = DEFAULT_INTEGRATOR
-    friction_iterations: int = DEFAULT_FRICTION_ITERATIONS
-    actuator: Any = None
-    motor: Any = None
-    controller: Any = None
-    num_threads: int = 1
-    params: RobotParams = field(init=False, repr=False)
-    drive: Drive = field(init=False, repr=False)
-    update_every: int = field(init=False, repr=False)
-    contact_code: int = field(init=False, repr=False)
-    _kernel_args: tuple = field(init=False, repr=False, compare=False)
-    _own_arrays: dict = field(init=False, repr=False, compare=False, default_factory=dict)
-    # the steppers' entry points (``own_arrays``), which do not pickle: a copy finds its own on its first step
-    _entries: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+    SETTINGS = ("robot", "dt", "substeps", "integrator", "friction_iterations", "actuator", "motor", "controller",
+                "num_threads")  # fmt: skip
+
+    params: RobotParams
+    drive: Drive
+    update_every: int
+    contact_code: int
+
+    def __init__(
+        self,
+        robot: Any = None,
+        dt: float = DEFAULT_DT,
+        substeps: int = DEFAULT_SUBSTEPS,
+        integrator: str = DEFAULT_INTEGRATOR,
+        friction_iterations: int = DEFAULT_FRICTION_ITERATIONS,
+        actuator: Any = None,
+        motor: Any = None,
+        controller: Any = None,
+        num_threads: int = 1,
+    ) -> None:
+        self.robot, self.dt, self.substeps, self.integrator = robot, dt, substeps, integrator
+        self.friction_iterations, self.actuator, self.motor, self.controller = (
+            friction_iterations, actuator, motor, controller
+        )  # fmt: skip
+        self.num_threads = num_threads
+        self._own_arrays: dict[Any, Any] = {}  # nominal tables, masks, drive states and timings of foreign calls
+        self._entries: dict[Any, Any] = {}  # the steppers' entry points (``own_arrays``), which do not pickle
+        self._resolve()
+        self._made = True
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if getattr(self, "_made", False) and not name.startswith("_"):
+            raise AttributeError(f"a Simulator's settings are read-only ({name}): make a new Simulator instead")
+        super().__setattr__(name, value)
+
+    def __repr__(self) -> str:
+        settings = ", ".join(f"{name}={getattr(self, name)!r}" for name in self.SETTINGS)
+        return f"Simulator({settings})"
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_entries": {}}  # pickle and copy put it back into __dict__, past __setattr__
+        return {**self.__dict__, "_entries": {}}  # a copy finds its own entry points on its first step
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "params", as_robot_params(self.robot))
-        object.__setattr__(self, "robot", self.params)
-        object.__setattr__(self, "motor", as_parameters(DCMotorParams, self.motor, "motor"))
-        object.__setattr__(self, "controller", as_parameters(SpeedControllerParams, self.controller, "controller"))
-        object.__setattr__(self, "drive", as_drive(self.actuator))
-        object.__setattr__(self, "actuator", self.drive.name)
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    def _resolve(self) -> None:
+        """Validate the settings and derive what the kernels read from them."""
+        self.params = as_robot_params(self.robot)
+        self.robot = self.params
+        self.motor = as_parameters(DCMotorParams, self.motor, "motor")
+        self.controller = as_parameters(SpeedControllerParams, self.controller, "controller")
+        self.drive = as_drive(self.actuator)
+        self.actuator = self.drive.name
         for group, given, default in (
             ("motor", self.motor, DCMotorParams()),
             ("controller", self.controller, SpeedControllerParams()),
@@ -150,12 +174,12 @@ class Simulator:
             or self.dt <= 0
         ):
             raise ValueError(f"dt must be a finite number > 0 (seconds), got {self.dt!r}")
-        object.__setattr__(self, "dt", float(self.dt))
+        self.dt = float(self.dt)
         for name in ("substeps", "friction_iterations", "num_threads"):
             value = getattr(self, name)
             if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-            object.__setattr__(self, name, int(value))
+            setattr(self, name, int(value))
         if self.integrator not in codes.INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(codes.INTEGRATORS)}, got {self.integrator!r}")
         update_every = self._substeps_per_tick(self.substeps)
@@ -167,8 +191,8 @@ class Simulator:
                 f"period; change substeps or the period"
                 + (f" (substeps={fitting} fits)" if fitting is not None else "")
             )
-        object.__setattr__(self, "update_every", update_every)
-        object.__setattr__(self, "contact_code", CONTACT_MODELS[self.params.contact])
+        self.update_every = update_every
+        self.contact_code = CONTACT_MODELS[self.params.contact]
         solved = self.params.friction in IMPLICIT_FRICTION or self.contact_code == codes.SLIP
         if not solved and self.friction_iterations != DEFAULT_FRICTION_ITERATIONS:
             raise ValueError(
@@ -199,7 +223,7 @@ class Simulator:
             update_every,
             self.friction_iterations,
         )
-        object.__setattr__(self, "_kernel_args", kernel_args)
+        self._kernel_args = kernel_args
 
     def _substeps_per_tick(self, substeps: int) -> int | None:
         """The substeps per tick of the velocity drives' PI loop with ``substeps`` a control period (1 for

@@ -347,3 +347,16 @@ def test_the_pure_step_rollout_and_make_state_name_shapes_that_do_not_broadcast(
         make_state(np.zeros((2, 3)), velocity=np.zeros((3, 3)))
     with pytest.raises(ValueError, match=r"^velocity must have shape \(\.\.\., 3\), got \(2, 2\)$"):
         make_state(np.zeros((2, 3)), velocity=np.zeros((2, 2)))
+
+
+def test_a_simulators_settings_are_read_only_and_survive_a_pickle():
+    import pickle
+
+    sim = Simulator("hobby", dt=0.03, substeps=3)
+    with pytest.raises(AttributeError, match=r"^a Simulator's settings are read-only \(dt\): make a new Simulator"):
+        sim.dt = 0.01
+    copy = pickle.loads(pickle.dumps(sim))
+    assert (copy.dt, copy.substeps, copy.params) == (0.03, 3, sim.params)
+    assert repr(copy) == repr(sim) and repr(sim).startswith("Simulator(robot=RobotParams(")
+    state = np.zeros((2, 9))
+    np.testing.assert_array_equal(copy.step(state, np.full((2, 3), 0.1)), sim.step(state, np.full((2, 3), 0.1)))

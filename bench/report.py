@@ -1,6 +1,7 @@
-"""Writes docs/model_report.md and its figures from a fresh run: section 2.3.3 of the thesis, done.
+"""Writes the model report (model_report.md) and its figures from a fresh run: section 2.3.3 of the thesis, done.
 
-Usage: python bench/report.py [--quick] [--out docs]
+Usage: python bench/report.py [--quick] [--out DIR]      (default: runs/model_report, which git ignores)
+       python bench/report.py --refresh-docs             (rewrites the tracked docs/model_report.md)
 
 Every number and figure comes from the package's own code in this run; nothing is
 edited by hand. ``--quick`` shortens the runs (used by the tests).
@@ -604,11 +605,21 @@ def markdown(data: dict[str, Any], figs: dict[str, str], seconds: float) -> str:
     return "\n".join(lines)
 
 
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_OUT = ROOT / "runs" / "model_report"
+"""Where the report goes unless ``--refresh-docs`` asks for the tracked docs/model_report.md (git ignores runs/)."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the folder to write into")
+    where.add_argument("--refresh-docs", action="store_true", help="write docs/model_report.md, which git tracks")
     args = parser.parse_args()
+    if args.refresh_docs:
+        args.out = ROOT / "docs"
+    args.out.mkdir(parents=True, exist_ok=True)
     common.pin_one_core()
     start = time.perf_counter()
     data = compute(args.quick)

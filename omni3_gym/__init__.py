@@ -5,6 +5,7 @@ decomposition (eq. 2.1-2.7) and dynamics by the extended Rosenberg constraint
 embedding (theorem 2.1, eq. 2.8-2.15) with Coulomb friction (eq. 2.13).
 """
 
+from omni3_gym import envs  # noqa: F401  # help(omni3_gym.envs.GoToPoseEnv) after import omni3_gym
 from omni3_gym.params import FRICTION_MODELS, HOBBY_BASE, PRESETS, ROBOTINO, RobotParams
 from omni3_gym.physics.simulator import Simulator, make_state
 from omni3_gym.registration import ENV_IDS, IDEAL_IDS, REALISTIC_IDS, register_envs

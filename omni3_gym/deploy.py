@@ -17,6 +17,7 @@ the measurements are the robot's own.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
@@ -63,6 +64,20 @@ class Observer:
         self._measured = np.zeros((1, MEASUREMENT_SIZE))
         self._action = np.zeros((1, 3))
         self._first = True
+
+    @classmethod
+    def from_export(cls, report: str | Path) -> Observer:
+        """The observer of an exported policy, from the JSON report ``train/export.py`` writes beside it
+        (``policy.onnx.json``: the run's env id and arguments)."""
+        import json
+
+        values = json.loads(Path(report).read_text())
+        return cls(values["env_id"], **values.get("env_kwargs", {}))
+
+    @property
+    def drive(self) -> str:
+        """The env's drive (``actuator``): ``body_velocity`` takes ``twist(action)``, the others ``command(action)``."""
+        return str(self._env._batch.drive.name)
 
     def reset(self, goal: Any, pose: Any = (0.0, 0.0, 0.0), **options: Any) -> None:
         """Start an episode towards ``goal`` (x, y, theta) from ``pose``: the env's reset options."""

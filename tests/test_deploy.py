@@ -71,3 +71,67 @@ def test_commands_and_twists_are_the_envs():
     )
     with pytest.raises(ValueError, match="body_velocity drive"):
         Observer("Omni3GoToPose-v0").twist([0, 0, 0])
+
+
+README = __import__("pathlib").Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _robot_loop_of_the_readme() -> str:
+    text = README.read_text()
+    section = text[text.index("## On the robot: export") :]
+    return section[section.index("```python") + len("```python") : section.index("```", section.index("```python") + 9)]
+
+
+class _Robot:
+    """A robot that reaches its goal after three control periods and records what it was sent."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[str, tuple]] = []
+        self.periods = 0
+
+    def pose(self):
+        return np.zeros(3)
+
+    def velocity(self):
+        return np.zeros(3)
+
+    def wheel_speeds(self):
+        return np.zeros(3)
+
+    def at_goal(self):
+        self.periods += 1
+        return self.periods > 3
+
+    def set_velocity(self, *twist):
+        self.sent.append(("twist", twist))
+
+    def set_wheel_commands(self, command):
+        self.sent.append(("wheels", tuple(command)))
+
+
+@pytest.mark.parametrize(("env_id", "sent"), [("Omni3GoToPoseRealistic-v0", "twist"), ("Omni3GoToPose-v0", "wheels")])
+def test_the_readmes_robot_loop_runs_a_body_velocity_and_a_torque_policy(env_id, sent, tmp_path, monkeypatch):
+    """The README's loop as written, with this stand-in robot and a policy that always answers [0.5, 0, 0]: the
+    realistic id's policy sends twists, the ideal id's torques."""
+    import json
+
+    import onnxruntime
+
+    class Policy:
+        def __init__(self, path):
+            assert path == "policy.onnx"
+
+        def run(self, names, feeds):
+            assert names == ["action"] and feeds["observation"].dtype == np.float32
+            return [np.array([[0.5, 0.0, 0.0]], dtype=np.float32)]
+
+    monkeypatch.setattr(onnxruntime, "InferenceSession", Policy)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "policy.onnx.json").write_text(json.dumps({"env_id": env_id, "env_kwargs": {}}))
+    robot = _Robot()
+    exec(_robot_loop_of_the_readme(), {"robot": robot})
+    kinds = [kind for kind, _ in robot.sent]
+    assert kinds == [sent] * 3 + ["twist"]  # three control periods, then the stop
+    first = np.array(robot.sent[0][1])
+    expected = [0.4, 0.0, 0.0] if sent == "twist" else Observer(env_id).command([0.5, 0.0, 0.0])
+    np.testing.assert_allclose(first, expected)

@@ -106,3 +106,13 @@ def test_derived_columns_are_the_same_bits_row_by_row_and_as_columns(motorized):
         rows = table[k : k + 3].copy()
         derive_columns(rows, motorized)
         np.testing.assert_array_equal(rows, columns[k : k + 3], strict=True)
+
+
+def test_help_of_an_env_class_works_right_after_import_omni3_gym():
+    import subprocess
+    import sys
+
+    code = "import omni3_gym; help(omni3_gym.envs.GoToPoseEnv)"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "class GoToPoseEnv" in run.stdout

@@ -41,9 +41,16 @@ from omni3_gym.experiment.imports import import_learners
 
 
 def main(argv: list[str] | None = None) -> int:
+    from omni3_gym.experiment.run_files import TRUST_PICKLES_HELP
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run-dir", type=Path)
     parser.add_argument("--model", choices=["best", "final", "latest"], default="best")
+    parser.add_argument(
+        "--trust-pickles",
+        action="store_true",
+        help=TRUST_PICKLES_HELP,
+    )
     parser.add_argument("--policy", choices=["run", "baseline"], default="run")
     parser.add_argument("--env", help="environment id (with --policy baseline)")
     parser.add_argument("--episodes", type=int, default=100)
@@ -96,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             if not args.run_dir:
                 parser.error("give --run-dir DIR, or --policy baseline --env ID")
-            make_act, config, model_path = load_run_policy(args.run_dir, args.model)
+            make_act, config, model_path = load_run_policy(args.run_dir, args.model, args.trust_pickles)
             env_id, env_kwargs = config["env"]["id"], {**config["env"]["kwargs"], **overrides}
             if args.env and args.env != env_id:
                 env_id, env_kwargs = args.env, dict(overrides)

@@ -22,11 +22,17 @@ def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment.evaluation import DamagedFileError, writable_output
     from omni3_gym.experiment.export import export_run
     from omni3_gym.experiment.imports import import_learners
+    from omni3_gym.experiment.run_files import TRUST_PICKLES_HELP
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run-dir", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True, help="the ONNX file to write")
     parser.add_argument("--model", choices=["best", "final", "latest"], default="best")
+    parser.add_argument(
+        "--trust-pickles",
+        action="store_true",
+        help=TRUST_PICKLES_HELP,
+    )
     parser.add_argument("--torchscript", type=Path, metavar="FILE.pt", help="also write a TorchScript module")
     parser.add_argument("--tolerance", type=float, default=1e-5, help="largest action difference accepted")
     args = parser.parse_args(argv)
@@ -44,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
         writable_output(args.out, "--out")  # before the minute an export and its check take
         if args.torchscript is not None:
             writable_output(args.torchscript, "--torchscript")
-        report = export_run(args.run_dir, args.out, args.model, args.torchscript, args.tolerance)
+        report = export_run(
+            args.run_dir, args.out, args.model, args.torchscript, args.tolerance, trust_pickles=args.trust_pickles
+        )
     except (FileNotFoundError, ValueError, DamagedFileError, RuntimeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -23,9 +23,16 @@ from omni3_gym.experiment.recording import rollout, write_csv, write_figure, wri
 
 
 def main(argv: list[str] | None = None) -> int:
+    from omni3_gym.experiment.run_files import TRUST_PICKLES_HELP
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run-dir", type=Path)
     parser.add_argument("--model", choices=["best", "final", "latest"], default="best")
+    parser.add_argument(
+        "--trust-pickles",
+        action="store_true",
+        help=TRUST_PICKLES_HELP,
+    )
     parser.add_argument("--policy", choices=["run", "baseline"], default="run")
     parser.add_argument("--env")
     parser.add_argument("--scenarios", type=int, nargs="+", default=[0])
@@ -56,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             if not args.run_dir:
                 parser.error("give --run-dir DIR, or --policy baseline --env ID")
-            make_act, config, model_path = load_run_policy(args.run_dir, args.model)
+            make_act, config, model_path = load_run_policy(args.run_dir, args.model, args.trust_pickles)
             env_id, env_kwargs = config["env"]["id"], config["env"]["kwargs"]
             if args.env and args.env != env_id:  # the run's policy on another id (of the same spaces)
                 env_id, env_kwargs = args.env, {}

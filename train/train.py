@@ -11,7 +11,12 @@ default one per core of this machine) or as Ray tasks (``--ray``: Ray started on
 DIR/seed_<s>.log. ``--resume DIR`` on such a folder continues every seed that has not finished.
 
 Ctrl-C or SIGTERM saves a checkpoint before exiting (status 130 or 143); ``--resume`` continues
-from the latest checkpoint to the configured total step count, or starts a run whose start failed.
+from the latest checkpoint to the configured total step count, or starts a run whose start failed. A finished
+run is left as it is (status 0); ``--resume DIR --timesteps N``, N above the steps it trained, trains it further.
+Resuming unpickles the checkpoint's model state and replay buffer (SB3 stores them so): only files that the
+run's manifest.json lists with their SHA-256, as this package wrote them; ``--trust-pickles`` loads a folder
+without a manifest (from before manifests) if you trust where it came from. Evaluating, recording and exporting
+a run unpickle nothing.
 The whole config is checked before any work (the run folder is created after): a bad key or value
 exits with status 2 and a message naming the file and the key.
 """
@@ -31,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     from omni3_gym.experiment import config as config_module
     from omni3_gym.experiment.evaluation import DamagedFileError, OutputPathError
     from omni3_gym.experiment.imports import import_learners
+    from omni3_gym.experiment.run_files import TRUST_PICKLES_HELP
     from omni3_gym.experiment.training import new_run_dir, train
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -46,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--ray", nargs="?", const="", metavar="ADDRESS", help="with --seeds: Ray tasks, locally or on a cluster"
     )
+    parser.add_argument("--trust-pickles", action="store_true", help=TRUST_PICKLES_HELP)
     parser.add_argument("--verbose", type=int, default=0)
     args = parser.parse_args(argv)
     import_learners()  # torch's import with Ctrl-C held back (omni3_gym.experiment.imports)
@@ -78,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             config_module.check_runnable(config, str(args.config))
             run_dir = args.run_dir or new_run_dir(args.config)
         summary = train(config, run_dir, command, resume=bool(args.resume), progress_bar=not args.no_progress,
-                        verbose=args.verbose)  # fmt: skip
+                        verbose=args.verbose, trust_pickles=args.trust_pickles)  # fmt: skip
     except (config_module.ConfigError, DamagedFileError, OutputPathError, FileExistsError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -88,6 +95,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # before training started: no checkpoint yet
         print("interrupted during start-up; a run folder left behind starts again with --resume", file=sys.stderr)
         return 128 + signal.SIGINT
+    if summary.get("already_finished"):
+        print(
+            f"{run_dir}: the run finished at {summary['timesteps']} steps; nothing was changed (to train it further, "
+            f"--resume {run_dir} --timesteps N with N above {summary['timesteps']})",
+            file=sys.stderr,
+        )
+        return 0
     print(json.dumps({"run_dir": str(run_dir), **summary}, indent=2))
     if summary["finished"]:
         return 0
@@ -142,7 +156,7 @@ def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, conf
         if run_finished(seed_dir):
             continue
         if (seed_dir / "config.yaml").exists():
-            job_args = ["--resume", str(seed_dir)]
+            job_args = ["--resume", str(seed_dir), *(["--trust-pickles"] if args.trust_pickles else [])]
         else:
             job_args = [*fresh_args, "--seed", str(seed), "--run-dir", str(seed_dir)]
         log = run_dir.resolve() / f"seed_{seed}.log"

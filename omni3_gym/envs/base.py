@@ -246,6 +246,7 @@ class Omni3Env(gym.Env):
 
     def close(self) -> None:
         self._frames.close()
+        self.simulator.close()
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)

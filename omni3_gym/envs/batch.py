@@ -91,6 +91,48 @@ class _Dispatch(dict):  # type: ignore[type-arg]
 _DISPATCH = _Dispatch()
 
 
+def array_bytes(value: Any, seen: set[int] | None = None) -> int:
+    """Bytes of the NumPy arrays in ``value`` (an object's attributes, dicts, tuples), each array counted once."""
+    seen = set() if seen is None else seen
+    if isinstance(value, np.ndarray):
+        base = value if value.base is None else value.base
+        if not isinstance(base, np.ndarray) or id(base) in seen:
+            return 0
+        seen.add(id(base))
+        return int(base.nbytes)
+    if isinstance(value, dict):
+        return sum(array_bytes(v, seen) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return sum(array_bytes(v, seen) for v in value)
+    return 0
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new allocations (Linux's MemAvailable), or None where the system does not say."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def _check_memory(config: EnvConfig, n: int) -> None:
+    """A MemoryError, before anything is allocated, if ``n`` robots' arrays need more memory than is available."""
+    available = available_memory()
+    if available is None:
+        return
+    per_robot = array_bytes(vars(RobotBatch(config, 1)))
+    need = per_robot * n
+    if need > available:
+        raise MemoryError(
+            f"{n:,} environments need about {need / 2**30:.1f} GiB of arrays ({per_robot / 1e3:.1f} kB each), but "
+            f"{available / 2**30:.1f} GiB of memory is available: use at most {available // per_robot:,}"
+        )
+
+
 class RobotBatch:
     """N robots under one task. All arrays have a leading axis of N.
 
@@ -115,6 +157,8 @@ class RobotBatch:
     def __init__(self, config: EnvConfig, n: int) -> None:
         if not is_integer(n) or n < 1:
             raise ValueError(f"the number of environments must be an integer >= 1, got {n!r}")
+        if n > 1:
+            _check_memory(config, int(n))
         self.config = config
         simulator = self.simulator = config.simulator
         task = self.task = config.task

@@ -192,6 +192,7 @@ class Omni3VectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._frames.close()
+        self.config.simulator.close()
 
 
 def make_vector_env(env_id: str, num_envs: int, **env_kwargs: Any) -> Omni3VectorEnv:

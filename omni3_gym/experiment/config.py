@@ -273,6 +273,12 @@ def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]
         raw = parse_yaml(path.read_text())
     except FileNotFoundError as error:
         raise ConfigError(f"{source}: no such config file") from error
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"{source}: not a YAML config (not UTF-8 text: {error.reason} at byte {error.start})"
+        ) from None
+    except IsADirectoryError:
+        raise ConfigError(f"{source}: a folder, not a config file") from None
     except yaml.YAMLError as error:
         raise ConfigError(f"{source}: not valid YAML: {error}") from error
     if raw is None:

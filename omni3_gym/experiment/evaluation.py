@@ -20,13 +20,10 @@ import numpy as np
 from omni3_gym.baselines.controllers import BaselinePolicy
 from omni3_gym.envs.vector import make_vector_env
 from omni3_gym.experiment.checkpoints import checkpoint_files, latest_checkpoint
+from omni3_gym.experiment.run_files import DamagedFileError, UntrustedFileError, load_policy, load_statistics
 
 EVAL_SEED = 10_000
 Act = Callable[[Any], np.ndarray]
-
-
-class DamagedFileError(ValueError):
-    """A run's file that exists but cannot be read: truncated, overwritten, or not what its name says."""
 
 
 def read_or_explain(path: Path, what: str, read: Callable[[], Any]) -> Any:
@@ -39,9 +36,12 @@ def read_or_explain(path: Path, what: str, read: Callable[[], Any]) -> Any:
         ValueError,
         KeyError,
         AttributeError,
+        RuntimeError,  # torch's reader of a truncated tensor file
         pickle.UnpicklingError,
         zipfile.BadZipFile,
     ) as error:
+        if isinstance(error, DamagedFileError):
+            raise
         raise DamagedFileError(
             f"{path}: the {what} cannot be read ({type(error).__name__}: {error}); the file is damaged or was "
             "not written by this run: use another checkpoint (--model), or delete it and resume from an earlier one"
@@ -58,13 +58,15 @@ class TrainedRun(NamedTuple):
     path: Path
 
 
-def load_run(run_dir: str | Path, which: str = "best") -> TrainedRun:
-    """Load a trained run's model and statistics.
+def load_run(run_dir: str | Path, which: str = "best", trust_pickles: bool = False) -> TrainedRun:
+    """Load a trained run's model and statistics, running no code from the folder (``run_files``).
 
     ``which``: ``best`` (the best evaluation checkpoint, falling back to ``final``), ``final``, or
-    ``latest`` (the latest periodic checkpoint, e.g. of an interrupted run).
+    ``latest`` (the latest periodic checkpoint, e.g. of an interrupted run). ``trust_pickles`` loads a run folder
+    from before ``.npz`` statistics as SB3 does, unpickling its files: only for folders whose origin you trust.
     """
     from omni3_gym.experiment import config as config_module
+    from omni3_gym.sb3 import make_sb3_vec_env
 
     run_dir = Path(run_dir)
     config = config_module.load(run_dir / "config.yaml")
@@ -85,13 +87,13 @@ def load_run(run_dir: str | Path, which: str = "best") -> TrainedRun:
         )
     if path is None:
         raise FileNotFoundError(f"no trained model in {run_dir} (looked for {', '.join(str(p) for p in candidates)})")
-    algo = config_module.algorithm_class(config["algo"])
-    env = None
-    if config["algo_kwargs"].get("replay_buffer_class") == "her":
-        from omni3_gym.sb3 import make_sb3_vec_env
-
-        env = make_sb3_vec_env(config["env"]["id"], 1, env_kwargs=config["env"]["kwargs"])  # HER needs one to load
-    model = read_or_explain(path, "model", lambda: algo.load(path, env=env, device="cpu"))
+    env = make_sb3_vec_env(config["env"]["id"], 1, env_kwargs=config["env"]["kwargs"])  # the model's spaces
+    if trust_pickles:
+        algo = config_module.algorithm_class(config["algo"])
+        her = config["algo_kwargs"].get("replay_buffer_class") == "her"  # HER needs an env to load
+        model = read_or_explain(path, "model", lambda: algo.load(path, env=env if her else None, device="cpu"))
+    else:
+        model = read_or_explain(path, "model", lambda: load_policy(path, config, env))
     normalizer = None
     stats = path.parent / "vecnormalize.pkl"  # the statistics saved with that model
     if which == "latest" or not (stats.exists() or (run_dir / "vecnormalize.pkl").exists()):
@@ -99,17 +101,32 @@ def load_run(run_dir: str | Path, which: str = "best") -> TrainedRun:
             stats = checkpoint_files(run_dir / "checkpoints", found[1]).statistics
     elif not stats.exists():
         stats = run_dir / "vecnormalize.pkl"
-    if config["normalize"] and stats.exists():
-        normalizer = read_or_explain(stats, "VecNormalize statistics", lambda: pickle.loads(stats.read_bytes()))
-        normalizer.training = False
-        normalizer.norm_reward = False
+    if config["normalize"]:
+        safe = stats.with_suffix(".npz")
+        if safe.exists():
+            normalizer = load_statistics(safe, env.observation_space)
+        elif stats.exists() and trust_pickles:
+            normalizer = read_or_explain(stats, "VecNormalize statistics", lambda: pickle.loads(stats.read_bytes()))
+            if not hasattr(normalizer, "normalize_obs"):
+                raise DamagedFileError(f"{stats}: holds a {type(normalizer).__name__}, not VecNormalize statistics")
+            normalizer.training = False
+            normalizer.norm_reward = False
+        elif stats.exists():
+            raise UntrustedFileError(
+                f"{stats}: the run's normalisation statistics are only a pickle (a run folder from before .npz "
+                f"statistics), and loading a pickle runs whatever code it holds; pass --trust-pickles to load it if "
+                "you trust where the folder came from"
+            )
+    env.close()
     return TrainedRun(model, normalizer, config, path)
 
 
-def load_run_policy(run_dir: str | Path, which: str = "best") -> tuple[Callable[[Any], Act], dict[str, Any], Path]:
+def load_run_policy(
+    run_dir: str | Path, which: str = "best", trust_pickles: bool = False
+) -> tuple[Callable[[Any], Act], dict[str, Any], Path]:
     """A factory ``make_act(venv) -> act(obs)`` for a trained run (``load_run``), the run's config, and
     the model file used. Observations are normalised with the run's VecNormalize statistics."""
-    model, normalizer, config, path = load_run(run_dir, which)
+    model, normalizer, config, path = load_run(run_dir, which, trust_pickles)
 
     def make_act(venv: Any) -> Act:
         for what, trained, given in [

@@ -208,6 +208,7 @@ def export_run(
     torchscript: str | Path | None = None,
     tolerance: float = 1e-5,
     samples: int = 1000,
+    trust_pickles: bool = False,
 ) -> dict[str, Any]:
     """Export a run's policy to ONNX (and TorchScript), check it against SB3 on ``samples`` observations,
     and write ``<out>.json`` beside it (the env, the input layout, the check). A file that fails the
@@ -218,7 +219,7 @@ def export_run(
 
     from omni3_gym.experiment.evaluation import load_run
 
-    trained = load_run(run_dir, which)
+    trained = load_run(run_dir, which, trust_pickles)
     model, normalizer, config = trained.model, trained.normalizer, trained.config
     module = policy_module(model, normalizer)
     size = flat_size(model.observation_space)

@@ -5,15 +5,20 @@ A run folder holds::
     config.yaml        the resolved config          command.txt    the command line
     versions.json      Python, omni3_gym, SB3, torch, gymnasium, numpy
     tb/                TensorBoard logs             eval/          evaluations.npz (success rate)
-    best/              best_model.zip (by evaluation reward) and its vecnormalize.pkl
-    checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.pkl,
+    best/              best_model.zip (by evaluation reward) and its vecnormalize.npz (and .pkl)
+    checkpoints/       model_<steps>_steps.zip, model_vecnormalize_<steps>_steps.npz (and .pkl),
                        model_replay_buffer_<...>.pkl (off-policy algorithms)
-    model.zip          final model                  vecnormalize.pkl   final normalisation statistics
+    model.zip          final model                  vecnormalize.npz   final normalisation statistics (and .pkl)
     summary.json       steps, wall-clock seconds, steps per second
+    manifest.json      the SHA-256 of every file above that the package wrote (``run_files``)
 
-Every session of a run adds to it and loses nothing: ``--resume`` continues from the latest
-checkpoint, ``eval/evaluations.npz`` keeps the evaluations of all sessions, and the best model is
-replaced only by a better one than any earlier session's. A run that stops before its first
+The ``.npz`` statistics are what the package reads; the ``.pkl`` beside each is SB3's own, for
+``VecNormalize.load`` outside the package.
+
+Every session of a run adds to it and loses nothing, and ends with a checkpoint: ``--resume`` continues
+from the latest checkpoint (a finished run only with more ``total_timesteps``), ``eval/evaluations.npz``
+keeps the evaluations of all sessions, and the best model is replaced only by a better one than any earlier
+session's. A run that stops before its first
 checkpoint (a failed start, Ctrl-C) leaves its folder with ``config.yaml``: ``--resume`` on it starts
 the run from step 0 with that config.
 """
@@ -21,7 +26,6 @@ the run from step 0 with that config.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import signal
 import sys
@@ -34,6 +38,13 @@ import numpy as np
 from omni3_gym.experiment import config as config_module
 from omni3_gym.experiment.checkpoints import checkpoint_files, latest_checkpoint
 from omni3_gym.experiment.evaluation import DamagedFileError, make_folder, read_or_explain
+from omni3_gym.experiment.run_files import (
+    load_statistics,
+    record,
+    save_statistics,
+    verify,
+    write_atomically,
+)
 
 
 def versions() -> dict[str, str]:
@@ -86,21 +97,31 @@ class _StopOnSignal:
             signal.signal(sig, handler)
 
 
-def write_atomically(path: Path, write: Any) -> None:
-    """``write(temporary_path)``, then rename it to ``path``: a file of the run is whole or absent, even
-    when the disk fills or the process is killed while it is written."""
-    temporary = path.with_name(f".tmp-{path.name}")
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
-
-
 def run_finished(run_dir: Path) -> bool:
     """Whether the run in ``run_dir`` trained to its end (its ``summary.json`` says so)."""
+    return finished_steps(run_dir) is not None
+
+
+def finished_steps(run_dir: Path) -> int | None:
+    """The steps a finished run in ``run_dir`` trained (its ``summary.json``), or None if it has not finished."""
     summary = Path(run_dir) / "summary.json"
-    return summary.exists() and bool(json.loads(summary.read_text()).get("finished"))
+    if not summary.exists():
+        return None
+    try:
+        values = json.loads(summary.read_text())
+    except (ValueError, UnicodeDecodeError) as error:
+        raise DamagedFileError(f"{summary}: not a run summary ({error}); delete it to resume the run") from None
+    if not isinstance(values, dict) or not values.get("finished"):
+        return None
+    return int(values.get("timesteps", 0))
+
+
+def save_statistics_beside(normalizer: Any, pickle_path: Path) -> list[Path]:
+    """VecNormalize statistics as SB3 saves them (``pickle_path``, for SB3's ``VecNormalize.load``) and as the
+    ``.npz`` beside it that this package reads; the paths written."""
+    write_atomically(pickle_path, lambda p: normalizer.save(str(p)))
+    save_statistics(normalizer, pickle_path.with_suffix(".npz"))
+    return [pickle_path, pickle_path.with_suffix(".npz")]
 
 
 def save_checkpoint(model: Any, checkpoints: Path, steps: int, replay_buffer: bool) -> Path:
@@ -109,13 +130,16 @@ def save_checkpoint(model: Any, checkpoints: Path, steps: int, replay_buffer: bo
     marks a complete checkpoint. Returns the model's path."""
     checkpoints.mkdir(parents=True, exist_ok=True)
     files = checkpoint_files(checkpoints, steps)
+    written = []
     if replay_buffer and getattr(model, "replay_buffer", None) is not None:
         write_atomically(files.replay_buffer, lambda p: model.save_replay_buffer(str(p)))
+        written.append(files.replay_buffer)
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        write_atomically(files.statistics, lambda p: normalizer.save(str(p)))
+        written += save_statistics_beside(normalizer, files.statistics)
     # SB3 adds ".zip" to a name without it: the temporary name keeps the suffix
     write_atomically(files.model, lambda p: model.save(str(p)))
+    record(checkpoints.parent, [*written, files.model])
     return files.model
 
 
@@ -163,6 +187,12 @@ def _resumable_eval_callback(eval_callback_class: Any) -> Any:
     return ResumableEvalCallback
 
 
+def checkpoint_interval(config: dict[str, Any]) -> int:
+    """Steps between checkpoints: ``checkpoint.freq``, or half the run where the run is shorter, so that a run
+    has a checkpoint before its end (and, as every session does, one at its end)."""
+    return max(1, min(int(config["checkpoint"]["freq"]), int(config["total_timesteps"]) // 2))
+
+
 def expected_steps(config: dict[str, Any], remaining: int) -> int:
     """The environment steps ``learn(remaining)`` will run: SB3 stops at the end of the collection
     that reaches ``remaining``, a PPO rollout of ``n_steps`` per env or ``train_freq`` steps per env."""
@@ -178,23 +208,47 @@ def expected_steps(config: dict[str, Any], remaining: int) -> int:
     return -(-remaining // chunk) * chunk if remaining > 0 else 0
 
 
+PROGRESS_EVERY = 5.0
+"""s at least between two progress lines when stderr is not a terminal (a log file), each 5 % of the run apart."""
+
+
 def _progress_callback(base_callback: Any, total: int) -> Any:
-    """A progress bar on stderr over the steps this session runs (``expected_steps``)."""
+    """Progress on stderr over the steps this session runs (``expected_steps``): a bar on a terminal; elsewhere (a
+    log file, a pipe) a plain line at each 5 % of the run, at most one every ``PROGRESS_EVERY`` s, and the last."""
 
     class ProgressOnStderr(base_callback):  # type: ignore[misc, valid-type]
         def _on_training_start(self) -> None:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, file=sys.stderr, unit="step", unit_scale=True, dynamic_ncols=True)
             self.start = self.num_timesteps
+            self.terminal = sys.stderr.isatty()
+            if self.terminal:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=total, file=sys.stderr, unit="step", unit_scale=True, dynamic_ncols=True)
+            self.began = self.last_line = time.monotonic()
+            self.next_share = 0.05
 
         def _on_step(self) -> bool:
-            self.bar.n = min(self.num_timesteps - self.start, total)
-            self.bar.refresh()
+            done = min(self.num_timesteps - self.start, total)
+            if self.terminal:
+                self.bar.n = done
+                self.bar.refresh()
+            elif done >= self.next_share * total and time.monotonic() - self.last_line >= PROGRESS_EVERY:
+                self._line(done)
             return True
 
+        def _line(self, done: int) -> None:
+            now = time.monotonic()
+            rate = done / (now - self.began) if now > self.began else 0.0
+            print(f"progress: {done:,} of {total:,} steps ({100 * done / total:.0f} %), {rate:,.0f} steps/s",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            self.last_line = now
+            self.next_share = (int(20 * done / total) + 1) / 20
+
         def _on_training_end(self) -> None:
-            self.bar.close()
+            if self.terminal:
+                self.bar.close()
+            else:
+                self._line(min(self.num_timesteps - self.start, total))
 
     return ProgressOnStderr()
 
@@ -226,8 +280,14 @@ def train(
     progress_bar: bool = True,
     verbose: int = 0,
     after_eval: Any = None,
+    trust_pickles: bool = False,
 ) -> dict[str, Any]:
     """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the summary.
+
+    A finished run resumed with no more steps than it trained is left as it is: the summary returned is its own,
+    with ``"already_finished": True``. Resuming loads the checkpoint's pickles (the model's whole state, an
+    off-policy replay buffer) only where the run's manifest vouches for them, or with ``trust_pickles``
+    (``run_files.verify``).
 
     ``after_eval(steps, mean_reward, success_rate)`` is called after each periodic evaluation (the
     success rate None when the env reports none); when it returns False, training stops there with a
@@ -244,6 +304,16 @@ def train(
     if resume:
         if not (run_dir / "config.yaml").exists():
             raise FileNotFoundError(f"{run_dir}: not a run folder (no config.yaml); start a run with a config file")
+        done = finished_steps(run_dir)
+        if done is not None and config["total_timesteps"] <= done:
+            return {**json.loads((run_dir / "summary.json").read_text()), "already_finished": True}
+        if done is not None and (found is None or found[1] < done):
+            raise DamagedFileError(
+                f"{run_dir}: the run finished at {done} steps but has no checkpoint of them to train on from"
+            )
+        if found is not None:  # before anything is written or built: the pickles this session would load
+            pickled = checkpoint_files(run_dir / "checkpoints", found[1]).replay_buffer
+            verify(run_dir, [found[0], *([pickled] if off_policy and pickled.exists() else [])], trust_pickles)
     else:
         if run_dir.exists() and any(run_dir.iterdir()):
             raise FileExistsError(
@@ -253,6 +323,7 @@ def train(
         make_folder(run_dir, "--run-dir")
         config_module.dump(config, run_dir / "config.yaml")
         (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
+        record(run_dir, [run_dir / "config.yaml", run_dir / "versions.json"])
     with open(run_dir / "command.txt", "a") as f:
         f.write(" ".join(command or sys.argv) + "\n")
 
@@ -262,17 +333,25 @@ def train(
         path, steps_done = found
         files = checkpoint_files(run_dir / "checkpoints", steps_done)
         stats, buffer = files.statistics, files.replay_buffer
+        loaded_buffer = off_policy and buffer.exists()
         if isinstance(venv, VecNormalize):
-            if not stats.exists():
+            safe = stats.with_suffix(".npz")
+            if safe.exists():
+                load_statistics(safe, venv.observation_space).apply_to(venv)
+            elif stats.exists():
+                verify(run_dir, [stats], trust_pickles)
+                venv = read_or_explain(
+                    stats, "VecNormalize statistics", lambda: VecNormalize.load(str(stats), venv.venv)
+                )
+            else:
                 raise DamagedFileError(
-                    f"{path}: its VecNormalize statistics {stats.name} are missing; delete the checkpoint to "
+                    f"{path}: its VecNormalize statistics {safe.name} are missing; delete the checkpoint to "
                     "resume from the one before"
                 )
-            venv = read_or_explain(stats, "VecNormalize statistics", lambda: VecNormalize.load(str(stats), venv.venv))
         model = read_or_explain(
             path, "model", lambda: algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
         )
-        if off_policy and buffer.exists():
+        if loaded_buffer:
             read_or_explain(buffer, "replay buffer", lambda: model.load_replay_buffer(buffer))
     else:
         kwargs = config_module.sb3_kwargs(config, n_actions=int(venv.action_space.shape[0]))
@@ -303,8 +382,10 @@ def train(
         """Keeps the VecNormalize statistics of the best model beside it, as the evaluation needs both."""
 
         def _on_step(self) -> bool:
+            written = [run_dir / "best" / "best_model.zip"]  # saved by the EvalCallback just before
             if isinstance(venv, VecNormalize):
-                venv.save(str(run_dir / "best" / "vecnormalize.pkl"))
+                written += save_statistics_beside(venv, run_dir / "best" / "vecnormalize.pkl")
+            record(run_dir, [p for p in written if p.exists()])
             return True
 
     class AfterEvaluation(BaseCallback):
@@ -337,7 +418,7 @@ def train(
         ),
         _checkpoint_callback(
             BaseCallback,
-            max(1, config["checkpoint"]["freq"] // per_call),
+            max(1, checkpoint_interval(config) // per_call),
             run_dir / "checkpoints",
             off_policy,
         ),
@@ -358,12 +439,12 @@ def train(
     stopped_after_eval = after_evaluation is not None and after_evaluation.stopped
     interrupted = stopper.requested or stopped_after_eval
     steps = int(model.num_timesteps)
-    if interrupted:
-        save_checkpoint(model, run_dir / "checkpoints", steps, off_policy)
-    else:
-        if isinstance(venv, VecNormalize):
-            write_atomically(run_dir / "vecnormalize.pkl", lambda p: venv.save(str(p)))
+    # every session ends with a checkpoint: an interrupted run resumes from it, a finished one trains on from it
+    save_checkpoint(model, run_dir / "checkpoints", steps, off_policy)
+    if not interrupted:
+        written = save_statistics_beside(venv, run_dir / "vecnormalize.pkl") if isinstance(venv, VecNormalize) else []
         write_atomically(run_dir / "model.zip", lambda p: model.save(str(p)))
+        record(run_dir, [*written, run_dir / "model.zip"])
     previous = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
     summary = {
         "algo": config["algo"],

@@ -1076,12 +1076,30 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
 
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
+_HOLDERS: dict[int, int] = {}  # threads -> how many open simulators use that pool
+
+
+def hold_pool(threads: int) -> None:
+    """A simulator of ``threads`` threads is made: its pool stays until ``release_pool``."""
+    _HOLDERS[threads] = _HOLDERS.get(threads, 0) + 1
+
+
+def release_pool(threads: int) -> None:
+    """A simulator of ``threads`` threads is closed: the last to close ends its pool's threads (``threads - 1``
+    workers: the calling thread steps a block too)."""
+    _HOLDERS[threads] = _HOLDERS.get(threads, 1) - 1
+    if _HOLDERS[threads] <= 0:
+        del _HOLDERS[threads]
+        pool = _POOLS.pop(threads - 1, None)
+        if pool is not None:
+            pool.shutdown(wait=True)
 
 
 def _forget_pools() -> None:
     """A forked child has none of its parent's worker threads: work handed to a pool it inherited would
     wait for ever, so its pools start again on first use."""
     _POOLS.clear()
+    _HOLDERS.clear()
 
 
 if hasattr(os, "register_at_fork"):

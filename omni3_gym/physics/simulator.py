@@ -18,6 +18,7 @@ is ``omni3_gym.reference.numpy_reference``.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -48,6 +49,13 @@ from omni3_gym.reference.kinematics import wheel_speeds
 from omni3_gym.shapes import batch_shape, triples
 
 STATE_SIZE = 9
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its affinity, where the system has one)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 _FLOAT64 = np.dtype(np.float64)
 
 
@@ -100,7 +108,8 @@ class Simulator:
         controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
             ``period`` must be a whole number of substeps.
         num_threads: threads that step a large batch, each a block of rows, where the step's timed runs
-            found the split faster (``kernels.StageTiming``); the result does not depend on it.
+            found the split faster (``kernels.StageTiming``); the result does not depend on it. At most the
+            cores this process may run on; ``close()`` ends the threads (with the last simulator using them).
 
     Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
     every robot has the nominal parameters given here. Its settings are read-only once made (make another
@@ -136,6 +145,22 @@ class Simulator:
         self._entries: dict[Any, Any] = {}  # the steppers' entry points (``own_arrays``), which do not pickle
         self._resolve()
         self._made = True
+        self._holds_pool = self.num_threads > 1
+        if self._holds_pool:
+            kernels.hold_pool(self.num_threads)
+
+    def replace(self, **changes: Any) -> Simulator:
+        """A new simulator with these settings and ``changes`` (names of ``SETTINGS``), validated as any."""
+        unknown = sorted(set(changes) - set(self.SETTINGS))
+        if unknown:
+            raise TypeError(f"unknown Simulator setting(s) {unknown}; settings: {list(self.SETTINGS)}")
+        return Simulator(**{name: getattr(self, name) for name in self.SETTINGS} | changes)
+
+    def close(self) -> None:
+        """Let go of the worker threads (the last simulator of ``num_threads`` threads to close ends them)."""
+        if self._holds_pool:
+            self._holds_pool = False
+            kernels.release_pool(self.num_threads)
 
     def __setattr__(self, name: str, value: Any) -> None:
         if getattr(self, "_made", False) and not name.startswith("_"):
@@ -151,6 +176,8 @@ class Simulator:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        if self._holds_pool:  # a copy (another process's, perhaps) holds a pool of its own
+            kernels.hold_pool(self.num_threads)
 
     def _resolve(self) -> None:
         """Validate the settings and derive what the kernels read from them."""
@@ -180,6 +207,12 @@ class Simulator:
             if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
             setattr(self, name, int(value))
+        cores = available_cores()
+        if self.num_threads > cores:
+            raise ValueError(
+                f"num_threads={self.num_threads} is more than the {cores} core(s) this process may run on: "
+                f"threads beyond them only wait for one another; take num_threads <= {cores}"
+            )
         if self.integrator not in codes.INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(codes.INTEGRATORS)}, got {self.integrator!r}")
         update_every = self._substeps_per_tick(self.substeps)

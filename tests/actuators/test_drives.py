@@ -231,7 +231,7 @@ def test_settings_of_a_part_the_drive_does_not_have_are_errors_that_name_the_dri
         Simulator(actuator="dc_motor", controller={"proportional_gain": 0.3})
     # the defaults change nothing on any drive, given or not, and a copy carries them over
     Simulator(motor={}, controller=SpeedControllerParams())
-    assert dataclasses.replace(Simulator(), dt=0.01).dt == 0.01
+    assert Simulator().replace(dt=0.01).dt == 0.01
     wheel = Simulator(actuator="wheel_velocity", motor={"supply_voltage": 12.0}, controller={"proportional_gain": 0.3})
     assert wheel.motor.supply_voltage == 12.0 and wheel.controller.proportional_gain == 0.3
 

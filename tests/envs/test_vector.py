@@ -199,3 +199,37 @@ def test_two_threads_give_the_vector_env_of_one_bit_for_bit(env_id, monkeypatch)
                 np.testing.assert_array_equal(one[key], two[key])
         else:
             np.testing.assert_array_equal(one, two)
+
+
+def test_a_vector_env_too_large_for_the_memory_fails_before_allocating_and_says_how_much_it_needs():
+    import time
+
+    start = time.perf_counter()
+    with pytest.raises(
+        MemoryError, match=r"^100,000,000 environments need about [\d.]+ GiB of arrays \([\d.]+ kB each\)"
+    ):
+        gym.make_vec("Omni3PathFollowing-v0", 10**8, vectorization_mode="vector_entry_point")
+    assert time.perf_counter() - start < 5.0  # nothing of 100 GiB was allocated
+
+
+def test_num_threads_beyond_the_cores_is_refused_and_close_ends_the_pools_threads(monkeypatch):
+    import os
+    import threading
+
+    from omni3_gym.physics import kernels
+
+    cores = len(os.sched_getaffinity(0))
+    with pytest.raises(ValueError, match=rf"^num_threads={cores + 1} is more than the {cores} core\(s\)"):
+        gym.make("Omni3GoToPose-v0", num_threads=cores + 1)
+    if cores < 2:
+        pytest.skip("one core: no pool to end")
+    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
+    monkeypatch.setattr(kernels, "_POOLS", {})  # pools of the suite's earlier simulators, never closed, left aside
+    monkeypatch.setattr(kernels, "_HOLDERS", {})
+    before = threading.active_count()
+    envs = gym.make_vec("Omni3GoToPose-v0", 256, vectorization_mode="vector_entry_point", num_threads=2)
+    envs.reset(seed=0)
+    envs.step(envs.action_space.sample())
+    assert threading.active_count() > before  # the pool's workers
+    envs.close()
+    assert threading.active_count() == before

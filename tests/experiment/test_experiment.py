@@ -469,10 +469,15 @@ def test_corrupted_run_files_are_named_errors(tmp_path):
     run = tmp_path / "run"
     assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), "--run-dir", str(run), "--timesteps", "256",
                            "--no-progress", *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]) == 0  # fmt: skip
-    stats = run / "vecnormalize.pkl"
+    stats = run / "vecnormalize.npz"
     stats.write_bytes(stats.read_bytes()[:100])  # truncated
-    with pytest.raises(DamagedFileError, match=r"vecnormalize.pkl: the VecNormalize statistics cannot be read"):
+    with pytest.raises(DamagedFileError, match=r"vecnormalize.npz: not normalisation statistics this package wrote"):
         load_run_policy(run, "final")
+    stats.unlink()
+    pickled = run / "vecnormalize.pkl"
+    pickled.write_bytes(pickled.read_bytes()[:100])  # truncated, and loaded only when trusted
+    with pytest.raises(DamagedFileError, match=r"vecnormalize.pkl: the VecNormalize statistics cannot be read"):
+        load_run_policy(run, "final", trust_pickles=True)
     (run / "model.zip").write_bytes(b"not a zip file")
     with pytest.raises(DamagedFileError, match=r"model.zip: the model cannot be read"):
         load_run_policy(run, "final")
@@ -494,7 +499,8 @@ def test_the_progress_bar_counts_the_steps_the_session_really_runs(tmp_path, cap
     flags = ["--run-dir", str(run), "--timesteps", "300", *small(ROOT / "configs" / "ppo_go_to_pose.yaml")]
     assert train_cli.main([str(ROOT / "configs" / "ppo_go_to_pose.yaml"), *flags]) == 0
     out, err = capsys.readouterr()
-    assert "512/512" in err and "512/512" not in out  # on stderr, to the real total: two rollouts of 4 x 64
+    # on stderr (not a terminal here: plain lines), to the real total: two rollouts of 4 x 64
+    assert "progress: 512 of 512 steps (100 %)" in err and "progress: " not in out
 
 
 def test_ctrl_c_while_the_learners_import_is_raised_once_they_are_imported(tmp_path, monkeypatch):

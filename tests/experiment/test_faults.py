@@ -99,18 +99,21 @@ def test_signals_at_random_points_then_resume_lose_no_checkpoint(tmp_path, ignor
 
 def _latest_files(run: Path) -> dict[str, Path]:
     files = checkpoints.checkpoint_files(run / "checkpoints", checkpoints.latest_checkpoint(run)[1])
-    return {"model": files.model, "statistics": files.statistics, "replay buffer": files.replay_buffer}
+    statistics = files.statistics.with_suffix(".npz")  # what the package reads; the .pkl is SB3's
+    return {"model": files.model, "statistics": statistics, "replay buffer": files.replay_buffer}
 
 
 @pytest.mark.parametrize(
     ("algo", "damaged", "message"),
     [
         ("ppo", "model", "the model cannot be read"),
-        ("ppo", "statistics", "the VecNormalize statistics cannot be read"),
+        ("ppo", "statistics", "not normalisation statistics this package wrote"),
         ("sac", "replay buffer", "the replay buffer cannot be read"),
     ],
 )
 def test_a_damaged_checkpoint_is_a_named_error(tmp_path, algo, damaged, message):
+    """A pickle the manifest vouched for is refused first for no longer matching it, and, trusted, is a read
+    error naming it; the statistics, read as arrays, need no manifest."""
     if algo == "ppo":
         config = ppo_config(512)
     else:
@@ -120,8 +123,11 @@ def test_a_damaged_checkpoint_is_a_named_error(tmp_path, algo, damaged, message)
     path = _latest_files(run)[damaged]
     path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 3])  # truncated, as by a crash mid-write
     bigger = dict(config, total_timesteps=1024)
+    if damaged != "statistics":
+        with pytest.raises(DamagedFileError, match=f"{path.name}: differs from what this package wrote"):
+            training.train(bigger, run, ["test"], resume=True, progress_bar=False)
     with pytest.raises(DamagedFileError, match=f"{path.name}: {message}"):
-        training.train(bigger, run, ["test"], resume=True, progress_bar=False)
+        training.train(bigger, run, ["test"], resume=True, progress_bar=False, trust_pickles=True)
 
 
 def test_a_full_disk_fails_the_run_and_leaves_the_earlier_checkpoints_whole(tmp_path, monkeypatch):

@@ -87,3 +87,18 @@ def test_report_writes_markdown_and_figures(data, tmp_path):
         assert (tmp_path / "figures" / name).stat().st_size > 10_000
         assert f"figures/{name}" in text
     assert "Four formulations" in text and "| implicit |" in text
+
+
+def test_the_report_and_rl_zoo3_write_into_folders_git_ignores():
+    """``bench/report.py`` writes the tracked docs/model_report.md only with ``--refresh-docs``; by default, and
+    rl_zoo3's ``logs/``, into folders that git ignores."""
+    import shutil
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    assert report.DEFAULT_OUT.is_relative_to(root) and not report.DEFAULT_OUT.is_relative_to(root / "docs")
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    for path in (report.DEFAULT_OUT / "model_report.md", root / "logs" / "ppo" / "Omni3GoToPose-v0_1"):
+        ignored = subprocess.run(["git", "check-ignore", "-q", str(path.relative_to(root))], cwd=root)
+        assert ignored.returncode == 0, path

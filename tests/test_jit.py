@@ -72,6 +72,16 @@ def _mount_namespaces() -> bool:
     return shutil.which("unshare") is not None and subprocess.run(["unshare", "-m", "true"]).returncode == 0
 
 
+def _probe_in_a_mount_namespace(setup: str, env: dict, cwd: Path) -> dict:
+    """``PROBE``'s result, run in a private mount namespace after the shell command ``setup`` (its mounts)."""
+    script = f'{setup} && exec {sys.executable} -c "$0"'
+    run = subprocess.run(
+        ["unshare", "-m", "sh", "-c", script, PROBE], env=env, cwd=cwd, capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
 needs_mounts = pytest.mark.skipif(not _mount_namespaces(), reason="needs `unshare -m` (a private mount namespace)")
 
 
@@ -89,12 +99,7 @@ def test_a_read_only_tree_and_home_compile_in_memory_with_one_warning(tmp_path):
     home.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
     env |= {"HOME": str(home), "PYTHONPATH": str(tree), "OMNI3_GYM_QUIET": "1"}
-    script = f'mount -o bind,ro {tmp_path} {tmp_path} && exec {sys.executable} -c "$0"'
-    run = subprocess.run(
-        ["unshare", "-m", "sh", "-c", script, PROBE], env=env, cwd=home, capture_output=True, text=True, timeout=300
-    )
-    assert run.returncode == 0, run.stderr
-    result = json.loads(run.stdout.strip().splitlines()[-1])
+    result = _probe_in_a_mount_namespace(f"mount -o bind,ro {tmp_path} {tmp_path}", env, home)
     assert result["rewards"] == _reference_rewards(tmp_path)
     assert len(result["warnings"]) == 1, result["warnings"]
     assert result["warnings"][0].startswith("CacheUnavailableWarning: omni3_gym: numba has no writable cache folder")
@@ -109,12 +114,7 @@ def test_a_full_cache_folder_compiles_in_memory_with_one_warning(tmp_path):
     cache.mkdir()
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), OMNI3_GYM_QUIET="1")
     fill = f"mount -t tmpfs -o size=64k tmpfs {cache} && (head -c 1000000 /dev/zero > {cache}/filler || true)"
-    script = f'{fill} && exec {sys.executable} -c "$0"'
-    run = subprocess.run(
-        ["unshare", "-m", "sh", "-c", script, PROBE], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300
-    )
-    assert run.returncode == 0, run.stderr
-    result = json.loads(run.stdout.strip().splitlines()[-1])
+    result = _probe_in_a_mount_namespace(fill, env, tmp_path)
     assert result["rewards"] == _reference_rewards(tmp_path)
     assert len(result["warnings"]) == 1, result["warnings"]
     assert "cannot be written (No space left on device)" in result["warnings"][0]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import inspect
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
@@ -20,9 +21,6 @@ from omni3_gym.envs.batch import RobotBatch
 from omni3_gym.envs.configuration import EnvConfig, configure
 from omni3_gym.physics.simulator import (
     DEFAULT_DT,
-    DEFAULT_FRICTION_ITERATIONS,
-    DEFAULT_INTEGRATOR,
-    DEFAULT_SUBSTEPS,
 )
 from omni3_gym.tasks.base import Task
 
@@ -95,36 +93,9 @@ class Omni3Env(gym.Env):
         if cls.__doc__ and "{drive_options}" in cls.__doc__:
             cls.__doc__ = cls.__doc__.replace("    {drive_options}", DRIVE_OPTIONS)
 
-    def __init__(
-        self,
-        *,
-        robot: Any = None,
-        dt: float = DEFAULT_DT,
-        substeps: int = DEFAULT_SUBSTEPS,
-        integrator: str = DEFAULT_INTEGRATOR,
-        friction_iterations: int = DEFAULT_FRICTION_ITERATIONS,
-        actuator: str = "ideal",
-        motor: Any = None,
-        controller: Any = None,
-        action_delay: int | None = None,
-        observation_delay: int | None = None,
-        noise: Any = None,
-        odometry: bool = False,
-        randomize: Any = None,
-        num_threads: int = 1,
-        render_mode: str | None = None,
-        render_size: int = 512,
-        time_limit: float | None = None,
-        **task_kwargs: Any,
-    ) -> None:
-        config = configure(
-            self.task_class, self.default_time_limit, type(self).__name__,
-            robot=robot, dt=dt, substeps=substeps, integrator=integrator, friction_iterations=friction_iterations,
-            actuator=actuator, motor=motor, controller=controller, action_delay=action_delay,
-            observation_delay=observation_delay, noise=noise, odometry=odometry, randomize=randomize,
-            num_threads=num_threads, render_mode=render_mode, render_size=render_size, time_limit=time_limit,
-            **task_kwargs,
-        )  # fmt: skip
+    def __init__(self, **kwargs: Any) -> None:
+        # the arguments are ``configure``'s, which resolves and checks them (``__init__.__signature__`` below)
+        config = configure(self.task_class, self.default_time_limit, type(self).__name__, **kwargs)
         self.config = config
         self.simulator, self.task, self.params = config.simulator, config.task, config.params
         self.parameters, self.randomization, self.odometry = config.parameters, config.randomization, config.odometry
@@ -251,6 +222,15 @@ class Omni3Env(gym.Env):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._make_row_views()  # a copied view is a copy: views of the copy's own batch
+
+
+def _keyword_signature() -> inspect.Signature:
+    """``Omni3Env.__init__``'s signature: ``configure``'s keyword arguments (what ``help`` and ``inspect`` show)."""
+    taken = list(inspect.signature(configure).parameters.values())[3:]  # after task_class, default_time_limit, owner
+    return inspect.Signature([inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *taken])
+
+
+Omni3Env.__init__.__signature__ = _keyword_signature()  # type: ignore[attr-defined]
 
 
 class GoalRewards:

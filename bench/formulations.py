@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 
 from omni3_gym import RobotParams
 from omni3_gym.params import ParameterSet  # noqa: E402
-from omni3_gym.physics import kernels
+from omni3_gym.physics import rigid
 from omni3_gym.reference import dynamics as dyn
 from omni3_gym.reference.newton_euler import newton_euler_accelerations  # noqa: E402
 
@@ -56,7 +56,7 @@ def formulations(params: RobotParams) -> dict[str, Callable[[np.ndarray, np.ndar
         if n not in tables:
             tables[n] = nominal.table(n)
         out = np.empty((n, 6))
-        kernels.full_accelerations_batch(tables[n], code, pose, velocity, torque, out)
+        rigid.full_accelerations_batch(tables[n], code, pose, velocity, torque, out)
         return out
 
     def closed_form(pose: np.ndarray, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:

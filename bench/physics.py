@@ -23,7 +23,8 @@ import numba as nb  # noqa: E402
 import numpy as np  # noqa: E402
 
 from omni3_gym import Simulator, codes, make_state  # noqa: E402
-from omni3_gym.physics import kernels  # noqa: E402
+from omni3_gym.actuators import motors  # noqa: E402
+from omni3_gym.physics import rigid  # noqa: E402
 from omni3_gym.reference.numpy_reference import step_numpy  # noqa: E402
 from omni3_gym.sensing import sensors as sensing  # noqa: E402
 
@@ -49,10 +50,10 @@ def main() -> None:
     state1 = make_state([0.0, 0.0, 0.1], [0.3, -0.2, 1.0])
     row, code, integ = sim.nominal_table(1)[0], sim.params.friction_code, codes.INTEGRATORS[sim.integrator]
     h, n, iters = sim.substep, sim.substeps, sim.friction_iterations
-    command, drive_state = np.array([0.3, -0.1, 0.2]), np.zeros(kernels.DRIVE_STATE_SIZE)
+    command, drive_state = np.array([0.3, -0.1, 0.2]), np.zeros(motors.DRIVE_STATE_SIZE)
 
     def one_robot() -> None:
-        kernels.step_one(row, code, integ, codes.IDEAL, h, n, 1, iters, state1, command, drive_state)
+        rigid.step_one(row, code, integ, codes.IDEAL, h, n, 1, iters, state1, command, drive_state)
 
     t_kernel = common.median_seconds(one_robot, 20000 if not args.quick else 2000, repeats)
     print(f"one robot, compiled step_one: {t_kernel * 1e6:.3f} µs per step ({1 / t_kernel:,.0f} steps/s)")

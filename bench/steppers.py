@@ -29,14 +29,16 @@ CONFIGS = {"ideal": {}, "realistic go-to-pose": {"actuator": "body_velocity", "r
 COMPILE = """
 import sys, time
 import numpy as np
-from omni3_gym.physics import kernels
+from omni3_gym import codes
+from omni3_gym.actuators import motors
+from omni3_gym.physics import stepper as steppers
 from omni3_gym.physics.simulator import Simulator
 sim = Simulator(actuator=sys.argv[1] or None)
 code, integrator, drive, h, substeps, update_every, iterations = sim._kernel_args
-stepper = kernels._stepper(code, integrator, drive, kernels.RIGID, paired=sys.argv[2] == "paired")
+stepper = steppers._stepper(code, integrator, drive, codes.RIGID, paired=sys.argv[2] == "paired")
 n = 2
 args = (sim.nominal_table(1), h, substeps, update_every, iterations, np.zeros((n, 9)), np.zeros((n, 3)),
-        np.zeros((n, kernels.DRIVE_STATE_SIZE)), np.ones(n, dtype=bool))
+        np.zeros((n, motors.DRIVE_STATE_SIZE)), np.ones(n, dtype=bool))
 start = time.perf_counter()
 stepper(*args)
 print(time.perf_counter() - start)
@@ -56,7 +58,9 @@ def compile_seconds(actuator: str, kind: str) -> float:
 def throughput(kwargs: dict, n: int, steps: int, repeats: int) -> tuple[float, float, float]:
     import numpy as np
 
-    from omni3_gym.physics import kernels
+    from omni3_gym import codes
+    from omni3_gym.actuators import motors
+    from omni3_gym.physics import stepper as steppers
     from omni3_gym.physics.simulator import Simulator
 
     sim = Simulator(**kwargs)
@@ -67,18 +71,16 @@ def throughput(kwargs: dict, n: int, steps: int, repeats: int) -> tuple[float, f
     active = np.ones(n, dtype=bool)
     states = {}
     timings: dict[str, list[float]] = {"paired": [], "single": []}
-    steppers = {kind: kernels._stepper(code, integrator, drive, kernels.RIGID, kind == "paired") for kind in timings}
+    made = {kind: steppers._stepper(code, integrator, drive, codes.RIGID, kind == "paired") for kind in timings}
     for kind in timings:
-        states[kind] = (np.zeros((n, 9)), np.zeros((n, kernels.DRIVE_STATE_SIZE)))
-        steppers[kind](
-            table, h, substeps, update_every, iterations, *states[kind][:1], command, states[kind][1], active
-        )
+        state, drive_state = states[kind] = (np.zeros((n, 9)), np.zeros((n, motors.DRIVE_STATE_SIZE)))
+        made[kind](table, h, substeps, update_every, iterations, state, command, drive_state, active)  # compiles
     for block in range(repeats):
         for kind in ("paired", "single") if block % 2 == 0 else ("single", "paired"):
             state, drive_state = states[kind]
             start = time.perf_counter()
             for _ in range(steps):
-                steppers[kind](table, h, substeps, update_every, iterations, state, command, drive_state, active)
+                made[kind](table, h, substeps, update_every, iterations, state, command, drive_state, active)
             timings[kind].append(time.perf_counter() - start)
     ratio = statistics.median(s / p for p, s in zip(timings["paired"], timings["single"], strict=True))
     rate = {kind: n * steps / statistics.median(t) for kind, t in timings.items()}

@@ -10,7 +10,7 @@ step): on a virtual machine the hypervisor may give two busy CPUs little more th
 can beat that.
 
 ``--anatomy`` also takes each id's physics step apart, on its env with two threads: the step of all rows
-on one thread, then the two blocks of the split (``kernels.in_row_blocks``) with the time each block
+on one thread, then the two blocks of the split (``blocks.in_row_blocks``) with the time each block
 takes while the other runs, how long after the call the worker's block starts, and how long the call
 lasts after both blocks are done. A block slower than half the one-thread step is the CPUs slowing each
 other; the start and the tail are the hand-over to the worker and back.
@@ -55,7 +55,7 @@ def physics_split_anatomy(env: Any, rounds: int = 60) -> dict[str, float]:
     def block(lo: int, hi: int) -> tuple[float, float]:
         begun = time.perf_counter()
         rows = table[lo:hi] if table.shape[0] > 1 else table
-        omni3_gym.physics.kernels.step_batch(
+        omni3_gym.physics.stepper.step_batch(
             rows, *kernel_args, state[lo:hi], command[lo:hi], drive_state[lo:hi], active[lo:hi], sim.contact_code
         )  # type: ignore[call-arg]  # the codes and sizes unpacked
         return begun, time.perf_counter()
@@ -65,7 +65,7 @@ def physics_split_anatomy(env: Any, rounds: int = 60) -> dict[str, float]:
         begun, done = block(0, state.shape[0])
         one.append(done - begun)
         called = time.perf_counter()
-        (_, (a0, a1)), (_, (b0, b1)) = omni3_gym.physics.kernels.in_row_blocks(
+        (_, (a0, a1)), (_, (b0, b1)) = omni3_gym.physics.blocks.in_row_blocks(
             state.shape[0], 2, block
         )  # no timing: split
         returned = time.perf_counter()

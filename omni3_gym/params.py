@@ -514,7 +514,7 @@ DERIVED_COLUMNS: tuple[str, ...] = (
     "load_share_2",
     "load_share_3",
     # the slip contact's wheel drive directions: cos and sin of each misalignment, each three in wheel
-    # order (kernels._turned_row reads wheel k's at misalignment_cos_1 + k)
+    # order (slip._turned_row reads wheel k's at misalignment_cos_1 + k)
     "misalignment_cos_1",
     "misalignment_cos_2",
     "misalignment_cos_3",

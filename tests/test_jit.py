@@ -290,23 +290,23 @@ def test_a_checked_entry_point_names_an_argument_of_another_type(monkeypatch, st
 
 UNCHECKED_STEPS = """
 import numpy as np, gymnasium as gym, omni3_gym
-from omni3_gym.physics import kernels
+from omni3_gym.physics import stepper
 env = gym.make("Omni3GoToPoseRealistic-v0")
 env.reset(seed=0)
 env.step(np.zeros(3, dtype=np.float32))
 envs = gym.make_vec("Omni3GoToPose-v0", 3, vectorization_mode="vector_entry_point")
 envs.reset(seed=0)
 envs.step(np.zeros((3, 3), dtype=np.float32))
-print(len(kernels.validate_batch.signatures))
+print(len(stepper.validate_batch.signatures))
 omni3_gym.Simulator().step(np.zeros(9), np.zeros(3))  # anyone else's arrays: checked
-print(len(kernels.validate_batch.signatures))
+print(len(stepper.validate_batch.signatures))
 """
 
 
 @pytest.mark.parametrize("checked", [False, True])
 def test_a_batch_skips_the_check_of_its_own_valid_inputs_unless_the_calls_are_checked(checked):
     """A batch's commands and states are valid by construction, so its steps never call (nor compile)
-    ``kernels.validate_batch``; under ``OMNI3_GYM_CHECK_CALLS=1`` they are checked as well."""
+    ``stepper.validate_batch``; under ``OMNI3_GYM_CHECK_CALLS=1`` they are checked as well."""
     env = {key: value for key, value in os.environ.items() if key != CHECK_CALLS} | {"OMNI3_GYM_QUIET": "1"}
     if checked:
         env[CHECK_CALLS] = "1"

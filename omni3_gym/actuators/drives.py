@@ -23,11 +23,11 @@ from typing import ClassVar
 
 import numpy as np
 
+from omni3_gym.actuators import motors
 from omni3_gym.codes import IDEAL, MOTOR, SCALE_BODY_TWIST, SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, VELOCITY
 from omni3_gym.jit import compiled, larger, smaller
 from omni3_gym.params import Col
-from omni3_gym.physics import kernels
-from omni3_gym.physics.kernels import jacobian_rows, row_of
+from omni3_gym.physics.geometry import jacobian_rows, row_of
 
 
 @compiled
@@ -146,7 +146,7 @@ def as_drive(name: str | Drive | None) -> Drive:
 
 def new_drive_state(n: int) -> np.ndarray:
     """Zero drive state (n, DRIVE_STATE_SIZE): integrators, voltages, currents."""
-    return np.zeros((n, kernels.DRIVE_STATE_SIZE))
+    return np.zeros((n, motors.DRIVE_STATE_SIZE))
 
 
 RK4_STABILITY_LIMIT = 2.785293563405289
@@ -171,13 +171,13 @@ def motor_damping_rate(table: np.ndarray, slip: bool = False) -> np.ndarray:
     slipping wheel's own rate.
 
     With the inductance neglected a wheel's torque is ``eta G k_t (V - k_e G psi_dot) / R - eta G² b psi_dot``
-    (``kernels.motor_current``, ``motor_torque``): a damping ``c psi_dot`` with ``c = eta G² k_t k_e / R + eta G² b``
+    (``motors.motor_current``, ``motor_torque``): a damping ``c psi_dot`` with ``c = eta G² k_t k_e / R + eta G² b``
     N·m·s/rad. Through eq. 2.7 (``psi_dot = J q_dot / r``) it enters eq. 2.15 as ``-c J^T J / r² q_dot``, and for
     three wheels at 120° ``J^T J = diag(3/2, 3/2, 3 L²)`` at any heading, so the rates are those of the diagonal
     ``X^-1 c J^T J / r²``: ``3 c / (2 r² x11)`` for a translation, ``3 c L² / (r² x33)`` for a turn. This returns
     the larger. The other terms of eq. 2.15 (the coupling's rotation of the velocity, friction) damp nothing.
 
-    On the slip contact (``kernels.slip_substep``) a wheel that grips moves with the body, at those rates; one
+    On the slip contact (``slip.slip_substep``) a wheel that grips moves with the body, at those rates; one
     that slips is a body of its own, whose spin (inertia ``I1`` with the rotor's, ``spin_inertia``) the motor
     damps at ``c / spin_inertia``: 53.7 1/s for the ``robotino_gray`` preset's wheels, against 12.5 1/s gripping.
     """

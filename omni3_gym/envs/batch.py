@@ -19,12 +19,13 @@ import numpy as np
 from gymnasium.error import ResetNeeded
 
 from omni3_gym import codes
+from omni3_gym.actuators import motors
 from omni3_gym.actuators.drives import action_to_command, new_drive_state
 from omni3_gym.codes import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED
 from omni3_gym.envs.configuration import EnvConfig
 from omni3_gym.jit import CHECK_CALLS, compile_notice, compiled, entry_point
 from omni3_gym.params import COLUMN_GROUP, Col, is_integer
-from omni3_gym.physics import kernels
+from omni3_gym.physics import blocks, geometry
 from omni3_gym.physics.simulator import STATE_SIZE
 from omni3_gym.sensing.latency import ACTION_DELAY, OBSERVATION_DELAY, count_steps, delay_rows, new_ring
 from omni3_gym.sensing.sensors import MEASUREMENT_SIZE, new_normals, new_sensor_state, sense_kernel
@@ -44,14 +45,14 @@ def info_kernel(
     """
     n = state.shape[0]
     for i in range(n):
-        row = kernels.row_of(table, i)
+        row = geometry.row_of(table, i)
         for k in range(3):
             pose[i, k] = state[i, k]
             velocity[i, k] = state[i, 3 + k]
         if own_rates.shape[0] > 0:
             w0, w1, w2 = own_rates[i, 0], own_rates[i, 1], own_rates[i, 2]
         else:
-            w0, w1, w2 = kernels.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
+            w0, w1, w2 = geometry.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = w0, w1, w2
         if drive == codes.IDEAL:
             for k in range(3):
@@ -59,11 +60,11 @@ def info_kernel(
         else:
             rates = (w0, w1, w2)
             for k in range(3):
-                current = kernels.motor_current_at(
-                    row, drive_state[i, kernels.CURRENT + k], drive_state[i, kernels.VOLTAGE + k], rates[k]
+                current = motors.motor_current_at(
+                    row, drive_state[i, motors.CURRENT + k], drive_state[i, motors.VOLTAGE + k], rates[k]
                 )
                 motor_current[i, k] = current
-                wheel_torque[i, k] = kernels.motor_torque(row, current, rates[k])
+                wheel_torque[i, k] = motors.motor_torque(row, current, rates[k])
 
 
 @compiled
@@ -74,7 +75,7 @@ def single_info_kernel(table, drive, state, command, drive_state, own_rates, out
     info_kernel(table, drive, state, command, drive_state, own_rates, out[0:1], out[1:2], out[2:3], out[3:4], out[4:5])
     if drive != codes.IDEAL:
         for k in range(3):
-            out[5, k] = drive_state[0, kernels.VOLTAGE + k]
+            out[5, k] = drive_state[0, motors.VOLTAGE + k]
 
 
 _NO_RATES = np.zeros((0, 3))
@@ -219,7 +220,7 @@ class RobotBatch:
         self._metric_columns = np.array([column for _, column in self._metric_keys], dtype=np.intp)
         # whether splitting the observation of resets (a few rows) and the info over the simulator's threads
         # pays (``in_row_blocks``); a step's observation runs in the blocks of its physics (``step``)
-        self._reset_observe_timing, self._info_timing = kernels.StageTiming(), kernels.StageTiming()
+        self._reset_observe_timing, self._info_timing = blocks.StageTiming(), blocks.StageTiming()
         # the kernels' entry points for calls on this batch's own arrays, whose types are fixed here for good
         # (``jit.entry_point``): a single env's step is mostly the Python around its compiled calls
         self._entries: dict[Any, Callable[..., Any]] = {}
@@ -330,9 +331,9 @@ class RobotBatch:
         entry = self._entries[kernel] = entry_point(kernel, args)
         return entry
 
-    def _observe(self, mode: np.ndarray, timing: kernels.StageTiming) -> None:
+    def _observe(self, mode: np.ndarray, timing: blocks.StageTiming) -> None:
         """Measure and score the rows ``mode`` names, in blocks of rows on the simulator's threads."""
-        kernels.in_row_blocks(
+        blocks.in_row_blocks(
             self.n, self.simulator.num_threads, lambda lo, hi: self._observe_rows(slice(lo, hi), mode), timing
         )
 
@@ -459,7 +460,7 @@ class RobotBatch:
         """(M, 3) rad/s: the slip contact's wheel speeds of ``rows`` (a view of the drive state), or an empty
         (0, 3) array under the rigid contact, where the kernels take them from the state by eq. 2.7."""
         if self.slip:
-            return self.drive_state[rows, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3]
+            return self.drive_state[rows, motors.WHEEL_RATE : motors.WHEEL_RATE + 3]
         return _NO_RATES
 
     def drawn_parameters(self, rows: Any = slice(None)) -> dict[str, np.ndarray]:
@@ -517,7 +518,7 @@ class RobotBatch:
                     motor_current[rows],
                 )  # fmt: skip
 
-            kernels.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
+            blocks.in_row_blocks(n, self.simulator.num_threads, block, self._info_timing)
         info: dict[str, np.ndarray] = {
             "pose": pose,
             "velocity": velocity,
@@ -525,7 +526,7 @@ class RobotBatch:
             "wheel_torque": wheel_torque,
         }
         if motorized:
-            info["motor_voltage"] = self.drive_state[:, kernels.VOLTAGE : kernels.VOLTAGE + 3].copy()
+            info["motor_voltage"] = self.drive_state[:, motors.VOLTAGE : motors.VOLTAGE + 3].copy()
             info["motor_current"] = motor_current
         if self.sensing or self.observation_ring is not None:
             info["measured_pose"] = self.measurement[:, :3].copy()

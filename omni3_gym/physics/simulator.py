@@ -26,8 +26,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omni3_gym import codes
-from omni3_gym.actuators import drives
+from omni3_gym.actuators import drives, motors
 from omni3_gym.actuators.drives import Drive, as_drive, new_drive_state, unread_group_message
+from omni3_gym.actuators.motors import DRIVE_STATE_SIZE
 from omni3_gym.jit import entry_point
 from omni3_gym.params import (
     CONTACT_MODELS,
@@ -43,8 +44,7 @@ from omni3_gym.params import (
     as_robot_params,
     is_integer,
 )
-from omni3_gym.physics import kernels
-from omni3_gym.physics.kernels import DRIVE_STATE_SIZE
+from omni3_gym.physics import blocks, stepper
 from omni3_gym.reference.kinematics import wheel_speeds
 from omni3_gym.shapes import batch_shape, triples
 
@@ -108,7 +108,7 @@ class Simulator:
         controller: ``SpeedControllerParams`` or a mapping of its fields (the velocity drives); its
             ``period`` must be a whole number of substeps.
         num_threads: threads that step a large batch, each a block of rows, where the step's timed runs
-            found the split faster (``kernels.StageTiming``); the result does not depend on it. At most the
+            found the split faster (``blocks.StageTiming``); the result does not depend on it. At most the
             cores this process may run on; ``close()`` ends the threads (with the last simulator using them).
 
     Each call takes an optional parameter table (N, N_COLUMNS), one row per robot; without one
@@ -147,7 +147,7 @@ class Simulator:
         self._made = True
         self._holds_pool = self.num_threads > 1
         if self._holds_pool:
-            kernels.hold_pool(self.num_threads)
+            blocks.hold_pool(self.num_threads)
 
     def replace(self, **changes: Any) -> Simulator:
         """A new simulator with these settings and ``changes`` (names of ``SETTINGS``), validated as any."""
@@ -160,7 +160,7 @@ class Simulator:
         """Let go of the worker threads (the last simulator of ``num_threads`` threads to close ends them)."""
         if self._holds_pool:
             self._holds_pool = False
-            kernels.release_pool(self.num_threads)
+            blocks.release_pool(self.num_threads)
 
     def __setattr__(self, name: str, value: Any) -> None:
         if getattr(self, "_made", False) and not name.startswith("_"):
@@ -177,7 +177,7 @@ class Simulator:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         if self._holds_pool:  # a copy (another process's, perhaps) holds a pool of its own
-            kernels.hold_pool(self.num_threads)
+            blocks.hold_pool(self.num_threads)
 
     def _resolve(self) -> None:
         """Validate the settings and derive what the kernels read from them."""
@@ -344,7 +344,7 @@ class Simulator:
 
         Raises ``ValueError`` naming the robot and entry for a non-finite command, table entry or state, a
         torque beyond ``tau_max`` or a voltage beyond the supply, or a step whose result would not be finite
-        or diverged (``kernels.DIVERGED``; the state is then advanced: use ``step`` to keep it).
+        or diverged (``stepper.DIVERGED``; the state is then advanced: use ``step`` to keep it).
 
         ``after_block(lo, hi)``, if given, runs on the rows lo:hi once they are stepped, on the thread that
         stepped them (every row's step depends on its own row only): the batch measures and scores its
@@ -353,13 +353,13 @@ class Simulator:
 
         ``alongside()``, if given, is the caller's other work, on rows that are not stepped (the batch's resets):
         on ``num_threads`` threads this thread does it while the workers step the first blocks of rows
-        (``kernels.in_row_blocks``); on one it runs after the step. After an error it may or may not have run.
+        (``blocks.in_row_blocks``); on one it runs after the step. After an error it may or may not have run.
 
         ``own_arrays`` True says that every array is the caller's own, of the types it made it with for good, as a
         ``RobotBatch``'s are: on one thread the stepper is then called at its entry point (``jit.entry_point``).
         ``validated`` True says that the caller made every input valid itself, as a ``RobotBatch`` does (commands from
         clipped finite actions, states that stepped or reset to finite values, arrays of its own shapes): the
-        check of the commands and states (``kernels.validate_batch``) is then skipped, and never compiled. Like
+        check of the commands and states (``stepper.validate_batch``) is then skipped, and never compiled. Like
         ``own_arrays``, it is for a caller's own arrays only: compiled code would read past an array of a wrong shape.
         """
         # numba would compile the step anew for any other type, and write a float state into an int array;
@@ -394,26 +394,26 @@ class Simulator:
         if self.num_threads > 1:
             timing_key = ("timing", n)
             if timing_key not in self._own_arrays:
-                self._own_arrays[timing_key] = kernels.StageTiming()
-            status, index = kernels.step_batch_threaded(
+                self._own_arrays[timing_key] = blocks.StageTiming()
+            status, index = stepper.step_batch_threaded(
                 table, *self._kernel_args, state, command, drive_state, active, self.num_threads, self.contact_code,
                 self._own_arrays[timing_key], after_block, alongside, not validated,
             )  # type: ignore[call-arg]  # fmt: skip
         else:
-            # ``kernels.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
+            # ``stepper.step_batch``'s work, with this configuration's stepper looked up once per simulator (its key
             # costs a microsecond): a single env's step is mostly such Python calls
             code, integrator, drive, h, substeps, update_every, iterations = self._kernel_args
             status = codes.OK
             if not validated:
-                status, index = kernels.validate_batch(table, drive, state, command, active, drive_state)
+                status, index = stepper.validate_batch(table, drive, state, command, active, drive_state)
             if status == codes.OK:
                 args = (table, h, substeps, update_every, iterations, state, command, drive_state, active)
                 steppers = self._entries if own_arrays else self._own_arrays
-                stepper = steppers.get(("stepper", n > 1))
-                if stepper is None:
-                    stepper = kernels._batch_stepper(code, integrator, drive, self.contact_code, n)
-                    steppers["stepper", n > 1] = entry_point(stepper, args) if own_arrays else stepper
-                status, index = stepper(*args)
+                advance = steppers.get(("stepper", n > 1))
+                if advance is None:
+                    advance = stepper._batch_stepper(code, integrator, drive, self.contact_code, n)
+                    steppers["stepper", n > 1] = entry_point(advance, args) if own_arrays else advance
+                status, index = advance(*args)
             if status == codes.OK:
                 if after_block is not None:
                     after_block(0, n)
@@ -468,7 +468,7 @@ class Simulator:
         if self.contact_code == codes.SLIP:
             if drive_state is None:
                 raise ValueError("under the slip contact the wheel speeds are in drive_state: pass it")
-            return np.array(drive_state[..., kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3])
+            return np.array(drive_state[..., motors.WHEEL_RATE : motors.WHEEL_RATE + 3])
         state = np.asarray(state, dtype=np.float64)
         return wheel_speeds(self.params, state[..., 2], state[..., VELOCITY])
 
@@ -477,7 +477,7 @@ class Simulator:
         without slip (eq. 2.7): where the slip contact starts from."""
         state = np.asarray(state, dtype=np.float64).reshape(-1, STATE_SIZE)
         drive_state = new_drive_state(state.shape[0])
-        drive_state[:, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3] = wheel_speeds(
+        drive_state[:, motors.WHEEL_RATE : motors.WHEEL_RATE + 3] = wheel_speeds(
             self.params, state[:, 2], state[:, VELOCITY]
         )
         return drive_state
@@ -532,10 +532,10 @@ class Simulator:
                 f"{float(state[robot, entry])!r}"
             )
         value = float(state[robot, entry])
-        if abs(value) <= kernels.DIVERGED:  # the slip contact's own wheel speed, flagged at its wheel's angle
-            produced = f"a wheel speed psi_dot{entry - 5} that is not finite or beyond ±{kernels.DIVERGED:g} rad/s"
+        if abs(value) <= stepper.DIVERGED:  # the slip contact's own wheel speed, flagged at its wheel's angle
+            produced = f"a wheel speed psi_dot{entry - 5} that is not finite or beyond ±{stepper.DIVERGED:g} rad/s"
         elif np.isfinite(value):
-            produced = f"{_STATE_NAMES[entry]} = {value:.6g}, beyond ±{kernels.DIVERGED:g}"
+            produced = f"{_STATE_NAMES[entry]} = {value:.6g}, beyond ±{stepper.DIVERGED:g}"
         else:
             produced = f"a non-finite {_STATE_NAMES[entry]} ({value!r})"
         raise ValueError(

@@ -21,9 +21,10 @@ from os import PathLike
 import numpy as np
 
 from omni3_gym import codes
+from omni3_gym.actuators import motors
 from omni3_gym.actuators.drives import new_drive_state
 from omni3_gym.params import PRESETS, ParameterSet, as_robot_params
-from omni3_gym.physics import kernels
+from omni3_gym.physics import rigid
 from omni3_gym.physics.simulator import STATE_SIZE, Simulator
 from omni3_gym.real.logs import GEAR_RATIO, MOTOR_SIGN, RobotinoRun
 from omni3_gym.reference import kinematics
@@ -121,10 +122,10 @@ def replay_batch(
         simulator.step_inplace(state, wheel_setpoints[k], table=table, drive_state=drive_state)
         states[k + 1] = state
         if slip:
-            rates[k + 1] = drive_state[:, kernels.WHEEL_RATE : kernels.WHEEL_RATE + 3]
+            rates[k + 1] = drive_state[:, motors.WHEEL_RATE : motors.WHEEL_RATE + 3]
         else:
-            kernels.wheel_rates_batch(table, state, rates[k + 1])
-        kernels.motor_currents_at_rates(table, rates[k + 1], drive_state, currents[k + 1])
+            rigid.wheel_rates_batch(table, state, rates[k + 1])
+        motors.motor_currents_at_rates(table, rates[k + 1], drive_state, currents[k + 1])
     results = []
     for i, run in enumerate(runs):
         motor = _at(run.t, grid, rates[:, i] * (MOTOR_SIGN * GEAR_RATIO))

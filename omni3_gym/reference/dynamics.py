@@ -9,7 +9,7 @@ world-frame accelerations (..., 3) in m/s², m/s², rad/s².
 Torques act on the wheel coordinates: ``B = [I3, 0]^T``, as eq. 2.15 adds them
 to F1 (eq. 2.12's printed ``B = [0, I3]^T`` would put them on x, y, theta).
 
-The same closed form is compiled in ``kernels.py`` for the simulator; this module
+The same closed form is compiled in ``physics.rigid`` for the simulator; this module
 is the readable reference and the oracle the tests hold it against.
 """
 

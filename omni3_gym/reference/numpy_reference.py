@@ -14,7 +14,7 @@ from omni3_gym.reference.kinematics import world_jacobian
 def implicit_friction_numpy(
     params: RobotParams, theta: np.ndarray, velocity: np.ndarray, h: float, iterations: int
 ) -> np.ndarray:
-    """NumPy twin of ``kernels.implicit_friction``: velocity (N, 3) after one substep's friction impulses."""
+    """NumPy twin of ``friction.implicit_friction``: velocity (N, 3) after one substep's friction impulses."""
     jac = world_jacobian(theta, params.L) / params.r  # (N, 3, 3) wheel rows
     x = params.reduced_inertia
     inv_x = 1.0 / x
@@ -53,7 +53,7 @@ def implicit_friction_numpy(
 def limit_surface_impulse_numpy(
     free: np.ndarray, mass: float, inertia: float, move_bound: float, yaw_bound: float
 ) -> np.ndarray:
-    """NumPy twin of ``kernels.limit_surface_impulse`` for a batch of velocities ``free`` (N, 3), found
+    """NumPy twin of ``friction.limit_surface_impulse`` for a batch of velocities ``free`` (N, 3), found
     by bisection on its ``kappa`` rather than Newton's method: impulses (N, 3)."""
     metric = np.array([mass, mass, inertia])
     bound_sq = np.array([move_bound, move_bound, yaw_bound]) ** 2

@@ -13,7 +13,7 @@ import numpy as np
 from omni3_gym.codes import RESET, SKIP, STEP
 from omni3_gym.jit import as_int, compiled
 from omni3_gym.params import Col
-from omni3_gym.physics.kernels import row_of
+from omni3_gym.physics.geometry import row_of
 
 
 @compiled

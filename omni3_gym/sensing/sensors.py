@@ -35,7 +35,7 @@ import numpy as np
 from omni3_gym.codes import RESET, SKIP
 from omni3_gym.jit import as_int, compiled, helper, inlined
 from omni3_gym.params import Col
-from omni3_gym.physics.kernels import jacobian_rows, rim_speeds, row_index
+from omni3_gym.physics.geometry import jacobian_rows, rim_speeds, row_index
 
 MEASUREMENT_SIZE = 9
 # per-robot sensor state (N, SENSOR_STATE_SIZE): biases of the 9 measured entries and the gyro,

@@ -27,7 +27,7 @@ from gymnasium import spaces
 from omni3_gym.codes import FIRST_TERM
 from omni3_gym.jit import inlined
 from omni3_gym.params import RobotParams, is_real_number
-from omni3_gym.physics.kernels import rim_speeds
+from omni3_gym.physics.geometry import rim_speeds
 from omni3_gym.physics.simulator import STATE_SIZE
 from omni3_gym.shapes import batch_shape
 

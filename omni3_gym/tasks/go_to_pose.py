@@ -11,7 +11,7 @@ import numpy as np
 from omni3_gym.codes import FIRST_TERM, RESET, REWARD, SKIP, SUCCESS, TERMINATED
 from omni3_gym.jit import compiled, inlined
 from omni3_gym.params import Col, RobotParams
-from omni3_gym.physics.kernels import row_of
+from omni3_gym.physics.geometry import row_of
 from omni3_gym.tasks.base import (
     POSE_LIMIT,
     Task,

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from omni3_gym.codes import FIRST_TERM, RESET, REWARD, SKIP, SUCCESS, TERMINATED
 from omni3_gym.jit import compiled, helper
 from omni3_gym.params import Col, RobotParams
-from omni3_gym.physics.kernels import row_of
+from omni3_gym.physics.geometry import row_of
 from omni3_gym.tasks.base import OBSERVATION_LIMIT, goal_pairs, write_motion
 from omni3_gym.tasks.go_to_pose import HEADING_LENGTH, GoToPose, pose_errors
 

@@ -11,7 +11,7 @@ import numpy as np
 from omni3_gym.codes import FIRST_TERM, RESET, REWARD, SKIP, STEP, SUCCESS, TERMINATED
 from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 from omni3_gym.params import Col, RobotParams, is_real_number
-from omni3_gym.physics.kernels import row_of
+from omni3_gym.physics.geometry import row_of
 from omni3_gym.tasks import paths
 from omni3_gym.tasks.base import (
     POSE_LIMIT,

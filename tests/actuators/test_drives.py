@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from omni3_gym import RobotParams, Simulator, make_state
+from omni3_gym.actuators import motors
 from omni3_gym.actuators.drives import (
     DRIVES,
     HELD_CURRENT_STABILITY_LIMIT,
@@ -16,7 +17,6 @@ from omni3_gym.actuators.drives import (
     motor_damping_rate,
 )
 from omni3_gym.params import Col, DCMotorParams, ParameterSet, SpeedControllerParams
-from omni3_gym.physics import kernels
 
 FRICTIONLESS = RobotParams(friction="none", f1=0.0, f2=0.0, f3=0.0)
 
@@ -28,7 +28,7 @@ def motor_row(**motor):
 def spin_up(sim, seconds, command, table=None):
     """A robot at rest under the same command on every wheel: it turns in place."""
     state = make_state(np.zeros((1, 3)))
-    drive_state = np.zeros((1, kernels.DRIVE_STATE_SIZE))
+    drive_state = np.zeros((1, motors.DRIVE_STATE_SIZE))
     speeds = []
     for _ in range(round(seconds / sim.dt)):
         sim.step_inplace(state, np.full((1, 3), command), None, table, drive_state)
@@ -51,7 +51,7 @@ def test_stall_torque_is_eta_g_kt_v_over_r_clipped_by_the_current_limit(current_
     motor = DCMotorParams(current_limit=current_limit)
     row = motor_row(current_limit=current_limit)
     v = motor.supply_voltage
-    torque = kernels.motor_torque(row, kernels.motor_current(row, v, 0.0), 0.0)
+    torque = motors.motor_torque(row, motors.motor_current(row, v, 0.0), 0.0)
     expected = (
         motor.gear_efficiency * motor.gear_ratio * motor.torque_constant * min(v / motor.resistance, current_limit)
     )
@@ -67,7 +67,7 @@ def test_torque_speed_line_from_stall_to_no_load():
     stall = motor.gear_efficiency * motor.gear_ratio * motor.torque_constant * v / motor.resistance
     for fraction in np.linspace(0.0, 1.2, 13):
         speed = fraction * motor.no_load_speed
-        torque = kernels.motor_torque(row, kernels.motor_current(row, v, speed), speed)
+        torque = motors.motor_torque(row, motors.motor_current(row, v, speed), speed)
         assert torque == pytest.approx(stall * (1.0 - fraction), abs=1e-12)
 
 
@@ -120,7 +120,7 @@ def test_inductance_kept_settles_to_the_neglected_model():
     slow, _, drive_state = spin_up(sims[1], 3.0, 12.0)
     np.testing.assert_allclose(slow[-1], fast[-1], rtol=1e-6)
     assert 0.0 < np.max(np.abs(slow[:5] - fast[:5]))  # the electrical lag shows at the start
-    assert np.all(drive_state[0, kernels.CURRENT : kernels.CURRENT + 3] != 0.0)
+    assert np.all(drive_state[0, motors.CURRENT : motors.CURRENT + 3] != 0.0)
 
 
 def _pi_closed_form(sim, setpoint, ticks):
@@ -272,7 +272,7 @@ def coast(sim, velocity, steps):
     """The velocities (steps + 1, 3) of a robot coasting from ``velocity`` with its motors' terminals shorted
     (zero volts): the back-EMF alone brakes it."""
     state = make_state(np.zeros((1, 3)), np.asarray(velocity, dtype=np.float64)[None])
-    drive_state = np.zeros((1, kernels.DRIVE_STATE_SIZE))
+    drive_state = np.zeros((1, motors.DRIVE_STATE_SIZE))
     velocities = [state[0, 3:6].copy()]
     for _ in range(steps):
         sim.step_inplace(state, np.zeros((1, 3)), None, None, drive_state)

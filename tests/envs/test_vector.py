@@ -7,7 +7,7 @@ from gymnasium.vector import AutoresetMode
 
 from omni3_gym import ENV_IDS, REALISTIC_IDS
 from omni3_gym.envs.vector import Omni3VectorEnv
-from omni3_gym.physics import kernels
+from omni3_gym.physics import blocks
 from tests.support.trees import assert_identical as compare
 
 N = 6
@@ -176,9 +176,9 @@ def test_goal_vector_env_compute_reward_is_batched():
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_two_threads_give_the_vector_env_of_one_bit_for_bit(env_id, monkeypatch):
     # the physics, the sensors and the task's scoring run in blocks of rows on two threads: every stage is
-    # split, however cheap (``kernels.ALWAYS_SPLIT``); the steps with resets draw their new episodes while the
+    # split, however cheap (``blocks.ALWAYS_SPLIT``); the steps with resets draw their new episodes while the
     # worker steps the other rows (``RobotBatch.step_and_reset``), which one thread does after the step
-    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
+    monkeypatch.setattr(blocks, "ALWAYS_SPLIT", True)
     rng = np.random.default_rng(1)
     actions = rng.uniform(-1, 1, size=(120, 301, 3)).astype(np.float32)
     runs = []
@@ -216,16 +216,16 @@ def test_num_threads_beyond_the_cores_is_refused_and_close_ends_the_pools_thread
     import os
     import threading
 
-    from omni3_gym.physics import kernels
+    from omni3_gym.physics import blocks
 
     cores = len(os.sched_getaffinity(0))
     with pytest.raises(ValueError, match=rf"^num_threads={cores + 1} is more than the {cores} core\(s\)"):
         gym.make("Omni3GoToPose-v0", num_threads=cores + 1)
     if cores < 2:
         pytest.skip("one core: no pool to end")
-    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
-    monkeypatch.setattr(kernels, "_POOLS", {})  # pools of the suite's earlier simulators, never closed, left aside
-    monkeypatch.setattr(kernels, "_HOLDERS", {})
+    monkeypatch.setattr(blocks, "ALWAYS_SPLIT", True)
+    monkeypatch.setattr(blocks, "_POOLS", {})  # pools of the suite's earlier simulators, never closed, left aside
+    monkeypatch.setattr(blocks, "_HOLDERS", {})
     before = threading.active_count()
     envs = gym.make_vec("Omni3GoToPose-v0", 256, vectorization_mode="vector_entry_point", num_threads=2)
     envs.reset(seed=0)

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from omni3_gym import FRICTION_MODELS, HOBBY_BASE, RobotParams, Simulator, codes, make_state
+from omni3_gym.actuators import motors
 from omni3_gym.params import IMPLICIT_FRICTION, ParameterSet, kernel_row
-from omni3_gym.physics import kernels
+from omni3_gym.physics import blocks, friction, rigid, stepper
 from omni3_gym.reference import dynamics as dyn
 from omni3_gym.reference.numpy_reference import implicit_friction_numpy, step_numpy
 
@@ -28,7 +29,7 @@ def test_compiled_accelerations_equal_reference(law):
     pose, velocity = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
     torque = rng.uniform(-0.7, 0.7, size=(500, 3))
     out = np.empty((500, 3))
-    kernels.accelerations_batch(ParameterSet(robot=p).table(500), p.friction_code, pose, velocity, torque, out)
+    rigid.accelerations_batch(ParameterSet(robot=p).table(500), p.friction_code, pose, velocity, torque, out)
     np.testing.assert_allclose(out, dyn.forward_dynamics(p, pose, velocity, torque), rtol=1e-13, atol=1e-13)
 
 
@@ -55,7 +56,7 @@ def test_implicit_friction_solves_the_coulomb_conditions(law):
     v_out = implicit_friction_numpy(p, theta, v_in, h, 200)
     compiled = np.array(
         [
-            kernels.implicit_friction(kernel_row(p), p.friction_code, math.sin(t), math.cos(t), *v, h, 200)
+            friction.implicit_friction(kernel_row(p), p.friction_code, math.sin(t), math.cos(t), *v, h, 200)
             for t, v in zip(theta, v_in, strict=True)
         ]
     )
@@ -77,7 +78,7 @@ def test_compiled_six_accelerations_equal_the_kkt_solve():
     pose, velocity = rng.normal(size=(300, 3)), rng.normal(size=(300, 3))
     torque = rng.uniform(-0.7, 0.7, size=(300, 3))
     out = np.empty((300, 6))
-    kernels.full_accelerations_batch(ParameterSet(robot=p).table(300), p.friction_code, pose, velocity, torque, out)
+    rigid.full_accelerations_batch(ParameterSet(robot=p).table(300), p.friction_code, pose, velocity, torque, out)
     kkt = dyn.forward_dynamics_kkt(p, pose, velocity, torque)
     assert np.max(np.abs(out - kkt) / np.abs(kkt).max(axis=1, keepdims=True)) <= 1e-12
 
@@ -88,7 +89,7 @@ def _one_at_a_time(
 ):
     for i in range(state.shape[0]):
         if active[i]:
-            kernels.step_one(
+            rigid.step_one(
                 table[i],
                 code,
                 integrator,
@@ -131,8 +132,8 @@ def test_paired_step_is_bit_for_bit_one_robot_at_a_time(friction, integrator, ac
     table = sim.nominal_table(n)
     code, integ, drive, h, substeps, update_every, iterations = sim._kernel_args
     paired, alone, single = state.copy(), state.copy(), state.copy()
-    drive_paired, drive_alone, drive_single = (np.zeros((n, kernels.DRIVE_STATE_SIZE)) for _ in range(3))
-    single_stepper = kernels._stepper(code, integ, drive, paired=False)
+    drive_paired, drive_alone, drive_single = (np.zeros((n, motors.DRIVE_STATE_SIZE)) for _ in range(3))
+    single_stepper = stepper._stepper(code, integ, drive, paired=False)
     for _ in range(25):
         sim.step_inplace(paired, command, active, table, drive_paired)
         _one_at_a_time(
@@ -163,7 +164,7 @@ def test_an_odd_last_row_updates_its_drive_once(actuator, motor):
     table = sim.nominal_table(n)
     code, integ, drive, h, substeps, update_every, iterations = sim._kernel_args
     paired, alone = state.copy(), state.copy()
-    drive_paired, drive_alone = np.zeros((n, kernels.DRIVE_STATE_SIZE)), np.zeros((n, kernels.DRIVE_STATE_SIZE))
+    drive_paired, drive_alone = np.zeros((n, motors.DRIVE_STATE_SIZE)), np.zeros((n, motors.DRIVE_STATE_SIZE))
     for _ in range(10):
         sim.step_inplace(paired, command, active, table, drive_paired)
         _one_at_a_time(
@@ -171,12 +172,12 @@ def test_an_odd_last_row_updates_its_drive_once(actuator, motor):
         )
     np.testing.assert_array_equal(drive_paired, drive_alone)
     np.testing.assert_array_equal(paired, alone)
-    assert np.all(drive_alone[:, kernels.CURRENT if motor else kernels.INTEGRAL] != 0.0)
+    assert np.all(drive_alone[:, motors.CURRENT if motor else motors.INTEGRAL] != 0.0)
 
 
 @pytest.mark.parametrize("actuator", ["ideal", "body_velocity"])
 def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
-    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)  # split however cheap the step
+    monkeypatch.setattr(blocks, "ALWAYS_SPLIT", True)  # split however cheap the step
     rng = np.random.default_rng(5)
     n = 301  # odd, and above the size where the threads start: blocks of 150 and 151 rows
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
@@ -185,7 +186,7 @@ def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
     results = []
     for threads in (1, 2):
         sim = Simulator(actuator=actuator, num_threads=threads)
-        s, d = state.copy(), np.zeros((n, kernels.DRIVE_STATE_SIZE))
+        s, d = state.copy(), np.zeros((n, motors.DRIVE_STATE_SIZE))
         for _ in range(20):
             sim.step_inplace(s, command, active, None, d)
         results.append((s, d))
@@ -198,7 +199,7 @@ def test_two_threads_step_a_batch_bit_for_bit_as_one(actuator, monkeypatch):
 def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_failed_one(threads, monkeypatch):
     """``Simulator.step_inplace(after_block=)``: every row is handed to ``after_block`` once, already
     stepped, on the thread that stepped it; a block with a non-finite result is not, and the step raises."""
-    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
+    monkeypatch.setattr(blocks, "ALWAYS_SPLIT", True)
     n = 300
     rng = np.random.default_rng(2)
     state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
@@ -227,14 +228,14 @@ def test_after_block_sees_each_block_stepped_on_its_own_thread_and_skips_a_faile
 FORKED = """
 import os, sys
 import numpy as np, gymnasium as gym
-from omni3_gym.physics import kernels
-kernels.ALWAYS_SPLIT = True  # split every stage: the pool's workers exist before the fork
+from omni3_gym.physics import blocks
+blocks.ALWAYS_SPLIT = True  # split every stage: the pool's workers exist before the fork
 envs = gym.make_vec("Omni3GoToPose-v0", num_envs=300, vectorization_mode="vector_entry_point", num_threads=2)
 envs.reset(seed=0)
 action = np.full((300, 3), 0.5, dtype=np.float32)
 for _ in range(3):
     envs.step(action)
-assert kernels._POOLS, "the two-thread step used no worker"
+assert blocks._POOLS, "the two-thread step used no worker"
 read, write = os.pipe()
 child = os.fork()
 if child == 0:  # steps on both threads again, then hands its state to the parent
@@ -282,35 +283,35 @@ def test_a_stage_runs_the_way_its_timed_runs_found_faster(monkeypatch):
             time.sleep(0.01)
         return hi - lo
 
-    timed = [[(0, 200)], [(0, 100), (100, 200)]] * kernels.TIMED_RUNS  # each run's blocks
+    timed = [[(0, 200)], [(0, 100), (100, 200)]] * blocks.TIMED_RUNS  # each run's blocks
     for work, chosen in ((parallel, [(0, 100), (100, 200)]), (serial, [(0, 200)])):
-        timing = kernels.StageTiming()
+        timing = blocks.StageTiming()
         calls.clear()
         runs = []
-        for _ in range(2 * kernels.TIMED_RUNS):
+        for _ in range(2 * blocks.TIMED_RUNS):
             calls.clear()
-            assert sum(size for _, size in kernels.in_row_blocks(200, 2, work, timing)) == 200
+            assert sum(size for _, size in blocks.in_row_blocks(200, 2, work, timing)) == 200
             runs.append(sorted(calls))
         assert runs == timed
         assert timing.whole >= 0.01 and timing.split >= 0.01
         calls.clear()
-        kernels.in_row_blocks(200, 2, work, timing)
+        blocks.in_row_blocks(200, 2, work, timing)
         assert sorted(calls) == chosen
     assert timing.split > timing.whole  # the serial work's
     # timed again after RETIME_EVERY runs: the first of them on one thread
-    monkeypatch.setattr(kernels, "RETIME_EVERY", 3)
-    timing = kernels.StageTiming(runs=2 * kernels.TIMED_RUNS + 3, whole=1.0, split=0.5)
+    monkeypatch.setattr(blocks, "RETIME_EVERY", 3)
+    timing = blocks.StageTiming(runs=2 * blocks.TIMED_RUNS + 3, whole=1.0, split=0.5)
     calls.clear()
-    kernels.in_row_blocks(200, 2, parallel, timing)
+    blocks.in_row_blocks(200, 2, parallel, timing)
     assert calls == [(0, 200)] and timing.runs == 1 and timing.split == math.inf
     # without a timing, or with ALWAYS_SPLIT, every call with enough rows splits; too few rows never do
-    assert len(kernels.in_row_blocks(200, 2, parallel)) == 2
-    monkeypatch.setattr(kernels, "ALWAYS_SPLIT", True)
-    assert len(kernels.in_row_blocks(200, 2, serial, kernels.StageTiming())) == 2
-    assert len(kernels.in_row_blocks(2 * kernels.PARALLEL_MIN_ROWS - 1, 2, parallel)) == 1
+    assert len(blocks.in_row_blocks(200, 2, parallel)) == 2
+    monkeypatch.setattr(blocks, "ALWAYS_SPLIT", True)
+    assert len(blocks.in_row_blocks(200, 2, serial, blocks.StageTiming())) == 2
+    assert len(blocks.in_row_blocks(2 * blocks.PARALLEL_MIN_ROWS - 1, 2, parallel)) == 1
 
 
-@pytest.mark.parametrize(("threads", "n"), [(1, 1000), (2, 1000), (2, 2 * kernels.PARALLEL_MIN_ROWS - 1)])
+@pytest.mark.parametrize(("threads", "n"), [(1, 1000), (2, 1000), (2, 2 * blocks.PARALLEL_MIN_ROWS - 1)])
 def test_work_alongside_runs_once_on_the_calling_thread_while_the_workers_take_the_blocks(threads, n):
     """``in_row_blocks(alongside=)``: on one thread the blocks' work then ``alongside``; on two, blocks of rows
     that together cover every row once, which the worker takes while the calling thread does ``alongside``."""
@@ -328,28 +329,28 @@ def test_work_alongside_runs_once_on_the_calling_thread_while_the_workers_take_t
         with lock:
             events.append(("alongside", 0, 0, threading.get_ident()))
 
-    results = kernels.in_row_blocks(n, threads, work, kernels.StageTiming(), alongside)
-    blocks = sorted((lo, hi) for kind, lo, hi, _ in events if kind == "work")
-    assert results == [(lo, hi - lo) for lo, hi in blocks]  # in the order of the rows, each block's result
-    assert blocks[0][0] == 0 and blocks[-1][1] == n
-    assert all(a[1] == b[0] for a, b in zip(blocks, blocks[1:], strict=False))  # contiguous, no overlap
+    results = blocks.in_row_blocks(n, threads, work, blocks.StageTiming(), alongside)
+    worked = sorted((lo, hi) for kind, lo, hi, _ in events if kind == "work")
+    assert results == [(lo, hi - lo) for lo, hi in worked]  # in the order of the rows, each block's result
+    assert worked[0][0] == 0 and worked[-1][1] == n
+    assert all(a[1] == b[0] for a, b in zip(worked, worked[1:], strict=False))  # contiguous, no overlap
     along = [e for e in events if e[0] == "alongside"]
     assert len(along) == 1 and along[0][3] == threading.get_ident()
-    if threads == 1 or n < 2 * kernels.PARALLEL_MIN_ROWS:
-        assert events[-1][0] == "alongside" and len(blocks) == 1
+    if threads == 1 or n < 2 * blocks.PARALLEL_MIN_ROWS:
+        assert events[-1][0] == "alongside" and len(worked) == 1
     else:
-        assert len(blocks) == threads * kernels.ALONGSIDE_BLOCKS
+        assert len(worked) == threads * blocks.ALONGSIDE_BLOCKS
         # the worker took blocks before the calling thread was done with its other work
         assert events.index(along[0]) > 0 and events[0][3] != threading.get_ident()
 
 
 @nb.njit
 def _limit_surface_call(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess):  # pragma: no cover - compiled
-    return kernels.limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess)
+    return friction.limit_surface_impulse(u0, u1, u2, mass, inertia, move_bound, yaw_bound, guess)
 
 
 def _limit_surface(free, mass=12.0, inertia=0.4, move_bound=0.05, yaw_bound=0.01, guess=0.0):
-    """``kernels.limit_surface_impulse`` (callable from compiled code only) of ``free`` (3,): the impulse."""
+    """``friction.limit_surface_impulse`` (callable from compiled code only) of ``free`` (3,): the impulse."""
     return np.array(_limit_surface_call(*map(float, free), mass, inertia, move_bound, yaw_bound, guess)[:3])
 
 
@@ -407,5 +408,5 @@ def test_limit_surface_resists_a_turn_in_proportion_to_it_while_the_body_slides(
 
 
 def test_the_kernels_implicit_laws_are_the_parameters():
-    implicit = [name for name, code in FRICTION_MODELS.items() if kernels._implicit_law(code)]
+    implicit = [name for name, code in FRICTION_MODELS.items() if friction._implicit_law(code)]
     assert implicit == list(IMPLICIT_FRICTION)

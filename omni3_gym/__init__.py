@@ -5,7 +5,6 @@ decomposition (eq. 2.1-2.7) and dynamics by the extended Rosenberg constraint
 embedding (theorem 2.1, eq. 2.8-2.15) with Coulomb friction (eq. 2.13).
 """
 
-from omni3_gym import envs  # noqa: F401  # help(omni3_gym.envs.GoToPoseEnv) after import omni3_gym
 from omni3_gym.params import FRICTION_MODELS, HOBBY_BASE, PRESETS, ROBOTINO, RobotParams
 from omni3_gym.physics.simulator import Simulator, make_state
 from omni3_gym.registration import ENV_IDS, IDEAL_IDS, REALISTIC_IDS, register_envs
@@ -13,6 +12,19 @@ from omni3_gym.registration import ENV_IDS, IDEAL_IDS, REALISTIC_IDS, register_e
 register_envs()
 
 __version__ = "0.1.0"
+
+_SUBPACKAGES = ("envs", "physics", "actuators", "sensing", "tasks", "reference", "baselines", "real", "experiment")
+
+
+def __getattr__(name: str) -> object:
+    """``omni3_gym.envs`` and the other subpackages as attributes, imported on first use (the import of the
+    package stays light: ``help(omni3_gym.envs.GoToPoseEnv)`` works right after ``import omni3_gym``)."""
+    if name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f"omni3_gym.{name}")
+    raise AttributeError(f"module 'omni3_gym' has no attribute {name!r}")
+
 
 __all__ = [
     "ENV_IDS",

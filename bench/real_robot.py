@@ -100,7 +100,10 @@ def figure_steps(result: cal.Calibration, folder: Path) -> str:
     fig, axes = plt.subplots(2, 2, figsize=(13, 7))
     for column, (name, run) in enumerate(result.motor_runs.items()):
         predicted = replay_batch(
-            [run], lifted.table(1, motorized=True), replay_simulator(lifted), result.motor.dead_time
+            [run],
+            lifted.table(1, motorized=True),
+            replay_simulator(lifted, fidelity="reference"),
+            result.motor.dead_time,
         )
         logged = validate.logged_speed(predicted[0], result.controller.speed_bias)
         window = run.t < 25.0
@@ -126,7 +129,8 @@ def figure_trajectories(result: cal.Calibration, folder: Path) -> str:
         for name, parameters, style in (("no slip", calibration.parameters, ":"), ("slip", calibration.slipping, "-")):
             assert parameters is not None
             table = parameters.table(1, motorized=True)
-            predicted = replay_batch(chosen, table, replay_simulator(parameters), result.direction_run_dead_time)
+            simulator = replay_simulator(parameters, fidelity="reference")
+            predicted = replay_batch(chosen, table, simulator, result.direction_run_dead_time)
             for k, p in enumerate(predicted):
                 ax.plot(p.pose[:, 0], p.pose[:, 1], style, color=f"C{k}", label=f"model, {name}" if k == 0 else None)
         for k, run in enumerate(chosen):
@@ -270,7 +274,7 @@ def _mass_rows(result: cal.Calibration) -> list[list[str]]:
             robot = preset.robot.replace(m2=preset.robot.m2 * factor, I2=preset.robot.I2 * factor)
             parameters = dataclasses.replace(preset, robot=robot)
             replays = replay_batch(
-                s.held, parameters.table(1, motorized=True), replay_simulator(parameters),
+                s.held, parameters.table(1, motorized=True), replay_simulator(parameters, fidelity="reference"),
                 result.direction_run_dead_time,
             )  # fmt: skip
             errors = [

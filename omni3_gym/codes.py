@@ -23,9 +23,10 @@ CONTACT_MODELS: dict[str, int] = {"rigid": 0, "slip": 1}
 """Contact model names and their codes: wheels that roll without slipping, or the slip contact."""
 RIGID, SLIP = CONTACT_MODELS.values()
 
-INTEGRATORS: dict[str, int] = {"semi_implicit_euler": 0, "rk4": 1}
-"""Integrator names and their codes."""
-SEMI_IMPLICIT_EULER, RK4 = INTEGRATORS.values()
+INTEGRATORS: dict[str, int] = {"semi_implicit_euler": 0, "rk4": 1, "multirate": 2}
+"""Integrator names and their codes (``multirate``: the slip contact's wheels at the speed loop's ticks, the body
+at the substeps, ``physics.multirate``)."""
+SEMI_IMPLICIT_EULER, RK4, MULTIRATE = INTEGRATORS.values()
 
 # drive codes: what a wheel's command is (the body-velocity drive maps to VELOCITY before the kernel)
 IDEAL, MOTOR, VELOCITY = 0, 1, 2

@@ -18,9 +18,10 @@ from omni3_gym.physics.friction import _clip
 from omni3_gym.physics.geometry import row_of, wheel_rates_at
 
 # drive state per robot, (N, DRIVE_STATE_SIZE): PI integrators (V), held motor voltages (V), currents (A),
-# and the wheel speeds (rad/s), which are state of their own under the slip contact only
-INTEGRAL, VOLTAGE, CURRENT, WHEEL_RATE = 0, 3, 6, 9
-DRIVE_STATE_SIZE = 12
+# the wheel speeds (rad/s), which are state of their own under the slip contact only, and the body friction's
+# impulse per tick that the multirate step predicts from its last substep (N·s, N·s, N·m·s; ``physics.multirate``)
+INTEGRAL, VOLTAGE, CURRENT, WHEEL_RATE, BODY_FRICTION = 0, 3, 6, 9, 12
+DRIVE_STATE_SIZE = 15
 
 
 @helper

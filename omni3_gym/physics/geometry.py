@@ -93,3 +93,30 @@ def _load_row(state, i):  # pragma: no cover - compiled
 def _store_row(state, i, q):  # pragma: no cover - compiled
     for k in range(9):
         state[i, k] = q[k]
+
+
+@helper
+def _first_nonfinite(row):  # pragma: no cover - compiled
+    """The index of the first entry of ``row`` (an array, or a tuple of floats such as a state ``q``) that is
+    not finite, or -1."""
+    for j in range(len(row)):
+        if not math.isfinite(row[j]):
+            return j
+    return -1
+
+
+DIVERGED = 1e10
+"""A stepped state entry (m, rad, m/s, rad/s) of larger magnitude is a diverged integration, reported as a
+non-finite one is: the bound MuJoCo puts on its positions, velocities and accelerations (``mjMAXVAL``) for
+the same check. No robot of the model comes near it (a wheel turning at 100 rad/s takes three years), and it
+keeps every observation finite in float32."""
+
+
+@helper
+def _first_diverged(row):  # pragma: no cover - compiled
+    """The index of the first entry of ``row`` (an array, or a tuple of floats) that is not finite or is
+    beyond ``DIVERGED``, or -1."""
+    for j in range(len(row)):
+        if not abs(row[j]) <= DIVERGED:  # False for nan too
+            return j
+    return -1

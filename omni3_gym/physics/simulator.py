@@ -44,7 +44,7 @@ from omni3_gym.params import (
     as_robot_params,
     is_integer,
 )
-from omni3_gym.physics import blocks, stepper
+from omni3_gym.physics import blocks, geometry, stepper
 from omni3_gym.reference.kinematics import wheel_speeds
 from omni3_gym.shapes import batch_shape, triples
 
@@ -100,7 +100,9 @@ class Simulator:
         robot: ``RobotParams``, a mapping of its fields, or a preset name.
         dt: control period in s (commands held over it).
         substeps: integration substeps per control period.
-        integrator: ``"rk4"`` (4th order) or ``"semi_implicit_euler"`` (1st order, symplectic).
+        integrator: ``"rk4"`` (4th order) or ``"semi_implicit_euler"`` (1st order, symplectic); for the slip
+            contact also ``"multirate"``: the wheels, motors and speed loop at every tick of ``controller.period``,
+            the body at the substeps, which must each be a whole number of ticks (``physics.multirate``).
         friction_iterations: projected Gauss-Seidel sweeps of the implicit friction models and of the slip
             contact (on the rigid contact the other laws solve nothing: a value other than the default is an error).
         actuator: the drive's name (``drives.DRIVES``): what a wheel command is.
@@ -215,7 +217,13 @@ class Simulator:
             )
         if self.integrator not in codes.INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(codes.INTEGRATORS)}, got {self.integrator!r}")
-        update_every = self._substeps_per_tick(self.substeps)
+        multirate = self.integrator == "multirate"
+        update_every = self._ticks_per_substep() if multirate else self._substeps_per_tick(self.substeps)
+        if update_every is None and multirate:
+            raise ValueError(
+                f"the multirate step runs the wheels at the speed loop's ticks: dt / substeps = {self.substep} s "
+                f"must be a whole number of controller.period = {self.controller.period} s; change substeps"
+            )
         if update_every is None:
             fitting = self._fitting_substeps(1)
             raise ValueError(
@@ -235,16 +243,22 @@ class Simulator:
                 f"friction_iterations out"
             )
         if self.contact_code == codes.SLIP:
-            if self.integrator != "semi_implicit_euler":
+            if self.integrator not in ("semi_implicit_euler", "multirate"):
                 raise ValueError(
-                    "the slip contact is integrated by semi-implicit Euler (its traction is stiff): pass "
-                    f"integrator='semi_implicit_euler', not {self.integrator!r}"
+                    "the slip contact is integrated by semi-implicit Euler (its traction is stiff), at every "
+                    "substep or at two rates: pass integrator='semi_implicit_euler' or 'multirate', not "
+                    f"{self.integrator!r}"
                 )
             if self.params.friction not in _SLIP_FRICTION:
                 raise ValueError(
                     f"the slip contact takes the friction models {list(_SLIP_FRICTION)}, "
                     f"got friction={self.params.friction!r}"
                 )
+        elif multirate:
+            raise ValueError(
+                "integrator='multirate' steps the slip contact's wheels apart from the body; the rigid contact "
+                "has no wheels of their own: take robot contact='slip', or another integrator"
+            )
         if self.drive.motorized:
             self.check_motor_stability(self.nominal_table(1))
         kernel_args = (
@@ -269,6 +283,21 @@ class Simulator:
             return None
         return update_every
 
+    def _ticks_per_substep(self) -> int | None:
+        """The speed loop's ticks in a substep of the multirate step, or None where a substep is not a whole
+        number of ``controller.period``."""
+        ratio = self.substep / self.controller.period
+        ticks = round(ratio)
+        if ticks < 1 or abs(ratio - ticks) > 1e-9 * ratio:
+            return None
+        return ticks
+
+    @property
+    def wheel_step(self) -> float:
+        """The step (s) at which the wheels and motors are integrated: the substep, or under the multirate step
+        the speed loop's tick."""
+        return self.substep / self.update_every if self.integrator == "multirate" else self.substep
+
     def _fitting_substeps(self, least: int) -> int | None:
         """The fewest substeps, at least ``least``, that the PI loop's period fits (``_substeps_per_tick``),
         searched up to 100 times ``least`` and 10,000; None if none there does."""
@@ -286,8 +315,15 @@ class Simulator:
         its randomisation."""
         rate = drives.motor_damping_rate(table, slip=self.contact_code == codes.SLIP)
         limit = drives.motor_stability_limit(table, self.integrator)
-        worst = int(np.argmax(self.substep * rate / limit))
-        if not self.substep * rate[worst] < limit[worst]:
+        step = self.wheel_step
+        worst = int(np.argmax(step * rate / limit))
+        if not step * rate[worst] < limit[worst]:
+            if self.integrator == "multirate":
+                raise ValueError(
+                    f"the speed loop's tick controller.period = {step:.6g} s is too long for {robots[worst]}: its "
+                    f"motors damp its wheels at {rate[worst]:.4g} 1/s, which the multirate step follows stably only "
+                    f"while tick × rate < {limit[worst]:.4g} (here {step * rate[worst]:.4g})"
+                )
             least = math.floor(self.dt * rate[worst] / limit[worst]) + 1
             fitting = self._fitting_substeps(least) or least
             raise ValueError(
@@ -344,7 +380,7 @@ class Simulator:
 
         Raises ``ValueError`` naming the robot and entry for a non-finite command, table entry or state, a
         torque beyond ``tau_max`` or a voltage beyond the supply, or a step whose result would not be finite
-        or diverged (``stepper.DIVERGED``; the state is then advanced: use ``step`` to keep it).
+        or diverged (``geometry.DIVERGED``; the state is then advanced: use ``step`` to keep it).
 
         ``after_block(lo, hi)``, if given, runs on the rows lo:hi once they are stepped, on the thread that
         stepped them (every row's step depends on its own row only): the batch measures and scores its
@@ -532,10 +568,10 @@ class Simulator:
                 f"{float(state[robot, entry])!r}"
             )
         value = float(state[robot, entry])
-        if abs(value) <= stepper.DIVERGED:  # the slip contact's own wheel speed, flagged at its wheel's angle
-            produced = f"a wheel speed psi_dot{entry - 5} that is not finite or beyond ±{stepper.DIVERGED:g} rad/s"
+        if abs(value) <= geometry.DIVERGED:  # the slip contact's own wheel speed, flagged at its wheel's angle
+            produced = f"a wheel speed psi_dot{entry - 5} that is not finite or beyond ±{geometry.DIVERGED:g} rad/s"
         elif np.isfinite(value):
-            produced = f"{_STATE_NAMES[entry]} = {value:.6g}, beyond ±{stepper.DIVERGED:g}"
+            produced = f"{_STATE_NAMES[entry]} = {value:.6g}, beyond ±{geometry.DIVERGED:g}"
         else:
             produced = f"a non-finite {_STATE_NAMES[entry]} ({value!r})"
         raise ValueError(

@@ -52,6 +52,7 @@ from omni3_gym.codes import (
     BAD_TORQUE,
     IDEAL,
     MOTOR,
+    MULTIRATE,
     NONFINITE_RESULT,
     OK,
     RIGID,
@@ -64,40 +65,22 @@ from omni3_gym.codes import (
     SLIP,
     TORQUE_LIMIT,
 )
-from omni3_gym.jit import compiled, helper
+from omni3_gym.jit import compiled
 from omni3_gym.params import N_COLUMNS, Col
 from omni3_gym.physics.blocks import in_row_blocks
 from omni3_gym.physics.friction import _implicit_law, implicit_friction, implicit_friction_two
-from omni3_gym.physics.geometry import _load, _load_row, _store, _store_row, row_of
+from omni3_gym.physics.geometry import (
+    _first_diverged,
+    _first_nonfinite,
+    _load,
+    _load_row,
+    _store,
+    _store_row,
+    row_of,
+)
+from omni3_gym.physics.multirate import make_multirate_stepper
 from omni3_gym.physics.rigid import _euler_smooth, _finish_substep, _rk4_smooth
 from omni3_gym.physics.slip import slip_substep
-
-
-@helper
-def _first_nonfinite(row):  # pragma: no cover - compiled
-    """The index of the first entry of ``row`` (an array, or a tuple of floats such as a state ``q``) that is
-    not finite, or -1."""
-    for j in range(len(row)):
-        if not math.isfinite(row[j]):
-            return j
-    return -1
-
-
-DIVERGED = 1e10
-"""A stepped state entry (m, rad, m/s, rad/s) of larger magnitude is a diverged integration, reported as a
-non-finite one is: the bound MuJoCo puts on its positions, velocities and accelerations (``mjMAXVAL``) for
-the same check. No robot of the model comes near it (a wheel turning at 100 rad/s takes three years), and it
-keeps every observation finite in float32."""
-
-
-@helper
-def _first_diverged(row):  # pragma: no cover - compiled
-    """The index of the first entry of ``row`` (an array, or a tuple of floats) that is not finite or is
-    beyond ``DIVERGED``, or -1."""
-    for j in range(len(row)):
-        if not abs(row[j]) <= DIVERGED:  # False for nan too
-            return j
-    return -1
 
 
 @compiled
@@ -309,12 +292,14 @@ _STEPPERS: dict[tuple[int, int, int, int, bool], Any] = {}
 
 
 def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID, paired: bool = True) -> Any:
-    """The batch stepper of a friction law, integrator, drive and contact (the slip contact has one
-    integrator of its own, semi-implicit Euler, and steps one robot at a time), made and compiled on
+    """The batch stepper of a friction law, integrator, drive and contact (the slip contact has integrators of
+    its own, semi-implicit Euler and the multirate step, and steps one robot at a time), made and compiled on
     first use; ``paired`` False gives the rigid contact's one-robot stepper (``_make_single_stepper``)."""
     key = (int(code), int(integrator), int(drive), int(contact), bool(paired) or contact == SLIP)
     if key not in _STEPPERS:
-        if contact == SLIP:
+        if contact == SLIP and integrator == MULTIRATE:
+            _STEPPERS[key] = make_multirate_stepper(key[0], key[2])
+        elif contact == SLIP:
             _STEPPERS[key] = _make_slip_stepper(key[0], key[2])
         elif paired:
             _STEPPERS[key] = _make_stepper(*key[:3])

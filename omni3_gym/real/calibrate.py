@@ -29,9 +29,10 @@ The held-out runs (``identify.held_out``) score each stage (``SurfaceCalibration
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -169,7 +170,8 @@ def _direction_run_dead_time(
         for calibration in calibrations.values():
             parameters = calibration.slipping
             runs = calibration.fitting
-            results = replay_batch(runs, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
+            simulator = replay_simulator(parameters, fidelity="reference")
+            results = replay_batch(runs, parameters.table(1, motorized=True), simulator, dead_time)
             errors += [
                 validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(runs, results, strict=True)
             ]
@@ -182,9 +184,7 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
     held = calibration.held
     figures = calibration.held_out
     figures["current_error"] = calibration.law_held_out_error[calibration.law]
-    measured_speed = identify.measured_body_speeds(held)
     measured_yaw = identify.measured_yaw_rates(held)
-    measured_current = identify.measured_steady_currents(held)
     scored = (
         ("rigid", calibration.parameters),
         ("camera", calibration.camera_slipping),
@@ -192,24 +192,44 @@ def _score(calibration: SurfaceCalibration, controller: identify.ControllerFit, 
     )
     speed_errors = {}
     for name, parameters in scored:
-        results = replay_batch(held, parameters.table(1, motorized=True), replay_simulator(parameters), dead_time)
-        speed = [validate.speed_error_fraction(r, x, controller.speed_bias) for r, x in zip(held, results, strict=True)]
-        speed_errors[name] = np.array(speed)
-        final = [validate.final_position_error(r, x) for r, x in zip(held, results, strict=True)]
-        steady = identify.model_steady(held, parameters)
-        body = steady.body_speed[0]
-        figures[f"motor_speed_error_{name}"] = float(np.median(speed))
-        figures[f"body_speed_error_{name}"] = float(np.median(np.abs(body - measured_speed) / measured_speed))
-        current = identify.relative_current_error(steady.motor_current[0], measured_current)
-        figures[f"current_error_{name}"] = float(np.median(current))
-        figures[f"final_position_error_{name}"] = float(np.median(final))
-        figures[f"yaw_rate_rms_error_{name}"] = float(np.sqrt(np.mean((steady.yaw_rate[0] - measured_yaw) ** 2)))
+        scores = held_out_figures(held, parameters, controller.speed_bias, dead_time, "reference")
+        speed_errors[name] = scores.pop("motor_speed_errors")
+        figures |= {f"{figure}_{name}": value for figure, value in scores.items()}
     figures["yaw_rate_rms"] = float(np.sqrt(np.mean(measured_yaw**2)))
     spreads = np.array([validate.speed_spread_fraction(r) for r in held])
     figures["motor_speed_spread"] = float(np.median(spreads))
     # the preset's speed error above what the log's own spread leaves to any model, run by run
     excess = np.sqrt(np.maximum(np.square(speed_errors["slip"]) - np.square(spreads), 0.0))
     figures["motor_speed_excess"] = float(np.median(excess))
+
+
+def held_out_figures(
+    runs: Sequence[RobotinoRun], parameters: ParameterSet, speed_bias: float, dead_time: float, fidelity: str
+) -> dict[str, Any]:
+    """The report's figures of ``parameters`` on ``runs`` (held out of the fit), replayed at ``fidelity``
+    (``presets.FIDELITIES``) with ``dead_time`` (s): the medians over the runs of the motor speed error
+    (``validate.speed_error_fraction``, the logged speeds ``speed_bias`` rad/s nearer zero), the steady ground
+    speed's and currents' relative errors and the final position's error over the distance, the RMS error of
+    the steady yaw rate (rad/s), and ``motor_speed_errors``, each run's speed error (an array)."""
+    measured_speed = identify.measured_body_speeds(runs)
+    measured_yaw = identify.measured_yaw_rates(runs)
+    measured_current = identify.measured_steady_currents(runs)
+    results = replay_batch(
+        runs, parameters.table(1, motorized=True), replay_simulator(parameters, fidelity=fidelity), dead_time
+    )
+    speed = np.array([validate.speed_error_fraction(r, x, speed_bias) for r, x in zip(runs, results, strict=True)])
+    final = [validate.final_position_error(r, x) for r, x in zip(runs, results, strict=True)]
+    steady = identify.model_steady(runs, parameters, fidelity=fidelity)
+    body = steady.body_speed[0]
+    current = identify.relative_current_error(steady.motor_current[0], measured_current)
+    return {
+        "motor_speed_error": float(np.median(speed)),
+        "body_speed_error": float(np.median(np.abs(body - measured_speed) / measured_speed)),
+        "current_error": float(np.median(current)),
+        "final_position_error": float(np.median(final)),
+        "yaw_rate_rms_error": float(np.sqrt(np.mean((steady.yaw_rate[0] - measured_yaw) ** 2))),
+        "motor_speed_errors": speed,
+    }
 
 
 def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibration:
@@ -253,7 +273,9 @@ def _motor_figures(
     lifted = identify.lifted(motor.parameters)
     out = {}
     for name, run in runs.items():
-        result = replay_batch([run], lifted.table(1, motorized=True), replay_simulator(lifted), motor.dead_time)[0]
+        result = replay_batch(
+            [run], lifted.table(1, motorized=True), replay_simulator(lifted, fidelity="reference"), motor.dead_time
+        )[0]
         on = np.any(run.motor_speed_set != 0.0, axis=1)
         speed_error = run.motor_speed - validate.logged_speed(result, controller.speed_bias)
         out[name] = {

@@ -148,16 +148,18 @@ def model_steady(
     parameters: ParameterSet,
     values: Mapping[str, np.ndarray] | None = None,
     dead_time: float = 0.0,
+    fidelity: str = "reference",
 ) -> SteadyOutputs:
     """The model's steady state for each of the N runs under each of K parameter rows: replays of the
-    runs' first ``SETTLE_TIME`` s, averaged over the last ``STEADY_WINDOW``.
+    runs' first ``SETTLE_TIME`` s, averaged over the last ``STEADY_WINDOW``, at ``fidelity`` (the fits' is the
+    reference).
 
     ``values`` maps column names to (K,) values that replace ``parameters``' (K = 1 without it).
     """
     n = len(runs)
     short = [_truncated(run, SETTLE_TIME) for run in runs]
     table, k = _table(parameters, values or {}, n)
-    results = replay_batch(short * k, table, replay_simulator(parameters), dead_time)
+    results = replay_batch(short * k, table, replay_simulator(parameters, fidelity=fidelity), dead_time)
     current, speed, body, yaw = np.empty((k, n, 3)), np.empty((k, n, 3)), np.empty((k, n)), np.empty((k, n))
     for index, result in enumerate(results):
         window = result.t >= SETTLE_TIME - STEADY_WINDOW
@@ -576,7 +578,7 @@ def motor_test_residuals(
     (``values`` as in ``model_steady_currents``)."""
     n = len(runs)
     table, k = _table(parameters, values, n)
-    results = replay_batch(list(runs) * k, table, replay_simulator(parameters), dead_time)
+    results = replay_batch(list(runs) * k, table, replay_simulator(parameters, fidelity="reference"), dead_time)
     out = []
     for j in range(k):
         parts = []

@@ -18,12 +18,14 @@ robot), the gear efficiency (a current fixes only friction over it) and the supp
 dead time of 0.12 s between a setpoint and the motors is the logging rig's and is not part of a preset
 (``LatencyParams`` sets a delay).
 
-The presets step with the slip contact, so a simulator needs ``integrator="semi_implicit_euler"``;
-``simulator_kwargs(name)`` gives every argument.
+The presets step with the slip contact, stepped fast (``integrator="multirate"``) or as the reference
+(``integrator="semi_implicit_euler"`` at every tick of the loop; ``FIDELITIES``); ``simulator_kwargs(name)``
+gives every argument.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from omni3_gym.params import (
@@ -124,20 +126,44 @@ def calibrated(name: str) -> ParameterSet:
     return CALIBRATED[name]
 
 
-def simulator_kwargs(name: str, dt: float = DEFAULT_DT) -> dict[str, Any]:
-    """The arguments of ``Simulator`` (and of the envs) for preset ``name`` at control period ``dt`` (s):
-    robot, motor, controller, the velocity drive the Robotino is driven with, the slip contact's
-    integrator, and one substep per tick of the 1 kHz speed loop (20 at the default 20 ms)."""
-    preset = calibrated(name)
-    ticks = dt / preset.controller.period
+FIDELITIES = ("fast", "reference")
+"""How the slip contact is stepped: ``"fast"``, the wheels, motors and speed loop at the loop's 1 kHz and the body
+at substeps of at most ``FAST_BODY_STEP`` (``integrator="multirate"``, ``physics.multirate``); ``"reference"``,
+everything together at every tick of the loop (``integrator="semi_implicit_euler"``). On the logged runs the two
+agree to within 0.1 percentage point in every held-out figure, and the fast one steps about 20 to 30 times as
+fast (``bench/fidelity.py``)."""
+
+FAST_BODY_STEP = 0.005
+"""s, the longest body substep of the fast fidelity."""
+
+
+def slip_integration(dt: float, period: float, fidelity: str = "fast") -> dict[str, Any]:
+    """``integrator`` and ``substeps`` of a simulator of the slip contact at control period ``dt`` (s) with a
+    speed loop of ``period`` (s), at ``fidelity`` (``FIDELITIES``). ``dt`` must be a whole number of periods."""
+    if fidelity not in FIDELITIES:
+        raise ValueError(f"fidelity must be one of {list(FIDELITIES)}, got {fidelity!r}")
+    ticks = dt / period
     if round(ticks) < 1 or abs(ticks - round(ticks)) > 1e-9 * ticks:
-        raise ValueError(f"dt = {dt} s must be a whole number of the speed loop's {preset.controller.period} s")
+        raise ValueError(f"dt = {dt} s must be a whole number of the speed loop's {period} s")
+    ticks = round(ticks)
+    if fidelity == "reference":
+        return {"integrator": "semi_implicit_euler", "substeps": ticks}
+    # the fewest substeps of whole ticks, each at most FAST_BODY_STEP long
+    per_substep = max(1, math.floor(FAST_BODY_STEP / period + 1e-9))
+    substeps = next(k for k in range(1, ticks + 1) if ticks % k == 0 and ticks // k <= per_substep)
+    return {"integrator": "multirate", "substeps": substeps}
+
+
+def simulator_kwargs(name: str, dt: float = DEFAULT_DT, fidelity: str = "fast") -> dict[str, Any]:
+    """The arguments of ``Simulator`` (and of the envs) for preset ``name`` at control period ``dt`` (s):
+    robot, motor, controller, the velocity drive the Robotino is driven with, and how the slip contact is
+    stepped (``fidelity``, ``FIDELITIES``: 4 body substeps of 5 ms at the default 20 ms, or 20 of 1 ms)."""
+    preset = calibrated(name)
     return {
         "robot": preset.robot,
         "motor": preset.motor,
         "controller": preset.controller,
         "actuator": "wheel_velocity",
-        "integrator": "semi_implicit_euler",
         "dt": dt,
-        "substeps": round(ticks),
+        **slip_integration(dt, preset.controller.period, fidelity),
     }

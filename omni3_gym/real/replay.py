@@ -149,10 +149,12 @@ def replay(
     robot: ParameterSet | str | None = None,
     dead_time: float = 0.0,
     friction_iterations: int = 16,
+    fidelity: str = "fast",
 ) -> ReplayResult:
     """The model's prediction of ``run`` for one robot: a ``ParameterSet`` (robot, motor, controller), a
     calibrated preset's name (``omni3_gym.real.presets``: ``robotino_gray``...), or a robot preset's name
-    with the default motor and controller (``None``: the ``robotino`` preset)."""
+    with the default motor and controller (``None``: the ``robotino`` preset). ``fidelity``
+    (``presets.FIDELITIES``) chooses how the slip contact is stepped."""
     from omni3_gym.real.presets import CALIBRATED
 
     _check_run(run)
@@ -166,25 +168,31 @@ def replay(
         )
     else:
         parameters = ParameterSet(robot=as_robot_params(robot))
-    simulator = replay_simulator(parameters, friction_iterations)
+    simulator = replay_simulator(parameters, friction_iterations, fidelity)
     return replay_batch([run], parameters.table(1, motorized=True), simulator, dead_time)[0]
 
 
-def replay_simulator(parameters: ParameterSet, friction_iterations: int = 16) -> Simulator:
+def replay_simulator(parameters: ParameterSet, friction_iterations: int = 16, fidelity: str = "fast") -> Simulator:
     """The simulator a replay steps: the ``wheel_velocity`` drive on a grid of about ``REPLAY_STEP``
-    (a whole number of controller periods), with substeps of at most ``REPLAY_SUBSTEP``, a whole number
-    per period; RK4 for the rigid contact, semi-implicit Euler for the slip contact (the only integrator
-    it has)."""
+    (a whole number of controller periods). The rigid contact takes RK4 with substeps of at most
+    ``REPLAY_SUBSTEP``, a whole number per period; the slip contact is stepped at ``fidelity``
+    (``presets.slip_integration``: fast, or semi-implicit Euler at every tick of the loop)."""
+    from omni3_gym.real.presets import slip_integration
+
     period = parameters.controller.period
     periods = max(1, round(REPLAY_STEP / period))
-    per_period = max(1, math.ceil(period / REPLAY_SUBSTEP - 1e-9))
+    if parameters.robot.contact == "slip":
+        integration = slip_integration(periods * period, period, fidelity)
+        if fidelity == "reference":  # substeps of at most REPLAY_SUBSTEP, as the rigid contact's
+            integration["substeps"] = periods * max(1, math.ceil(period / REPLAY_SUBSTEP - 1e-9))
+    else:
+        integration = {"integrator": "rk4", "substeps": periods * max(1, math.ceil(period / REPLAY_SUBSTEP - 1e-9))}
     return Simulator(
         robot=parameters.robot,
         dt=periods * period,
-        substeps=periods * per_period,
-        integrator="semi_implicit_euler" if parameters.robot.contact == "slip" else "rk4",
         actuator="wheel_velocity",
         motor=parameters.motor,
         controller=parameters.controller,
         friction_iterations=friction_iterations,
+        **integration,
     )

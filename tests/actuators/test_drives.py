@@ -369,7 +369,7 @@ def test_a_slipping_wheels_own_damping_bounds_the_slip_contacts_substep(monkeypa
     refuses such a substep, and the preset's own 1 ms substep passes."""
     from omni3_gym.real import presets
 
-    kwargs = presets.simulator_kwargs("robotino_gray")
+    kwargs = presets.simulator_kwargs("robotino_gray", fidelity="reference")
     table = Simulator(**kwargs).nominal_table(1)
     rate = motor_damping_rate(table, slip=True)[0]
     assert rate == pytest.approx(53.687, abs=1e-3) and motor_damping_rate(table)[0] == pytest.approx(12.468, abs=1e-3)

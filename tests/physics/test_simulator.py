@@ -239,7 +239,7 @@ def test_diverging_step_raises_instead_of_returning_nan():
 
 
 def test_a_finite_result_beyond_the_divergence_bound_is_a_diverged_step():
-    """``stepper.DIVERGED`` (1e10, MuJoCo's bound for the same check): a 100 s step of two RK4 substeps flings the
+    """``geometry.DIVERGED`` (1e10, MuJoCo's bound for the same check): a 100 s step of two RK4 substeps flings the
     robot to 1e16 m: finite, but no model of it, and two steps on it overflows a float32 observation to inf."""
     sim = Simulator(dt=100.0)
     torque = sim.params.tau_max * np.array([1.0, -0.5, 0.3])

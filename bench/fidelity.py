@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 import numpy as np  # noqa: E402
 
+from omni3_gym.actuators.drives import new_drive_state  # noqa: E402
 from omni3_gym.physics.simulator import Simulator  # noqa: E402
 from omni3_gym.real import fidelity, identify, load_folder, presets  # noqa: E402
 
@@ -35,7 +36,7 @@ def _step_time(name: str, fidelity_name: str, n: int = 4096) -> float:
     simulator = Simulator(**presets.simulator_kwargs(name, fidelity=fidelity_name))
     commands = fidelity.random_body_commands(np.random.default_rng(0), n, 0.02, presets.DEFAULT_DT)[0]
     commands[:] = (0.3, 0.0, 0.0)
-    state, drive_state = np.zeros((n, 9)), np.zeros((n, 15))
+    state, drive_state = np.zeros((n, 9)), new_drive_state(n)
     wheel = np.ascontiguousarray(fidelity.wheel_speeds_from_body(simulator.params, commands))
     return common.median_seconds(lambda: simulator.step_inplace(state, wheel, drive_state=drive_state), 3) / n
 

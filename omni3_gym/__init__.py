@@ -7,7 +7,7 @@ embedding (theorem 2.1, eq. 2.8-2.15) with Coulomb friction (eq. 2.13).
 
 from omni3_gym.params import FRICTION_MODELS, HOBBY_BASE, PRESETS, ROBOTINO, RobotParams
 from omni3_gym.physics.simulator import Simulator, make_state
-from omni3_gym.registration import ENV_IDS, IDEAL_IDS, REALISTIC_IDS, register_envs
+from omni3_gym.registration import CALIBRATED_IDS, ENV_IDS, IDEAL_IDS, REALISTIC_IDS, register_envs
 
 register_envs()
 
@@ -30,6 +30,7 @@ __all__ = [
     "ENV_IDS",
     "IDEAL_IDS",
     "REALISTIC_IDS",
+    "CALIBRATED_IDS",
     "FRICTION_MODELS",
     "HOBBY_BASE",
     "PRESETS",

@@ -11,7 +11,9 @@ measured state, so that an exported policy sees on the robot what it saw in trai
 ``pose`` is (x m, y m, theta rad) in the task's world frame, ``velocity`` the world-frame
 (x_dot, y_dot m/s, theta_dot rad/s), ``wheel_speeds`` the three wheels' speeds psi_dot in rad/s at the
 wheel (eq. 2.7's sign and numbering). The env's noise, delay and randomisation are not applied:
-the measurements are the robot's own.
+the measurements are the robot's own. Where the env observes its last actions (``action_history``, as the
+``...Realistic-v1`` ids do), the observer keeps the actions given to ``twist`` or ``command``: give it each action
+sent, once, between two observations.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any, cast
 import numpy as np
 
 from omni3_gym.codes import RESET, STEP
+from omni3_gym.envs.action_history import record_actions, with_history_buffer
 from omni3_gym.sensing.sensors import MEASUREMENT_SIZE
 from omni3_gym.shapes import real_array
 
@@ -59,7 +62,9 @@ class Observer:
         self._table = batch.nominal_row.reshape(1, -1)  # the nominal robot: no randomisation on a real one
         self._radius = float(self._env.params.r)
         self._buffers: dict[str, np.ndarray] | None = None
-        self._obs = self.task.new_observation(1)
+        self._history = int(self._env.config.action_history)
+        self._obs = with_history_buffer(self.task.new_observation(1), self._history)
+        self._sent: np.ndarray | None = None  # the action sent since the last observation, clipped (1, 3)
         self._metrics = np.zeros((1, self.task.metric_size))
         self._measured = np.zeros((1, MEASUREMENT_SIZE))
         self._action = np.zeros((1, 3))
@@ -86,6 +91,7 @@ class Observer:
         self._env.reset(seed=0, options=dict(given))
         self._buffers = {key: value.copy() for key, value in self._env._batch.buffers.items()}
         self._first = True
+        self._sent = None
 
     def __call__(self, pose: Any, velocity: Any, wheel_speeds: Any) -> Any:
         if self._buffers is None:
@@ -96,8 +102,14 @@ class Observer:
         measured[0, 6:9] = self._radius * _finite_vector("wheel_speeds", wheel_speeds)  # rim speeds, m/s
         state = measured.copy()  # scored only; the observation reads ``measured``
         mode = np.array([RESET if self._first else STEP], dtype=np.int8)
+        if self._history and not self._first and self._sent is None:
+            raise RuntimeError(
+                f"{self.env_id} observes its last {self._history} actions: give each action sent to twist() or "
+                "command() before the next observation"
+            )
         self.task.evaluate(state, measured, self._action, self._table, self._buffers, mode, self._obs, self._metrics)
-        self._first = False
+        record_actions(self._obs, self._history, self._sent if self._sent is not None else self._action, mode)
+        self._first, self._sent = False, None
         if isinstance(self._obs, dict):
             return {key: value[0].copy() for key, value in self._obs.items()}
         return self._obs[0].copy()
@@ -111,6 +123,7 @@ class Observer:
         a = _finite_vector("action", action).reshape(1, 3)
         clipped, command = np.zeros((1, 3)), np.zeros((1, 3))
         action_to_command(a, self._table, self._env._batch.drive.scaling, clipped, command)
+        self._sent = clipped
         return command[0]
 
     def twist(self, action: Any) -> np.ndarray:
@@ -123,6 +136,7 @@ class Observer:
                 f"twist() is for the body_velocity drive; {self.env_id} drives {self._env._batch.drive.name}"
             )
         a = np.clip(_finite_vector("action", action), -1.0, 1.0)
+        self._sent = a.reshape(1, 3)
         row = self._table[0]
         return a * np.array([row[Col.max_body_speed], row[Col.max_body_speed], row[Col.max_yaw_rate]])
 

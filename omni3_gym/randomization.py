@@ -54,6 +54,50 @@ PRESETS: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
         # the command path: one or two 20 ms steps (the logged sample period is 31 ms)
         "action_delay": {"range": (1, 2)},
     },
+    # The Robotino as the logs calibrated it (docs/real_robot_report.md, "Fitted parameters"), around the
+    # robotino_gray preset (the nominal robot of the ...Realistic-v1 ids): ranges that cover the three surfaces'
+    # fits and reach beyond them. A scale is of the gray preset's value; the drawn values are independent.
+    "robotino_calibrated": {
+        # body friction f2: table 4.12 N, green 24.61, gray 27.03; log-uniform over 2.97-35.1 N (0.11-1.3 x
+        # gray's), below the table's and 30 % above the carpets'
+        "f2": {"log_scale": (0.11, 1.3)},
+        # yaw friction f3, coupled to the slide by the limit surface: table 0, green 4.31, gray 5.0 N·m (at the
+        # fit's bound); 0-6 N·m
+        "f3": {"range": (0.0, 6.0)},
+        # slip stiffness C: table 28.8, green 29.9, gray 57.3 N (slip ratios 0.08-0.47 at f2 / sqrt(3));
+        # 22-70 N, a quarter beyond the softest and the stiffest
+        "slip_stiffness": {"range": (22.0, 70.0)},
+        # the weight's offset: x from -28.0 mm (green) to +4.0 (table), y within 0.3 mm; 35 mm back to 10 mm
+        # forward, 3 mm aside
+        "load_offset_x": {"range": (-0.035, 0.010)},
+        "load_offset_y": {"range": (-0.003, 0.003)},
+        # the wheels' misalignments: -53 to +49 mrad on gray, within 39 on green, 6 on the table; ±65 mrad each
+        "misalignment_1": {"range": (-0.065, 0.065)},
+        "misalignment_2": {"range": (-0.065, 0.065)},
+        "misalignment_3": {"range": (-0.065, 0.065)},
+        # each wheel's spin friction f1 * f1_scale_k: f1 0.080-0.099 N·m, the scales 0.5 (the fit's bound,
+        # wheel 2 on both carpets) to 1.30; f1 0.06-0.12 N·m and scales 0.4-1.4
+        "f1": {"range": (0.06, 0.12)},
+        "f1_scale_1": {"range": (0.4, 1.4)},
+        "f1_scale_2": {"range": (0.4, 1.4)},
+        "f1_scale_3": {"range": (0.4, 1.4)},
+        # the speed loop, fitted on all surfaces at once (kp 0.7525 V·s/rad, feed-forward 0.0496, RMS steady
+        # speed error 0.58 rad/s of 25-40); the fit reports no interval, so: ±15 % on kp, ±5 % on the
+        # feed-forward, which stands against the back-EMF constant 0.0514 and so sets the no-load speed
+        "proportional_gain": {"scale": (0.85, 1.15)},
+        "feedforward_gain": {"scale": (0.95, 1.05)},
+        # the dead time between a setpoint and the motors: 120 ms in the motor step tests, searched on a 20 ms
+        # grid; 100-140 ms, 5 to 7 steps of 20 ms
+        "action_delay": {"range": (5, 7)},
+        # payload: the logs do not weigh the robot (steady runs); as "robotino", up to half again its 11 kg
+        "m2": {"scale": (0.9, 1.5)},
+        "I2": {"scale": (0.9, 1.6)},
+        # as "robotino": winding temperature, motor constants' tolerance, the pack from charged to nearly empty
+        "resistance": {"scale": (0.95, 1.2)},
+        "torque_constant": {"scale": (0.95, 1.05)},
+        "back_emf_constant": {"scale": (0.95, 1.05)},
+        "supply_voltage": {"range": (22.0, 25.5)},
+    },
     # A held-out test of robustness: every range lies beyond "robotino"'s, so that neither a policy
     # trained with that preset nor one trained without randomisation has met these robots.
     "beyond_robotino": {
@@ -75,6 +119,36 @@ PRESETS: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
     # friction scaled by up to 2x either way
     "wide": {name: {"log_scale": (0.5, 2.0)} for name in ("m1", "I1", "m2", "I2", "f1", "f2", "f3")},
 }
+
+_LEAVE_ONE_OUT: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
+    # "robotino_calibrated" restricted so that a surface's calibrated values lie outside it, where they set the
+    # surface apart; what is trained without a surface is then tested on it
+    "gray": {
+        # gray has the most body friction (27.03 N), the stiffest contact (57.3 N), the most yaw friction (5.0 N·m)
+        # and the most skewed wheels (-53 and +49 mrad): f2 up to 25.1 N, C up to 45 N, f3 up to 4.5 N·m, ±45 mrad
+        "f2": {"log_scale": (0.11, 0.93)},
+        "slip_stiffness": {"range": (22.0, 45.0)},
+        "f3": {"range": (0.0, 4.5)},
+        "misalignment_1": {"range": (-0.045, 0.045)},
+        "misalignment_2": {"range": (-0.045, 0.045)},
+        "misalignment_3": {"range": (-0.045, 0.045)},
+    },
+    "green": {
+        # green slips the most (0.47 at f2 / sqrt(3): a carpet's friction on a soft contact, 29.9 N) with its weight
+        # furthest back (-28.0 mm): C from 40 N, offset from -20 mm
+        "slip_stiffness": {"range": (40.0, 70.0)},
+        "load_offset_x": {"range": (-0.020, 0.010)},
+    },
+    "table": {
+        # the table has the least body friction (4.12 N), no yaw friction and its weight forward (+4.0 mm): f2 from
+        # 8.1 N, f3 from 1 N·m, offset at most -2 mm
+        "f2": {"log_scale": (0.3, 1.3)},
+        "f3": {"range": (1.0, 6.0)},
+        "load_offset_x": {"range": (-0.035, -0.002)},
+    },
+}
+for _surface, _restricted in _LEAVE_ONE_OUT.items():
+    PRESETS[f"robotino_calibrated_without_{_surface}"] = PRESETS["robotino_calibrated"] | _restricted
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """Registration of every environment id, in one place.
 
-Each task has an ideal id (the thesis's model: wheel torques, exact state, one nominal robot) and a
-realistic one (``...Realistic-v0``): the Robotino as it is driven and sensed, ``REALISTIC``.
+Each task has an ideal id (the thesis's model: wheel torques, exact state, one nominal robot), a realistic
+one (``...Realistic-v0``: a Robotino-class robot as it is driven and sensed, ``REALISTIC``) and the calibrated
+one (``...Realistic-v1``: the Robotino the logs describe, ``REALISTIC_V1``), the one to train for the real robot.
 """
 
 from __future__ import annotations
@@ -59,14 +60,33 @@ TASK_REALISTIC: dict[str, dict[str, Any]] = {
 }
 """What a task's realistic id adds to ``REALISTIC``: its own sensors."""
 
+CALIBRATED_ACTION_HISTORY = 8
+"""The actions a ``...Realistic-v1`` observation holds: those sent since the measurement it shows, at the longest
+delay (7 steps of action delay, 1 of observation delay)."""
+
+REALISTIC_V1: dict[str, Any] = {
+    # the calibrated Robotino (omni3_gym.real.presets): the slip contact, the limit-surface friction, the 1 kHz
+    # proportional loop with feed-forward and truncated setpoints, stepped fast; gray carpet as the nominal robot
+    "calibrated": "robotino_gray",
+    "actuator": "body_velocity",  # as v0: body-velocity setpoints scaled to 0.8 m/s and 3 rad/s
+    # every surface's fit and beyond, and the logs' 100-140 ms dead time (randomization.PRESETS)
+    "randomize": "robotino_calibrated",
+    "observation_delay": 1,
+    "action_history": CALIBRATED_ACTION_HISTORY,
+    "noise": REALISTIC_NOISE,
+}
+"""The keyword arguments of every ``...Realistic-v1`` id: the robot the logs describe (each can be overridden)."""
+
 _SPECS: dict[str, tuple[str, str, dict[str, Any]]] = {}
 for _task, (_entry, _vector) in _TASKS.items():
     _SPECS[f"{_task}-v0"] = (_entry, _vector, {})
     _SPECS[f"{_task}Realistic-v0"] = (_entry, _vector, REALISTIC | TASK_REALISTIC.get(_task, {}))
+    _SPECS[f"{_task}Realistic-v1"] = (_entry, _vector, REALISTIC_V1 | TASK_REALISTIC.get(_task, {}))
 
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 IDEAL_IDS: tuple[str, ...] = tuple(f"{task}-v0" for task in _TASKS)
 REALISTIC_IDS: tuple[str, ...] = tuple(f"{task}Realistic-v0" for task in _TASKS)
+CALIBRATED_IDS: tuple[str, ...] = tuple(f"{task}Realistic-v1" for task in _TASKS)
 
 
 def register_envs() -> None:

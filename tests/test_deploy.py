@@ -27,6 +27,32 @@ def test_the_observer_gives_the_envs_observation_exactly(env_id):
     assert np.abs(state[3:6]).max() > 0.05  # the robot moved: velocities and wheel speeds were compared
 
 
+@pytest.mark.parametrize("env_id", ["Omni3GoToPoseRealistic-v1", "Omni3GoToPoseGoalRealistic-v1"])
+def test_the_observer_keeps_the_actions_sent_as_the_env_does(env_id):
+    """With ``action_history`` the observation ends with the last actions sent: the observer keeps those given to
+    ``twist`` and gives the env's observation (noise and delays off, which the observer leaves to the robot)."""
+    exact = {"noise": None, "observation_delay": 0, "randomize": None}
+    env, observer = gym.make(env_id, **exact), Observer(env_id, **exact)
+    goal, start = [1.0, 0.5, 0.3], [0.1, -0.2, 0.5]
+    obs, _ = env.reset(seed=3, options={"goal": goal, "pose": start})
+    observer.reset(goal=goal, pose=start)
+    first = observer(start, [0, 0, 0], [0, 0, 0])  # at rest: the episode's first observation, before any action
+    part, own = (obs["observation"], first["observation"]) if isinstance(obs, dict) else (obs, first)
+    np.testing.assert_array_equal(own, part)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        action = rng.uniform(-1.5, 1.5, 3)
+        observer.twist(action)
+        obs, _, _, _, info = env.step(action)
+        state = env.unwrapped._batch.state[0]
+        mine = observer(state[:3], state[3:6], info["wheel_speed"])
+        part, own = (obs["observation"], mine["observation"]) if isinstance(obs, dict) else (obs, mine)
+        np.testing.assert_array_equal(own, part)
+    np.testing.assert_array_equal(part[-24:-21], np.clip(action, -1, 1).astype(np.float32))  # the last one first
+    with pytest.raises(RuntimeError, match="observes its last 8 actions: give each action sent to twist"):
+        observer(state[:3], state[3:6], info["wheel_speed"])
+
+
 def test_the_observer_names_what_is_wrong():
     with pytest.raises(ValueError, match="path_following task, whose observation holds a path the env keeps"):
         Observer("Omni3PathFollowing-v0")

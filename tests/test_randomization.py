@@ -51,9 +51,11 @@ def test_draws_are_reproducible_and_new_at_every_reset():
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
 def test_drawn_values_stay_inside_their_ranges_and_derived_columns_follow(preset):
+    # the calibrated presets draw the slip contact's and the speed loop's parameters: a calibrated robot's
+    robot = {"calibrated": "robotino_gray", "actuator": "wheel_velocity"} if "calibrated" in preset else {}
     envs = gym.make_vec(
         "Omni3GoToPose-v0", num_envs=2000, vectorization_mode="vector_entry_point", randomize=preset,
-        actuator="dc_motor",
+        **({"actuator": "dc_motor"} | robot),
     )  # fmt: skip
     envs.reset(seed=0)
     nominal = envs.unwrapped.batch.parameters

@@ -3,11 +3,15 @@
     python train/evaluate.py --run-dir DIR [--model best|final|latest] [--episodes 100] [--out FILE] [--compare]
     python train/evaluate.py --policy baseline --env Omni3GoToPose-v0 [--out FILE]
     python train/evaluate.py --run-dir DIR --env Omni3GoToPoseRealistic-v0 --set actuator=ideal --out FILE
+    python train/evaluate.py --run-dir DIR --robot robotino_green --fidelity reference --compare --out FILE
     options: --path FAMILY --speed V   fix the path family and reference speed (path following)
              --env ID                  evaluate a run's policy on another id (same observation and action spaces)
              --set KEY=VALUE           override an env keyword argument (the value is read as YAML)
              --randomize PRESET        randomised robots (omni3_gym.randomization.PRESETS, or 'none'): each
                                        scenario's robot is drawn from its seed, so every policy meets the same ones
+             --robot NAME              a calibrated Robotino (omni3_gym.real.presets: robotino_gray, robotino_green,
+                                       robotino_table) with the id's latency and noise and no randomisation,
+             [--fidelity reference]    stepped fast (default) or by the reference model
              --planner NAME            navigation: the baseline's planner, potential_field (default: on the
                                        range scan, as a policy sees) or grid (on the map); repeat for both
 
@@ -30,6 +34,7 @@ from omni3_gym.experiment.evaluation import (
     baseline_act,
     load_run_policy,
     model_label,
+    on_calibrated_robot,
     probe_env,
     run_scenarios,
     summarize,
@@ -60,6 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speed", type=float, help="reference speed in m/s for every scenario (path following)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env keyword argument")
     parser.add_argument("--randomize", metavar="PRESET", help="evaluate on robots randomised by PRESET (or 'none')")
+    parser.add_argument("--robot", metavar="NAME", help="evaluate on a calibrated Robotino (omni3_gym.real.presets)")
+    parser.add_argument(
+        "--fidelity", choices=["fast", "reference"], default=None, help="with --robot: how its slip contact is stepped"
+    )
     parser.add_argument(
         "--planner",
         action="append",
@@ -80,6 +89,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.randomize != "none" and args.randomize not in PRESETS:
             parser.error(f"--randomize must be one of {sorted(PRESETS)} or 'none', got {args.randomize!r}")
         overrides["randomize"] = None if args.randomize == "none" else args.randomize
+    if args.fidelity is not None and args.robot is None:
+        parser.error("--fidelity chooses how a calibrated robot is stepped: give it with --robot NAME")
+    if args.robot is not None and args.randomize is not None:
+        parser.error("--robot evaluates one calibrated robot, without randomisation: leave out --randomize")
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
     options: dict[str, Any] = {}
@@ -107,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
             env_id, env_kwargs = config["env"]["id"], {**config["env"]["kwargs"], **overrides}
             if args.env and args.env != env_id:
                 env_id, env_kwargs = args.env, dict(overrides)
+        if args.robot is not None:
+            env_kwargs = on_calibrated_robot(env_id, env_kwargs, args.robot, args.fidelity or "fast")
         # the arguments, the options, the policy's spaces and the planners, before any scenario runs
         probe = probe_env(env_id, env_kwargs, options or None)
         if args.policy == "run":
@@ -126,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(f"{env_id}, {args.episodes} scenarios" + (f", options {options}" if options else ""))
+    robot = f", robot {args.robot} ({args.fidelity or 'fast'})" if args.robot else ""
+    print(f"{env_id}, {args.episodes} scenarios" + (f", options {options}" if options else "") + robot)
     print(table(summaries))
     # written only where asked (--out) or into the run folder evaluated; a baseline-only run writes nothing
     if out is not None:

@@ -32,8 +32,11 @@ DRIVE_OPTIONS = """\
     motor per wheel; "wheel_velocity": wheel-speed setpoints tracked by a PI loop; "body_velocity":
     robot-frame twist setpoints, eq. 2.4), ``motor`` and ``controller`` (their parameters: setting one
     the drive does not read is an error), ``action_delay`` and ``observation_delay`` (whole steps,
-    exact, shorter than the episode), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose
-    dead-reckoned from encoders and gyro), ``randomize`` (a preset or a mapping of parameter names to
+    exact, shorter than the episode), ``action_history`` (the last k actions appended to the
+    observation, most recent first), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose
+    dead-reckoned from encoders and gyro), ``calibrated`` (a calibrated Robotino's name,
+    ``real.presets``: its robot, motor and speed loop, the slip contact stepped at ``fidelity``,
+    "fast" or "reference"), ``randomize`` (a preset or a mapping of parameter names to
     distributions, drawn at every reset; a preset leaves out what the drive lacks, and its absolute
     ranges on what is set beside it), ``num_threads``. Observations use the measured state; reward,
     success and ``info`` the true one. With a non-ideal drive ``info`` adds
@@ -103,7 +106,7 @@ class Omni3Env(gym.Env):
         self.render_mode, self.render_size = config.render_mode, config.render_size
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / config.dt}
         self.action_space = ACTION_SPACE
-        self.observation_space = config.task.observation_space()
+        self.observation_space = config.observation_space()
         self._batch = RobotBatch(config, 1)
         self._row0 = np.zeros(1, dtype=np.int64)
         self._make_row_views()

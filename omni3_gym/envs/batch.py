@@ -22,6 +22,7 @@ from omni3_gym import codes
 from omni3_gym.actuators import motors
 from omni3_gym.actuators.drives import action_to_command, new_drive_state
 from omni3_gym.codes import FIRST_TERM, RESET, SKIP, STEP, SUCCESS, TERMINATED
+from omni3_gym.envs.action_history import record_actions, with_history_buffer
 from omni3_gym.envs.configuration import EnvConfig
 from omni3_gym.jit import CHECK_CALLS, compile_notice, compiled, entry_point
 from omni3_gym.params import COLUMN_GROUP, Col, is_integer
@@ -176,7 +177,8 @@ class RobotBatch:
         self.state = np.zeros((n, STATE_SIZE))
         self.drive_state = new_drive_state(n)
         self.buffers = task.new_buffers(n)
-        self.obs = task.new_observation(n)
+        self.action_history = config.action_history
+        self.obs = with_history_buffer(task.new_observation(n), self.action_history)
         self.metrics = np.zeros((n, task.metric_size))
         self.action = np.zeros((n, 3))
         self._given_action = np.zeros((n, 3))  # the actions as given, in float64 (``as_actions``)
@@ -374,6 +376,7 @@ class RobotBatch:
             (entries.get(delay_rows) or self._entry(delay_rows, args))(*args)
         kernel, args = self.task.evaluate_call(state, measurement, action, table, buffers, mode_rows, obs, metrics)
         (entries.get(kernel) or self._entry(kernel, args))(*args)
+        record_actions(obs, self.action_history, action, mode_rows)
 
     def step_and_reset(
         self, action: Any, active: np.ndarray, rows: np.ndarray, rngs: Sequence[np.random.Generator]

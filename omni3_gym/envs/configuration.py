@@ -9,7 +9,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from omni3_gym.actuators.drives import DAMPING_PARAMETERS
+from gymnasium import spaces
+
+from omni3_gym.actuators.drives import DAMPING_PARAMETERS, as_drive
+from omni3_gym.envs.action_history import check_action_history, with_history_space
 from omni3_gym.params import (
     PARAMETER_GROUPS,
     DCMotorParams,
@@ -75,6 +78,7 @@ class EnvConfig:
         parameters: the nominal parameters of every group (robot, motor, controller, latency, noise).
         randomization: what is drawn at every reset (empty without ``randomize=``).
         odometry: whether the task observes the pose dead-reckoned from encoders and gyro.
+        action_history: how many of the last actions the observation holds (``envs.action_history``).
         time_limit: the episode's length, s (``math.inf``: none).
         max_episode_steps: the episode's length in control periods (None: no limit).
         render_mode: None, ``"human"`` or ``"rgb_array"``.
@@ -86,6 +90,7 @@ class EnvConfig:
     parameters: ParameterSet
     randomization: Randomization
     odometry: bool
+    action_history: int
     time_limit: float
     max_episode_steps: int | None
     render_mode: str | None
@@ -100,6 +105,10 @@ class EnvConfig:
     def dt(self) -> float:
         """The control period, s."""
         return self.simulator.dt
+
+    def observation_space(self) -> spaces.Space:
+        """One env's observation space: the task's, with the action history appended."""
+        return with_history_space(self.task.observation_space(), self.action_history)
 
     def with_step_limit(self, max_episode_steps: int | None) -> EnvConfig:
         """This configuration with its episodes ended at ``max_episode_steps`` steps too, where that is earlier
@@ -147,9 +156,11 @@ def configure(
     owner: str,
     *,
     robot: Any = None,
+    calibrated: str | None = None,
+    fidelity: str = "fast",
     dt: float = DEFAULT_DT,
-    substeps: int = DEFAULT_SUBSTEPS,
-    integrator: str = DEFAULT_INTEGRATOR,
+    substeps: int | None = None,
+    integrator: str | None = None,
     friction_iterations: int = DEFAULT_FRICTION_ITERATIONS,
     actuator: str = "ideal",
     motor: Any = None,
@@ -158,6 +169,7 @@ def configure(
     observation_delay: int | None = None,
     noise: Any = None,
     odometry: bool = False,
+    action_history: int = 0,
     randomize: Any = None,
     num_threads: int = 1,
     render_mode: str | None = None,
@@ -166,7 +178,19 @@ def configure(
     **task_kwargs: Any,
 ) -> EnvConfig:
     """Resolve and validate an environment's keyword arguments (those of ``Omni3Env``) once; ``owner`` names the
-    environment in the errors, which name the argument that is wrong."""
+    environment in the errors, which name the argument that is wrong.
+
+    ``calibrated`` names a calibrated Robotino (``omni3_gym.real.presets``: ``robotino_gray``...), whose robot,
+    motor and speed loop it sets, with the slip contact stepped at ``fidelity`` (``presets.FIDELITIES``; it sets
+    ``integrator`` and ``substeps``); none of those may be given beside it."""
+    # what was set beside randomize=, which a preset's absolute range must not overwrite unseen: the caller's own
+    # arguments (a calibrated robot's values are the preset's, which its randomisation is drawn around)
+    given = given_fields(RobotParams, robot) | given_fields(DCMotorParams, motor)
+    given |= given_fields(SpeedControllerParams, controller) | given_fields(NoiseParams, noise)
+    robot, motor, controller, integrator, substeps = _calibrated(
+        calibrated, fidelity, dt, actuator, robot=robot, motor=motor, controller=controller, integrator=integrator,
+        substeps=substeps,
+    )  # fmt: skip
     simulator = Simulator(
         robot, dt, substeps, integrator, friction_iterations, actuator, motor, controller, num_threads
     )
@@ -175,13 +199,11 @@ def configure(
     )
     delays = {"action_delay": action_delay, "observation_delay": observation_delay}
     latency = LatencyParams(**{name: 0 if value is None else value for name, value in delays.items()})
-    # what was set beside randomize=, which a preset's absolute range must not overwrite unseen
-    given = given_fields(RobotParams, robot) | frozenset(name for name, value in delays.items() if value is not None)
-    for cls, values in ((DCMotorParams, motor), (SpeedControllerParams, controller), (NoiseParams, noise)):
-        given |= given_fields(cls, values)
+    given |= frozenset(name for name, value in delays.items() if value is not None)
     noise_params = as_parameters(NoiseParams, noise, "noise")
     if not isinstance(odometry, bool):
         raise TypeError(f"odometry must be True or False, got {odometry!r}")
+    history = check_action_history(action_history)
     parameters = ParameterSet(simulator.params, simulator.motor, simulator.controller, latency, noise_params)
     randomization = Randomization(randomize, simulator.drive, given)
     _check_delays(randomization, parameters, simulator.dt, time_limit, max_episode_steps)
@@ -197,5 +219,33 @@ def configure(
         corners, drawn = randomization.extremes(parameters, DAMPING_PARAMETERS, motorized=True)
         simulator.check_motor_stability(corners, [drawn_robot_name(values) for values in drawn])
     return EnvConfig(
-        simulator, task, parameters, randomization, odometry, time_limit, max_episode_steps, render_mode, render_size
-    )
+        simulator, task, parameters, randomization, odometry, history, time_limit, max_episode_steps, render_mode,
+        render_size,
+    )  # fmt: skip
+
+
+def _calibrated(
+    name: str | None, fidelity: str, dt: float, actuator: Any, **given: Any
+) -> tuple[Any, Any, Any, str, int]:
+    """``(robot, motor, controller, integrator, substeps)``: those of calibrated preset ``name`` at ``fidelity``,
+    or those ``given`` (with the simulator's defaults) without one."""
+    if name is None:
+        if fidelity != "fast":
+            raise ValueError(f"fidelity={fidelity!r} chooses how a calibrated robot is stepped: pass calibrated=NAME")
+        integrator, substeps = given["integrator"], given["substeps"]
+        integrator = DEFAULT_INTEGRATOR if integrator is None else integrator
+        substeps = DEFAULT_SUBSTEPS if substeps is None else substeps
+        return given["robot"], given["motor"], given["controller"], integrator, substeps
+    from omni3_gym.real import presets
+
+    clash = sorted(key for key, value in given.items() if value is not None)
+    if clash:
+        raise ValueError(
+            f"calibrated={name!r} sets the robot, motor, controller, integrator and substeps; {clash} beside it "
+            f"would change the calibrated robot: leave them out (fidelity= chooses how it is stepped)"
+        )
+    kwargs = presets.simulator_kwargs(name, dt=dt, fidelity=fidelity)
+    groups = as_drive(actuator).groups  # a drive without motors or speed loop reads neither group
+    motor = kwargs["motor"] if "motor" in groups else None
+    controller = kwargs["controller"] if "controller" in groups else None
+    return kwargs["robot"], motor, controller, kwargs["integrator"], kwargs["substeps"]

@@ -61,7 +61,7 @@ class Omni3VectorEnv(VectorEnv):
         self.render_index = render_index
         self.render_mode = config.render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / config.dt}
-        self.single_observation_space = config.task.observation_space()
+        self.single_observation_space = config.observation_space()
         self.single_action_space = ACTION_SPACE
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)

@@ -177,6 +177,32 @@ def probe_env(env_id: str, env_kwargs: dict[str, Any], options: dict[str, Any] |
     return venv
 
 
+CALIBRATED_SETTINGS = ("robot", "motor", "controller", "integrator", "substeps", "randomize", "calibrated", "fidelity")
+"""What ``on_calibrated_robot`` replaces in an env's arguments."""
+
+
+def on_calibrated_robot(env_id: str, env_kwargs: dict[str, Any], robot: str, fidelity: str) -> dict[str, Any]:
+    """The arguments of ``env_id`` (its registered ones, then ``env_kwargs``) with the robot replaced by the
+    calibrated preset ``robot`` (``omni3_gym.real.presets``) at ``fidelity``, and no randomisation. The latency
+    and noise stay the id's: an action delay the id draws per episode is fixed at the middle of its range
+    (rounded up), as is an observation delay."""
+    import gymnasium as gym
+
+    from omni3_gym.randomization import Randomization
+    from omni3_gym.real.presets import calibrated
+
+    calibrated(robot)  # an unknown name is an error that lists the presets
+    registered = dict(gym.spec(env_id).kwargs)
+    kwargs = {**registered, **env_kwargs}
+    randomization = Randomization(kwargs.get("randomize"))
+    for name in ("action_delay", "observation_delay"):
+        if kwargs.get(name) is None and name in randomization.distributions:
+            drawn = randomization.distributions[name]
+            kwargs[name] = int(np.ceil((drawn.low + drawn.high) / 2.0))
+    kwargs = {key: value for key, value in kwargs.items() if key not in CALIBRATED_SETTINGS}
+    return kwargs | {"calibrated": robot, "fidelity": fidelity, "randomize": None}
+
+
 def model_label(run_dir: Path, model_path: Path, algo: str) -> str:
     """``ppo (best/best_model.zip)``: the algorithm and the model file, relative to the run folder."""
     try:

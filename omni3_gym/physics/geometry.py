@@ -120,3 +120,14 @@ def _first_diverged(row):  # pragma: no cover - compiled
         if not abs(row[j]) <= DIVERGED:  # False for nan too
             return j
     return -1
+
+
+@helper
+def first_diverged_robot(state_row, wheel_rates):  # pragma: no cover - compiled
+    """``_first_diverged`` of a robot on the slip contact: of its state row (9,), then of its own wheel speeds
+    (3,), each reported at its wheel's angle's entry (6 + k); -1 if every entry is finite and within bounds."""
+    j = _first_diverged(state_row)
+    if j >= 0:
+        return j
+    j = _first_diverged(wheel_rates)
+    return 6 + j if j >= 0 else -1

@@ -25,7 +25,7 @@ loop's period:
   the substep would have reached without it, over the whole substep (``body_friction_impulse``): a body
   that sticks is stopped, one that slides is slowed by the whole bound along the limit surface's normal.
 
-The rows of eq. 2.7 are taken at the substep's heading (a body turning at 3 rad/s turns 0.015 rad in 5 ms).
+The rows of eq. 2.7 are taken at the substep's heading (a body turning at 3 rad/s turns 0.03 rad in 10 ms).
 ``tests/physics/test_multirate.py`` holds this step against the reference on random command sequences and
 on the logged runs.
 """
@@ -41,7 +41,7 @@ from omni3_gym.codes import IDEAL, IMPLICIT_ISO, IMPLICIT_LIMIT, MOTOR, NONE, NO
 from omni3_gym.jit import compiled, helper, larger
 from omni3_gym.params import Col
 from omni3_gym.physics.friction import _clip, limit_surface_impulse
-from omni3_gym.physics.geometry import _first_diverged, _load, _store, jacobian_rows, row_of
+from omni3_gym.physics.geometry import _load, _store, first_diverged_robot, jacobian_rows, row_of
 from omni3_gym.physics.slip import _spin_row, _turned_row
 
 
@@ -234,12 +234,9 @@ def make_multirate_stepper(code: int, drive: int):
                 ds[VOLTAGE + k] = loop[1][k]
                 ds[CURRENT + k] = loop[2][k]
                 ds[BODY_FRICTION + k] = loop[3][k]
-            j = _first_diverged(state[i])
+            j = first_diverged_robot(state[i], w)
             if j >= 0:
                 return NONFINITE_RESULT, i * 9 + j
-            j = _first_diverged(w)
-            if j >= 0:  # a wheel's own speed: reported at its angle's entry
-                return NONFINITE_RESULT, i * 9 + 6 + j
         return OK, -1
 
     return stepper

@@ -76,6 +76,7 @@ from omni3_gym.physics.geometry import (
     _load_row,
     _store,
     _store_row,
+    first_diverged_robot,
     row_of,
 )
 from omni3_gym.physics.multirate import make_multirate_stepper
@@ -277,12 +278,9 @@ def _make_slip_stepper(code: int, drive: int):
             _store(state[i], q)
             for k in range(3):
                 ds[WHEEL_RATE + k] = w[k]
-            j = _first_diverged(state[i])
+            j = first_diverged_robot(state[i], w)
             if j >= 0:
                 return NONFINITE_RESULT, i * 9 + j
-            j = _first_diverged(w)
-            if j >= 0:  # a wheel's own speed: reported at its angle's entry
-                return NONFINITE_RESULT, i * 9 + 6 + j
         return OK, -1
 
     return stepper

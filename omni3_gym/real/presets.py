@@ -133,7 +133,7 @@ everything together at every tick of the loop (``integrator="semi_implicit_euler
 agree to within 0.1 percentage point in every held-out figure, and the fast one steps about 20 to 30 times as
 fast (``bench/fidelity.py``)."""
 
-FAST_BODY_STEP = 0.005
+FAST_BODY_STEP = 0.01
 """s, the longest body substep of the fast fidelity."""
 
 
@@ -157,7 +157,7 @@ def slip_integration(dt: float, period: float, fidelity: str = "fast") -> dict[s
 def simulator_kwargs(name: str, dt: float = DEFAULT_DT, fidelity: str = "fast") -> dict[str, Any]:
     """The arguments of ``Simulator`` (and of the envs) for preset ``name`` at control period ``dt`` (s):
     robot, motor, controller, the velocity drive the Robotino is driven with, and how the slip contact is
-    stepped (``fidelity``, ``FIDELITIES``: 4 body substeps of 5 ms at the default 20 ms, or 20 of 1 ms)."""
+    stepped (``fidelity``, ``FIDELITIES``: 2 body substeps of 10 ms at the default 20 ms, or 20 of 1 ms)."""
     preset = calibrated(name)
     return {
         "robot": preset.robot,

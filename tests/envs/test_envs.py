@@ -38,7 +38,9 @@ def test_all_ids_are_registered():
         "Omni3Navigation-v0",
         "Omni3NavigationGoal-v0",
     }
-    assert set(ENV_IDS) == set(IDEAL_IDS) | {name.replace("-v0", "Realistic-v0") for name in IDEAL_IDS}
+    assert set(ENV_IDS) == set(IDEAL_IDS) | {
+        name.replace("-v0", f"Realistic-v{version}") for name in IDEAL_IDS for version in (0, 1)
+    }
     for env_id in ENV_IDS:
         assert env_id in gym.registry
 

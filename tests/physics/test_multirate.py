@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from omni3_gym.actuators.drives import new_drive_state
+from omni3_gym.actuators.motors import WHEEL_RATE
 from omni3_gym.physics.simulator import Simulator
 from omni3_gym.real import fidelity, load_run, presets
 from omni3_gym.reference.kinematics import body_velocity_from_wheel_speeds
@@ -22,7 +24,7 @@ def _steady(name: str, integrator: str, wheel: np.ndarray) -> tuple[np.ndarray, 
         robot=preset.robot, motor=preset.motor, controller=preset.controller, actuator="wheel_velocity",
         dt=0.001, substeps=1, integrator=integrator,
     )  # fmt: skip
-    state, drive_state = np.zeros((1, 9)), np.zeros((1, 15))
+    state, drive_state = np.zeros((1, 9)), new_drive_state(1)
     for _ in range(5000):
         simulator.step_inplace(state, wheel[None], drive_state=drive_state)
     return state[0, 3:6], drive_state[0]
@@ -37,8 +39,9 @@ def test_steady_slide_is_the_references_fixed_point(name):
     reference, reference_drive = _steady(name, "semi_implicit_euler", wheel)
     fast, fast_drive = _steady(name, "multirate", wheel)
     assert np.linalg.norm(fast - reference) < 1e-4 * np.linalg.norm(reference)
-    np.testing.assert_allclose(fast_drive[9:12], reference_drive[9:12], rtol=5e-5)  # wheel speeds
-    rolled = body_velocity_from_wheel_speeds(presets.calibrated(name).robot, reference_drive[9:12])
+    wheels = slice(WHEEL_RATE, WHEEL_RATE + 3)
+    np.testing.assert_allclose(fast_drive[wheels], reference_drive[wheels], rtol=5e-5)
+    rolled = body_velocity_from_wheel_speeds(presets.calibrated(name).robot, reference_drive[wheels])
     assert 0.4 < np.linalg.norm(reference[:2]) / np.linalg.norm(rolled[:2]) < 0.95
 
 
@@ -64,20 +67,20 @@ def test_held_out_figures_of_the_shipped_runs_agree_within_a_tenth_of_a_point():
 
 def test_a_robot_at_rest_without_commands_stays_exactly_at_rest():
     simulator = Simulator(**presets.simulator_kwargs("robotino_green"))
-    state, drive_state = np.zeros((4, 9)), np.zeros((4, 15))
+    state, drive_state = np.zeros((4, 9)), new_drive_state(4)
     for _ in range(50):
         simulator.step_inplace(state, np.zeros((4, 3)), drive_state=drive_state)
     assert np.all(state == 0.0)
 
 
-def test_the_fast_fidelity_is_the_default_and_steps_the_body_at_5_ms():
+def test_the_fast_fidelity_is_the_default_and_steps_the_body_at_10_ms():
     kwargs = presets.simulator_kwargs("robotino_gray")
-    assert (kwargs["integrator"], kwargs["substeps"]) == ("multirate", 4)
-    assert Simulator(**kwargs).update_every == 5  # ticks of 1 ms per body substep
+    assert (kwargs["integrator"], kwargs["substeps"]) == ("multirate", 2)
+    assert Simulator(**kwargs).update_every == 10  # ticks of 1 ms per body substep
     reference = presets.simulator_kwargs("robotino_gray", fidelity="reference")
     assert (reference["integrator"], reference["substeps"]) == ("semi_implicit_euler", 20)
-    assert presets.slip_integration(0.03, 0.001)["substeps"] == 6
-    assert presets.slip_integration(0.007, 0.001)["substeps"] == 7  # 7 ticks: no whole split of at most 5
+    assert presets.slip_integration(0.03, 0.001)["substeps"] == 3
+    assert presets.slip_integration(0.011, 0.001)["substeps"] == 11  # 11 ticks: no whole split of at most 10
 
 
 def test_bad_settings_name_what_is_wrong():

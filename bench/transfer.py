@@ -79,7 +79,7 @@ def main() -> None:
     missing: list[str] = []
 
     def have(name: str) -> bool:
-        if (args.runs / name / "config.yaml").exists():
+        if (args.runs / name / "summary.json").exists():  # a finished run
             return True
         missing.append(name)
         return False

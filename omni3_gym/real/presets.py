@@ -129,9 +129,8 @@ def calibrated(name: str) -> ParameterSet:
 FIDELITIES = ("fast", "reference")
 """How the slip contact is stepped: ``"fast"``, the wheels, motors and speed loop at the loop's 1 kHz and the body
 at substeps of at most ``FAST_BODY_STEP`` (``integrator="multirate"``, ``physics.multirate``); ``"reference"``,
-everything together at every tick of the loop (``integrator="semi_implicit_euler"``). On the logged runs the two
-agree to within 0.1 percentage point in every held-out figure, and the fast one steps about 20 to 30 times as
-fast (``bench/fidelity.py``)."""
+everything together at every tick of the loop (``integrator="semi_implicit_euler"``), the model the calibration
+fits. ``bench/fidelity.py`` compares the two on the logged runs and on random command sequences."""
 
 FAST_BODY_STEP = 0.01
 """s, the longest body substep of the fast fidelity."""

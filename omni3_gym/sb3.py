@@ -125,10 +125,11 @@ class Omni3SB3VecEnv(VecEnv):
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        """Sub-environments share one configuration: only a value for all of them can be set."""
+        """``Omni3VectorEnv.set_attr``: ``randomize`` for every sub-env from its next reset on; any other name is
+        an error. Sub-environments share one configuration: only a value for all of them can be set."""
         if len(list(self._get_indices(indices))) != self.num_envs:
             raise ValueError("the sub-environments share one configuration; set_attr applies to all of them")
-        setattr(self.native, attr_name, value)
+        self.native.set_attr(attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any

@@ -195,6 +195,7 @@ class RobotBatch:
             name: int(self.randomization.largest(name, self.parameters)) + 1
             for name in ("action_delay", "observation_delay")
         }
+        self._capacity = capacity
         self.action_ring = new_ring(n, capacity["action_delay"], 3) if capacity["action_delay"] > 1 else None
         self._delayed_action = np.zeros((n, 3))
         self._scratch = np.zeros((n, 3))
@@ -235,6 +236,23 @@ class RobotBatch:
 
     def __getstate__(self) -> dict[str, Any]:
         return {**self.__dict__, "_entries": {}}  # entry points do not pickle: a copy finds its own
+
+    def use_randomization(self, config: EnvConfig) -> None:
+        """Draw each row's robot from ``config``'s randomisation from its next reset on (a curriculum's change
+        between episodes); ``config`` is this batch's with another ``randomize``. A ValueError if it draws what
+        this batch was not made for: a longer delay than its buffers hold, or noise where it senses nothing."""
+        for name, held in self._capacity.items():
+            needed = int(config.randomization.largest(name, config.parameters)) + 1
+            if needed > held:
+                raise ValueError(
+                    f"randomize reaches {name}={needed - 1} steps, beyond the {held - 1} this env's delay buffers "
+                    f"were made for: make a new env with that randomize"
+                )
+        if not self.sensing and any(COLUMN_GROUP[name] == "noise" for name in config.randomization.names):
+            raise ValueError("randomize draws sensor noise, and this env was made without sensing: make a new env")
+        self.config, self.randomization = config, config.randomization
+        # rows drawn before keep their robots until their next reset, which makes each its own again
+        self.kernel_table = self.table
 
     @property
     def torque(self) -> np.ndarray:
@@ -418,6 +436,8 @@ class RobotBatch:
             raise ValueError(f"reset produced a non-finite start state for environment {rows[k]}: {starts[k].tolist()}")
         self.state[rows] = starts
         mode[rows] = RESET
+        if self.kernel_table is self.table:  # a row's robot is its own: nominal, then what the randomisation draws
+            self.table[rows] = self.nominal_row
         self.randomization.draw_rows(self.table, rows, rngs, self.nominal_row, self.drive.motorized)
         if self.sensing:
             for i, rng in zip(rows, rngs, strict=True):

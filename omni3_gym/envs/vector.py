@@ -53,6 +53,7 @@ class Omni3VectorEnv(VectorEnv):
         single = self.env_class
         config = configure(single.task_class, single.default_time_limit, single.__name__, **env_kwargs)
         self.config = config = config.with_step_limit(max_episode_steps)
+        self._env_kwargs, self._max_episode_steps = dict(env_kwargs), max_episode_steps
         self.batch = RobotBatch(config, num_envs)
         self.num_envs = self.batch.n
         self.max_episode_steps = config.max_episode_steps
@@ -71,6 +72,33 @@ class Omni3VectorEnv(VectorEnv):
         self._mask_names: tuple[str, ...] | None = None  # of the info's keys (``_info``)
         self._trail: collections.deque[tuple[float, float]] = collections.deque(maxlen=TRAIL_LENGTH)
         self._frames = BatchFrames(config)
+
+    SETTABLE = ("randomize",)
+    """What ``set_attr`` changes: the randomisation (each sub-env draws from it at its next reset)."""
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Change ``randomize`` for every sub-env, from each one's next reset on (a curriculum's change between
+        episodes): ``values`` is the new ``randomize=`` (a preset name, a mapping, None), or a list of one per
+        sub-env, all equal. It is checked as the env's own argument is. Every other setting is fixed once the env
+        is made (the physics, the task and the buffers are built from it): a ValueError names it."""
+        if name not in self.SETTABLE:
+            raise ValueError(
+                f"set_attr changes {list(self.SETTABLE)} (drawn at each sub-env's next reset); {name!r} is fixed "
+                f"once the env is made: make a new env with {name}=..."
+            )
+        if isinstance(values, (list, tuple)):
+            if len(values) != self.num_envs or any(value != values[0] for value in values):
+                raise ValueError(
+                    f"set_attr({name!r}, values): the sub-envs share one configuration, so values must be one value "
+                    f"or {self.num_envs} equal ones"
+                )
+            values = values[0]
+        single = self.env_class
+        kwargs = {**self._env_kwargs, name: values}
+        config = configure(single.task_class, single.default_time_limit, single.__name__, **kwargs)
+        self.batch.use_randomization(config.with_step_limit(self._max_episode_steps))
+        self._env_kwargs = kwargs
+        self.config = self.batch.config
 
     @property
     def params(self) -> RobotParams:

@@ -233,3 +233,47 @@ def test_num_threads_beyond_the_cores_is_refused_and_close_ends_the_pools_thread
     assert threading.active_count() > before  # the pool's workers
     envs.close()
     assert threading.active_count() == before
+
+
+def test_set_attr_changes_the_randomisation_from_each_sub_envs_next_reset():
+    """A curriculum's change of ``randomize`` between episodes, on the native vector env and on the SB3 VecEnv:
+    the episodes under way keep their robots, the next resets draw from the new randomisation, exactly as an env
+    made with it does, and back to None gives the nominal robot again; other settings are refused by name."""
+    from omni3_gym.params import Col
+    from omni3_gym.sb3 import make_sb3_vec_env
+
+    heavier = {"m2": {"scale": (1.4, 1.6)}, "f2": {"log_scale": (0.5, 2.0)}}
+    envs = gym.make_vec("Omni3GoToPose-v0", num_envs=6, vectorization_mode="vector_entry_point")
+    envs.reset(seed=5)
+    nominal = envs.unwrapped.batch.table.copy()
+    envs.unwrapped.set_attr("randomize", heavier)
+    np.testing.assert_array_equal(envs.unwrapped.batch.table, nominal)  # until the next reset
+    made = gym.make_vec("Omni3GoToPose-v0", num_envs=6, vectorization_mode="vector_entry_point", randomize=heavier)
+    actions = np.random.default_rng(0).uniform(-1, 1, (20, 6, 3)).astype(np.float32)
+    for vec in (envs, made):
+        vec.reset(seed=9)
+        for a in actions:
+            vec.step(a)
+    np.testing.assert_array_equal(envs.unwrapped.batch.table, made.unwrapped.batch.table)
+    np.testing.assert_array_equal(envs.unwrapped.batch.state, made.unwrapped.batch.state)
+    m2 = envs.unwrapped.batch.table[:, Col.m2]
+    assert np.all(m2 >= 1.4 * nominal[0, Col.m2]) and np.all(m2 <= 1.6 * nominal[0, Col.m2])
+    envs.unwrapped.set_attr("randomize", [None] * 6)
+    envs.reset(seed=1)
+    np.testing.assert_array_equal(envs.unwrapped.batch.table, nominal)
+    with pytest.raises(ValueError, match=r"set_attr changes \['randomize'\].*'dt' is fixed once the env is made"):
+        envs.unwrapped.set_attr("dt", 0.01)
+    with pytest.raises(ValueError, match="beyond the 0 this env's delay buffers were made for"):
+        envs.unwrapped.set_attr("randomize", {"action_delay": {"range": (1, 2)}})
+    with pytest.raises(ValueError, match="unknown randomize preset 'widest'"):
+        envs.unwrapped.set_attr("randomize", "widest")
+    with pytest.raises(ValueError, match="6 equal ones"):
+        envs.unwrapped.set_attr("randomize", [None, "wide", None, None, None, None])
+    venv = make_sb3_vec_env("Omni3GoToPose-v0", n_envs=4, seed=0)
+    venv.reset()
+    native = venv.unwrapped.native if hasattr(venv, "unwrapped") else venv.venv.native
+    venv.set_attr("randomize", "wide")
+    venv.reset()
+    assert not np.array_equal(native.batch.table[:, Col.m2], np.full(4, nominal[0, Col.m2]))
+    with pytest.raises(ValueError, match="'substeps' is fixed"):
+        venv.set_attr("substeps", 4)

@@ -1,4 +1,4 @@
-"""The benchmark: algorithm x task x seed from configs, evaluated on fixed scenarios, aggregated with rliable.
+"""The benchmark: algorithm x task x seed from configs, evaluated on fixed scenarios, aggregated with bootstrap intervals.
 
     python train/benchmark.py run [--plan configs/benchmark.yaml] [--out runs/benchmark] [--workers K | --ray [ADDRESS]]
     python train/benchmark.py report [--plan ...] [--out ...] [--doc docs/benchmark.md]

@@ -1,5 +1,6 @@
 """The benchmark: algorithm x task x seed, trained from configs, evaluated on fixed scenarios and
-aggregated with rliable (Agarwal et al., NeurIPS 2021).
+aggregated over runs and tasks with stratified-bootstrap intervals (``experiment.intervals``; Agarwal et al.,
+NeurIPS 2021).
 
 A plan (``configs/benchmark.yaml``) names the seeds, the tasks, the algorithms with their budgets,
 and the evaluation episodes. Run ``(algorithm, task, seed)`` trains ``configs/<algorithm>_<task>.yaml``
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from omni3_gym.experiment import config as config_module
+from omni3_gym.experiment import intervals
 from omni3_gym.experiment.parallel import parse_seeds
 
 PLAN_KEYS = {"seeds", "episodes", "tasks", "algorithms"}
@@ -260,7 +262,7 @@ def collect(plan: Plan, out: Path) -> dict[str, Any]:
 
 def score_matrices(plan: Plan, results: dict[str, Any], key: str = "success_rate") -> dict[str, np.ndarray]:
     """``{algorithm: (runs, tasks)}`` of ``key`` for the algorithms with results on every task, over the
-    seeds finished on all of them (rliable's layout). The baseline is one run."""
+    seeds finished on all of them (``experiment.intervals``' layout). The baseline is one run."""
     matrices: dict[str, np.ndarray] = {}
     for algorithm in [*plan.budgets, BASELINE]:
         per_task = results.get(algorithm, {})
@@ -276,44 +278,22 @@ def score_matrices(plan: Plan, results: dict[str, Any], key: str = "success_rate
 
 
 def interval_estimates(
-    matrices: dict[str, np.ndarray], reps: int = 20_000, seed: int = 0
+    matrices: dict[str, np.ndarray], reps: int = intervals.REPS, seed: int = 0
 ) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, list[float]]]]:
-    """IQM and mean over runs and tasks with 95 % stratified-bootstrap confidence intervals (rliable):
-    ``({algorithm: {"iqm": x, "mean": x}}, {algorithm: {"iqm": [low, high], "mean": [low, high]}})``."""
-    from rliable import library as rly
-    from rliable import metrics
-
-    def aggregate(scores: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores)])
-
-    # rliable's stratified bootstrap draws its indices from numpy's global generator, whatever random_state
-    np.random.seed(seed)  # noqa: NPY002
-    points, intervals = rly.get_interval_estimates(matrices, aggregate, reps=reps)
-    names = ("iqm", "mean")
-    return (
-        {a: {n: float(points[a][k]) for k, n in enumerate(names)} for a in matrices},
-        {a: {n: [float(intervals[a][0][k]), float(intervals[a][1][k])] for k, n in enumerate(names)} for a in matrices},
-    )
+    """IQM, mean and optimality gap over runs and tasks with 95 % stratified-bootstrap confidence intervals
+    (``intervals.interval_estimates``): ``({algorithm: {"iqm": x, "mean": x, "optimality_gap": x}}, {algorithm:
+    {name: [low, high]}})``."""
+    return intervals.interval_estimates(matrices, reps, seed)
 
 
 def improvement_over_baseline(
-    matrices: dict[str, np.ndarray], reps: int = 20_000, seed: int = 0
+    matrices: dict[str, np.ndarray], reps: int = intervals.REPS, seed: int = 0
 ) -> dict[str, dict[str, Any]]:
     """P(algorithm > baseline), averaged over tasks, with its 95 % stratified-bootstrap interval."""
-    from rliable import library as rly
-    from rliable import metrics
-
     if BASELINE not in matrices:
         return {}
     pairs = {a: (m, matrices[BASELINE]) for a, m in matrices.items() if a != BASELINE}
-    if not pairs:
-        return {}
-    np.random.seed(seed)  # noqa: NPY002 - see interval_estimates
-    points, intervals = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps)
-    return {
-        a: {"probability": float(points[a]), "ci": [float(intervals[a][0][0]), float(intervals[a][1][0])]}
-        for a in pairs
-    }
+    return intervals.improvement_intervals(pairs, reps, seed) if pairs else {}
 
 
 def per_task_intervals(
@@ -340,8 +320,6 @@ def per_task_intervals(
 def performance_profiles(
     matrices: dict[str, np.ndarray], thresholds: np.ndarray, reps: int = 2_000, seed: int = 0
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """The fraction of runs whose success rate exceeds each threshold, with 95 % intervals (rliable)."""
-    from rliable import library as rly
-
-    np.random.seed(seed)  # noqa: NPY002 - see interval_estimates
-    return rly.create_performance_profile(matrices, thresholds, reps=reps)
+    """The fraction of runs whose success rate exceeds each threshold, with 95 % intervals
+    (``intervals.performance_profiles``)."""
+    return intervals.performance_profiles(matrices, thresholds, reps, seed)

@@ -185,14 +185,15 @@ def write_report(
         "",
         "## Success rate over all tasks",
         "",
-        "IQM (interquartile mean) and mean over every run of every task, with 95 % stratified-bootstrap "
-        "confidence intervals (rliable, 20,000 resamples; runs resampled within each task). Only seeds "
-        "finished on every task count here.",
+        "IQM (interquartile mean), mean and optimality gap (how far the runs fall short of 100 % on average) over "
+        "every run of every task, with 95 % stratified-bootstrap confidence intervals (`scipy.stats.bootstrap`, "
+        "20,000 resamples, percentile intervals; runs resampled within each task). Only seeds finished on every "
+        "task count here.",
         "",
     ]
     if matrices:
-        lines += ["| algorithm | runs per task | IQM (%) [95 % CI] | mean (%) [95 % CI] | P(> baseline) [95 % CI] |",
-                  "|---|---:|---:|---:|---:|"]  # fmt: skip
+        lines += ["| algorithm | runs per task | IQM (%) [95 % CI] | mean (%) [95 % CI] | optimality gap (%) [95 % CI] "
+                  "| P(> baseline) [95 % CI] |", "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
         for a in [*algorithms, BASELINE]:
             if a not in matrices:
                 continue
@@ -200,7 +201,8 @@ def write_report(
             better = f"{p['probability']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]" if p else "–"
             lines.append(
                 f"| {TITLES[a]} | {matrices[a].shape[0]} | {_interval(points[a]['iqm'], intervals[a]['iqm'])} | "
-                f"{_interval(points[a]['mean'], intervals[a]['mean'])} | {better} |"
+                f"{_interval(points[a]['mean'], intervals[a]['mean'])} | "
+                f"{_interval(points[a]['optimality_gap'], intervals[a]['optimality_gap'])} | {better} |"
             )
         lines += [
             "",

@@ -1,4 +1,4 @@
-"""The benchmark runner: plans checked, cells claimed and resumed, rliable's aggregates, the report."""
+"""The benchmark runner: plans checked, cells claimed and resumed, the aggregates, the report."""
 
 import json
 import os
@@ -13,7 +13,7 @@ import pytest
 from omni3_gym.experiment import benchmark
 from omni3_gym.experiment.config import ConfigError
 
-pytest.importorskip("rliable")
+pytest.importorskip("scipy")
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "train"))
 
@@ -94,13 +94,14 @@ def test_the_cli_names_a_bad_seed_and_an_out_or_doc_it_cannot_write_before_any_w
     assert not (tmp_path / "o").exists()
 
 
-def test_rliable_aggregates_known_scores():
+def test_aggregates_of_known_scores():
     runs = np.array([[1.0, 0.0], [1.0, 0.5], [1.0, 1.0], [1.0, 0.5]])
     scores = {"a": runs, benchmark.BASELINE: np.array([[0.5, 0.5]])}
     points, intervals = benchmark.interval_estimates(scores, reps=500)
     assert points["a"]["mean"] == pytest.approx(np.mean(scores["a"]))
     # IQM: the mean of the middle half of the 8 sorted scores 0, 0.5, [0.5, 1, 1, 1], 1, 1
     assert points["a"]["iqm"] == pytest.approx(0.875)
+    assert points["a"]["optimality_gap"] == pytest.approx(1.0 - 0.75)
     assert intervals["a"]["mean"][0] <= points["a"]["mean"] <= intervals["a"]["mean"][1]
     assert intervals[benchmark.BASELINE]["mean"] == [0.5, 0.5]  # one run: nothing to resample
     improvement = benchmark.improvement_over_baseline(scores, reps=500)

@@ -265,9 +265,35 @@ def algorithm_class(name: str) -> Any:
     return getattr(stable_baselines3, name.upper())
 
 
+def bundled_configs() -> Path:
+    """The folder of the configs the package ships (``configs/`` of the repository, ``omni3_gym.configs`` in an
+    installed package)."""
+    from importlib import resources
+
+    return Path(str(resources.files("omni3_gym.configs")))
+
+
+def bundled_names() -> list[str]:
+    """The names of the run configs the package ships (``ppo_go_to_pose``...), which ``resolve`` takes."""
+    return sorted(p.stem for p in bundled_configs().glob("*.yaml") if not p.stem.endswith(".sweep"))
+
+
+def resolve(config: str | Path) -> Path:
+    """A config's file: ``config`` itself where it is a file's path (a YAML suffix or a folder in it), else the
+    bundled config of that name (``omni3-train ppo_go_to_pose``); a ``ConfigError`` lists the names otherwise."""
+    path = Path(config)
+    if path.exists() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
+        return path
+    bundled = bundled_configs() / f"{path.name}.yaml"
+    if bundled.is_file():
+        return bundled
+    raise ConfigError(f"{config}: no such config file, and no bundled config of that name; bundled: {bundled_names()}")
+
+
 def load(path: str | Path, overrides: list[str] | None = None) -> dict[str, Any]:
-    """Load, apply ``key.path=value`` overrides (values parsed as YAML) and validate a config file."""
-    path = Path(path)
+    """Load, apply ``key.path=value`` overrides (values parsed as YAML) and validate a config file (a path, or a
+    bundled config's name: ``resolve``)."""
+    path = resolve(path)
     source = str(path)
     try:
         raw = parse_yaml(path.read_text())

@@ -114,6 +114,6 @@ def report_failures(outcomes: Sequence[Outcome]) -> list[Outcome]:
     return failed
 
 
-def python_command(script: Path, *args: str) -> tuple[str, ...]:
-    """``python script args...`` with this interpreter."""
-    return (sys.executable, str(script), *args)
+def python_command(module: str, *args: str) -> tuple[str, ...]:
+    """``python -m module args...`` with this interpreter (a worker of a command-line tool)."""
+    return (sys.executable, "-m", module, *args)

@@ -15,9 +15,8 @@ from omni3_gym.experiment.config import ConfigError
 
 pytest.importorskip("scipy")
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "train"))
 
-import benchmark as benchmark_cli  # noqa: E402
+from omni3_gym.cli import benchmark as benchmark_cli  # noqa: E402
 
 TINY = """
 seeds: 0-1

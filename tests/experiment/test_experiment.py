@@ -18,12 +18,10 @@ ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = sorted(
     p for p in (ROOT / "configs").glob("*.yaml") if p.name != "benchmark.yaml" and not p.name.endswith(".sweep.yaml")
 )
-sys.path.insert(0, str(ROOT / "train"))
 
-import evaluate as evaluate_cli  # noqa: E402
-import record as record_cli  # noqa: E402
-
-import train as train_cli  # noqa: E402
+from omni3_gym.cli import evaluate as evaluate_cli  # noqa: E402
+from omni3_gym.cli import record as record_cli  # noqa: E402
+from omni3_gym.cli import train as train_cli  # noqa: E402
 
 
 def small(config_path: Path) -> list[str]:

@@ -1,7 +1,6 @@
 """Export: ONNX and TorchScript reproduce SB3's deterministic policy, VecNormalize included."""
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +13,8 @@ from omni3_gym.experiment.training import train
 
 onnxruntime = pytest.importorskip("onnxruntime")
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "train"))
 
-import export as export_cli  # noqa: E402
+from omni3_gym.cli import export as export_cli  # noqa: E402
 
 
 def trained_run(tmp_path: Path, name: str, overrides: list[str]) -> Path:

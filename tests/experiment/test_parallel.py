@@ -1,7 +1,6 @@
 """Seeds in parallel: train.py --seeds as worker processes, or as Ray tasks."""
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -9,9 +8,8 @@ import pytest
 from omni3_gym.experiment.parallel import parse_seeds
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "train"))
 
-import train as train_cli  # noqa: E402
+from omni3_gym.cli import train as train_cli  # noqa: E402
 from tests.experiment.test_experiment import small  # noqa: E402
 
 CONFIG = ROOT / "configs" / "ppo_go_to_pose.yaml"

@@ -15,7 +15,6 @@ import json
 import os
 import pickle
 import shutil
-import sys
 import zipfile
 from pathlib import Path
 
@@ -26,13 +25,11 @@ from omni3_gym.experiment import config as config_module
 from omni3_gym.experiment import run_files
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "train"))
 
-import evaluate as evaluate_script  # noqa: E402
-import export as export_script  # noqa: E402
-import record as record_script  # noqa: E402
-
-import train as train_script  # noqa: E402
+from omni3_gym.cli import evaluate as evaluate_script  # noqa: E402
+from omni3_gym.cli import export as export_script  # noqa: E402
+from omni3_gym.cli import record as record_script  # noqa: E402
+from omni3_gym.cli import train as train_script  # noqa: E402
 
 SMALL = [
     "--set", "n_envs=4", "--set", "eval.freq=256", "--set", "eval.episodes=2", "--set", "checkpoint.freq=100000",

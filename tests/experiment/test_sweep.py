@@ -1,6 +1,5 @@
 """Sweeps: search spaces checked, two workers sharing one Optuna study, the best trial as a config."""
 
-import sys
 from pathlib import Path
 
 import pytest
@@ -10,9 +9,8 @@ from omni3_gym.experiment import sweep
 
 optuna = pytest.importorskip("optuna")
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "train"))
 
-import sweep as sweep_cli  # noqa: E402
+from omni3_gym.cli import sweep as sweep_cli  # noqa: E402
 
 CONFIG = ROOT / "configs" / "ppo_go_to_pose.yaml"
 SPACE = """

@@ -1,0 +1,4 @@
+"""The command-line tools, installed as console scripts: ``omni3-train``, ``omni3-evaluate``, ``omni3-record``,
+``omni3-export``, ``omni3-sweep`` and ``omni3-benchmark`` (each module's ``main``; ``train/*.py`` in the repository
+call the same). A config is a YAML file's path or the name of one the package ships (``omni3_gym.configs``:
+``omni3-train ppo_go_to_pose``)."""

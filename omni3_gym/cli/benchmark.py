@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from pathlib import Path
+
+from omni3_gym.cli import console
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,12 +109,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> int:
-    """The console script ``omni3-benchmark``: ``main`` on the command line's arguments, its exit status."""
-    try:
-        return main()
-    except KeyboardInterrupt:
-        print("interrupted: finished cells are kept; run again to continue", file=sys.stderr)
-        return 128 + signal.SIGINT
+    """The console script ``omni3-benchmark``."""
+    return console(main, "finished cells are kept; run again to continue")
 
 
 if __name__ == "__main__":

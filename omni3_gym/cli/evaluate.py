@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import argparse
 import functools
-import signal
 import sys
 from pathlib import Path
 from typing import Any
 
 from omni3_gym.baselines.planner import PLANNERS
+from omni3_gym.cli import console
 from omni3_gym.experiment.config import parse_yaml
 from omni3_gym.experiment.evaluation import (
     baseline_act,
@@ -152,12 +152,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> int:
-    """The console script ``omni3-evaluate``: ``main`` on the command line's arguments, its exit status."""
-    try:
-        return main()
-    except KeyboardInterrupt:
-        print("interrupted: the evaluation was not finished; nothing more was written", file=sys.stderr)
-        return 128 + signal.SIGINT
+    """The console script ``omni3-evaluate``."""
+    return console(main, "the evaluation was not finished; nothing more was written")
 
 
 if __name__ == "__main__":

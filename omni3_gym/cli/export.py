@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> int:
-    """The console script ``omni3-export``: ``main`` on the command line's arguments, its exit status."""
+    """The console script ``omni3-export``."""
     return main()
 
 

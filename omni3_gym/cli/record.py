@@ -12,11 +12,11 @@ Scenario k is the evaluation scenario k (seed 10000 + k), as in evaluate.py.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 from typing import Any
 
+from omni3_gym.cli import console
 from omni3_gym.experiment.evaluation import baseline_act, load_run_policy, make_folder, model_label, probe_env
 from omni3_gym.experiment.imports import import_learners
 from omni3_gym.experiment.recording import rollout, write_csv, write_figure, write_video
@@ -99,12 +99,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> int:
-    """The console script ``omni3-record``: ``main`` on the command line's arguments, its exit status."""
-    try:
-        return main()
-    except KeyboardInterrupt:
-        print("interrupted: the recording was not finished; nothing more was written", file=sys.stderr)
-        return 128 + signal.SIGINT
+    """The console script ``omni3-record``."""
+    return console(main, "the recording was not finished; nothing more was written")
 
 
 if __name__ == "__main__":

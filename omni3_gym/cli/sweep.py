@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from pathlib import Path
+
+from omni3_gym.cli import console
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,12 +105,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> int:
-    """The console script ``omni3-sweep``: ``main`` on the command line's arguments, its exit status."""
-    try:
-        return main()
-    except KeyboardInterrupt:
-        print("interrupted: the study keeps its finished trials; run the command again to go on", file=sys.stderr)
-        return 128 + signal.SIGINT
+    """The console script ``omni3-sweep``."""
+    return console(main, "the study keeps its finished trials; run the command again to go on")
 
 
 if __name__ == "__main__":

@@ -30,6 +30,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from omni3_gym.cli import console
+
 
 def main(argv: list[str] | None = None) -> int:
     # imported here, so that Ctrl-C during the imports is handled as during the rest of the start-up
@@ -180,12 +182,8 @@ def _train_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser, conf
 
 
 def run() -> int:
-    """The console script ``omni3-train``: ``main`` on the command line's arguments, its exit status."""
-    try:
-        return main()
-    except KeyboardInterrupt:
-        print("interrupted during start-up; nothing was written", file=sys.stderr)
-        return 128 + signal.SIGINT
+    """The console script ``omni3-train``."""
+    return console(main, "during start-up; nothing was written")
 
 
 if __name__ == "__main__":

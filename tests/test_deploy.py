@@ -99,12 +99,12 @@ def test_commands_and_twists_are_the_envs():
         Observer("Omni3GoToPose-v0").twist([0, 0, 0])
 
 
-README = __import__("pathlib").Path(__file__).resolve().parents[1] / "README.md"
+EXPORT_PAGE = __import__("pathlib").Path(__file__).resolve().parents[1] / "docs" / "export.md"
 
 
-def _robot_loop_of_the_readme() -> str:
-    text = README.read_text()
-    section = text[text.index("## On the robot: export") :]
+def _robot_loop_of_the_docs() -> str:
+    """The first Python block of the export guide (docs/export.md): the loop that runs a policy on a robot."""
+    section = EXPORT_PAGE.read_text()
     return section[section.index("```python") + len("```python") : section.index("```", section.index("```python") + 9)]
 
 
@@ -136,8 +136,8 @@ class _Robot:
 
 
 @pytest.mark.parametrize(("env_id", "sent"), [("Omni3GoToPoseRealistic-v0", "twist"), ("Omni3GoToPose-v0", "wheels")])
-def test_the_readmes_robot_loop_runs_a_body_velocity_and_a_torque_policy(env_id, sent, tmp_path, monkeypatch):
-    """The README's loop as written, with this stand-in robot and a policy that always answers [0.5, 0, 0]: the
+def test_the_export_guides_robot_loop_runs_a_body_velocity_and_a_torque_policy(env_id, sent, tmp_path, monkeypatch):
+    """The export guide's loop as written, with this stand-in robot and a policy that always answers [0.5, 0, 0]: the
     realistic id's policy sends twists, the ideal id's torques."""
     import json
 
@@ -155,7 +155,7 @@ def test_the_readmes_robot_loop_runs_a_body_velocity_and_a_torque_policy(env_id,
     monkeypatch.chdir(tmp_path)
     (tmp_path / "policy.onnx.json").write_text(json.dumps({"env_id": env_id, "env_kwargs": {}}))
     robot = _Robot()
-    exec(_robot_loop_of_the_readme(), {"robot": robot})
+    exec(_robot_loop_of_the_docs(), {"robot": robot})
     kinds = [kind for kind, _ in robot.sent]
     assert kinds == [sent] * 3 + ["twist"]  # three control periods, then the stop
     first = np.array(robot.sent[0][1])

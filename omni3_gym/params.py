@@ -575,7 +575,7 @@ class ParameterSet:
 
 
 _COLUMN_NUMBER = {column.name: int(column) for column in Col}
-"""Each column's number as a plain int, by name: looking up an ``IntEnum`` member costs about 0.2 µs."""
+"""Each column's number as a plain int, by name: cheaper to look up than an ``IntEnum`` member."""
 _MISALIGNMENT_COLUMNS = tuple(
     (name, f"misalignment_cos_{k}", f"misalignment_sin_{k}") for k, name in enumerate(MISALIGNMENTS, start=1)
 )
@@ -591,7 +591,7 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
 
     Up to ``ROWS_ONE_AT_A_TIME`` rows (a reset's few) are derived one at a time in Python floats, more as
     whole columns in NumPy: the same IEEE operations on the same numbers (``np.cos`` and ``np.sin`` in both),
-    so the same bits, and one row costs some 20 µs rather than the 80 NumPy calls' 100 µs.
+    so the same bits; a row in Python floats is cheaper than the some 80 NumPy calls of the columns' way.
     """
     if table.shape[0] == 0:
         return
@@ -613,8 +613,8 @@ def derive_columns(table: np.ndarray, motorized: bool) -> None:
 
 
 ROWS_ONE_AT_A_TIME = 4
-"""Tables of at most this many rows are derived row by row (``derive_columns``): about 20 µs a row against
-100 µs for the columns' way on the README's machine."""
+"""Tables of at most this many rows are derived row by row (``derive_columns``), where that is cheaper than the
+columns' NumPy calls."""
 
 
 def _entry(values: list[float], name: str) -> float:

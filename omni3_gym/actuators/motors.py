@@ -134,7 +134,7 @@ def motor_current_at(row, held_current, voltage, wheel_rate):  # pragma: no cove
     the held voltage (V) at this wheel speed (rad/s).
 
     Scalars from the drive state rather than its row: a row view passed into this branching function cost
-    a reference count increment and decrement per call (0.5 ms of the info's 0.65 at 4,096 robots)."""
+    a reference count increment and decrement per call, most of the info's time."""
     if row[Col.inductance] > 0.0:
         return held_current
     return motor_current(row, voltage, wheel_rate)

@@ -216,7 +216,7 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
     """The batch step of ``_make_stepper`` one robot at a time, for a batch of one, which the paired
     stepper would step alongside a copy of itself. ``step_one``'s steps, bit for bit, written out again
     rather than inlined from a shared function: numba does not fold the branches on the codes inside an
-    inlined function, and the shared form compiled 2.6 s against 1.6 s."""
+    inlined function, and the shared form compiled markedly slower."""
 
     @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover

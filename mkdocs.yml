@@ -1,6 +1,5 @@
 site_name: omni3_gym
 site_description: Gymnasium environments for a three-wheeled omnidirectional robot with rigid-body dynamics and a calibrated Robotino
-repo_url: https://github.com/omni3-gym/omni3_gym
 docs_dir: docs
 strict: true
 theme:

@@ -18,7 +18,7 @@ PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 def test_every_subpackage_is_listed_for_the_wheel():
     listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
     found = {"omni3_gym"} | {f"omni3_gym.{p.parent.name}" for p in (ROOT / "omni3_gym").glob("*/__init__.py")}
-    assert listed == found | {"omni3_gym.configs"}
+    assert listed == found | {"omni3_gym.configs", "omni3_gym.configs.rl_zoo3"}
 
 
 def test_console_scripts_name_each_tools_run():

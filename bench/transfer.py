@@ -2,16 +2,9 @@
 
 Usage: python bench/transfer.py [--runs DIR] [--episodes 100] [--out docs/real_robot_training.md]
 
-Each row of the tables is one command of ``train/evaluate.py`` (printed in the page): a run (or the baseline)
+Each row of the tables is one command of ``omni3-evaluate`` (printed in the page): a run (or the baseline)
 on a calibrated preset at reference fidelity (``--robot NAME --fidelity reference``), with the id's latency and
-noise and no randomisation. The runs are those of ``--runs`` (default ``runs/``), trained by
-
-    python train/train.py configs/ppo_go_to_pose_calibrated.yaml --seed 11 --run-dir runs/ppo_v1_s11
-    python train/train.py configs/ppo_go_to_pose_realistic.yaml --seed 11 --run-dir runs/ppo_v0_s11
-    python train/train.py configs/ppo_go_to_pose_calibrated_without_<surface>.yaml --seed 11 \\
-        --run-dir runs/ppo_v1_without_<surface>_s11      (for gray, green and table)
-    python train/train.py configs/ppo_path_following_calibrated.yaml --seed 11 --run-dir runs/ppo_pf_v1_s11
-    python train/train.py configs/ppo_navigation_calibrated.yaml --seed 11 --run-dir runs/ppo_nav_v1_s11
+noise and no randomisation. The runs are those of ``--runs`` (default ``runs/``), trained by ``TRAININGS``.
 
 A run that is missing is left out of the page, which says so. Each evaluation's JSON is kept in
 ``--runs``/transfer/ and reused when it is there, so the script can be run again after a new training.
@@ -33,16 +26,31 @@ import common  # noqa: E402
 
 HERE = Path(__file__).resolve().parents[1]
 SURFACES = ("robotino_gray", "robotino_green", "robotino_table")
+TRAININGS = (
+    "omni3-train ppo_go_to_pose_calibrated --seed 11 --run-dir runs/ppo_v1_s11",
+    "omni3-train ppo_go_to_pose_calibrated --seed 13 --run-dir runs/ppo_v1_s13",
+    "omni3-train ppo_go_to_pose_realistic --seed 11 --run-dir runs/ppo_v0_s11",
+    *(
+        f"omni3-train ppo_go_to_pose_calibrated_without_{s} --seed 11 --run-dir runs/ppo_v1_without_{s}_s11"
+        for s in ("gray", "green", "table")
+    ),
+    "omni3-train ppo_path_following_calibrated --seed 11 --run-dir runs/ppo_pf_v1_s11",
+    "omni3-train ppo_navigation_calibrated --seed 11 --run-dir runs/ppo_nav_v1_s11",
+)
+"""The trainings of the runs the page evaluates (in ``--runs``)."""
 
 
 def evaluate(out: Path, args: list[str], episodes: int) -> tuple[dict[str, Any], str]:
     """The summaries of ``train/evaluate.py ARGS --episodes N --fidelity reference --out OUT`` (run unless OUT is
     there) and the command."""
-    command = ["python", "train/evaluate.py", *args, "--fidelity", "reference", "--episodes", str(episodes)]
-    shown = shlex.join([*command, "--out", "FILE"])
+    command = [*args, "--fidelity", "reference", "--episodes", str(episodes)]
+    shown = shlex.join(["omni3-evaluate", *command, "--out", "FILE"])
     if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
-        subprocess.run([sys.executable, *command[1:], "--out", str(out)], cwd=HERE, check=True, capture_output=True)
+        subprocess.run(
+            [sys.executable, "-m", "omni3_gym.cli.evaluate", *command, "--out", str(out)],
+            cwd=HERE, check=True, capture_output=True,
+        )  # fmt: skip
     return json.loads(out.read_text())["results"], shown
 
 
@@ -107,6 +115,13 @@ def main() -> None:
             "## Go-to-pose: PPO trained on `Omni3GoToPoseRealistic-v1`\n\n"
             + common.table(["robot", "PPO success", "PPO time to goal", "baseline success", "baseline time"], table)
         )
+    if have("ppo_v1_s13"):
+        rows = run_rows("ppo_v1_s13", SURFACES, compare=False)
+        table = [[robot, _success(_policy(r)), _time(_policy(r))] for robot, r in rows.items()]
+        sections.append(
+            "### The same config, a second seed (13)\n\n"
+            + common.table(["robot", "PPO success", "PPO time to goal"], table)
+        )
     loo = []
     for robot in SURFACES:
         surface = robot.removeprefix("robotino_")
@@ -154,7 +169,8 @@ def main() -> None:
         "model-based controller on the same scenarios and robots.\n"
     )
     notes = [f"Not trained yet, so left out: {', '.join(missing)}."] if missing else []
-    text = "\n\n".join([header, *sections, *notes, "## Commands\n\n```bash\n" + "\n".join(commands) + "\n```"])
+    shown = "\n".join([*TRAININGS, "", *commands]).replace(str(args.runs), "runs")
+    text = "\n\n".join([header, *sections, *notes, "## Commands\n\n```bash\n" + shown + "\n```"])
     args.out.write_text(text + "\n")
     print(text)
 

@@ -100,6 +100,7 @@ def main() -> None:
     parser.add_argument("--functions", type=int, default=0, help="list the N slowest functions to compile per id")
     parser.add_argument("--cores", choices=("1", "2", "both"), default="both")
     parser.add_argument("--num-envs", type=int, default=1, help="above 1, probe the native vector env of N")
+    common.add_write_flag(parser)
     args = parser.parse_args()
     common.check_ids(parser, args.ids)
     common.check_at_least_one(parser, num_envs=args.num_envs, warm_repeats=args.warm_repeats)
@@ -107,8 +108,18 @@ def main() -> None:
     settings = {"1": [1], "2": [2], "both": [1, 2]}[args.cores]
     if max(settings) > len(available):
         parser.error(f"--cores {args.cores}: this process may run on {len(available)} core(s) only")
-    what = "gym.make" if args.num_envs == 1 else f"gym.make_vec, N = {args.num_envs}"
-    print(f"machine: {common.machine()}; {what}; cores given to the probe: {' and '.join(map(str, settings))}")
+    section = "first-use" if args.num_envs == 1 else "first-use-vector"
+    with common.page_section(section, write=not args.no_write):
+        measure(args, available, settings)
+
+
+def measure(args: argparse.Namespace, available: list[int], settings: list[int]) -> None:
+    what = "`gym.make(id)`" if args.num_envs == 1 else f"`gym.make_vec(id, {args.num_envs})`"
+    print(
+        f"{what}'s first reset and step in a fresh process, cold (an empty numba cache) and warm (the cache that "
+        f"left; the median of {args.warm_repeats}), given {' and '.join(map(str, settings))} core(s) in turns:"
+    )
+    worst = {"cold": 0.0, "warm": 0.0}
     print("| id | cores | import, s | cold first step, s | cold, in reference loops | warm first step, s |")
     print("|---|---:|---:|---:|---:|---:|")
     for env_id in args.ids:
@@ -117,6 +128,8 @@ def main() -> None:
             with tempfile.TemporaryDirectory(prefix="omni3-numba-cache-") as cache_dir:
                 cold = probe(env_id, cache_dir, cores, args.num_envs)
                 warm = [probe(env_id, cache_dir, cores, args.num_envs) for _ in range(args.warm_repeats)]
+            worst["cold"] = max(worst["cold"], cold["first_step"]) if count == 2 else worst["cold"]
+            worst["warm"] = max(worst["warm"], statistics.median(w["first_step"] for w in warm))
             print(
                 f"| {env_id} | {count} | {statistics.median(w['import'] for w in warm):.2f} "
                 f"| {cold['first_step']:.1f} | {cold['first_step'] / cold['reference']:.0f} "
@@ -130,6 +143,12 @@ def main() -> None:
                 )
                 total = sum(s for _, s in compiled)
                 print(f"|   compiled here ({len(compiled)} functions, {total:.1f} s): {listed} | | | | | |")
+    cold_target = (
+        f"≤ 15 s cold on two cores: {common.verdict(worst['cold'] <= 15.0)} (at most {worst['cold']:.1f} s); "
+        if 2 in settings
+        else ""
+    )
+    print(f"Targets: {cold_target}≤ 1 s warm: {common.verdict(worst['warm'] <= 1.0)} (at most {worst['warm']:.2f} s).")
 
 
 if __name__ == "__main__":

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import datetime
+import io
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -62,6 +68,11 @@ def machine() -> str:
     return (
         f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()} {platform.release()}"
     )
+
+
+def verdict(met: bool) -> str:
+    """How a target line reads: "met" or "**not met**"."""
+    return "met" if met else "**not met**"
 
 
 def table(headers: list[str], rows: list[list[str]]) -> str:
@@ -167,3 +178,118 @@ def parallel_ceiling(iterations: int = 20_000_000, physics: bool = False) -> tup
     steal1, total1 = _steal_ticks()
     steal = (steal1 - steal0) / (total1 - total0) if total1 > total0 else 0.0
     return 2.0 * alone / both, steal
+
+
+PERFORMANCE_PAGE = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
+"""The page the benchmarks write their results into, each in its own section."""
+
+
+def add_write_flag(parser: argparse.ArgumentParser) -> None:
+    """``--no-write``: print the results only, leaving ``PERFORMANCE_PAGE`` as it is."""
+    parser.add_argument(
+        "--no-write", action="store_true", help=f"print only; do not write the results into {PERFORMANCE_PAGE.name}"
+    )
+
+
+def _cpu_ticks() -> dict[int, tuple[int, int]]:
+    """``{cpu: (busy, total)}`` ticks so far, from /proc/stat; empty where there is none."""
+    out = {}
+    try:
+        with open("/proc/stat") as f:
+            for line in f:
+                name, *values = line.split()
+                if name.startswith("cpu") and name != "cpu":
+                    ticks = [int(v) for v in values[:8]]
+                    idle = ticks[3] + (ticks[4] if len(ticks) > 4 else 0)  # idle + iowait
+                    out[int(name[3:])] = (sum(ticks) - idle, sum(ticks))
+    except (OSError, ValueError):
+        return {}
+    return out
+
+
+def _reference_seconds() -> float:
+    scope: dict[str, object] = {"time": time}
+    exec(REFERENCE_LOOP, scope)
+    return float(scope["reference_loop"]())  # type: ignore[operator]
+
+
+def _revision() -> str:
+    try:
+        done = subprocess.run(
+            ["git", "describe", "--always", "--dirty=+changes", "--abbrev=7"],
+            cwd=PERFORMANCE_PAGE.parent, capture_output=True, text=True, check=True,
+        )  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "an unknown revision"
+    return done.stdout.strip()
+
+
+def _versions() -> str:
+    from importlib import metadata
+
+    return ", ".join(f"{name} {metadata.version(name)}" for name in ("numba", "numpy"))
+
+
+class _Tee(io.TextIOBase):
+    def __init__(self, out: io.TextIOBase) -> None:
+        self.out, self.parts = out, []  # type: ignore[var-annotated]
+
+    def write(self, text: str) -> int:
+        self.parts.append(text)
+        return self.out.write(text)
+
+    def flush(self) -> None:
+        self.out.flush()
+
+
+def _as_markdown(text: str) -> str:
+    """Printed lines as Markdown: a table's rows stay together, every other line is a paragraph of its own."""
+    out: list[str] = []
+    for line in text.strip().splitlines():
+        if not line.strip():
+            continue
+        if out and not (line.startswith("|") and out[-1].startswith("|")):
+            out.append("")
+        out.append(line.rstrip())
+    return "\n".join(out)
+
+
+def replace_section(page: str, name: str, body: str) -> str:
+    """``page`` with the text between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` replaced by ``body``."""
+    begin, end = f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
+    start, stop = page.find(begin), page.find(end)
+    if start < 0 or stop < start:
+        raise SystemExit(f"{PERFORMANCE_PAGE}: no section {name!r} (a line {begin} and, after it, a line {end})")
+    return page[: start + len(begin)] + "\n\n" + body.strip() + "\n\n" + page[stop:]
+
+
+@contextlib.contextmanager
+def page_section(name: str, write: bool = True) -> Iterator[None]:
+    """Print as usual inside; at a normal end (and if ``write``), put what was printed into section ``name`` of
+    ``PERFORMANCE_PAGE``, under a line that gives the command, the date, the revision, the machine, the cores the
+    benchmark ran on and how busy the others were meanwhile, and the reference loop's time before and after (the
+    machine's speed of the moment)."""
+    if not write:
+        yield
+        return
+    replace_section(PERFORMANCE_PAGE.read_text(), name, "")  # a missing section fails now, not after the run
+    before, ticks = _reference_seconds(), _cpu_ticks()
+    tee = _Tee(sys.stdout)  # type: ignore[arg-type]
+    with contextlib.redirect_stdout(tee):
+        yield
+    after, ticks_after = _reference_seconds(), _cpu_ticks()
+    ours = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    busy = []
+    for cpu in sorted(set(ticks) & set(ticks_after) - set(ours)):
+        spent, total = (b - a for a, b in zip(ticks[cpu], ticks_after[cpu], strict=True))
+        busy.append(f"core {cpu} {100 * spent / max(total, 1):.0f} % busy meanwhile")
+    cores = f"on core {ours[0]}" if len(ours) == 1 else "on cores " + ", ".join(map(str, ours))
+    command = " ".join(["python", f"bench/{Path(sys.argv[0]).name}", *sys.argv[1:]])
+    header = (
+        f"*`{command}` on {datetime.date.today().isoformat()} at {_revision()}: {machine()}, {_versions()}; {cores}"
+        + "".join(f", {b}" for b in busy)
+        + f"; the reference loop took {before:.2f} s before and {after:.2f} s after.*"
+    )
+    page = PERFORMANCE_PAGE.read_text()
+    PERFORMANCE_PAGE.write_text(replace_section(page, name, header + "\n\n" + _as_markdown("".join(tee.parts))))
+    print(f"wrote section {name!r} of {PERFORMANCE_PAGE}")

@@ -38,13 +38,18 @@ def _fill_normals(rng_state, out, per_call):  # pragma: no cover - compiled
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="fewer repeats (for tests)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats (for tests; writes nothing)")
+    common.add_write_flag(parser)
     args = parser.parse_args()
-    repeats = 3 if args.quick else 7
+    with common.page_section("physics", write=not (args.quick or args.no_write)):
+        measure(args.quick)
+
+
+def measure(quick: bool) -> None:
+    repeats = 3 if quick else 7
     sim = Simulator()
     rng = np.random.default_rng(0)
-    print(f"machine: {common.machine()}; one core")
-    print(f"simulator: {sim.integrator}, dt={sim.dt} s, substeps={sim.substeps}, friction={sim.params.friction}")
+    print(f"Simulator: {sim.integrator}, dt={sim.dt} s, substeps={sim.substeps}, friction={sim.params.friction}")
 
     # one robot, the compiled step of one state without the batch wrapper
     state1 = make_state([0.0, 0.0, 0.1], [0.3, -0.2, 1.0])
@@ -55,17 +60,18 @@ def main() -> None:
     def one_robot() -> None:
         rigid.step_one(row, code, integ, codes.IDEAL, h, n, 1, iters, state1, command, drive_state)
 
-    t_kernel = common.median_seconds(one_robot, 20000 if not args.quick else 2000, repeats)
-    print(f"one robot, compiled step_one: {t_kernel * 1e6:.3f} µs per step ({1 / t_kernel:,.0f} steps/s)")
+    t_kernel = common.median_seconds(one_robot, 20000 if not quick else 2000, repeats)
+    print(f"One robot, compiled `rigid.step_one`: {t_kernel * 1e6:.2f} µs a step ({1 / t_kernel:,.0f} steps/s).")
 
-    rows = []
+    rows, at_4096 = [], 0.0
     for batch in (1, 64, 1024, 4096):
         state = make_state(rng.normal(size=(batch, 3)), rng.normal(scale=0.3, size=(batch, 3)))
         torque = rng.uniform(-0.5, 0.5, size=(batch, 3))
-        calls = max(5, (20000 if not args.quick else 2000) // batch)
+        calls = max(5, (20000 if not quick else 2000) // batch)
         t_fast = common.median_seconds(lambda: sim.step_inplace(state, torque), calls, repeats)  # noqa: B023
         np_state = state.copy()
         t_numpy = common.median_seconds(lambda: step_numpy(sim, np_state, torque), max(3, calls // 20), repeats)  # noqa: B023
+        at_4096 = batch / t_fast
         rows.append(
             [
                 f"{batch:,}",
@@ -91,12 +97,15 @@ def main() -> None:
         )
     )
     print()
-    print("targets: one robot's step <= 5 µs; >= 1,000,000 robot-steps/s at 4,096 robots")
+    print(
+        f"Targets: one robot's step ≤ 5 µs: {common.verdict(t_kernel <= 5e-6)}; ≥ 1,000,000 robot-steps/s at 4,096 "
+        f"robots: {common.verdict(at_4096 >= 1e6)}."
+    )
 
-    draws = np.empty(400_000 if args.quick else 4_000_000)
+    draws = np.empty(400_000 if quick else 4_000_000)
     rng_state = np.ones(1, dtype=np.uint64)
     t_draws = common.median_seconds(lambda: _fill_normals(rng_state, draws, 10), 1, repeats)
-    print(f"sensor noise: {t_draws / draws.size * 1e9:.1f} ns per standard normal (ziggurat, in calls of 10)")
+    print(f"Sensor noise: {t_draws / draws.size * 1e9:.1f} ns a standard normal (ziggurat, in calls of 10).")
 
 
 if __name__ == "__main__":

@@ -92,10 +92,18 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=4096)
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=15)
+    common.add_write_flag(parser)
     args = parser.parse_args()
     common.check_at_least_one(parser, n=args.n, steps=args.steps, repeats=args.repeats)
     common.pin_one_core()
-    print(f"machine: {common.machine()}; one core; N = {args.n}")
+    with common.page_section("steppers", write=not args.no_write):
+        measure(args)
+
+
+def measure(args: argparse.Namespace) -> None:
+    print(
+        f"N = {args.n}; compile times from an empty cache; the median of {args.repeats} repeats of {args.steps} steps:"
+    )
     print("| physics | compile paired, s | compile one-robot, s | paired robot-steps/s | one-robot robot-steps/s |"
           " paired speed / one-robot |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|")

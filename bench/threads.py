@@ -38,8 +38,8 @@ def print_ceiling() -> None:
     ratio, steal = common.parallel_ceiling()
     physics, physics_steal = common.parallel_ceiling(physics=True)
     print(
-        f"two processes on the two CPUs: {ratio:.2f}x the work of one in a Python loop (steal while they ran: "
-        f"{steal:.0%}), {physics:.2f}x in the compiled physics step (steal {physics_steal:.0%})",
+        f"Two processes on the two CPUs: {ratio:.2f}× the work of one in a Python loop (steal while they ran: "
+        f"{steal:.0%}), {physics:.2f}× in the compiled physics step (steal {physics_steal:.0%}).",
         flush=True,
     )
 
@@ -128,12 +128,20 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--ids", nargs="*", default=list(omni3_gym.ENV_IDS))
     parser.add_argument("--anatomy", action="store_true", help="also take each id's physics split apart")
+    common.add_write_flag(parser)
     args = parser.parse_args()
+    common.check_ids(parser, args.ids)
+    with common.page_section("threads", write=not args.no_write):
+        measure(args)
+
+
+def measure(args: argparse.Namespace) -> None:
     actions = np.random.default_rng(0).uniform(-1, 1, size=(8, args.n, 3)).astype(np.float32)
-    print(f"machine: {common.machine()}")
     print_ceiling()
+    print(f"N = {args.n}, the median of {args.repeats} rounds of {args.steps} steps, the two settings in turns:")
     print("| id | 1 thread, env-steps/s | 2 threads, env-steps/s | ratio (median of rounds) |")
     print("|---|---:|---:|---:|")
+    ratios_of: dict[str, float] = {}
     for env_id in args.ids:
         envs = {
             t: gym.make_vec(env_id, num_envs=args.n, vectorization_mode="vector_entry_point", num_threads=t)
@@ -151,12 +159,18 @@ def main() -> None:
                     env.step(actions[k % 8])
                 rates[t].append(args.n * args.steps / (time.perf_counter() - start))
         ratios = [b / a for a, b in zip(rates[1], rates[2], strict=True)]
+        ratios_of[env_id] = statistics.median(ratios)
         print(
             f"| {env_id} | {statistics.median(rates[1]):,.0f} | {statistics.median(rates[2]):,.0f} "
             f"| {statistics.median(ratios):.2f} |",
             flush=True,
         )
     print_ceiling()
+    met = [i for i, r in ratios_of.items() if r >= 1.7]
+    print(
+        f"Target: two cores ≥ 1.7× one: {common.verdict(len(met) == len(ratios_of))} "
+        f"({len(met)} of {len(ratios_of)} ids)."
+    )
     if args.anatomy:
         print_anatomy(args.ids, args.n)
 

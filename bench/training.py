@@ -47,10 +47,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--timesteps", type=int, default=131_072)
     parser.add_argument("--repeats", type=int, default=3)
+    common.add_write_flag(parser)
     args = parser.parse_args()
+    with common.page_section("training", write=not args.no_write):
+        measure(args)
+
+
+def measure(args: argparse.Namespace) -> None:
     config = config_module.load(CONFIG)
     n = config["n_envs"]
-    print(f"machine: {common.machine()}; PPO settings of {CONFIG.name}, n_envs={n}, median of {args.repeats}")
+    print(
+        f"PPO with the settings of `configs/{CONFIG.name}`, n_envs = {n}, {args.timesteps:,} steps, "
+        f"the median of {args.repeats}:"
+    )
     makers = {env_id: (lambda env_id=env_id: make_sb3_vec_env(env_id, n, seed=0, monitor=True))
               for env_id in (config["env"]["id"], *REALISTIC_IDS)}  # fmt: skip
     makers["Pendulum-v1 (DummyVecEnv)"] = lambda: make_vec_env("Pendulum-v1", n_envs=n, seed=0)
@@ -60,9 +69,13 @@ def main() -> None:
             rates[name].append(rate(make(), config, args.timesteps))
     medians = {name: statistics.median(values) for name, values in rates.items()}
     pendulum = medians["Pendulum-v1 (DummyVecEnv)"]
-    print()
     rows = [[name, f"{value:,.0f}", f"{value / pendulum:.2f}"] for name, value in medians.items()]
     print(common.table(["env", "PPO env-steps/s (median)", "ratio to Pendulum-v1"], rows))
+    lowest = min(v / pendulum for k, v in medians.items() if k in REALISTIC_IDS)
+    print(
+        f"Target: PPO on each realistic id at least as fast as on Pendulum-v1: {common.verdict(lowest >= 1.0)} "
+        f"(lowest {lowest:.2f})."
+    )
 
 
 if __name__ == "__main__":

@@ -101,6 +101,15 @@ def _compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
         parser.error(f"--against {args.against}: no omni3_gym package in that folder")
     import omni3_gym
 
+    resets = f"at least {args.resets} episodes restarted a step" if args.resets else "no resets"
+    setting = "the single env" if args.single else f"N = {args.n}, {resets}"
+    print(
+        f"This checkout against {_describe(other)} ({setting}; one process of each on one core, taking turns at "
+        f"{args.pairs} blocks of {args.steps} steps; the ratio is this checkout's speed over the other's, per pair):"
+    )
+    print(f"| id | here, {_unit(args)} | other, {_unit(args)} | ratio, median | quartiles |")
+    print("|---|---:|---:|---:|---:|")
+    lowest = None
     for env_id in args.ids or list(omni3_gym.ENV_IDS):
         workers = []
         for checkout in (other, HERE):
@@ -129,13 +138,29 @@ def _compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
         ratios = sorted(old / new for old, new in zip(times[0], times[1], strict=True))
         quartiles = statistics.quantiles(ratios, n=4)
         rate_other, rate_here = (args.n * args.steps / statistics.median(t) for t in times)
-        setting = "single env" if args.single else f"N = {args.n}, at least {args.resets} resets a step"
+        median = statistics.median(ratios)
+        lowest = median if lowest is None else min(lowest, median)
         print(
-            f"{env_id}: {rate_here:,.0f} {_unit(args)} here, {rate_other:,.0f} at {other} ({setting}); speed ratio "
-            f"per pair: median {statistics.median(ratios):.3f}, quartiles {quartiles[0]:.3f}-{quartiles[2]:.3f} "
-            f"({args.pairs} pairs of {args.steps} steps)",
+            f"| {env_id} | {rate_here:,.0f} | {rate_other:,.0f} | {median:.3f} "
+            f"| {quartiles[0]:.3f}–{quartiles[2]:.3f} |",
             flush=True,
         )
+    if lowest is not None:
+        print(f"Target: every id ≥ 0.95× the other revision: {common.verdict(lowest >= 0.95)} (lowest {lowest:.3f}×).")
+
+
+def _describe(checkout: Path) -> str:
+    """The checkout's git revision, or its path where it has none."""
+    done = subprocess.run(
+        ["git", "describe", "--always", "--dirty=+changes"], cwd=checkout, capture_output=True, text=True
+    )
+    return done.stdout.strip() if done.returncode == 0 else str(checkout)
+
+
+def _section(args: argparse.Namespace) -> str:
+    """The section of the performance page this run's setting writes."""
+    name = "single" if args.single else ("vector-resets" if args.resets else "vector")
+    return name + ("-against" if args.against is not None else "")
 
 
 def _unit(args: argparse.Namespace) -> str:
@@ -154,6 +179,7 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=30, help="with --against: blocks timed in each process")
     parser.add_argument("--single", action="store_true", help="time the single env gym.make(id) instead")
     parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
+    common.add_write_flag(parser)
     args = parser.parse_args()
     common.check_ids(parser, args.ids)
     common.check_at_least_one(parser, n=args.n, steps=args.steps, repeats=args.repeats, threads=args.threads)
@@ -175,24 +201,53 @@ def main() -> None:
     if args.serve:
         _serve(args)
         return
-    if args.against is not None:
-        _compare(args, parser)
-        return
+    with common.page_section(_section(args), write=not args.no_write):
+        if args.against is not None:
+            _compare(args, parser)
+        else:
+            _measure(args)
+
+
+def _measure(args: argparse.Namespace) -> None:
     import omni3_gym
 
     ids = args.ids or list(omni3_gym.ENV_IDS)
+    resets = f"{args.resets} episodes restarted a step" if args.resets else "no resets"
+    setting = f"N = {args.n}, {args.threads} thread(s), {resets}"
+    setting = "the single env, a reset where an episode ends" if args.single else setting
+    print(f"Random actions ({setting}); the median of {args.repeats} repeats of {args.steps} steps:")
+    print(f"| id | {_unit(args)} | against the ideal id |")
+    print("|---|---:|---:|")
+    rates: dict[str, float] = {}
     actions, resetting = _actions_and_resets(args.n, args.resets)
     for env_id in ids:
         envs = _make(env_id, args.n, args.threads, args.single)
         _timed_block(envs, actions, resetting, args.resets, 20)  # warm-up: compilation, caches
-        rates = [
+        rates[env_id] = statistics.median(
             args.n * args.steps / _timed_block(envs, actions, resetting, args.resets, args.steps)
             for _ in range(args.repeats)
-        ]
-        setting = f"N = {args.n}, threads = {args.threads}, at least {args.resets} resets a step"
-        setting = "single env" if args.single else setting
-        print(f"{env_id}: {statistics.median(rates):,.0f} {_unit(args)} ({setting})")
-        sys.stdout.flush()
+        )
+        ideal = _ideal_id(env_id)
+        against = f"{rates[env_id] / rates[ideal]:.2f}" if ideal != env_id and ideal in rates else ""
+        print(f"| {env_id} | {rates[env_id]:,.0f} | {against} |", flush=True)
+    calibrated = [rates[i] / rates[_ideal_id(i)] for i in rates if i.endswith("Realistic-v1") and _ideal_id(i) in rates]
+    for kind, chosen in (
+        ("ideal", [i for i in rates if _ideal_id(i) == i]),
+        ("realistic", [i for i in rates if "Realistic" in i]),
+    ):
+        if chosen and not args.single and args.n == 4096 and args.threads == 1:
+            lowest = min(rates[i] for i in chosen)
+            print(
+                f"Target: the {kind} ids ≥ 1,000,000 env-steps/s: {common.verdict(lowest >= 1e6)} "
+                f"(lowest {lowest:,.0f})."
+            )
+    if calibrated and not args.single:
+        print(f"Target: the `...Realistic-v1` ids ≥ 1/3 of their ideal id: {common.verdict(min(calibrated) >= 1 / 3)}.")
+
+
+def _ideal_id(env_id: str) -> str:
+    """The ideal id of a task's id: ``Omni3GoToPoseRealistic-v1`` -> ``Omni3GoToPose-v0``."""
+    return env_id.replace("Realistic-v1", "-v0").replace("Realistic-v0", "-v0")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The bench scripts' own measuring code runs on the package as it is (their figures go to the README,
+"""The bench scripts' own measuring code runs on the package as it is (their figures go to docs/performance.md,
 so a script that no longer runs leaves its table unreproducible)."""
 
 import sys
@@ -6,6 +6,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
@@ -37,8 +38,10 @@ def test_vector_speed_restarts_episodes_in_every_timed_step():
 
     script = Path(__file__).resolve().parents[1] / "bench" / "vector_speed.py"
     run = [sys.executable, str(script), "--n", "16", "--steps", "4", "--repeats", "1", "--ids", "Omni3GoToPose-v0"]
+    run += ["--no-write"]
     out = subprocess.run([*run, "--resets", "4"], capture_output=True, text=True, check=True).stdout
-    assert "env-steps/s (N = 16, threads = 1, at least 4 resets a step)" in out
+    assert "(N = 16, 1 thread(s), 4 episodes restarted a step)" in out
+    assert "| Omni3GoToPose-v0 | " in out and "wrote section" not in out
     refused = subprocess.run([*run, "--resets", "17"], capture_output=True, text=True)
     assert refused.returncode == 2 and "--resets must be in [0, --n]" in refused.stderr
 
@@ -50,11 +53,14 @@ def test_vector_speed_against_another_checkout_alternates_blocks_of_two_processe
 
     root = Path(__file__).resolve().parents[1]
     script = root / "bench" / "vector_speed.py"
-    run = [sys.executable, str(script), "--n", "16", "--steps", "2", "--pairs", "3", "--resets", "2"]
+    run = [sys.executable, str(script), "--n", "16", "--steps", "2", "--pairs", "3", "--resets", "2", "--no-write"]
     out = subprocess.run([*run, "--against", str(root), "--ids", "Omni3GoToPose-v0"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert "env-steps/s here, " in out.stdout and f" at {root} (N = 16, at least 2 resets a step)" in out.stdout
-    assert "speed ratio per pair: median " in out.stdout and "(3 pairs of 2 steps)" in out.stdout
+    assert "(N = 16, at least 2 episodes restarted a step; " in out.stdout and "3 blocks of 2 steps" in out.stdout
+    row = next(line for line in out.stdout.splitlines() if line.startswith("| Omni3GoToPose-v0 |"))
+    here, other, ratio, quartiles = (cell.strip() for cell in row.strip("|").split("|")[1:])
+    low, high = (float(q) for q in quartiles.split("–"))
+    assert float(here.replace(",", "")) > 0 and float(other.replace(",", "")) > 0 and low <= float(ratio) <= high
     refused = subprocess.run([*run, "--against", str(tmp_path)], capture_output=True, text=True)
     assert refused.returncode == 2 and "no omni3_gym package in that folder" in refused.stderr
 
@@ -66,15 +72,16 @@ def test_vector_speed_times_the_single_env_with_single(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     run = [sys.executable, str(root / "bench" / "vector_speed.py"), "--single", "--ids", "Omni3GoToPose-v0"]
+    run += ["--no-write"]
     out = subprocess.run([*run, "--steps", "30", "--repeats", "2"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert "Omni3GoToPose-v0: " in out.stdout and " steps/s (single env)" in out.stdout
+    assert "(the single env, a reset where an episode ends)" in out.stdout and "| id | steps/s |" in out.stdout
+    assert "| Omni3GoToPose-v0 | " in out.stdout
     against = [*run, "--steps", "30", "--pairs", "2", "--against", str(root)]
     paired = subprocess.run(against, capture_output=True, text=True)
     assert paired.returncode == 0, paired.stderr
-    assert " steps/s here, " in paired.stdout
-    assert f" at {root} (single env); speed ratio per pair: median " in paired.stdout
-    assert "(2 pairs of 30 steps)" in paired.stdout
+    assert "(the single env; " in paired.stdout and "2 blocks of 30 steps" in paired.stdout
+    assert "| id | here, steps/s | other, steps/s |" in paired.stdout
     refused = subprocess.run([*run, "--resets", "2"], capture_output=True, text=True)
     assert refused.returncode == 2 and "--single times one env" in refused.stderr
 
@@ -101,3 +108,37 @@ def test_the_bench_scripts_name_an_unknown_id_and_a_count_below_one_before_any_w
     ]:
         result = subprocess.run([sys.executable, str(bench / script), *flags], capture_output=True, text=True)
         assert result.returncode == 2 and message in result.stderr, (script, result.stderr[-500:])
+
+
+def test_a_benchmark_writes_what_it_printed_into_its_section_of_the_page(tmp_path, monkeypatch, capsys):
+    """``common.page_section``: what is printed inside lands between the section's markers, as Markdown, under
+    a line with the command, the date and the machine; the rest of the page is kept; an error inside writes
+    nothing; a page without the section is refused before any work."""
+    import datetime
+
+    import common
+
+    page = tmp_path / "performance.md"
+    page.write_text("# P\n\nbefore\n\n<!-- bench:demo -->\nold\n<!-- /bench:demo -->\n\nafter\n")
+    monkeypatch.setattr(common, "PERFORMANCE_PAGE", page)
+    with common.page_section("demo"):
+        print("One line.")
+        print("| a | b |")
+        print("|---|---:|")
+        print("| x | 1 |")
+        print("Target: met.")
+    text = page.read_text()
+    assert text.startswith("# P\n\nbefore\n\n<!-- bench:demo -->\n\n*`python ") and text.endswith("after\n")
+    assert f" on {datetime.date.today().isoformat()} at " in text and "numba " in text and "reference loop" in text
+    body = text.split("*\n\n", 1)[1].split("\n\n<!-- /bench:demo -->")[0]
+    assert body == "One line.\n\n| a | b |\n|---|---:|\n| x | 1 |\n\nTarget: met."
+    assert "old" not in text and "One line." in capsys.readouterr().out
+    with pytest.raises(RuntimeError), common.page_section("demo"):
+        print("half a result")
+        raise RuntimeError("stopped")
+    assert page.read_text() == text
+    with pytest.raises(SystemExit, match="no section 'other'"), common.page_section("other"):
+        raise AssertionError("the body runs only where the section exists")
+    with common.page_section("demo", write=False):
+        print("not written")
+    assert page.read_text() == text

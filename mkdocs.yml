@@ -45,6 +45,7 @@ nav:
       - "Training for the real robot: the tables": real_robot_training.md
       - The real Robotino, its data and calibration: real_robot_report.md
       - Fast and reference models: real_robot/fidelity.md
+      - Calibrating from your own logs: real_robot/your_own_logs.md
       - Training, evaluation, recording, sweeps: training.md
       - Run folders, resuming and loading safely: run_folders.md
       - The benchmark and robustness: benchmark_guide.md
@@ -56,4 +57,15 @@ nav:
       - The model report: model_report.md
       - Performance: performance.md
       - Development: development.md
-  - API reference: reference/api.md
+  - API reference:
+      - Environments: reference/environments.md
+      - Tasks: reference/tasks.md
+      - Parameters and randomisation: reference/parameters.md
+      - Physics: reference/physics.md
+      - Drives and sensing: reference/drives_and_sensing.md
+      - Reference models: reference/reference_models.md
+      - Baselines: reference/baselines.md
+      - The real Robotino: reference/real_robot.md
+      - Training and experiments: reference/experiment.md
+      - On the robot: reference/deploy.md
+      - Compilation: reference/compilation.md

@@ -1,5 +1,6 @@
-"""Writes the task pages of the documentation site at build time (mkdocs-gen-files), from the env classes'
-docstrings and the registered ids, so that the pages and the docstrings cannot disagree."""
+"""Writes the task pages and the API reference of the documentation site at build time (mkdocs-gen-files), from
+the env classes' and the modules' docstrings and the registered ids, so that the pages and the docstrings cannot
+disagree."""
 
 from __future__ import annotations
 
@@ -30,3 +31,83 @@ for page, (env_class, name, frame) in TASKS.items():
     )
     with mkdocs_gen_files.open(f"tasks/{page}.md", "w") as out:
         out.write(text)
+
+API = {
+    "environments": ("Environments", ["envs.base", "envs.vector", "sb3", "registration"]),
+    "tasks": (
+        "Tasks",
+        [
+            "tasks.base",
+            "tasks.go_to_pose",
+            "tasks.path_following",
+            "tasks.go_to_pose_goal",
+            "tasks.navigation",
+            "tasks.navigation_goal",
+            "tasks.paths",
+            "tasks.obstacles",
+        ],
+    ),  # fmt: skip
+    "parameters": ("Parameters and randomisation", ["params", "randomization", "codes"]),
+    "physics": (
+        "Physics",
+        [
+            "physics.simulator",
+            "physics.geometry",
+            "physics.friction",
+            "physics.rigid",
+            "physics.slip",
+            "physics.multirate",
+            "physics.stepper",
+        ],
+    ),  # fmt: skip
+    "drives_and_sensing": (
+        "Drives and sensing",
+        ["actuators.drives", "actuators.motors", "sensing.sensors", "sensing.latency", "sensing.range_sensor"],
+    ),
+    "reference_models": (
+        "Reference models",
+        [
+            "reference.kinematics",
+            "reference.dynamics",
+            "reference.rosenberg",
+            "reference.newton_euler",
+            "reference.numpy_reference",
+        ],
+    ),  # fmt: skip
+    "baselines": ("Baselines", ["baselines.controllers", "baselines.planner"]),
+    "real_robot": (
+        "The real Robotino",
+        [
+            "real.logs",
+            "real.calibrate",
+            "real.identify",
+            "real.presets",
+            "real.replay",
+            "real.validate",
+            "real.fidelity",
+        ],
+    ),  # fmt: skip
+    "experiment": (
+        "Training and experiments",
+        [
+            "experiment.config",
+            "experiment.training",
+            "experiment.evaluation",
+            "experiment.recording",
+            "experiment.checkpoints",
+            "experiment.run_files",
+            "experiment.sweep",
+            "experiment.benchmark",
+            "experiment.intervals",
+            "experiment.export",
+        ],
+    ),  # fmt: skip
+    "deploy": ("On the robot", ["deploy"]),
+    "compilation": ("Compilation", ["jit", "precompile"]),
+}
+"""The API reference's pages: each a title and the modules it documents, from their docstrings."""
+
+for page, (title, modules) in API.items():
+    blocks = "\n".join(f"::: omni3_gym.{module}\n" for module in modules)
+    with mkdocs_gen_files.open(f"reference/{page}.md", "w") as out:
+        out.write(f"# {title}\n\nGenerated from the docstrings.\n\n{blocks}")

@@ -238,7 +238,9 @@ class BaselinePolicy:
 
     Args:
         env: the environment.
-        pose_gains, path_gains, path_velocity_gains: the control laws' gains.
+        pose_gains: the go-to-pose law's gains (``PoseGains``).
+        path_gains: the path-following law's gains under a torque drive (``PathGains``).
+        path_velocity_gains: its gains under a velocity drive (``PathVelocityGains``).
         model: ``"nominal"`` (default) controls with the nominal parameters; ``"robot"`` with each
             robot's own (randomised) row.
         planner: navigation only: ``"potential_field"`` (the default, None: on the range scan, what a policy

@@ -9,8 +9,9 @@
              --set KEY=VALUE           override an env keyword argument (the value is read as YAML)
              --randomize PRESET        randomised robots (omni3_gym.randomization.PRESETS, or 'none'): each
                                        scenario's robot is drawn from its seed, so every policy meets the same ones
-             --robot NAME              a calibrated Robotino (omni3_gym.real.presets: robotino_gray, robotino_green,
-                                       robotino_table) with the id's latency and noise and no randomisation,
+             --robot NAME|FILE         a calibrated robot (omni3_gym.real.presets: robotino_gray, robotino_green,
+                                       robotino_table, or a preset file of your own calibration, .json) with
+                                       the id's latency and noise and no randomisation,
              [--fidelity reference]    stepped fast (default) or by the reference model
              --planner NAME            navigation: the baseline's planner, potential_field (default: on the
                                        range scan, as a policy sees) or grid (on the map); repeat for both
@@ -65,7 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speed", type=float, help="reference speed in m/s for every scenario (path following)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env keyword argument")
     parser.add_argument("--randomize", metavar="PRESET", help="evaluate on robots randomised by PRESET (or 'none')")
-    parser.add_argument("--robot", metavar="NAME", help="evaluate on a calibrated Robotino (omni3_gym.real.presets)")
+    parser.add_argument(
+        "--robot", metavar="NAME|FILE", help="evaluate on a calibrated robot: a preset's name or a preset file (.json)"
+    )
     parser.add_argument(
         "--fidelity", choices=["fast", "reference"], default=None, help="with --robot: how its slip contact is stepped"
     )

@@ -34,12 +34,13 @@ DRIVE_OPTIONS = """\
     the drive does not read is an error), ``action_delay`` and ``observation_delay`` (whole steps,
     exact, shorter than the episode), ``action_history`` (the last k actions appended to the
     observation, most recent first), ``noise`` (``NoiseParams``), ``odometry`` (the observed pose
-    dead-reckoned from encoders and gyro), ``calibrated`` (a calibrated Robotino's name,
-    ``real.presets``: its robot, motor and speed loop, the slip contact stepped at ``fidelity``,
-    "fast" or "reference"), ``randomize`` (a preset or a mapping of parameter names to
-    distributions, drawn at every reset; a preset leaves out what the drive lacks, and its absolute
-    ranges on what is set beside it), ``num_threads``. Observations use the measured state; reward,
-    success and ``info`` the true one. With a non-ideal drive ``info`` adds
+    dead-reckoned from encoders and gyro), ``calibrated`` (a calibrated robot: a preset's
+    name, ``real.presets``, a preset file of your own calibration or its ``ParameterSet``; its robot,
+    motor and speed loop, the slip contact stepped at ``fidelity``, "fast" or "reference"),
+    ``randomize`` (a preset or a mapping of parameter names to distributions, drawn at every reset; a
+    preset leaves out what the drive lacks, and its absolute ranges on what is set beside it),
+    ``num_threads``. Observations use the measured state; reward, success and ``info`` the true one.
+    With a non-ideal drive ``info`` adds
     ``motor_voltage`` (V) and ``motor_current`` (A), with sensing ``measured_pose``, and the reset info
     of a randomised env ``parameters``."""
 """The section "Drive, latency, sensing, randomisation" of every env's docstring, where it says

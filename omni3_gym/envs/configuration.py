@@ -156,7 +156,7 @@ def configure(
     owner: str,
     *,
     robot: Any = None,
-    calibrated: str | None = None,
+    calibrated: Any = None,
     fidelity: str = "fast",
     dt: float = DEFAULT_DT,
     substeps: int | None = None,
@@ -180,9 +180,10 @@ def configure(
     """Resolve and validate an environment's keyword arguments (those of ``Omni3Env``) once; ``owner`` names the
     environment in the errors, which name the argument that is wrong.
 
-    ``calibrated`` names a calibrated Robotino (``omni3_gym.real.presets``: ``robotino_gray``...), whose robot,
-    motor and speed loop it sets, with the slip contact stepped at ``fidelity`` (``presets.FIDELITIES``; it sets
-    ``integrator`` and ``substeps``); none of those may be given beside it."""
+    ``calibrated`` names a calibrated robot (``omni3_gym.real.presets.Preset``: ``robotino_gray``..., a preset
+    file of your own calibration, or its ``ParameterSet``), whose robot, motor and speed loop it sets, with the
+    slip contact stepped at ``fidelity`` (``presets.FIDELITIES``; it sets ``integrator`` and ``substeps``); none
+    of those may be given beside it."""
     # what was set beside randomize=, which a preset's absolute range must not overwrite unseen: the caller's own
     # arguments (a calibrated robot's values are the preset's, which its randomisation is drawn around)
     given = given_fields(RobotParams, robot) | given_fields(DCMotorParams, motor)
@@ -224,9 +225,7 @@ def configure(
     )  # fmt: skip
 
 
-def _calibrated(
-    name: str | None, fidelity: str, dt: float, actuator: Any, **given: Any
-) -> tuple[Any, Any, Any, str, int]:
+def _calibrated(name: Any, fidelity: str, dt: float, actuator: Any, **given: Any) -> tuple[Any, Any, Any, str, int]:
     """``(robot, motor, controller, integrator, substeps)``: those of calibrated preset ``name`` at ``fidelity``,
     or those ``given`` (with the simulator's defaults) without one."""
     if name is None:
@@ -241,8 +240,8 @@ def _calibrated(
     clash = sorted(key for key, value in given.items() if value is not None)
     if clash:
         raise ValueError(
-            f"calibrated={name!r} sets the robot, motor, controller, integrator and substeps; {clash} beside it "
-            f"would change the calibrated robot: leave them out (fidelity= chooses how it is stepped)"
+            f"calibrated={presets.describe(name)} sets the robot, motor, controller, integrator and substeps; {clash} "
+            f"beside it would change the calibrated robot: leave them out (fidelity= chooses how it is stepped)"
         )
     kwargs = presets.simulator_kwargs(name, dt=dt, fidelity=fidelity)
     groups = as_drive(actuator).groups  # a drive without motors or speed loop reads neither group

@@ -183,15 +183,15 @@ CALIBRATED_SETTINGS = ("robot", "motor", "controller", "integrator", "substeps",
 
 def on_calibrated_robot(env_id: str, env_kwargs: dict[str, Any], robot: str, fidelity: str) -> dict[str, Any]:
     """The arguments of ``env_id`` (its registered ones, then ``env_kwargs``) with the robot replaced by the
-    calibrated preset ``robot`` (``omni3_gym.real.presets``) at ``fidelity``, and no randomisation. The latency
-    and noise stay the id's: an action delay the id draws per episode is fixed at the middle of its range
-    (rounded up), as is an observation delay."""
+    calibrated preset ``robot`` (a name of ``omni3_gym.real.presets`` or a preset file) at ``fidelity``, and no
+    randomisation. The latency and noise stay the id's: an action delay the id draws per episode is fixed at
+    the middle of its range (rounded up), as is an observation delay."""
     import gymnasium as gym
 
     from omni3_gym.randomization import Randomization
     from omni3_gym.real.presets import calibrated
 
-    calibrated(robot)  # an unknown name is an error that lists the presets
+    calibrated(robot)  # an unknown name is an error that lists the presets, a bad file one that names it
     registered = dict(gym.spec(env_id).kwargs)
     kwargs = {**registered, **env_kwargs}
     randomization = Randomization(kwargs.get("randomize"))

@@ -39,6 +39,7 @@ import numpy as np
 from omni3_gym.params import ParameterSet, SpeedControllerParams
 from omni3_gym.real import identify, validate
 from omni3_gym.real.logs import SPEED_SAMPLE_STEP, RobotinoRun, load_folder, load_run
+from omni3_gym.real.presets import preset_values as preset_values  # where a calibration's preset is written out
 from omni3_gym.real.replay import replay_batch, replay_simulator
 
 SURFACES = ("gray", "green", "table")
@@ -232,10 +233,20 @@ def held_out_figures(
     }
 
 
-def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibration:
-    """Run every stage on the logs in ``data`` (the folder with ``gray/``, ``green/``, ``table/`` and
-    ``motor/``)."""
+def calibrate(
+    data: str | Path,
+    surfaces: tuple[str, ...] = SURFACES,
+    motor_fit: str = MOTOR_FIT_FILE,
+    motor_validation: str = MOTOR_VALIDATION_FILE,
+) -> Calibration:
+    """Run every stage on the logs in ``data``: a folder of one sub-folder of direction runs per surface (each
+    name of ``surfaces``) and ``motor/``, which holds the wheels-lifted step tests ``motor_fit`` (fitted) and
+    ``motor_validation`` (scored). A missing folder or file is an error that names it."""
     data = Path(data)
+    missing = [data / s for s in surfaces if not (data / s).is_dir()]
+    missing += [data / "motor" / f for f in (motor_fit, motor_validation) if not (data / "motor" / f).is_file()]
+    if missing:
+        raise FileNotFoundError(f"calibrate: missing {[str(m) for m in missing]}")
     base = ParameterSet(controller=CONTROLLER_START)
     calibrations = {}
     for surface in surfaces:
@@ -246,9 +257,9 @@ def calibrate(data: str | Path, surfaces: tuple[str, ...] = SURFACES) -> Calibra
         [(c.fitting, c.parameters) for c in calibrations.values() if c.parameters is not None],
         initial={**{k: base.value(k) for k in ("proportional_gain", "feedforward_gain")}, identify.SPEED_BIAS: 0.5},
     )
-    motor_runs = {name: load_run(data / "motor" / name) for name in (MOTOR_FIT_FILE, MOTOR_VALIDATION_FILE)}
+    motor_runs = {name: load_run(data / "motor" / name) for name in (motor_fit, motor_validation)}
     motor = identify.fit_motor_test(
-        [motor_runs[MOTOR_FIT_FILE]],
+        [motor_runs[motor_fit]],
         identify.with_values(base, controller.values),
         free=tuple(MOTOR_START),
         initial=MOTOR_START,
@@ -285,21 +296,4 @@ def _motor_figures(
             "steady_current_measured": float(run.motor_current[on].mean()),
             "steady_current_model": float(result.motor_current[on].mean()),
         }
-    return out
-
-
-def preset_values(parameters: ParameterSet) -> dict[str, object]:
-    """The fields of a calibrated ``ParameterSet`` that differ from the defaults, by group: what a preset
-    (``omni3_gym.real.presets``) writes out."""
-    default = ParameterSet()
-    out: dict[str, object] = {}
-    for group in ("robot", "motor", "controller"):
-        mine, theirs = getattr(parameters, group), getattr(default, group)
-        changed = {
-            f.name: getattr(mine, f.name)
-            for f in dataclasses.fields(mine)
-            if getattr(mine, f.name) != getattr(theirs, f.name)
-        }
-        if changed:
-            out[group] = changed
     return out

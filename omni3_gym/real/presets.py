@@ -21,12 +21,21 @@ dead time of 0.12 s between a setpoint and the motors is the logging rig's and i
 The presets step with the slip contact, stepped fast (``integrator="multirate"``) or as the reference
 (``integrator="semi_implicit_euler"`` at every tick of the loop; ``FIDELITIES``); ``simulator_kwargs(name)``
 gives every argument.
+
+A calibration of your own (``omni3_gym.real.calibrate``) is kept as a preset file (``save``, ``load``): a JSON
+object of the values that differ from the defaults, by group. Wherever a preset is taken (``calibrated=`` of the
+envs, ``simulator_kwargs``), a name of ``CALIBRATED``, the path of such a file or a ``ParameterSet`` will do.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
-from typing import Any
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Union
 
 from omni3_gym.params import (
     CALIBRATED_NAMES,
@@ -119,11 +128,89 @@ CALIBRATED: dict[str, ParameterSet] = dict(
 """The calibrated presets by name (``params.CALIBRATED_NAMES``)."""
 
 
-def calibrated(name: str) -> ParameterSet:
-    """The calibrated preset ``name``; an unknown name is an error that lists them."""
-    if name not in CALIBRATED:
-        raise ValueError(f"unknown calibrated preset {name!r}; presets: {sorted(CALIBRATED)}")
-    return CALIBRATED[name]
+Preset = Union[str, "os.PathLike[str]", ParameterSet]
+"""What names a calibrated robot: a name of ``CALIBRATED``, the path of a preset file (``save``), or the
+``ParameterSet`` itself."""
+
+PRESET_FORMAT = "omni3_gym preset 1"
+"""The ``"format"`` entry of a preset file."""
+
+_GROUPS = {"robot": RobotParams, "motor": DCMotorParams, "controller": SpeedControllerParams}
+
+
+def preset_values(parameters: ParameterSet) -> dict[str, dict[str, Any]]:
+    """The fields of ``parameters``' robot, motor and controller that differ from the defaults, by group: what a
+    preset is (``from_values`` makes the ``ParameterSet`` again)."""
+    default = ParameterSet()
+    out: dict[str, dict[str, Any]] = {}
+    for group in _GROUPS:
+        mine, theirs = getattr(parameters, group), getattr(default, group)
+        changed = {
+            f.name: getattr(mine, f.name)
+            for f in dataclasses.fields(mine)
+            if getattr(mine, f.name) != getattr(theirs, f.name)
+        }
+        if changed:
+            out[group] = changed
+    return out
+
+
+def from_values(values: Mapping[str, Any], source: str = "the preset") -> ParameterSet:
+    """The ``ParameterSet`` of ``preset_values``' output: each group's fields over its defaults. An unknown group
+    or field is an error that names it and ``source``."""
+    unknown = sorted(set(values) - set(_GROUPS))
+    if unknown:
+        raise ValueError(f"{source}: unknown group(s) {unknown}; a preset has {sorted(_GROUPS)}")
+    groups = {}
+    for group, kind in _GROUPS.items():
+        fields = values.get(group, {})
+        if not isinstance(fields, Mapping):
+            raise ValueError(f"{source}: {group!r} must be an object of {kind.__name__} fields, got {fields!r}")
+        names = {f.name for f in dataclasses.fields(kind)}
+        wrong = sorted(set(fields) - names)
+        if wrong:
+            raise ValueError(f"{source}: {group}: unknown field(s) {wrong}; {kind.__name__} has {sorted(names)}")
+        groups[group] = kind(**fields)
+    return ParameterSet(**groups)
+
+
+def save(parameters: ParameterSet, path: str | os.PathLike[str]) -> Path:
+    """Write ``parameters`` (robot, motor, controller) as a preset file at ``path``; the path."""
+    path = Path(path)
+    path.write_text(json.dumps({"format": PRESET_FORMAT, **preset_values(parameters)}, indent=2) + "\n")
+    return path
+
+
+def load(path: str | os.PathLike[str]) -> ParameterSet:
+    """The ``ParameterSet`` of the preset file at ``path`` (written by ``save``)."""
+    path = Path(path)
+    try:
+        values = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no preset file {str(path)!r}") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"preset file {str(path)!r} is not JSON: {error}") from None
+    if not isinstance(values, dict) or values.pop("format", None) != PRESET_FORMAT:
+        raise ValueError(f'preset file {str(path)!r} is not a preset (no "format": {PRESET_FORMAT!r} entry)')
+    return from_values(values, f"preset file {str(path)!r}")
+
+
+def calibrated(preset: Preset) -> ParameterSet:
+    """The ``ParameterSet`` of ``preset`` (``Preset``); an unknown name is an error that lists the names."""
+    if isinstance(preset, ParameterSet):
+        return preset
+    if isinstance(preset, os.PathLike) or (isinstance(preset, str) and preset.endswith(".json")):
+        return load(preset)
+    if not isinstance(preset, str):
+        raise TypeError(f"a calibrated preset is a name, a preset file or a ParameterSet, got {preset!r}")
+    if preset not in CALIBRATED:
+        raise ValueError(f"unknown calibrated preset {preset!r}; presets: {sorted(CALIBRATED)}, or a .json preset file")
+    return CALIBRATED[preset]
+
+
+def describe(preset: Preset) -> str:
+    """``preset`` as an error message names it."""
+    return "a ParameterSet" if isinstance(preset, ParameterSet) else repr(str(preset))
 
 
 FIDELITIES = ("fast", "reference")

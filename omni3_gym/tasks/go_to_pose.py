@@ -123,7 +123,8 @@ class GoToPose(Task):
     """Reach a goal pose and stop there.
 
     Args:
-        params, dt: the robot and the control period (from the environment).
+        params: the robot (from the environment).
+        dt: the control period in s (from the environment).
         arena_size: side of the square arena in m, centred on the origin; leaving it terminates.
         reward_type: ``"dense"`` (shaped, the default) or ``"sparse"`` (-1 per step, 0 on success).
         reward_weights: overrides of the dense weights by term name (``DENSE_WEIGHTS``).

@@ -170,7 +170,8 @@ class Navigation(Task):
     """Reach a goal position among static obstacles, observed through a range sensor.
 
     Args:
-        params, dt: the robot and the control period (from the environment).
+        params: the robot (from the environment).
+        dt: the control period in s (from the environment).
         difficulty: ``"sparse"``, ``"medium"`` (default) or ``"cluttered"`` (``DIFFICULTIES``): the number of
             obstacles; any argument below given explicitly overrides the preset.
         num_obstacles: an integer, or a (low, high) range drawn uniformly per episode.

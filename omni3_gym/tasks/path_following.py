@@ -228,7 +228,8 @@ class PathFollowing(Task):
     """Follow a closed path at a reference speed, facing along its tangent.
 
     Args:
-        params, dt: the robot and the control period (from the environment).
+        params: the robot (from the environment).
+        dt: the control period in s (from the environment).
         path_families: families sampled at reset (``circle``, ``figure_eight``,
             ``rounded_square``, ``random``), uniformly.
         speed: reference speed in m/s, or a ``(low, high)`` range sampled at reset.

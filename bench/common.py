@@ -214,14 +214,20 @@ def _reference_seconds() -> float:
 
 
 def _revision() -> str:
+    """The checkout's commit, with "+changes" where a file other than the page itself differs from it."""
+    root = PERFORMANCE_PAGE.parents[1]
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+
     try:
-        done = subprocess.run(
-            ["git", "describe", "--always", "--dirty=+changes", "--abbrev=7"],
-            cwd=PERFORMANCE_PAGE.parent, capture_output=True, text=True, check=True,
-        )  # fmt: skip
+        commit = git("rev-parse", "--short=7", "HEAD")
+        changed = git(
+            "status", "--porcelain", "--untracked-files=no", "--", ".", f":!{PERFORMANCE_PAGE.relative_to(root)}"
+        )
     except (OSError, subprocess.CalledProcessError):
         return "an unknown revision"
-    return done.stdout.strip()
+    return commit + ("+changes" if changed else "")
 
 
 def _versions() -> str:

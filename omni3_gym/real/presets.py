@@ -45,6 +45,7 @@ from omni3_gym.params import (
     ParameterSet,
     RobotParams,
     SpeedControllerParams,
+    as_parameters,
 )
 from omni3_gym.physics.simulator import DEFAULT_DT
 from omni3_gym.real.logs import SPEED_SAMPLE_STEP
@@ -157,20 +158,13 @@ def preset_values(parameters: ParameterSet) -> dict[str, dict[str, Any]]:
 
 def from_values(values: Mapping[str, Any], source: str = "the preset") -> ParameterSet:
     """The ``ParameterSet`` of ``preset_values``' output: each group's fields over its defaults. An unknown group
-    or field is an error that names it and ``source``."""
+    or field is an error that names it and ``source`` (``ValueError``, ``TypeError``)."""
     unknown = sorted(set(values) - set(_GROUPS))
     if unknown:
         raise ValueError(f"{source}: unknown group(s) {unknown}; a preset has {sorted(_GROUPS)}")
-    groups = {}
-    for group, kind in _GROUPS.items():
-        fields = values.get(group, {})
-        if not isinstance(fields, Mapping):
-            raise ValueError(f"{source}: {group!r} must be an object of {kind.__name__} fields, got {fields!r}")
-        names = {f.name for f in dataclasses.fields(kind)}
-        wrong = sorted(set(fields) - names)
-        if wrong:
-            raise ValueError(f"{source}: {group}: unknown field(s) {wrong}; {kind.__name__} has {sorted(names)}")
-        groups[group] = kind(**fields)
+    groups = {
+        group: as_parameters(kind, values.get(group, {}), f"{group} (in {source})") for group, kind in _GROUPS.items()
+    }
     return ParameterSet(**groups)
 
 

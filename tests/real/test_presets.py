@@ -59,8 +59,10 @@ def test_a_bad_preset_names_what_is_wrong(tmp_path):
         presets.load(tmp_path / "other.json")
     with pytest.raises(ValueError, match=r"unknown group\(s\) \['wheels'\]"):
         presets.from_values({"wheels": {}})
-    with pytest.raises(ValueError, match=r"robot: unknown field\(s\) \['f7'\]; RobotParams has"):
+    with pytest.raises(TypeError, match=r"unknown robot \(in the preset\) field\(s\) \['f7'\]; known fields"):
         presets.from_values({"robot": {"f7": 1.0}})
+    with pytest.raises(TypeError, match=r"motor \(in preset file .*m.json'\) must be a DCMotorParams or a mapping"):
+        presets.from_values({"motor": 3.0}, f"preset file {str(tmp_path / 'm.json')!r}")
     with pytest.raises(TypeError, match="a name, a preset file or a ParameterSet, got 3"):
         presets.calibrated(3)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"calibrated=a ParameterSet sets the robot.*\['robot'\] beside it"):

@@ -1,4 +1,5 @@
-"""SB3 PPO's training speed on go-to-pose and on each realistic id, beside the same PPO on Pendulum-v1.
+"""SB3 PPO's training speed on go-to-pose and on each realistic id (``...Realistic-v0`` and ``-v1``), beside the
+same PPO on Pendulum-v1.
 
 Usage: python bench/training.py [--timesteps 131072] [--repeats 3]
 
@@ -25,7 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 from omni3_gym.experiment import config as config_module  # noqa: E402
-from omni3_gym.registration import REALISTIC_IDS  # noqa: E402
+from omni3_gym.registration import CALIBRATED_IDS, REALISTIC_IDS  # noqa: E402
 from omni3_gym.sb3 import make_sb3_vec_env  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "ppo_go_to_pose.yaml"
@@ -61,7 +62,7 @@ def measure(args: argparse.Namespace) -> None:
         f"the median of {args.repeats}:"
     )
     makers = {env_id: (lambda env_id=env_id: make_sb3_vec_env(env_id, n, seed=0, monitor=True))
-              for env_id in (config["env"]["id"], *REALISTIC_IDS)}  # fmt: skip
+              for env_id in (config["env"]["id"], *REALISTIC_IDS, *CALIBRATED_IDS)}  # fmt: skip
     makers["Pendulum-v1 (DummyVecEnv)"] = lambda: make_vec_env("Pendulum-v1", n_envs=n, seed=0)
     rates: dict[str, list[float]] = {name: [] for name in makers}
     for _ in range(args.repeats):
@@ -71,7 +72,7 @@ def measure(args: argparse.Namespace) -> None:
     pendulum = medians["Pendulum-v1 (DummyVecEnv)"]
     rows = [[name, f"{value:,.0f}", f"{value / pendulum:.2f}"] for name, value in medians.items()]
     print(common.table(["env", "PPO env-steps/s (median)", "ratio to Pendulum-v1"], rows))
-    lowest = min(v / pendulum for k, v in medians.items() if k in REALISTIC_IDS)
+    lowest = min(v / pendulum for k, v in medians.items() if k in REALISTIC_IDS + CALIBRATED_IDS)
     print(
         f"Target: PPO on each realistic id at least as fast as on Pendulum-v1: {common.verdict(lowest >= 1.0)} "
         f"(lowest {lowest:.2f})."

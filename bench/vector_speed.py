@@ -233,7 +233,7 @@ def _measure(args: argparse.Namespace) -> None:
     calibrated = [rates[i] / rates[_ideal_id(i)] for i in rates if i.endswith("Realistic-v1") and _ideal_id(i) in rates]
     for kind, chosen in (
         ("ideal", [i for i in rates if _ideal_id(i) == i]),
-        ("realistic", [i for i in rates if "Realistic" in i]),
+        ("realistic (`...Realistic-v0`)", [i for i in rates if i.endswith("Realistic-v0")]),
     ):
         if chosen and not args.single and args.n == 4096 and args.threads == 1:
             lowest = min(rates[i] for i in chosen)

@@ -62,7 +62,18 @@ API = {
     ),  # fmt: skip
     "drives_and_sensing": (
         "Drives and sensing",
-        ["actuators.drives", "actuators.motors", "sensing.sensors", "sensing.latency", "sensing.range_sensor"],
+        [
+            "actuators.drives",
+            "actuators.base",
+            "actuators.ideal",
+            "actuators.dc_motor",
+            "actuators.wheel_velocity",
+            "actuators.body_velocity",
+            "actuators.motors",
+            "sensing.sensors",
+            "sensing.latency",
+            "sensing.range_sensor",
+        ],
     ),
     "reference_models": (
         "Reference models",

@@ -28,11 +28,6 @@ INTEGRATORS: dict[str, int] = {"semi_implicit_euler": 0, "rk4": 1, "multirate": 
 at the substeps, ``physics.multirate``)."""
 SEMI_IMPLICIT_EULER, RK4, MULTIRATE = INTEGRATORS.values()
 
-# drive codes: what a wheel's command is (the body-velocity drive maps to VELOCITY before the kernel)
-IDEAL, MOTOR, VELOCITY = 0, 1, 2
-# how a wheel command is scaled from an action entry, per drive (the drive code decides its meaning)
-SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, SCALE_BODY_TWIST = 0, 1, 2, 3
-
 # step status codes
 OK, BAD_TORQUE, TORQUE_LIMIT, BAD_STATE, NONFINITE_RESULT, BAD_COMMAND, BAD_SHAPE = 0, 1, 2, 3, 4, 5, 6
 # which array has the wrong shape, the index of a BAD_SHAPE status (compiled code reads past no array's end)

@@ -122,7 +122,7 @@ class Observer:
 
         a = _finite_vector("action", action).reshape(1, 3)
         clipped, command = np.zeros((1, 3)), np.zeros((1, 3))
-        action_to_command(a, self._table, self._env._batch.drive.scaling, clipped, command)
+        action_to_command(self._env._batch.drive)(a, self._table, clipped, command)
         self._sent = clipped
         return command[0]
 

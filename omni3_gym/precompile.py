@@ -119,7 +119,9 @@ def cache_folders() -> list[Path]:
 
 def clear() -> int:
     """Remove the cache files (``.nbi``, ``.nbc``) of the package's functions; how many were removed."""
-    stems = {Path(d.py_func.__code__.co_filename).stem for d in _dispatchers()}
+    # every module's name, not only those of the functions made at import: the steppers, the validation and the
+    # drives' action scaling are made per configuration, in the same folders
+    stems = {path.stem for path in Path(__file__).parent.rglob("*.py")}
     removed = 0
     for folder in cache_folders():
         for path in folder.glob("*.nb[ic]"):

@@ -297,9 +297,11 @@ env.step(np.zeros(3, dtype=np.float32))
 envs = gym.make_vec("Omni3GoToPose-v0", 3, vectorization_mode="vector_entry_point")
 envs.reset(seed=0)
 envs.step(np.zeros((3, 3), dtype=np.float32))
-print(len(stepper.validate_batch.signatures))
+def validations():
+    return sum(len(validate.signatures) for validate in stepper._VALIDATORS.values())
+print(validations())
 omni3_gym.Simulator().step(np.zeros(9), np.zeros(3))  # anyone else's arrays: checked
-print(len(stepper.validate_batch.signatures))
+print(validations())
 """
 
 

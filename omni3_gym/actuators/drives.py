@@ -1,119 +1,76 @@
-"""The drive: the stage between an action in [-1, 1]³ and the wheel torques, chosen by name.
+"""The drives, chosen by name: the stage between an action in [-1, 1]³ and the wheel torques.
 
-- ``ideal`` (default): an action entry is a torque ``tau_max a`` N·m, held over the control period.
-- ``dc_motor``: a duty cycle, the voltage ``V_supply a`` on a DC motor and gearbox per wheel
-  (``DCMotorParams``), whose torque the kernel evaluates at every stage from the wheel speed.
-- ``wheel_velocity``: a wheel-speed setpoint ``max_wheel_speed a`` rad/s, tracked by a discrete PI
-  loop (``SpeedControllerParams``) that drives the motors.
-- ``body_velocity``: a body twist setpoint (vx, vy, omega) =
-  ``(max_body_speed, max_body_speed, max_yaw_rate) a`` in the robot frame, turned into wheel
-  setpoints by eq. 2.4 and tracked as ``wheel_velocity``: how a Robotino is driven.
+- ``ideal`` (default, ``actuators.ideal``): an action entry is a torque ``tau_max a`` N·m, held over the control
+  period.
+- ``dc_motor`` (``actuators.dc_motor``): a duty cycle, the voltage ``V_supply a`` on a DC motor and gearbox per
+  wheel (``DCMotorParams``), whose torque the steppers evaluate at every stage from the wheel speed.
+- ``wheel_velocity`` (``actuators.wheel_velocity``): a wheel-speed setpoint ``max_wheel_speed a`` rad/s, tracked
+  by a discrete PI loop (``SpeedControllerParams``) that drives the motors.
+- ``body_velocity`` (``actuators.body_velocity``): a body twist setpoint (vx, vy, omega) =
+  ``(max_body_speed, max_body_speed, max_yaw_rate) a`` in the robot frame, turned into wheel setpoints by
+  eq. 2.4 and tracked as ``wheel_velocity``: how a Robotino is driven.
 
-A drive is a small class: its name, the kernel's drive code, whether the robot has motors, the
-parameter groups it reads (``groups``: a setting of another group would change nothing, so it is an
-error), and ``command``, which turns clipped actions into the kernel's commands. The drive's state
-(PI integrators, held voltages, currents) is ``RobotBatch.drive_state``, reset with the episode.
+A drive is a class (``actuators.base.Drive``): its name, whether the robot has motors, the parameter groups it
+reads (``groups``: a setting of another group would change nothing, so it is an error), and its compiled parts.
+The drive's state (PI integrators, held voltages, currents) is ``RobotBatch.drive_state``, reset with the episode.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any
 
 import numpy as np
 
 from omni3_gym.actuators import motors
-from omni3_gym.codes import IDEAL, MOTOR, SCALE_BODY_TWIST, SCALE_TORQUE, SCALE_VOLTAGE, SCALE_WHEEL_SPEED, VELOCITY
+from omni3_gym.actuators.base import Drive
+from omni3_gym.actuators.body_velocity import BodyVelocityDrive
+from omni3_gym.actuators.dc_motor import DCMotorDrive
+from omni3_gym.actuators.ideal import IdealDrive
+from omni3_gym.actuators.wheel_velocity import WheelVelocityDrive
 from omni3_gym.jit import compiled, larger, smaller
 from omni3_gym.params import Col
-from omni3_gym.physics.geometry import jacobian_rows, row_of
+from omni3_gym.physics.geometry import row_of
+
+DRIVE_CLASSES: tuple[type[Drive], ...] = (IdealDrive, DCMotorDrive, WheelVelocityDrive, BodyVelocityDrive)
+"""Every drive, registered here: a new drive is its module and its entry in this line."""
+DRIVES: dict[str, type[Drive]] = {cls.name: cls for cls in DRIVE_CLASSES}
+"""The drives by name (the ``actuator`` argument)."""
 
 
-@compiled
-def action_to_command(action, table, scaling, clipped, command):  # pragma: no cover - compiled
-    """Clip actions (N, 3) to [-1, 1] into ``clipped`` and scale them by each robot's row into ``command``.
+def _make_action_to_command(drive_class: type[Drive]) -> Any:
+    @compiled
+    def action_to_command(action, table, clipped, command):  # pragma: no cover - compiled
+        """Clip actions (N, 3) to [-1, 1] into ``clipped`` and scale them by each robot's row into ``command``.
 
-    Returns the flat index of the first non-finite entry, or -1.
-    """
-    for i in range(action.shape[0]):
-        for j in range(3):
-            a = action[i, j]
-            if not math.isfinite(a):
-                return i * 3 + j
-            clipped[i, j] = smaller(larger(a, -1.0), 1.0)
-        row = row_of(table, i)
-        a0, a1, a2 = clipped[i, 0], clipped[i, 1], clipped[i, 2]
-        if scaling == SCALE_TORQUE:
-            tau = row[Col.tau_max]
-            command[i, 0], command[i, 1], command[i, 2] = tau * a0, tau * a1, tau * a2
-        elif scaling == SCALE_VOLTAGE:
-            v = row[Col.supply_voltage]
-            command[i, 0], command[i, 1], command[i, 2] = v * a0, v * a1, v * a2
-        elif scaling == SCALE_WHEEL_SPEED:
-            w = row[Col.max_wheel_speed]
-            command[i, 0], command[i, 1], command[i, 2] = w * a0, w * a1, w * a2
-        else:
-            vx, vy = row[Col.max_body_speed] * a0, row[Col.max_body_speed] * a1
-            omega = row[Col.max_yaw_rate] * a2
-            # eq. 2.4: r psi_dot = J_R v_body, J_R being eq. 2.7's J at theta = 0
-            j11, j12, j21, j22, j31, j32 = jacobian_rows(0.0, 1.0)
-            L, inv_r = row[Col.L], row[Col.inv_r]
-            command[i, 0] = (j11 * vx + j12 * vy - L * omega) * inv_r
-            command[i, 1] = (j21 * vx + j22 * vy - L * omega) * inv_r
-            command[i, 2] = (j31 * vx + j32 * vy - L * omega) * inv_r
-    return -1
+        Returns the flat index of the first non-finite entry, or -1.
+        """
+        drive = drive_class()
+        for i in range(action.shape[0]):
+            for j in range(3):
+                a = action[i, j]
+                if not math.isfinite(a):
+                    return i * 3 + j
+                clipped[i, j] = smaller(larger(a, -1.0), 1.0)
+            row = row_of(table, i)
+            c1, c2, c3 = drive.scale(row, clipped[i, 0], clipped[i, 1], clipped[i, 2])
+            command[i, 0], command[i, 1], command[i, 2] = c1, c2, c3
+        return -1
+
+    return action_to_command
 
 
-@dataclass(frozen=True)
-class Drive:
-    """What an action means to the wheels; see the module docstring for the four drives."""
-
-    name: ClassVar[str]
-    kernel_code: ClassVar[int]
-    scaling: ClassVar[int]
-    motorized: ClassVar[bool] = True
-    """The robot has motors: their rotor inertia and friction join the wheels' (``derive_columns``)."""
-    action_unit: ClassVar[str]
-    groups: ClassVar[frozenset[str]] = frozenset({"robot", "motor", "latency", "noise"})
-    """The parameter groups (``params.PARAMETER_GROUPS``) whose values change what this drive does."""
+_ACTION_TO_COMMAND: dict[type[Drive], Any] = {}
 
 
-class IdealDrive(Drive):
-    name = "ideal"
-    kernel_code = IDEAL
-    scaling = SCALE_TORQUE
-    motorized = False
-    action_unit = "N·m / tau_max"
-    groups = frozenset({"robot", "latency", "noise"})
-
-
-class DCMotorDrive(Drive):
-    name = "dc_motor"
-    kernel_code = MOTOR
-    scaling = SCALE_VOLTAGE
-    action_unit = "V / supply_voltage (duty cycle)"
-
-
-class WheelVelocityDrive(Drive):
-    name = "wheel_velocity"
-    kernel_code = VELOCITY
-    scaling = SCALE_WHEEL_SPEED
-    action_unit = "rad/s / max_wheel_speed"
-    groups = frozenset({"robot", "motor", "controller", "latency", "noise"})
-
-
-class BodyVelocityDrive(Drive):
-    name = "body_velocity"
-    kernel_code = VELOCITY
-    scaling = SCALE_BODY_TWIST
-    action_unit = "(m/s, m/s, rad/s) / (max_body_speed, max_body_speed, max_yaw_rate)"
-    groups = frozenset({"robot", "motor", "controller", "latency", "noise"})
-
-
-DRIVES: dict[str, type[Drive]] = {
-    cls.name: cls for cls in (IdealDrive, DCMotorDrive, WheelVelocityDrive, BodyVelocityDrive)
-}
+def action_to_command(drive: Drive) -> Any:
+    """The compiled ``action_to_command(action, table, clipped, command)`` of ``drive``: actions (N, 3) clipped to
+    [-1, 1] into ``clipped`` and scaled by each robot's parameter row of ``table`` into the commands ``command``
+    (N, 3); it returns the flat index of the first non-finite action entry, or -1."""
+    drive_class = type(drive)
+    if drive_class not in _ACTION_TO_COMMAND:
+        _ACTION_TO_COMMAND[drive_class] = _make_action_to_command(drive_class)
+    return _ACTION_TO_COMMAND[drive_class]
 
 
 GROUP_MEANING = {

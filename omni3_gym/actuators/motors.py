@@ -1,21 +1,15 @@
-"""The drives' compiled parts: the DC motors' current and torque, the PI speed loop's update and the held
-commands, and the layout of a robot's drive state.
+"""The DC motors' compiled parts, which the motor drives share: current and torque, the held voltages and
+currents, the inductance's current, the multirate step's tick, and the layout of a robot's drive state.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from omni3_gym.codes import (
-    IDEAL,
-    VELOCITY,
-)
 from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.params import Col
 from omni3_gym.physics.friction import _clip
-from omni3_gym.physics.geometry import row_of, wheel_rates_at
+from omni3_gym.physics.geometry import row_of
 
 # drive state per robot, (N, DRIVE_STATE_SIZE): PI integrators (V), held motor voltages (V), currents (A),
 # the wheel speeds (rad/s), which are state of their own under the slip contact only, and the body friction's
@@ -60,25 +54,9 @@ def _motor_torques(
 
 
 @inlined
-def _drive_torques(row, drive, held, r1, r2, r3):  # pragma: no cover - compiled
-    """Wheel torques at wheel speeds (r1, r2, r3) rad/s from what the drive holds over the substep,
-    ``held`` = (e1, e2, e3, i1, i2, i3): the torques themselves (IDEAL, N·m), or the motors' torques
-    under the voltages e (V), or at the currents i (A) where the inductance is kept."""
-    e1, e2, e3, i1, i2, i3 = held
-    if drive == IDEAL:
-        return e1, e2, e3
-    return _motor_torques(
-        row[Col.emf_per_rate], row[Col.inv_resistance], row[Col.current_limit], row[Col.torque_per_amp],
-        row[Col.viscous_per_rate], row[Col.inductance] > 0.0, e1, e2, e3, i1, i2, i3, r1, r2, r3,
-    )  # fmt: skip
-
-
-@inlined
-def _held(drive, drive_state, t1, t2, t3):  # pragma: no cover - compiled
-    """What the drive holds over a substep (``_drive_torques``): the commands as torques, or the
-    motors' voltages and currents, read once so that the stages take scalars only."""
-    if drive == IDEAL:
-        return t1, t2, t3, 0.0, 0.0, 0.0
+def held_voltages_and_currents(drive_state):  # pragma: no cover - compiled
+    """What a motor drive holds over a substep: the voltages (V) and the currents (A) of its state, read once so
+    that the stages take numbers only."""
     return (
         drive_state[VOLTAGE], drive_state[VOLTAGE + 1], drive_state[VOLTAGE + 2],
         drive_state[CURRENT], drive_state[CURRENT + 1], drive_state[CURRENT + 2],
@@ -86,39 +64,20 @@ def _held(drive, drive_state, t1, t2, t3):  # pragma: no cover - compiled
 
 
 @inlined
-def _drive_update(row, drive, h, period, substep, q, s, c, command, drive_state):  # pragma: no cover - compiled
-    """``_drive_update_at`` at the wheel speeds of the rigid contact, eq. 2.7 from ``q``, whose heading has
-    sine ``s`` and cosine ``c``."""
-    if drive == IDEAL:
-        return
-    x, y, th, xd, yd, thd, p1, p2, p3 = q
-    _drive_update_at(row, drive, h, period, substep, wheel_rates_at(row, s, c, xd, yd, thd), command, drive_state)
+def held_torques(row, held, r1, r2, r3):  # pragma: no cover - compiled
+    """The motors' wheel torques at wheel speeds (r1, r2, r3) rad/s under the held voltages, or at the held
+    currents where the inductance is kept (``held_voltages_and_currents``)."""
+    e1, e2, e3, i1, i2, i3 = held
+    return _motor_torques(
+        row[Col.emf_per_rate], row[Col.inv_resistance], row[Col.current_limit], row[Col.torque_per_amp],
+        row[Col.viscous_per_rate], row[Col.inductance] > 0.0, e1, e2, e3, i1, i2, i3, r1, r2, r3,
+    )  # fmt: skip
 
 
 @inlined
-def _drive_update_at(row, drive, h, period, substep, rates, command, drive_state):  # pragma: no cover - compiled
-    """The drive's work at the start of a substep, at wheel speeds ``rates`` (rad/s): the PI loop on its
-    ticks, the current where the inductance is kept (exactly, for the wheel speed held over the substep)."""
-    if drive == IDEAL:
-        return
-    supply = row[Col.supply_voltage]
-    if drive == VELOCITY and substep == 0:
-        gear = row[Col.gear_ratio]
-        kp, ki, kff = row[Col.proportional_gain], row[Col.integral_gain], row[Col.feedforward_gain]
-        step = row[Col.setpoint_step]
-        for k in range(3):
-            if step > 0.0:
-                # the controller's setpoint in whole steps, truncated toward zero (motor side, rad/s); the
-                # factor keeps a setpoint of whole steps whole against the division's round-off
-                setpoint = np.trunc(gear * command[k] / step * (1.0 + 1e-12)) * step
-                error = setpoint - gear * rates[k]
-                feedforward = kff * setpoint
-            else:
-                error = gear * (command[k] - rates[k])  # motor side, rad/s
-                feedforward = kff * gear * command[k]
-            integral = _clip(drive_state[INTEGRAL + k] + ki * period * error, supply)
-            drive_state[INTEGRAL + k] = integral
-            drive_state[VOLTAGE + k] = _clip(kp * error + integral + feedforward, supply)
+def update_currents(row, h, rates, drive_state):  # pragma: no cover - compiled
+    """The currents over a substep of ``h`` s where the inductance is kept, exactly for the wheel speeds
+    ``rates`` (rad/s) held over it."""
     if row[Col.inductance] > 0.0:
         # L di/dt = V - R i - k_e G psi_dot: first order with the wheel speed held, integrated exactly
         decay = math.exp(-h * row[Col.resistance] / row[Col.inductance])
@@ -126,6 +85,33 @@ def _drive_update_at(row, drive, h, period, substep, rates, command, drive_state
             steady = motor_current(row, drive_state[VOLTAGE + k], rates[k])
             current = steady + (drive_state[CURRENT + k] - steady) * decay
             drive_state[CURRENT + k] = _clip(current, row[Col.current_limit])
+
+
+@inlined
+def tick_constants(row, tick):  # pragma: no cover - compiled
+    """What ``tick_motors`` reads from ``row`` at ticks of ``tick`` s."""
+    inductive = row[Col.inductance] > 0.0
+    decay = math.exp(-tick * row[Col.resistance] / row[Col.inductance]) if inductive else 0.0
+    emf, inv_res, limit = row[Col.emf_per_rate], row[Col.inv_resistance], row[Col.current_limit]
+    return emf, inv_res, limit, row[Col.torque_per_amp], row[Col.viscous_per_rate], inductive, decay
+
+
+@inlined
+def tick_motors(constants, integrals, voltages, currents, w1, w2, w3):  # pragma: no cover - compiled
+    """One tick of the motors under ``voltages`` (3 numbers, V) at wheel speeds ``w1, w2, w3`` (rad/s): the drive's
+    new (integrals, voltages, currents) and the wheel torques (N·m)."""
+    emf, inv_res, limit, per_amp, viscous, inductive, decay = constants
+    v1, v2, v3 = voltages
+    i1, i2, i3 = currents
+    a1 = _clip((v1 - emf * w1) * inv_res, limit)
+    a2 = _clip((v2 - emf * w2) * inv_res, limit)
+    a3 = _clip((v3 - emf * w3) * inv_res, limit)
+    if inductive:  # L di/dt = V - R i - k_e G psi_dot, exactly for the wheel speed held over the tick
+        a1 = _clip(a1 + (i1 - a1) * decay, limit)
+        a2 = _clip(a2 + (i2 - a2) * decay, limit)
+        a3 = _clip(a3 + (i3 - a3) * decay, limit)
+    torques = per_amp * a1 - viscous * w1, per_amp * a2 - viscous * w2, per_amp * a3 - viscous * w3
+    return (integrals, (v1, v2, v3), (a1, a2, a3)), torques
 
 
 @helper

@@ -34,7 +34,7 @@ from omni3_gym.sensing.sensors import MEASUREMENT_SIZE, new_normals, new_sensor_
 
 @compiled
 def info_kernel(
-    table, drive, state, command, drive_state, own_rates, pose, velocity, wheel_speed, wheel_torque, motor_current
+    table, motorized, state, command, drive_state, own_rates, pose, velocity, wheel_speed, wheel_torque, motor_current
 ):  # pragma: no cover  # fmt: skip
     """The per-row info of a batch, in one pass into fresh arrays.
 
@@ -55,7 +55,7 @@ def info_kernel(
         else:
             w0, w1, w2 = geometry.wheel_rates(row, state[i, 2], state[i, 3], state[i, 4], state[i, 5])
         wheel_speed[i, 0], wheel_speed[i, 1], wheel_speed[i, 2] = w0, w1, w2
-        if drive == codes.IDEAL:
+        if not motorized:
             for k in range(3):
                 wheel_torque[i, k] = command[i, k]
         else:
@@ -69,12 +69,14 @@ def info_kernel(
 
 
 @compiled
-def single_info_kernel(table, drive, state, command, drive_state, own_rates, out):  # pragma: no cover - compiled
+def single_info_kernel(table, motorized, state, command, drive_state, own_rates, out):  # pragma: no cover - compiled
     """``info_kernel`` of a batch of one into the first rows of ``out`` (>= 6, 3): pose, velocity, wheel speeds, wheel
     torques, then for a motor drive the currents and the held voltages (V): one call of few arguments, the
     rows' views made here rather than in Python, for a single env's step."""
-    info_kernel(table, drive, state, command, drive_state, own_rates, out[0:1], out[1:2], out[2:3], out[3:4], out[4:5])
-    if drive != codes.IDEAL:
+    info_kernel(
+        table, motorized, state, command, drive_state, own_rates, out[0:1], out[1:2], out[2:3], out[3:4], out[4:5]
+    )
+    if motorized:
         for k in range(3):
             out[5, k] = drive_state[0, motors.VOLTAGE + k]
 
@@ -170,6 +172,7 @@ class RobotBatch:
         self.odometry = config.odometry
         drive = simulator.drive
         self.drive = drive
+        self._action_to_command = action_to_command(drive)
         self.nominal_row = self.parameters.row(drive.motorized)
         self.table = self.parameters.table(n, drive.motorized)
         # what the kernels read: every robot's own row when they differ, else the one row they share
@@ -257,7 +260,7 @@ class RobotBatch:
     @property
     def torque(self) -> np.ndarray:
         """(N, 3) N·m: the wheel torques at the end of the last step (the commands, for the ideal drive)."""
-        if self.drive.kernel_code == codes.IDEAL:
+        if not self.drive.motorized:
             return self.command
         return self.info_arrays()["wheel_torque"]
 
@@ -328,9 +331,9 @@ class RobotBatch:
         """Clip the actions ``a`` (N, 3) into ``action``, count the step of the rows ``mode`` steps (the delay
         rings' clock, where there is a ring), and set ``command`` from the actions, or from those of the delay's
         ring. ``a`` and ``mode`` are the batch's own arrays (``as_actions``)."""
-        scaling, entries = self.drive.scaling, self._entries
-        args: tuple[Any, ...] = (a, self.kernel_table, scaling, self.action, self.command)
-        bad = (entries.get(action_to_command) or self._entry(action_to_command, args))(*args)
+        to_command, entries = self._action_to_command, self._entries
+        args: tuple[Any, ...] = (a, self.kernel_table, self.action, self.command)
+        bad = (entries.get(to_command) or self._entry(to_command, args))(*args)
         if bad >= 0:
             row, wheel = divmod(bad, 3)
             where = f"action[{wheel}]" if self.n == 1 else f"action[{row}, {wheel}]"
@@ -342,8 +345,8 @@ class RobotBatch:
             table = self.kernel_table
             args = (self.action, self.action_ring, self.steps, table, ACTION_DELAY, mode, self._delayed_action)
             (entries.get(delay_rows) or self._entry(delay_rows, args))(*args)
-            args = (self._delayed_action, table, scaling, self._scratch, self.command)
-            (entries.get(action_to_command) or self._entry(action_to_command, args))(*args)
+            args = (self._delayed_action, table, self._scratch, self.command)
+            (entries.get(to_command) or self._entry(to_command, args))(*args)
 
     def _entry(self, kernel: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
         """``kernel``'s entry point for ``args``, arguments of fixed types (the batch's own arrays and settings),
@@ -497,14 +500,14 @@ class RobotBatch:
             raise ValueError(f"single_info is the info of a batch of one; this batch has {self.n} rows")
         block = np.empty((7, 3))
         args = (
-            self.kernel_table, self.drive.kernel_code, self.state, self.command, self.drive_state,
+            self.kernel_table, self.drive.motorized, self.state, self.command, self.drive_state,
             self._own_wheel_rates(), block,
         )  # fmt: skip
         (self._entries.get(single_info_kernel) or self._entry(single_info_kernel, args))(*args)
         info: dict[str, Any] = {
             "pose": block[0], "velocity": block[1], "wheel_speed": block[2], "wheel_torque": block[3],
         }  # fmt: skip
-        if self.drive.kernel_code != codes.IDEAL:
+        if self.drive.motorized:
             info["motor_voltage"], info["motor_current"] = block[5], block[4]
         if self.sensing or self.observation_ring is not None:
             block[6] = self.measurement[0, :3]
@@ -521,12 +524,12 @@ class RobotBatch:
         # come from recycled heap memory, a large block costs a page fault per 4 KiB on every step
         n = self.n
         pose, velocity, wheel_speed, wheel_torque = [np.empty((n, 3)) for _ in range(4)]
-        motorized = self.drive.kernel_code != codes.IDEAL
+        motorized = self.drive.motorized
         motor_current = np.empty((n, 3)) if motorized else _NO_RATES
         own_rates = self._own_wheel_rates()
         if self.simulator.num_threads <= 1:  # the whole batch's own arrays: the kernel's entry point
             args = (
-                self.kernel_table, self.drive.kernel_code, self.state, self.command, self.drive_state, own_rates,
+                self.kernel_table, self.drive.motorized, self.state, self.command, self.drive_state, own_rates,
                 pose, velocity, wheel_speed, wheel_torque, motor_current,
             )  # fmt: skip
             (self._entries.get(info_kernel) or self._entry(info_kernel, args))(*args)
@@ -536,7 +539,7 @@ class RobotBatch:
                 rows = slice(lo, hi)
                 table = self.kernel_table if self.kernel_table.shape[0] == 1 else self.kernel_table[rows]
                 info_kernel(
-                    table, self.drive.kernel_code, self.state[rows], self.command[rows], self.drive_state[rows],
+                    table, self.drive.motorized, self.state[rows], self.command[rows], self.drive_state[rows],
                     own_rates[rows], pose[rows], velocity[rows], wheel_speed[rows], wheel_torque[rows],
                     motor_current[rows],
                 )  # fmt: skip

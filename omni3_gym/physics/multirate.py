@@ -34,10 +34,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
+from omni3_gym.actuators.base import Drive
 from omni3_gym.actuators.motors import BODY_FRICTION, CURRENT, INTEGRAL, VOLTAGE, WHEEL_RATE
-from omni3_gym.codes import IDEAL, IMPLICIT_ISO, IMPLICIT_LIMIT, MOTOR, NONE, NONFINITE_RESULT, OK, VELOCITY
+from omni3_gym.codes import IMPLICIT_ISO, IMPLICIT_LIMIT, NONE, NONFINITE_RESULT, OK
 from omni3_gym.jit import compiled, helper, larger
 from omni3_gym.params import Col
 from omni3_gym.physics.friction import _clip, limit_surface_impulse
@@ -69,35 +68,17 @@ def body_friction_impulse(kp, code, h, xd, yd, thd):  # pragma: no cover - compi
 
 
 @helper
-def loop_setpoints(kp, drive, command):  # pragma: no cover - compiled
-    """What the drive holds over a control period, per wheel, from its commands (3,): the speed loop's setpoint
-    (motor side, rad/s; in whole ``setpoint_step`` steps, truncated toward zero, as ``motors._drive_update_at``
-    takes it) and feed-forward (V) under the velocity drive; the commands themselves otherwise (torques N·m,
-    or voltages V), with zero feed-forward."""
-    c1, c2, c3 = command[0], command[1], command[2]
-    if drive != VELOCITY:
-        return (c1, c2, c3), (0.0, 0.0, 0.0)
-    gear, step, kff = kp[Col.gear_ratio], kp[Col.setpoint_step], kp[Col.feedforward_gain]
-    if step > 0.0:
-        s1 = np.trunc(gear * c1 / step * (1.0 + 1e-12)) * step
-        s2 = np.trunc(gear * c2 / step * (1.0 + 1e-12)) * step
-        s3 = np.trunc(gear * c3 / step * (1.0 + 1e-12)) * step
-    else:
-        s1, s2, s3 = gear * c1, gear * c2, gear * c3
-    return (s1, s2, s3), (kff * s1, kff * s2, kff * s3)
-
-
-@helper
 def multirate_substep(kp, code, drive, h, ticks, q, w, held, feedforward, loop):  # pragma: no cover - compiled
     """One substep of ``h`` s of a robot on the slip contact: ``ticks`` ticks of the wheels and the drive, the
     body's friction once (the module's docstring).
 
     ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3), ``w`` the wheel speeds (3,) rad/s, ``held`` and
-    ``feedforward`` what ``loop_setpoints`` gives, ``loop`` the drive's state (integrators (3,) V, voltages (3,) V,
-    currents (3,) A, the body friction's impulse per tick (3,)). Returns the new ``q``, ``w`` and ``loop``."""
+    ``feedforward`` what ``Drive.loop_setpoints`` gives, ``loop`` the drive's state (integrators (3,) V,
+    voltages (3,) V, currents (3,) A, the body friction's impulse per tick (3,)). Returns the new ``q``, ``w``
+    and ``loop``."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     w1, w2, w3 = w
-    (g1, g2, g3), (v1, v2, v3), (i1, i2, i3), (fx, fy, ft) = loop
+    g, v, i, (fx, fy, ft) = loop
     tick = h / ticks
     L, r = kp[Col.L], kp[Col.r]
     spin = kp[Col.spin_inertia]
@@ -121,14 +102,8 @@ def multirate_substep(kp, code, drive, h, ticks, q, w, held, feedforward, loop):
         spin_bound * kp[Col.f1_scale_2],
         spin_bound * kp[Col.f1_scale_3],
     )
-    # the drive (``motors``), its constants read once
-    s1, s2, s3 = held
-    supply, gear = kp[Col.supply_voltage], kp[Col.gear_ratio]
-    kp_gain, ki_tick = kp[Col.proportional_gain], kp[Col.integral_gain] * tick
-    emf, inv_res, limit = kp[Col.emf_per_rate], kp[Col.inv_resistance], kp[Col.current_limit]
-    per_amp, viscous = kp[Col.torque_per_amp], kp[Col.viscous_per_rate]
-    inductive = drive != IDEAL and kp[Col.inductance] > 0.0
-    decay = math.exp(-tick * kp[Col.resistance] / kp[Col.inductance]) if inductive else 0.0
+    # the drive's constants, read once
+    constants = drive.tick_constants(kp, tick)
     k_tick = tick * inv_i
     # each contact's speed over the ground, v - omega L (eq. 2.7's direction), at the substep's start
     turn = thd * L
@@ -139,28 +114,7 @@ def multirate_substep(kp, code, drive, h, ticks, q, w, held, feedforward, loop):
     o2 = larger(math.sqrt(d2x * d2x + d2y * d2y), floor)
     o3 = larger(math.sqrt(d3x * d3x + d3y * d3y), floor)
     for _ in range(ticks):
-        if drive == VELOCITY:  # the speed loop's tick, at the wheels' speeds (motor side)
-            e1, e2, e3 = s1 - gear * w1, s2 - gear * w2, s3 - gear * w3
-            g1 = _clip(g1 + ki_tick * e1, supply)
-            g2 = _clip(g2 + ki_tick * e2, supply)
-            g3 = _clip(g3 + ki_tick * e3, supply)
-            v1 = _clip(kp_gain * e1 + g1 + feedforward[0], supply)
-            v2 = _clip(kp_gain * e2 + g2 + feedforward[1], supply)
-            v3 = _clip(kp_gain * e3 + g3 + feedforward[2], supply)
-        elif drive == MOTOR:
-            v1, v2, v3 = s1, s2, s3
-        if drive == IDEAL:
-            t1, t2, t3 = s1, s2, s3
-        else:
-            a1 = _clip((v1 - emf * w1) * inv_res, limit)
-            a2 = _clip((v2 - emf * w2) * inv_res, limit)
-            a3 = _clip((v3 - emf * w3) * inv_res, limit)
-            if inductive:  # L di/dt = V - R i - k_e G psi_dot, exactly for the wheel speed held over the tick
-                a1 = _clip(a1 + (i1 - a1) * decay, limit)
-                a2 = _clip(a2 + (i2 - a2) * decay, limit)
-                a3 = _clip(a3 + (i3 - a3) * decay, limit)
-            i1, i2, i3 = a1, a2, a3
-            t1, t2, t3 = per_amp * i1 - viscous * w1, per_amp * i2 - viscous * w2, per_amp * i3 - viscous * w3
+        (g, v, i), (t1, t2, t3) = drive.tick(constants, held, feedforward, (g, v, i), w1, w2, w3)
         m1 = 1.0 / (spin_only + larger(abs(r * w1), o1) * e_per1)
         m2 = 1.0 / (spin_only + larger(abs(r * w2), o2) * e_per2)
         m3 = 1.0 / (spin_only + larger(abs(r * w3), o3) * e_per3)
@@ -200,11 +154,11 @@ def multirate_substep(kp, code, drive, h, ticks, q, w, held, feedforward, loop):
     return (
         (x, y, th, xd + px * inv_m, yd + py * inv_m, thd + pt * inv_iz, p1, p2, p3),
         (w1, w2, w3),
-        ((g1, g2, g3), (v1, v2, v3), (i1, i2, i3), (px / ticks, py / ticks, pt / ticks)),
+        (g, v, i, (px / ticks, py / ticks, pt / ticks)),
     )
 
 
-def make_multirate_stepper(code: int, drive: int):
+def make_multirate_stepper(code: int, drive_class: type[Drive]):
     """The batch step under the slip contact at two rates for one friction law and drive, one robot at a time:
     ``substeps`` substeps of ``h`` (the body), each of ``update_every`` ticks (the wheels and the drive; the speed
     loop's period). The same arguments as the other steppers (``physics.stepper``); ``iterations`` is unused,
@@ -212,11 +166,12 @@ def make_multirate_stepper(code: int, drive: int):
 
     @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
+        drive = drive_class()
         for i in range(state.shape[0]):
             if not active[i]:
                 continue
             row, ds = row_of(table, i), drive_state[i]
-            held, feedforward = loop_setpoints(row, drive, command[i])
+            held, feedforward = drive.loop_setpoints(row, command[i])
             q = _load(state[i])
             w = (ds[WHEEL_RATE], ds[WHEEL_RATE + 1], ds[WHEEL_RATE + 2])
             loop = (

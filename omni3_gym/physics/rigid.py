@@ -6,15 +6,7 @@ from __future__ import annotations
 
 import math
 
-from omni3_gym.actuators.motors import VOLTAGE, _drive_torques, _drive_update, _held
-from omni3_gym.codes import (
-    COULOMB_ISO,
-    IDEAL,
-    MOTOR,
-    NONE,
-    RK4,
-    TANH_ISO,
-)
+from omni3_gym.codes import COULOMB_ISO, NONE, RK4, TANH_ISO
 from omni3_gym.jit import compiled, helper, inlined
 from omni3_gym.params import Col
 from omni3_gym.physics.friction import _implicit_law, _law, implicit_friction
@@ -41,7 +33,7 @@ def derivative(kp, code, drive, held, s, c, xd, yd, thd):  # pragma: no cover - 
     inv_r = kp[Col.inv_r]
     u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
     r1, r2, r3 = u1 * inv_r, u2 * inv_r, u3 * inv_r
-    t1, t2, t3 = _drive_torques(kp, drive, held, r1, r2, r3)
+    t1, t2, t3 = drive.torques(kp, held, r1, r2, r3)
     ax, ay, ath = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return ax, ay, ath, r1, r2, r3
 
@@ -79,7 +71,7 @@ def _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3):  # pragma: no cover 
 @inlined
 def _rk4_smooth(kp, code, drive, held, h, q, s, c):  # pragma: no cover - compiled
     """RK4 over one substep of ``q`` = (x, y, th, xd, yd, thd, psi1, psi2, psi3), whose heading has sine ``s``
-    and cosine ``c``, the drive's ``held`` inputs (``_held``) turned into torques at every stage."""
+    and cosine ``c``, what the drive holds (``Drive.held``) turned into torques at every stage."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
     # stage 1
     a1x, a1y, a1t, w1a, w1b, w1c = derivative(kp, code, drive, held, s, c, xd, yd, thd)
@@ -115,19 +107,24 @@ def _euler_smooth(kp, code, drive, held, h, q, s, c):  # pragma: no cover - comp
     """Semi-implicit Euler's smooth part of ``q``, whose heading has sine ``s`` and cosine ``c``: the velocity
     only (the pose follows from the velocity after friction, in ``_finish_substep``)."""
     x, y, th, xd, yd, thd, p1, p2, p3 = q
-    t1, t2, t3 = held[0], held[1], held[2]  # the torques of the ideal drive
-    if drive != IDEAL:
-        inv_r = kp[Col.inv_r]
-        u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)
-        t1, t2, t3 = _drive_torques(kp, drive, held, u1 * inv_r, u2 * inv_r, u3 * inv_r)
+    inv_r = kp[Col.inv_r]
+    u1, u2, u3 = rim_speeds(s, c, kp[Col.L], xd, yd, thd)  # left out where the drive's command is the torque
+    t1, t2, t3 = drive.torques(kp, held, u1 * inv_r, u2 * inv_r, u3 * inv_r)
     ax, ay, at = _acceleration(kp, code, s, c, xd, yd, thd, t1, t2, t3)
     return x, y, th, xd + h * ax, yd + h * ay, thd + h * at, p1, p2, p3
 
 
 @inlined
+def _drive_update(kp, drive, h, period, tick, q, s, c, command, drive_state):  # pragma: no cover - compiled
+    """The drive's work at the start of a substep (``Drive.update``) at the wheel speeds of the rigid contact,
+    eq. 2.7 from ``q``, whose heading has sine ``s`` and cosine ``c``."""
+    drive.update(kp, h, period, tick, wheel_rates_at(kp, s, c, q[3], q[4], q[5]), command, drive_state)
+
+
+@inlined
 def _smooth_substep(kp, code, integrator, drive, drive_state, h, q, t1, t2, t3):  # pragma: no cover - compiled
     """The smooth part of one substep of ``q`` by ``integrator``; (t1, t2, t3) are the wheels' commands."""
-    held = _held(drive, drive_state, t1, t2, t3)
+    held = drive.held(drive_state, t1, t2, t3)
     s, c = math.sin(q[2]), math.cos(q[2])
     if integrator == RK4:
         return _rk4_smooth(kp, code, drive, held, h, q, s, c)
@@ -162,18 +159,16 @@ def step_one(
 ):  # pragma: no cover
     """Advance one robot's state (9,) = [pose, velocity, wheel angles] in place by ``substeps * h``.
 
-    Zero-order hold on the commands (3,) over the whole interval: torques in N·m (IDEAL),
-    voltages in V (MOTOR) or wheel-speed setpoints in rad/s (VELOCITY, the PI loop running every
-    ``update_every`` substeps); ``drive_state`` (DRIVE_STATE_SIZE,) is advanced alongside.
+    Zero-order hold on the commands (3,) over the whole interval, the ``drive``'s (``actuators.base.Drive``):
+    torques in N·m (ideal), voltages in V (dc_motor) or wheel-speed setpoints in rad/s (the velocity drives, the
+    PI loop running every ``update_every`` substeps); ``drive_state`` (DRIVE_STATE_SIZE,) is advanced alongside.
 
     The batch steppers (``_make_stepper``) step robots two at a time and compute each heading's sine and
     cosine once; this one-robot form, which computes them at every use, is the reference they are tested
     against bit for bit.
     """
     implicit = _implicit_law(code)
-    if drive == MOTOR:
-        for k in range(3):
-            drive_state[VOLTAGE + k] = command[k]
+    drive.begin(command, drive_state)
     q = _load(state)
     period = h * update_every
     for k in range(substeps):

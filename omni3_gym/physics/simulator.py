@@ -264,7 +264,7 @@ class Simulator:
         kernel_args = (
             FRICTION_MODELS[self.params.friction],
             codes.INTEGRATORS[self.integrator],
-            self.drive.kernel_code,
+            self.drive,
             self.dt / self.substeps,
             self.substeps,
             update_every,
@@ -275,7 +275,7 @@ class Simulator:
     def _substeps_per_tick(self, substeps: int) -> int | None:
         """The substeps per tick of the velocity drives' PI loop with ``substeps`` a control period (1 for
         the other drives), or None where ``controller.period`` is not a whole number of them dividing ``substeps``."""
-        if self.drive.kernel_code != codes.VELOCITY:
+        if not self.drive.speed_loop:
             return 1
         ratio = self.controller.period / (self.dt / substeps)
         update_every = round(ratio)
@@ -417,7 +417,7 @@ class Simulator:
                 f"{float(table[robot, column])!r}"
             )
         if drive_state is None:
-            if self.drive.kernel_code != codes.IDEAL:
+            if self.drive.motorized:
                 raise ValueError(f"the {self.drive.name} drive has state: pass drive_state (N, {DRIVE_STATE_SIZE})")
             if self.contact_code == codes.SLIP:
                 raise ValueError(
@@ -479,7 +479,7 @@ class Simulator:
         shape = batch_shape(state=state, command=command)
         new = np.ascontiguousarray(np.broadcast_to(state, shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)).copy()
         flat_command = np.ascontiguousarray(np.broadcast_to(command, shape + (3,)).reshape(-1, 3))
-        if drive_state is None and (self.drive.kernel_code != codes.IDEAL or self.contact_code == codes.SLIP):
+        if drive_state is None and (self.drive.motorized or self.contact_code == codes.SLIP):
             drive_state = self.rolling_drive_state(new)
         self.step_inplace(new, flat_command, None, table, drive_state)
         return new.reshape(shape + (STATE_SIZE,))
@@ -489,7 +489,7 @@ class Simulator:
         commands = np.asarray(commands, dtype=np.float64)
         out = [np.asarray(state, dtype=np.float64)]
         drive_state = None
-        if self.drive.kernel_code != codes.IDEAL or self.contact_code == codes.SLIP:
+        if self.drive.motorized or self.contact_code == codes.SLIP:
             shape = batch_shape(state=out[0], command=np.broadcast_to(0.0, commands.shape[1:]))  # T may be 0
             drive_state = self.rolling_drive_state(
                 np.broadcast_to(out[0], shape + (STATE_SIZE,)).reshape(-1, STATE_SIZE)

@@ -11,22 +11,22 @@ names the columns; ``params.derive_columns`` computes ``x11 = X22``, ``x33``, th
 coupling ``c = 3 I1 / (2 r²)`` and the reciprocals that turn the hot path's
 divisions into multiplications), so the robots of one batch may all differ.
 
-The drive turns each wheel's command into its torque inside the integration:
-``IDEAL`` holds the command as the torque; ``MOTOR`` holds it as the motor voltage
-and evaluates the DC motor's torque at every RK4 stage from that stage's wheel
-speed; ``VELOCITY`` holds it as a wheel-speed setpoint that a discrete PI loop
-turns into the motor voltage every ``update_every`` substeps.
+The drive (``actuators.base.Drive``) turns each wheel's command into its torque inside the integration,
+through its compiled methods: the ideal drive holds the command as the torque; the DC motor drive holds it
+as the motor voltage and evaluates the motor's torque at every RK4 stage from that stage's wheel speed; the
+velocity drives hold it as a wheel-speed setpoint that a discrete PI loop turns into the motor voltage every
+``update_every`` substeps.
 
-Speed and compile time: each combination of friction law, integrator and drive gets its own batch
-stepper (``_make_stepper``), compiled on first use, whose three codes are constants, so numba prunes
-every branch on them and a process compiles only what it steps. The stepper steps robots two at a
-time, so that the processor overlaps two independent dependency chains (the friction solve is a
-sequential Gauss-Seidel sweep); a batch of one (the single env) gets a stepper of one robot at a time
-instead, which compiles in half the time. ``step_one`` is the one-robot reference the tests hold both
-to, bit for bit. The stages of a substep are inlined into the stepper by numba; the RK4 derivative is a
-compiled call (LLVM inlines it where the codes are constants), since numba copies an inlined
-function's whole IR at every call site. First use of a configuration compiles in seconds
-(``bench/cold_start.py``); later processes load it from numba's cache.
+Speed and compile time: each combination of friction law, integrator and drive gets its own batch stepper
+(``_make_stepper``), compiled on first use, whose two codes are constants and whose drive's methods are
+inlined, so numba prunes every branch on them and a process compiles only what it steps. The stepper steps
+robots two at a time, so that the processor overlaps two independent dependency chains (the friction solve is
+a sequential Gauss-Seidel sweep); a batch of one (the single env) gets a stepper of one robot at a time
+instead, which compiles in half the time. ``step_one`` is the one-robot reference the tests hold both to, bit
+for bit. The stages of a substep are inlined into the stepper by numba; the RK4 derivative is a compiled call
+(LLVM inlines it where the codes are constants), since numba copies an inlined function's whole IR at every
+call site. First use of a configuration compiles in seconds (``bench/cold_start.py``); later processes load it
+from numba's cache.
 """
 
 from __future__ import annotations
@@ -34,24 +34,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
-from omni3_gym.actuators.motors import (
-    DRIVE_STATE_SIZE,
-    VOLTAGE,
-    WHEEL_RATE,
-    _drive_torques,
-    _drive_update,
-    _drive_update_at,
-    _held,
-)
+from omni3_gym.actuators.base import Drive
+from omni3_gym.actuators.motors import DRIVE_STATE_SIZE, WHEEL_RATE
 from omni3_gym.codes import (
-    BAD_COMMAND,
     BAD_SHAPE,
     BAD_STATE,
-    BAD_TORQUE,
-    IDEAL,
-    MOTOR,
     MULTIRATE,
     NONFINITE_RESULT,
     OK,
@@ -63,10 +50,9 @@ from omni3_gym.codes import (
     SHAPE_OF_STATE,
     SHAPE_OF_TABLE,
     SLIP,
-    TORQUE_LIMIT,
 )
 from omni3_gym.jit import compiled
-from omni3_gym.params import N_COLUMNS, Col
+from omni3_gym.params import N_COLUMNS
 from omni3_gym.physics.blocks import in_row_blocks
 from omni3_gym.physics.friction import _implicit_law, implicit_friction, implicit_friction_two
 from omni3_gym.physics.geometry import (
@@ -80,52 +66,65 @@ from omni3_gym.physics.geometry import (
     row_of,
 )
 from omni3_gym.physics.multirate import make_multirate_stepper
-from omni3_gym.physics.rigid import _euler_smooth, _finish_substep, _rk4_smooth
+from omni3_gym.physics.rigid import _drive_update, _euler_smooth, _finish_substep, _rk4_smooth
 from omni3_gym.physics.slip import slip_substep
 
 
-@compiled
-def validate_batch(table, drive, state, command, active, drive_state):  # pragma: no cover - compiled
-    """``(status, flat index)`` of the first bad command or state of the active rows, or ``(OK, -1)``;
-    ``(BAD_SHAPE, SHAPE_OF_...)`` first if an array's shape does not fit the state's N rows."""
-    n = state.shape[0]
-    if state.shape[1] != 9:
-        return BAD_SHAPE, SHAPE_OF_STATE
-    if command.shape[0] != n or command.shape[1] != 3:
-        return BAD_SHAPE, SHAPE_OF_COMMAND
-    if active.shape[0] != n:
-        return BAD_SHAPE, SHAPE_OF_ACTIVE
-    if table.shape[1] != N_COLUMNS or (table.shape[0] != 1 and table.shape[0] != n):
-        return BAD_SHAPE, SHAPE_OF_TABLE
-    if drive_state.shape[0] != n or drive_state.shape[1] != DRIVE_STATE_SIZE:
-        return BAD_SHAPE, SHAPE_OF_DRIVE_STATE
-    for i in range(n):
-        if not active[i]:
-            continue
-        row = row_of(table, i)
-        if drive == IDEAL:
-            limit = row[Col.tau_max] * (1.0 + 1e-12)
-        elif drive == MOTOR:
-            limit = row[Col.supply_voltage] * (1.0 + 1e-12)
-        else:
-            limit = np.inf
-        for j in range(3):
-            t = command[i, j]
-            if not math.isfinite(t):
-                return BAD_TORQUE if drive == IDEAL else BAD_COMMAND, i * 3 + j
-            if abs(t) > limit:
-                return TORQUE_LIMIT if drive == IDEAL else BAD_COMMAND, i * 3 + j
-        j = _first_nonfinite(state[i])
-        if j >= 0:
-            return BAD_STATE, i * 9 + j
-    return OK, -1
+def _make_validator(drive_class: type[Drive]) -> Any:
+    @compiled
+    def validate_batch(table, state, command, active, drive_state):  # pragma: no cover - compiled
+        """``(status, flat index)`` of the first bad command or state of the active rows, or ``(OK, -1)``;
+        ``(BAD_SHAPE, SHAPE_OF_...)`` first if an array's shape does not fit the state's N rows."""
+        drive = drive_class()
+        n = state.shape[0]
+        if state.shape[1] != 9:
+            return BAD_SHAPE, SHAPE_OF_STATE
+        if command.shape[0] != n or command.shape[1] != 3:
+            return BAD_SHAPE, SHAPE_OF_COMMAND
+        if active.shape[0] != n:
+            return BAD_SHAPE, SHAPE_OF_ACTIVE
+        if table.shape[1] != N_COLUMNS or (table.shape[0] != 1 and table.shape[0] != n):
+            return BAD_SHAPE, SHAPE_OF_TABLE
+        if drive_state.shape[0] != n or drive_state.shape[1] != DRIVE_STATE_SIZE:
+            return BAD_SHAPE, SHAPE_OF_DRIVE_STATE
+        not_finite, past_limit = drive.command_statuses()
+        for i in range(n):
+            if not active[i]:
+                continue
+            limit = drive.command_limit(row_of(table, i))
+            for j in range(3):
+                t = command[i, j]
+                if not math.isfinite(t):
+                    return not_finite, i * 3 + j
+                if abs(t) > limit:
+                    return past_limit, i * 3 + j
+            j = _first_nonfinite(state[i])
+            if j >= 0:
+                return BAD_STATE, i * 9 + j
+        return OK, -1
+
+    return validate_batch
 
 
-def _make_stepper(code: int, integrator: int, drive: int):
+_VALIDATORS: dict[type[Drive], Any] = {}
+
+
+def validate_batch(table, drive, state, command, active, drive_state):
+    """``(status, flat index)`` of the first bad command or state of the active rows of a batch under ``drive``
+    (``actuators.base.Drive``), or ``(OK, -1)``; ``(BAD_SHAPE, SHAPE_OF_...)`` first if an array's shape does not
+    fit the state's N rows. Compiled once per drive class."""
+    drive_class = type(drive)
+    if drive_class not in _VALIDATORS:
+        _VALIDATORS[drive_class] = _make_validator(drive_class)
+    return _VALIDATORS[drive_class](table, state, command, active, drive_state)
+
+
+def _make_stepper(code: int, integrator: int, drive_class: type[Drive]):
     """The batch step of one friction law, integrator and drive, compiled on first use.
 
-    The three codes are constants of the compiled function, so every branch on them folds away and
-    a process compiles only the combinations it steps (numba caches each on disk by its constants).
+    The two codes are constants of the compiled function, so every branch on them folds away, and the drive's
+    methods are inlined; a process compiles only the combinations it steps (numba caches each on disk by its
+    constants and drive class).
 
     A stepper takes its inputs as valid: ``validate_batch`` checks them first (``step_batch``,
     ``Simulator.step_inplace``), unless the caller made them valid itself (``RobotBatch``), which then never
@@ -135,6 +134,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
 
     @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
+        drive = drive_class()
         n = state.shape[0]
         implicit = _implicit_law(code)
         period = h * update_every
@@ -164,23 +164,20 @@ def _make_stepper(code: int, integrator: int, drive: int):
             # an odd last row's second copy shares its drive's row, updated once a substep (below): the copy
             # would compute the same values from the same inputs. A copied row would compile an allocation
             drive_a, drive_b = drive_state[a], drive_state[b]
-            if drive == MOTOR:
-                for k in range(3):
-                    drive_a[VOLTAGE + k] = command_a[k]
-                    drive_b[VOLTAGE + k] = command_b[k]
+            drive.begin(command_a, drive_a)
+            drive.begin(command_b, drive_b)
             qa, qb = _load_row(state, a), _load_row(state, b)
             # each heading's sine and cosine, computed once for the drive, the smooth part and the friction
             sa, ca, sb, cb = math.sin(qa[2]), math.cos(qa[2]), math.sin(qb[2]), math.cos(qb[2])
             for k in range(substeps):
                 tick = k % update_every
-                if drive != IDEAL:
-                    # written out per robot: a loop over the pair choosing each robot's row views counted a
-                    # reference up and down for every choice
-                    _drive_update(kp_a, drive, h, period, tick, qa, sa, ca, command_a, drive_a)
-                    if b != a:
-                        _drive_update(kp_b, drive, h, period, tick, qb, sb, cb, command_b, drive_b)
-                held_a = _held(drive, drive_a, command_a[0], command_a[1], command_a[2])
-                held_b = _held(drive, drive_b, command_b[0], command_b[1], command_b[2])
+                # written out per robot: a loop over the pair choosing each robot's row views counted a
+                # reference up and down for every choice
+                _drive_update(kp_a, drive, h, period, tick, qa, sa, ca, command_a, drive_a)
+                if b != a:
+                    _drive_update(kp_b, drive, h, period, tick, qb, sb, cb, command_b, drive_b)
+                held_a = drive.held(drive_a, command_a[0], command_a[1], command_a[2])
+                held_b = drive.held(drive_b, command_b[0], command_b[1], command_b[2])
                 # a branch on a constant: numba drops the other before inlining, so it costs no compile time
                 if integrator == RK4:
                     qa = _rk4_smooth(kp_a, code, drive, held_a, h, qa, sa, ca)
@@ -212,7 +209,7 @@ def _make_stepper(code: int, integrator: int, drive: int):
     return stepper
 
 
-def _make_single_stepper(code: int, integrator: int, drive: int):
+def _make_single_stepper(code: int, integrator: int, drive_class: type[Drive]):
     """The batch step of ``_make_stepper`` one robot at a time, for a batch of one, which the paired
     stepper would step alongside a copy of itself. ``step_one``'s steps, bit for bit, written out again
     rather than inlined from a shared function: numba does not fold the branches on the codes inside an
@@ -220,20 +217,19 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
 
     @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
+        drive = drive_class()
         implicit = _implicit_law(code)
         period = h * update_every
         for i in range(state.shape[0]):
             if not active[i]:
                 continue
             kp, ds, cmd = row_of(table, i), drive_state[i], command[i]
-            if drive == MOTOR:
-                for k in range(3):
-                    ds[VOLTAGE + k] = cmd[k]
+            drive.begin(cmd, ds)
             q = _load(state[i])
             s, c = math.sin(q[2]), math.cos(q[2])  # carried as in the paired stepper
             for k in range(substeps):
                 _drive_update(kp, drive, h, period, k % update_every, q, s, c, cmd, ds)
-                held = _held(drive, ds, cmd[0], cmd[1], cmd[2])
+                held = drive.held(ds, cmd[0], cmd[1], cmd[2])
                 if integrator == RK4:
                     q = _rk4_smooth(kp, code, drive, held, h, q, s, c)
                     if implicit:
@@ -253,27 +249,26 @@ def _make_single_stepper(code: int, integrator: int, drive: int):
     return stepper
 
 
-def _make_slip_stepper(code: int, drive: int):
+def _make_slip_stepper(code: int, drive_class: type[Drive]):
     """The batch step under the slip contact for one friction law and drive, one robot at a time
     (``slip_substep`` per substep, the drive's work as in the rigid steppers, at the wheels' own speeds,
     which are kept in ``drive_state[:, WHEEL_RATE:]``)."""
 
     @compiled
     def stepper(table, h, substeps, update_every, iterations, state, command, drive_state, active):  # pragma: no cover
+        drive = drive_class()
         period = h * update_every
         for i in range(state.shape[0]):
             if not active[i]:
                 continue
             row, ds, cmd = row_of(table, i), drive_state[i], command[i]
-            if drive == MOTOR:
-                for k in range(3):
-                    ds[VOLTAGE + k] = cmd[k]
+            drive.begin(cmd, ds)
             q = _load(state[i])
             w = (ds[WHEEL_RATE], ds[WHEEL_RATE + 1], ds[WHEEL_RATE + 2])
             for k in range(substeps):
-                _drive_update_at(row, drive, h, period, k % update_every, w, cmd, ds)
-                held = _held(drive, ds, cmd[0], cmd[1], cmd[2])
-                t1, t2, t3 = _drive_torques(row, drive, held, w[0], w[1], w[2])
+                drive.update(row, h, period, k % update_every, w, cmd, ds)
+                held = drive.held(ds, cmd[0], cmd[1], cmd[2])
+                t1, t2, t3 = drive.torques(row, held, w[0], w[1], w[2])
                 q, w = slip_substep(row, code, h, iterations, q, w, t1, t2, t3)
             _store(state[i], q)
             for k in range(3):
@@ -286,27 +281,27 @@ def _make_slip_stepper(code: int, drive: int):
     return stepper
 
 
-_STEPPERS: dict[tuple[int, int, int, int, bool], Any] = {}
+_STEPPERS: dict[tuple[int, int, type[Drive], int, bool], Any] = {}
 
 
-def _stepper(code: int, integrator: int, drive: int, contact: int = RIGID, paired: bool = True) -> Any:
+def _stepper(code: int, integrator: int, drive: Drive, contact: int = RIGID, paired: bool = True) -> Any:
     """The batch stepper of a friction law, integrator, drive and contact (the slip contact has integrators of
     its own, semi-implicit Euler and the multirate step, and steps one robot at a time), made and compiled on
     first use; ``paired`` False gives the rigid contact's one-robot stepper (``_make_single_stepper``)."""
-    key = (int(code), int(integrator), int(drive), int(contact), bool(paired) or contact == SLIP)
+    key = (int(code), int(integrator), type(drive), int(contact), bool(paired) or contact == SLIP)
     if key not in _STEPPERS:
         if contact == SLIP and integrator == MULTIRATE:
             _STEPPERS[key] = make_multirate_stepper(key[0], key[2])
         elif contact == SLIP:
             _STEPPERS[key] = _make_slip_stepper(key[0], key[2])
         elif paired:
-            _STEPPERS[key] = _make_stepper(*key[:3])
+            _STEPPERS[key] = _make_stepper(key[0], key[1], key[2])
         else:
-            _STEPPERS[key] = _make_single_stepper(*key[:3])
+            _STEPPERS[key] = _make_single_stepper(key[0], key[1], key[2])
     return _STEPPERS[key]
 
 
-def _batch_stepper(code: int, integrator: int, drive: int, contact: int, rows: int) -> Any:
+def _batch_stepper(code: int, integrator: int, drive: Drive, contact: int, rows: int) -> Any:
     """The stepper for a batch of ``rows``: paired from two robots on, the one-robot stepper for one
     (which compiles in about half the time: a single env's first step waits for no paired stepper)."""
     return _stepper(code, integrator, drive, contact, paired=rows > 1)

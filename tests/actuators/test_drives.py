@@ -2,6 +2,9 @@
 
 import dataclasses
 import math
+import os
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -13,9 +16,11 @@ from omni3_gym.actuators.drives import (
     DRIVES,
     HELD_CURRENT_STABILITY_LIMIT,
     RK4_STABILITY_LIMIT,
+    action_to_command,
     as_drive,
     motor_damping_rate,
 )
+from omni3_gym.actuators.ideal import IdealDrive
 from omni3_gym.params import Col, DCMotorParams, ParameterSet, SpeedControllerParams
 
 FRICTIONLESS = RobotParams(friction="none", f1=0.0, f2=0.0, f3=0.0)
@@ -390,3 +395,65 @@ def test_a_slipping_wheels_own_damping_bounds_the_slip_contacts_substep(monkeypa
         wheel_after(h_long)
     monkeypatch.setattr(Simulator, "check_motor_stability", lambda self, table, robots=(): None)
     assert wheel_after(h_long) > 20.0  # a limit cycle at the current limit: no model of the robot
+
+
+class HalvedTorqueDrive(IdealDrive):
+    """A drive defined outside the package: the ideal drive behind a 2:1 torque divider, whose actions scale to
+    twice the torque bound."""
+
+    name = "halved_torque"
+
+    def scale(self, row, a1, a2, a3):  # pragma: no cover - compiled
+        tau = 2.0 * row[Col.tau_max]
+        return tau * a1, tau * a2, tau * a3
+
+    def command_limit(self, row):  # pragma: no cover - compiled
+        return 2.0 * row[Col.tau_max] * (1.0 + 1e-12)
+
+    def torques(self, row, held, r1, r2, r3):  # pragma: no cover - compiled
+        return 0.5 * held[0], 0.5 * held[1], 0.5 * held[2]
+
+
+@pytest.mark.parametrize("n", [1, 5])
+def test_a_drive_defined_outside_the_package_steps_through_its_own_compiled_parts(n):
+    # halving a command is exact, so twice the commands through the divider are the ideal drive's, bit for bit,
+    # on the one-robot (n = 1) and the paired stepper alike
+    rng = np.random.default_rng(n)
+    state = make_state(rng.normal(size=(n, 3)), rng.normal(scale=0.5, size=(n, 3)))
+    command = rng.uniform(-0.7, 0.7, size=(n, 3))
+    ideal, halved = Simulator(), Simulator(actuator=HalvedTorqueDrive())
+    assert halved.actuator == "halved_torque" and not halved.drive.motorized
+    expected, stepped = state.copy(), state.copy()
+    for _ in range(20):
+        ideal.step_inplace(expected, command)
+        halved.step_inplace(stepped, 2.0 * command)
+    np.testing.assert_array_equal(stepped, expected)
+    with pytest.raises(ValueError, match=r"torque\[0, 0\] = 2.0 N·m exceeds tau_max"):
+        halved.step(np.zeros(9), np.array([2.0, 0.0, 0.0]))
+    actions = rng.uniform(-1.5, 1.5, size=(n, 3))
+    clipped, commands = np.empty((n, 3)), np.empty((n, 3))
+    table = ideal.nominal_table(1)
+    assert action_to_command(HalvedTorqueDrive())(actions, table, clipped, commands) == -1
+    np.testing.assert_array_equal(commands, 2.0 * table[0, Col.tau_max] * np.clip(actions, -1.0, 1.0))
+
+
+COMPILE_A_VELOCITY_DRIVE = """
+import warnings
+import numpy as np
+warnings.simplefilter("error")
+from omni3_gym import Simulator
+for integrator in ("rk4", "semi_implicit_euler"):
+    sim = Simulator(actuator="wheel_velocity", integrator=integrator)
+    state = np.zeros((2, 9))
+    sim.step_inplace(state, np.full((2, 3), 1.0), None, None, sim.rolling_drive_state(state))
+print("compiled")
+"""
+
+
+def test_the_drives_compile_without_a_warning_from_numba(tmp_path):
+    # numba warns while it inlines, so the steppers are compiled afresh, into an empty cache
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), OMNI3_GYM_QUIET="1")
+    run = subprocess.run(
+        [sys.executable, "-c", COMPILE_A_VELOCITY_DRIVE], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0 and run.stdout.strip() == "compiled", run.stderr

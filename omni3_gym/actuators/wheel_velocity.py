@@ -12,15 +12,21 @@ from omni3_gym.params import Col
 from omni3_gym.physics.friction import _clip
 
 
+@inlined
+def _whole_steps(gear, step, command):  # pragma: no cover - compiled
+    """The controller's setpoint (motor side, rad/s) for the wheel-speed command ``command`` (rad/s), in whole
+    ``step`` steps truncated toward zero; the factor keeps a setpoint of whole steps whole against the
+    division's round-off."""
+    return np.trunc(gear * command / step * (1.0 + 1e-12)) * step
+
+
 @helper
 def _loop_error(gear, step, kff, command, rate):  # pragma: no cover - compiled
     """One wheel's speed error (motor side, rad/s) and feed-forward (V) for its setpoint ``command`` at wheel speed
     ``rate`` (rad/s). A compiled call (LLVM inlines it) rather than numba's inlining, whose copy of the variables
     set in both branches numba's own checks take for undefined."""
     if step > 0.0:
-        # the controller's setpoint in whole steps, truncated toward zero (motor side, rad/s); the
-        # factor keeps a setpoint of whole steps whole against the division's round-off
-        setpoint = np.trunc(gear * command / step * (1.0 + 1e-12)) * step
+        setpoint = _whole_steps(gear, step, command)
         return setpoint - gear * rate, kff * setpoint
     return gear * (command - rate), kff * gear * command
 
@@ -67,9 +73,7 @@ class WheelVelocityDrive(DCMotorDrive):
         c1, c2, c3 = command[0], command[1], command[2]
         gear, step, kff = row[Col.gear_ratio], row[Col.setpoint_step], row[Col.feedforward_gain]
         if step > 0.0:
-            s1 = np.trunc(gear * c1 / step * (1.0 + 1e-12)) * step
-            s2 = np.trunc(gear * c2 / step * (1.0 + 1e-12)) * step
-            s3 = np.trunc(gear * c3 / step * (1.0 + 1e-12)) * step
+            s1, s2, s3 = _whole_steps(gear, step, c1), _whole_steps(gear, step, c2), _whole_steps(gear, step, c3)
         else:
             s1, s2, s3 = gear * c1, gear * c2, gear * c3
         return (s1, s2, s3), (kff * s1, kff * s2, kff * s3)

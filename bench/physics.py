@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 
 from omni3_gym import Simulator, codes, make_state  # noqa: E402
 from omni3_gym.actuators import motors  # noqa: E402
+from omni3_gym.jit import entry_point  # noqa: E402
 from omni3_gym.physics import rigid  # noqa: E402
 from omni3_gym.reference.numpy_reference import step_numpy  # noqa: E402
 from omni3_gym.sensing import sensors as sensing  # noqa: E402
@@ -57,8 +58,12 @@ def measure(quick: bool) -> None:
     h, n, iters = sim.substep, sim.substeps, sim.friction_iterations
     command, drive_state = np.array([0.3, -0.1, 0.2]), np.zeros(motors.DRIVE_STATE_SIZE)
 
+    # called at its entry point, as the envs call their kernels: numba's dispatch would type the drive argument
+    args = (row, code, integ, sim.drive, h, n, 1, iters, state1, command, drive_state)
+    step_one = entry_point(rigid.step_one, args)
+
     def one_robot() -> None:
-        rigid.step_one(row, code, integ, codes.IDEAL, h, n, 1, iters, state1, command, drive_state)
+        step_one(*args)
 
     t_kernel = common.median_seconds(one_robot, 20000 if not quick else 2000, repeats)
     print(f"One robot, compiled `rigid.step_one`: {t_kernel * 1e6:.2f} µs a step ({1 / t_kernel:,.0f} steps/s).")

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from omni3_gym.codes import FIRST_TERM, RESET, REWARD, SKIP, STEP, SUCCESS, TERMINATED
+from omni3_gym.codes import FIRST_TERM, RESET, REWARD, SKIP, SUCCESS, TERMINATED
 from omni3_gym.jit import as_int, compiled, helper, inlined, larger, smaller
 from omni3_gym.params import Col, RobotParams, is_real_number
 from omni3_gym.physics.geometry import row_of
@@ -40,11 +40,6 @@ DEFAULT_WEIGHTS = {
 TRACKING_SCALE = 0.02  # m
 SEARCH_WINDOW = 16  # most path segments walked either way from the last closest one per step
 PATH_POINTS = 512
-READ_AHEAD = 4
-"""Robots: the kernel reads the points of the robot this far ahead before scoring the current one. A path table
-(N x 512 points) is larger than the L2 cache and each robot's body too long for the processor to reach the next
-robot's loads by itself; read early, their cache lines arrive while the current robot is scored. The kernel returns
-the sum of what it read ahead, so that the reads are kept; callers ignore it."""
 MIN_PATH_LENGTH = 0.01
 """m: the shortest path a reset option may give (a shorter one's points are too close for a direction)."""
 FAMILY_RANGES: dict[str, dict[str, tuple[float, float]]] = {
@@ -134,14 +129,7 @@ def path_following_kernel(
     n_points = path.shape[1]
     n_terms = weights.shape[0]
     n_rows = state.shape[0]
-    read_ahead = 0.0
     for i in range(n_rows):
-        ahead = i + READ_AHEAD
-        if ahead < n_rows and mode[ahead] == STEP:  # a later robot's points, from where it was last step
-            read_ahead += path[ahead, index[ahead], 0]
-            points_per_metre = n_points / length[ahead]
-            for m in range(lookahead.shape[0]):
-                read_ahead += path[ahead, as_int((s_proj[ahead] + lookahead[m]) * points_per_metre) % n_points, 0]
         if mode[i] == SKIP:
             continue
         L = row_of(table, i)[Col.L]
@@ -221,7 +209,6 @@ def path_following_kernel(
         metrics[i, e0 + 1] = abs(eth)
         metrics[i, e0 + 2] = progress[i] / (laps * total)
         metrics[i, e0 + 3] = v_along
-    return read_ahead
 
 
 class PathFollowing(Task):
